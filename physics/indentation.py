@@ -36,6 +36,7 @@ from meshing.tagged import AXIS, BOTTOM, LAYERS, SURFACE, TaggedMesh
 from physics.contact import ContactSettings, ContactState, RigidContact
 from physics.errors import SolverDivergence
 from physics.kernel import AXISYM_SKIN_FIBRES, HyperelasticKernel
+from physics.linsolve import SymmetricSolver
 from physics.materials import DEFAULT_SMOOTHING
 from physics.newton import NewtonFailure, NewtonSettings, NewtonStats, factorise, newton
 
@@ -181,6 +182,7 @@ class AxisymIndentationModel:
         fixed_bottom = bottom_dofs.all() if bottom == "bonded" else bottom_dofs.all("u^2")
         self.fixed = np.unique(np.concatenate([axis, fixed_bottom]))
         self.free = np.setdiff1d(np.arange(self.ndofs), self.fixed)
+        self._linear = SymmetricSolver()  # one per mesh: its symbolic analysis is reused
         self._sensing = PIN_LABELS + (ROD_LABELS if rod else ())
         self._plate = PLATE_LABELS + (() if rod else ROD_LABELS)
         self._h_ref = float(self.mesh.info.get("sizes", {}).get("h_fine_mm",
@@ -311,7 +313,7 @@ class AxisymIndentationModel:
         """
         s = self.settings
         t_start = time.perf_counter()
-        stats = NewtonStats()
+        stats = NewtonStats(linear=self._linear)
         target = s.total_force_N
         self.contact.lam = np.zeros(self.contact.n_points)
         u = np.zeros(self.ndofs)
@@ -411,8 +413,7 @@ class AxisymIndentationModel:
             K = K + c.tangent
             stats.assembly_s += time.perf_counter() - t0
             t0 = time.perf_counter()
-            solve = factorise(K[self.free][:, self.free])
-            stats.factorisations += 1
+            solve = factorise(K[self.free][:, self.free], stats)
             stats.solve_s += time.perf_counter() - t0
         du = np.zeros(self.ndofs)
         du[self.free] = -solve(dR[self.free])

@@ -15,9 +15,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.sparse as sp
-import scipy.sparse.linalg as spla
 
 from designspace.errors import check_range
+from physics.linsolve import SingularTangent, SymmetricSolver
 
 
 class NewtonFailure(RuntimeError):
@@ -57,17 +57,28 @@ class NewtonStats:
     solve_s: float = 0.0
     history: list[float] = field(default_factory=list)
     last_solve: Callable[[np.ndarray], np.ndarray] | None = None
-    """Factorised tangent of the last Newton iteration (near the converged state)."""
+    """Factorised tangent of the last Newton iteration (valid until the next factorisation)."""
+    linear: SymmetricSolver = field(default_factory=SymmetricSolver)
+    """The sparse solver; share one per mesh so its symbolic analysis is reused."""
 
 
 Evaluate = Callable[[np.ndarray, bool], tuple[float, np.ndarray, "sp.csr_matrix | None"]]
 """u, want_tangent -> (potential N mm, residual N, tangent N/mm or None)."""
 
 
-def factorise(K: sp.spmatrix) -> Callable[[np.ndarray], np.ndarray]:
-    """Sparse direct factorisation of a (free-dof) tangent; returns a solve function."""
-    lu = spla.splu(sp.csc_matrix(K), permc_spec="MMD_AT_PLUS_A", options={"SymmetricMode": True})
-    return lu.solve  # type: ignore[no-any-return]
+def factorise(K: sp.spmatrix, stats: NewtonStats) -> Callable[[np.ndarray], np.ndarray]:
+    """Sparse direct factorisation of a (free-dof) symmetric tangent with the solver in
+    ``stats`` (``physics.linsolve``); returns a solve function.
+
+    Raises:
+        NewtonFailure: the tangent is singular.
+    """
+    try:
+        solve = stats.linear.factorise(K)
+    except SingularTangent as exc:
+        raise NewtonFailure(f"singular tangent ({exc})") from exc
+    stats.factorisations += 1
+    return solve
 
 
 def newton(
@@ -106,10 +117,9 @@ def newton(
             return u
         assert K is not None
         t0 = time.perf_counter()
-        solve = factorise(K[free][:, free])
+        solve = factorise(K[free][:, free], stats)
         stats.last_solve = solve
         du_free = -solve(r_free)
-        stats.factorisations += 1
         stats.solve_s += time.perf_counter() - t0
         if not np.all(np.isfinite(du_free)):
             raise NewtonFailure("singular tangent (non-finite Newton step)")

@@ -210,7 +210,7 @@ _Key = tuple[str, str, float, float, float]
 _ROW_FIELDS = ("device", "tissue", "h_fine_mm", "h_contact_mm", "block_radius_mm", "status",
                "reason", "dofs", "indenter_force_N", "total_force_N", "plate_force_N",
                "descent_mm", "steps", "newton_iterations", "assembly_s", "solve_s", "wall_s",
-               "cpu_s")
+               "cpu_s", "sources")
 
 
 def _key(device_name: str, tissue_name: str, h_fine: float, h_contact: float,
@@ -242,7 +242,7 @@ _COLUMNS = ["device", "tissue", "h_fine_mm", "h_contact_mm", "block_radius_mm", 
             "indenter_force_N", "rel_change_vs_finest_pct", "rel_change_vs_largest_pct",
             "observed_order", "wall_s", "cpu_s", "assembly_s", "solve_s", "newton_iterations",
             "steps", "descent_mm",
-            "plate_force_N", "total_force_N", "status", "reason"]
+            "plate_force_N", "total_force_N", "status", "reason", "sources"]
 
 
 def format_table(title: str, table: pd.DataFrame, columns: list[str]) -> str:
@@ -264,6 +264,7 @@ def main(config: dict[str, Any] | None = None) -> pd.DataFrame:
     out_dir = check_out_dir(cfg["output_dir"])
     say: Callable[[str], None] = print if cfg["verbose"] else (lambda _: None)
     fingerprint = source_fingerprint()
+    code_version = hashlib.sha256(json_text(fingerprint).encode()).hexdigest()[:8]
     cache = _earlier_rows(cfg["resume_from"])
 
     def reading(device_name: str, tissue_name: str, sizes: AxisymMeshSizes) -> dict[str, Any]:
@@ -271,6 +272,7 @@ def main(config: dict[str, Any] | None = None) -> pd.DataFrame:
                    sizes.block_radius_mm)
         if key not in cache:
             row = solve_reading(device_name, tissue_name, sizes)
+            row["sources"] = code_version
             cache[key] = row
             say(f"{device_name} on {tissue_name}: h_fine {sizes.h_fine_mm:g} mm, block "
                 f"{sizes.block_radius_mm:g} mm -> {row['status']} "
@@ -292,7 +294,7 @@ def main(config: dict[str, Any] | None = None) -> pd.DataFrame:
         summary = {"config": {k: v for k, v in cfg.items() if k != "verbose"},
                    "recommended_h_fine_mm": (recommend_h_fine(mesh, cfg["tolerance"])
                                              if mesh_rows else None),
-                   "sources_sha256": fingerprint}
+                   "sources_sha256": fingerprint, "sources": code_version}
         files[SUMMARY_JSON] = json_text(summary)
         write_files(out_dir, files)
 
@@ -321,18 +323,19 @@ def main(config: dict[str, Any] | None = None) -> pd.DataFrame:
         run_level(h)
 
     if mesh_rows:
-        say(format_table("Mesh convergence of the reading (indenter force at 3.93 N total)", mesh,
-                     ["device", "tissue", "h_fine_mm", "h_contact_mm", "dofs",
-                      "indenter_force_N", "rel_change_vs_finest_pct", "observed_order",
-                      "wall_s", "cpu_s", "newton_iterations", "status"]))
+        say(format_table("Mesh convergence of the reading (indenter force at 3.93 N total)",
+                         mesh, ["device", "tissue", "h_fine_mm", "h_contact_mm", "dofs",
+                                "indenter_force_N", "rel_change_vs_finest_pct",
+                                "observed_order", "wall_s", "cpu_s", "newton_iterations",
+                                "status"]))
         h_rec = recommend_h_fine(mesh, cfg["tolerance"])
         say(f"coarsest h_fine within {100 * cfg['tolerance']:g} % of the finest, every case: "
-              f"{h_rec} mm" if h_rec is not None else "no level is within the tolerance")
+            f"{h_rec} mm" if h_rec is not None else "no level is within the tolerance")
     if trunc_rows:
-        say(format_table(f"Block truncation (h_fine {cfg['truncation_h_fine_mm']:g} mm)", trunc,
-                     ["device", "tissue", "block_radius_mm", "dofs", "indenter_force_N",
-                      "rel_change_vs_largest_pct", "wall_s", "cpu_s", "newton_iterations",
-                      "status"]))
+        say(format_table(f"Block truncation (h_fine {h_trunc:g} mm)", trunc,
+                         ["device", "tissue", "block_radius_mm", "dofs", "indenter_force_N",
+                          "rel_change_vs_largest_pct", "wall_s", "cpu_s",
+                          "newton_iterations", "status"]))
     say(f"tables written to {out_dir}")
     frames = []
     if mesh_rows:

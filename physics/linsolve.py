@@ -1,0 +1,254 @@
+"""Sparse direct solves of symmetric tangents, with the symbolic analysis reused.
+
+Why this solver. Every Newton iteration factorises a tangent whose sparsity pattern is
+fixed by the mesh (plus the contact couplings, which only ever add entries). Measured on
+the default axisymmetric stiffness-meter tangent (15,954 free DOFs, 358,900 non-zeros,
+one core; ``python -m physics.bench_linsolve``): SuperLU (``splu``, MMD on A^T + A,
+symmetric mode) 0.158 s a factorisation; MKL PARDISO on the upper triangle 0.022 s
+(``mtype 2``, SPD Cholesky) or 0.032 s (``mtype -2``, symmetric indefinite Bunch-Kaufman),
+after a 0.08-0.10 s analysis that is done once per pattern. PITFALLS found the same
+order in 3D. So PARDISO is used where Intel's ``mkl`` wheel exists (x86_64), reached
+through ``ctypes`` on ``mkl_rt`` (the call is a few lines; pypardiso would add a hashing
+layer that hides which phase runs), and SuperLU everywhere else.
+
+The tangent of a hyperelastic body with penalty contact is symmetric. It is positive
+definite near a stable equilibrium but not always during the first iterations of a
+step (compressed fibres are excluded by the law; the neo-Hookean geometric stiffness and
+the gap curvature terms can still make it indefinite), so Cholesky is tried first and a
+failure falls back to the symmetric indefinite factorisation of the same analysed
+pattern: both give the Newton direction; the line search decides what to accept.
+
+Pattern reuse. The solver keeps the union of the patterns it has seen. A tangent whose
+pattern lies inside it is scattered into the stored pattern (explicit zeros elsewhere)
+and only the numeric phase runs; a new entry outside it triggers a new analysis of the
+grown union.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import ctypes.util
+import glob
+import os
+import sys
+from collections.abc import Callable
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+Solve = Callable[[np.ndarray], np.ndarray]
+
+
+class SingularTangent(RuntimeError):
+    """The tangent could not be factorised (zero pivot in every factorisation tried)."""
+
+
+def _load_mkl() -> ctypes.CDLL | None:
+    if os.environ.get("TISSUEBENCH_SOLVER", "").lower() == "superlu":
+        return None
+    names = [ctypes.util.find_library("mkl_rt")]
+    names += sorted(glob.glob(os.path.join(sys.prefix, "lib", "libmkl_rt.so*")), key=len)
+    for name in names:
+        if not name:
+            continue
+        try:
+            lib = ctypes.CDLL(name)
+            lib.pardiso  # noqa: B018 - the symbol must exist
+        except (OSError, AttributeError):
+            continue
+        threads = int(os.environ.get("MKL_NUM_THREADS", "1"))
+        try:
+            lib.MKL_Set_Num_Threads(ctypes.c_int(threads))
+        except AttributeError:
+            pass
+        return lib
+    return None
+
+
+_MKL: ctypes.CDLL | None = _load_mkl()
+
+_I32P = ctypes.POINTER(ctypes.c_int32)
+_F64P = ctypes.POINTER(ctypes.c_double)
+
+
+def backend() -> str:
+    """``"pardiso"`` where MKL loaded, else ``"superlu"``."""
+    return "pardiso" if _MKL is not None else "superlu"
+
+
+def superlu(K: sp.spmatrix) -> Solve:
+    """SuperLU factorisation of a square sparse matrix (the portable fallback)."""
+    lu = spla.splu(sp.csc_matrix(K), permc_spec="MMD_AT_PLUS_A",
+                   options={"SymmetricMode": True})
+    return lu.solve  # type: ignore[no-any-return]
+
+
+class _Pardiso:
+    """One PARDISO handle: analysis of a pattern, numeric factorisations, solves."""
+
+    def __init__(self, lib: ctypes.CDLL) -> None:
+        self.lib = lib
+        self.pt = np.zeros(64, dtype=np.int64)
+        self.n = 0
+        self.mtype = 0
+        self.indptr = np.zeros(1, dtype=np.int32)
+        self.indices = np.zeros(0, dtype=np.int32)
+        self.data = np.zeros(0)
+        self.iparm = np.zeros(64, dtype=np.int32)
+
+    def _iparm(self, mtype: int) -> np.ndarray:
+        ip = np.zeros(64, dtype=np.int32)
+        ip[0] = 1  # iparm given
+        ip[1] = 2  # nested dissection (METIS) ordering
+        ip[7] = 2  # iterative refinement steps (for perturbed pivots)
+        ip[9] = 8 if mtype == -2 else 13  # pivot perturbation 1e-8
+        ip[10] = 0  # no scaling: the analysis must not depend on the values
+        ip[12] = 0  # no weighted matching, for the same reason
+        ip[34] = 1  # zero-based indices
+        return ip
+
+    def call(self, phase: int, b: np.ndarray | None = None) -> tuple[int, np.ndarray | None]:
+        nrhs = 1 if b is None or b.ndim == 1 else b.shape[1]
+        bb = np.zeros(self.n) if b is None else np.asfortranarray(b, dtype=np.float64)
+        x = np.zeros_like(bb)
+        err = ctypes.c_int32(0)
+        self.lib.pardiso(
+            self.pt.ctypes.data_as(ctypes.POINTER(ctypes.c_int64)),
+            ctypes.byref(ctypes.c_int32(1)), ctypes.byref(ctypes.c_int32(1)),
+            ctypes.byref(ctypes.c_int32(self.mtype)), ctypes.byref(ctypes.c_int32(phase)),
+            ctypes.byref(ctypes.c_int32(self.n)), self.data.ctypes.data_as(_F64P),
+            self.indptr.ctypes.data_as(_I32P), self.indices.ctypes.data_as(_I32P),
+            ctypes.POINTER(ctypes.c_int32)(), ctypes.byref(ctypes.c_int32(nrhs)),
+            self.iparm.ctypes.data_as(_I32P), ctypes.byref(ctypes.c_int32(0)),
+            bb.ctypes.data_as(_F64P), x.ctypes.data_as(_F64P), ctypes.byref(err))
+        return int(err.value), (x if b is not None else None)
+
+    def release(self) -> None:
+        if self.n and self.mtype:
+            self.call(-1)
+        self.pt[:] = 0
+        self.mtype = 0
+
+    def analyse(self, n: int, indptr: np.ndarray, indices: np.ndarray, mtype: int) -> None:
+        self.release()
+        self.n, self.mtype = n, mtype
+        self.indptr = np.ascontiguousarray(indptr, dtype=np.int32)
+        self.indices = np.ascontiguousarray(indices, dtype=np.int32)
+        self.data = np.zeros(len(indices))
+        self.iparm = self._iparm(mtype)
+        err, _ = self.call(11)
+        if err != 0:
+            raise SingularTangent(f"PARDISO analysis failed (error {err})")
+
+    def __del__(self) -> None:  # free MKL's memory with the handle
+        try:
+            self.release()
+        except Exception:  # noqa: BLE001 - interpreter shutdown
+            pass
+
+
+class SymmetricSolver:
+    """Factorise a sequence of symmetric sparse matrices of (mostly) one pattern.
+
+    Use one instance per mesh; :meth:`factorise` returns a solve function valid until the
+    next call. ``analyses`` and ``factorisations`` count the phases run.
+    """
+
+    def __init__(self) -> None:
+        self._handles: dict[int, _Pardiso] = {}
+        self._n = -1
+        self._keys = np.zeros(0, dtype=np.int64)  # sorted upper-triangle keys of the union
+        self._last_pattern: tuple[np.ndarray, np.ndarray] | None = None
+        self._last_map: tuple[np.ndarray, np.ndarray] | None = None
+        self.analyses = 0
+        self.factorisations = 0
+        self.indefinite = 0
+
+    @property
+    def backend(self) -> str:
+        return backend()
+
+    def _upper(self, K: sp.csr_matrix) -> tuple[np.ndarray, np.ndarray]:
+        """(mask of the upper-triangle entries of K.data, their row-major keys)."""
+        n = K.shape[0]
+        rows = np.repeat(np.arange(n, dtype=np.int64), np.diff(K.indptr))
+        mask = K.indices >= rows
+        return mask, rows[mask] * n + K.indices[mask]
+
+    def _positions(self, K: sp.csr_matrix) -> tuple[np.ndarray, np.ndarray] | None:
+        """Where K's upper entries sit in the stored union pattern (None if outside)."""
+        last = self._last_pattern
+        if (last is not None and last[0].shape == K.indptr.shape
+                and last[1].shape == K.indices.shape and np.array_equal(last[0], K.indptr)
+                and np.array_equal(last[1], K.indices)):
+            return self._last_map
+        mask, keys = self._upper(K)
+        pos = np.searchsorted(self._keys, keys)
+        pos = np.minimum(pos, len(self._keys) - 1) if len(self._keys) else pos
+        if len(self._keys) == 0 or not np.array_equal(self._keys[pos], keys):
+            return None
+        self._last_pattern = (K.indptr.copy(), K.indices.copy())
+        self._last_map = (mask, pos)
+        return self._last_map
+
+    def _analyse(self, K: sp.csr_matrix) -> None:
+        n = K.shape[0]
+        _, keys = self._upper(K)
+        self._keys = keys if self._n != n else np.union1d(self._keys, keys)
+        self._n = n
+        rows, cols = np.divmod(self._keys, n)
+        indptr = np.zeros(n + 1, dtype=np.int64)
+        np.add.at(indptr, rows + 1, 1)
+        indptr = np.cumsum(indptr)
+        for handle in self._handles.values():
+            handle.release()
+        self._handles = {}
+        assert _MKL is not None
+        for mtype in (2, -2):
+            h = _Pardiso(_MKL)
+            h.analyse(n, indptr, cols, mtype)
+            self._handles[mtype] = h
+        self.analyses += 1
+        self._last_pattern = None
+
+    def factorise(self, K: sp.spmatrix) -> Solve:
+        """Numeric factorisation of the symmetric matrix ``K``; returns ``b -> K^-1 b``.
+
+        Raises:
+            SingularTangent: if no factorisation succeeds.
+        """
+        self.factorisations += 1
+        if _MKL is None:
+            try:
+                return superlu(K)
+            except RuntimeError as exc:  # "Factor is exactly singular"
+                raise SingularTangent(str(exc)) from exc
+        K = sp.csr_matrix(K)
+        K.sum_duplicates()
+        K.sort_indices()
+        if K.shape[0] != self._n or (found := self._positions(K)) is None:
+            self._analyse(K)
+            found = self._positions(K)
+            assert found is not None
+        mask, pos = found
+        for mtype in (2, -2):
+            h = self._handles[mtype]
+            h.data[:] = 0.0
+            h.data[pos] = K.data[mask]
+            err, _ = h.call(22)
+            if err == 0:
+                if mtype == -2:
+                    self.indefinite += 1
+                return _solver_of(h)
+        raise SingularTangent(f"PARDISO numeric factorisation failed (error {err})")
+
+
+def _solver_of(h: _Pardiso) -> Solve:
+    def solve(b: np.ndarray) -> np.ndarray:
+        err, x = h.call(33, np.asarray(b, dtype=np.float64))
+        if err != 0:
+            raise SingularTangent(f"PARDISO solve failed (error {err})")
+        assert x is not None
+        return x
+    return solve

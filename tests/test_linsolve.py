@@ -1,0 +1,54 @@
+"""The sparse solver: right answers, symbolic reuse, indefinite fallback."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import scipy.sparse as sp
+
+from physics import linsolve
+from physics.linsolve import SymmetricSolver, superlu
+
+
+def _spd(n: int, seed: int) -> sp.csr_matrix:
+    A = sp.random(n, n, density=4.0 / n, random_state=seed)
+    return sp.csr_matrix(A + A.T + sp.eye(n) * 10.0)
+
+
+def _residual(A: sp.spmatrix, solve, b: np.ndarray) -> float:  # type: ignore[no-untyped-def]
+    return float(np.linalg.norm(A @ solve(b) - b) / np.linalg.norm(b))
+
+
+def test_solves_spd_and_indefinite_and_reuses_the_analysis() -> None:
+    n = 600
+    A = _spd(n, 1)
+    b = np.random.default_rng(0).normal(size=n)
+    s = SymmetricSolver()
+    assert _residual(A, s.factorise(A), b) < 1e-12
+    # same pattern, other values: numeric phase only
+    assert _residual(2.0 * A, s.factorise(2.0 * A), b) < 1e-12
+    # indefinite (shifted past the smallest eigenvalues), same pattern
+    B = sp.csr_matrix(A - sp.eye(n) * 10.5)
+    assert _residual(B, s.factorise(B), b) < 1e-10
+    if s.backend == "pardiso":
+        assert s.analyses == 1
+        assert s.indefinite == 1
+    # a new coupling grows the pattern; afterwards the old pattern is a subset
+    C = A.tolil()
+    C[0, n - 1] = C[n - 1, 0] = 0.5
+    C = sp.csr_matrix(C)
+    assert _residual(C, s.factorise(C), b) < 1e-12
+    assert _residual(A, s.factorise(A), b) < 1e-12
+    if s.backend == "pardiso":
+        assert s.analyses == 2
+    assert s.factorisations == 5
+
+
+def test_pardiso_agrees_with_superlu() -> None:
+    if linsolve.backend() != "pardiso":
+        pytest.skip("MKL not available on this platform: SuperLU is the only backend")
+    A = _spd(400, 3)
+    b = np.arange(400.0)
+    x1 = SymmetricSolver().factorise(A)(b)
+    x2 = superlu(A)(b)
+    assert np.allclose(x1, x2, rtol=1e-10, atol=1e-12)
