@@ -21,6 +21,7 @@ os.environ.setdefault("MKL_NUM_THREADS", "1")
 import numpy as np  # noqa: E402
 
 from designspace import presets  # noqa: E402
+from designspace.indenter import IndenterDesign  # noqa: E402
 from physics import linsolve  # noqa: E402
 from physics.indentation import (  # noqa: E402
     AxisymIndentationModel, IndentationSettings, replace_settings,
@@ -34,8 +35,9 @@ def main(argv: list[str] | None = None) -> dict[str, float]:
     ap.add_argument("--descent-mm", type=float, default=1.3)
     args = ap.parse_args(argv)
     settings = replace_settings(IndentationSettings(), mesh__h_fine_mm=args.h_fine_mm)
-    model = AxisymIndentationModel(presets.device("stiffness-meter"),
-                                   presets.tissue("indent-axisym"), settings)
+    design = presets.device("stiffness-meter")
+    assert isinstance(design, IndenterDesign)
+    model = AxisymIndentationModel(design, presets.tissue("indent-axisym"), settings)
     model.solve(descent_mm=args.descent_mm)
     _, _, K = model._evaluate(args.descent_mm)(model.u, True)
     assert K is not None

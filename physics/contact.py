@@ -44,15 +44,20 @@ class ContactSettings:
     """Contact settings.
 
     Attributes:
-        penalty_factor: penalty ``eps = penalty_factor * E_ref / h_ref`` in MPa/mm.
-        gap_tol_mm: largest penetration accepted at convergence, mm.
+        penalty_factor: penalty ``eps = penalty_factor * E_ref / h`` in MPa/mm, with ``h``
+            the size of the skin facet each contact point lies on (a penalty as stiff as
+            the element it acts on: 10 was the fastest of 1, 10, 30 and 100 in Newton
+            iterations on the as-built reading, which changed by < 0.02 % across them).
+        gap_tol_mm: largest penetration accepted at convergence, mm. 2e-3 mm (0.08 % of
+            the as-built descent of 2.66 mm) moved the as-built reading by 0.006 % against
+            5e-4 mm and saved a third of the Newton iterations (multiplier updates).
         max_updates: largest number of augmented-Lagrangian updates per load level.
         smoothing_MPa: width of the C1 ramp that replaces the kink of ``<t>_+`` at first
             contact, MPa (see the module docstring).
     """
 
     penalty_factor: float = 10.0
-    gap_tol_mm: float = 5e-4
+    gap_tol_mm: float = 2e-3
     max_updates: int = 12
     smoothing_MPa: float = 1e-4
 
@@ -70,11 +75,13 @@ class RigidContact:
         facet_basis: a ``skfem.FacetBasis`` of the displacement element on the candidate
             contact facets (the skin surface).
         axisymmetric: weight the reference area by ``2 pi r``.
-        penalty_MPa_per_mm: the penalty ``eps``.
+        penalty_MPa_per_mm: the penalty ``eps``, MPa/mm: one value, or one per contact
+            point (facet-major, ``n_facets * n_quadrature_points``).
         smoothing_MPa: ramp smoothing band ``delta``, MPa (0: the plain positive part).
     """
 
-    def __init__(self, facet_basis: object, axisymmetric: bool, penalty_MPa_per_mm: float,
+    def __init__(self, facet_basis: object, axisymmetric: bool,
+                 penalty_MPa_per_mm: float | np.ndarray,
                  smoothing_MPa: float = 0.0) -> None:
         fb = facet_basis
         self.dim = int(fb.mesh.dim())  # type: ignore[attr-defined]
@@ -104,7 +111,13 @@ class RigidContact:
             (np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
             shape=(self.dim * self.n_points, ndofs),
         )
-        self.eps = float(penalty_MPa_per_mm)
+        eps = np.asarray(penalty_MPa_per_mm, dtype=float)
+        if eps.ndim and eps.shape != (self.n_points,):
+            raise ValueError(f"penalty_MPa_per_mm has shape {eps.shape}; expected a scalar or "
+                             f"({self.n_points},)")
+        if np.any(eps <= 0):
+            raise ValueError("penalty_MPa_per_mm must be > 0")
+        self.eps = np.broadcast_to(eps, (self.n_points,)).copy()
         self.delta = float(smoothing_MPa)
         self.lam = np.zeros(self.n_points)  # augmented-Lagrangian pressures, MPa
 
@@ -131,7 +144,7 @@ class RigidContact:
         """Energy, residual and tangent of the contact potential at ``u``."""
         g, n, hess, seg = gap_fn(self.positions(u))
         Q, p, dp = self._ramp(self.lam - self.eps * g)
-        energy = float(np.sum(self.weight * (Q - 0.5 * self.lam * self.lam)) / self.eps)
+        energy = float(np.sum(self.weight * (Q - 0.5 * self.lam * self.lam) / self.eps))
         # Residual: d(energy)/du = -N^T (w p n), laid out component-major like N.
         force = (self.weight * p)[:, None] * n  # force on the skin per point, N
         residual = -(self.N.T @ force.T.reshape(-1))

@@ -56,10 +56,15 @@ class IndentationSettings:
         first_step_mm: first descent increment, mm (small: a full first step into the
             undeformed skin inverts elements at the pin edge).
         touchdown_mm: steps are cut so that skin not yet in contact is predicted to
-            penetrate by at most this much at the next step, mm.
+            penetrate by at most this much at the next step, mm. The problem is
+            path-independent (hyperelastic, frictionless), so the load path needs only as
+            many steps as Newton needs to converge: 0.3 mm lets the plate land in one
+            step (measured: 61 Newton iterations in all against 121 at 0.02 mm, same
+            reading to 1e-4).
         max_step_mm: largest descent increment, mm.
         min_step_mm: smallest increment before giving up, mm.
-        force_rtol: relative tolerance on the total force at the end point.
+        force_rtol: relative tolerance on the total force at the end point (1e-4: 0.4 mN
+            of 3.93 N; the reading changes by ~0.1 times that).
         intorder: quadrature order of the P2 triangles (4: 6 points, exact for the
             linear-elastic stiffness with the 2 pi r weight to one order more).
         contact_intorder: quadrature order on the skin-surface facets where the gap is
@@ -76,10 +81,10 @@ class IndentationSettings:
     contact: ContactSettings = field(default_factory=ContactSettings)
     newton: NewtonSettings = field(default_factory=NewtonSettings)
     first_step_mm: float = 0.02
-    touchdown_mm: float = 0.02
-    max_step_mm: float = 0.5
+    touchdown_mm: float = 0.3
+    max_step_mm: float = 1.0
     min_step_mm: float = 1e-4
-    force_rtol: float = 1e-5
+    force_rtol: float = 1e-4
     intorder: int = 4
     contact_intorder: int = 7
     fibre_smoothing: float = DEFAULT_SMOOTHING
@@ -177,6 +182,10 @@ class AxisymIndentationModel:
         facets = facets[mid_r <= plate_r + self.settings.contact_margin_mm]
         self.facet_basis = FacetBasis(m, element, facets=facets,
                                       intorder=self.settings.contact_intorder)
+        ends = m.p[:, m.facets[:, facets]]  # (2, 2, nf): coordinate, end, facet
+        h_facet = np.linalg.norm(ends[:, 1] - ends[:, 0], axis=0)
+        nq = self.facet_basis.X.shape[-1]
+        self._facet_h = np.repeat(h_facet, nq)  # per contact point, facet-major, mm
         axis = self.basis.get_dofs(self.mesh.boundaries[AXIS]).all("u^1")
         bottom_dofs = self.basis.get_dofs(self.mesh.boundaries[BOTTOM])
         fixed_bottom = bottom_dofs.all() if bottom == "bonded" else bottom_dofs.all("u^2")
@@ -216,7 +225,10 @@ class AxisymIndentationModel:
             self.kernel = HyperelasticKernel(self.basis, E, nu, axisymmetric=True, eps0=eps0,
                                              E_f=E_f, fibre_directions=dirs,
                                              smoothing=self.settings.fibre_smoothing)
-        eps = self.settings.contact.penalty_factor * tissue.skin.E_MPa / self._h_ref
+        # The penalty scales with the local facet size (E / h), as a stiffness of the skin
+        # element it acts on: stiff at the pin edge (fine facets), soft under the plate
+        # (coarse facets), so that Newton does not chatter where the plate lands.
+        eps = self.settings.contact.penalty_factor * tissue.skin.E_MPa / self._facet_h
         self.contact = RigidContact(self.facet_basis, True, eps, self.settings.contact.smoothing_MPa)
         return self
 
@@ -236,7 +248,8 @@ class AxisymIndentationModel:
                 K, r = self.kernel.tangent(u)
                 assert c.tangent is not None
                 return self.kernel.energy(u) + c.energy, r + c.residual, K + c.tangent
-            return self.kernel.energy(u) + c.energy, self.kernel.residual(u) + c.residual, None
+            r = self.kernel.residual(u)  # before energy(): it then recalls the sum
+            return self.kernel.energy(u) + c.energy, r + c.residual, None
 
         return evaluate
 
@@ -368,7 +381,7 @@ class AxisymIndentationModel:
             lam = state.pressure.copy()
             self.contact.lam = lam.copy()
             rate = self.rates(u, d, stats)
-            step = min(step * (1.5 if iters <= 6 else 1.0), s.max_step_mm)
+            step = min(step * (2.0 if iters <= 4 else 1.5 if iters <= 6 else 1.0), s.max_step_mm)
             # Do not overshoot the target by much: aim the next step at it linearly.
             slope = (rec["total_force_N"] - rows[-2]["total_force_N"]) / max(d - d_prev, 1e-12)
             if slope > 0 and descent_mm is None:

@@ -181,7 +181,21 @@ class HyperelasticKernel:
         """
         new = copy.copy(self)
         new._set_materials(E_MPa, nu, eps0, E_f, fibre_directions)
+        new._memo = None
         return new
+
+    # The line search asks for the energy at the state whose residual (and tangent) it
+    # has just assembled; remember that energy instead of recomputing the material.
+    _memo: tuple[Array, float] | None = None
+
+    def _remember(self, u: ArrayLike, energy: float) -> None:
+        self._memo = (np.array(u, dtype=float, copy=True), energy)
+
+    def _recalled(self, u: ArrayLike) -> float | None:
+        memo = self._memo
+        if memo is not None and np.array_equal(memo[0], np.asarray(u, dtype=float)):
+            return memo[1]
+        return None
 
     # ---------------------------------------------------------------- set-up
     def _per_qp(self, name: str, value: ArrayLike) -> Array:
@@ -355,12 +369,15 @@ class HyperelasticKernel:
         """Internal force vector (N) at displacement ``u`` (mm), shape ``(ndofs,)``."""
         ul = self._local(u)
         Rloc = np.empty((self._nel, self._nd))
+        energy = 0.0
         for e0, e1 in self._chunks():
             F = self._F(ul[e0:e1], e0, e1)
             m = e1 - e0
-            _, P, _ = self._material(F.reshape(-1, 3, 3), e0, e1, tangent=False)
+            W, P, _ = self._material(F.reshape(-1, 3, 3), e0, e1, tangent=False)
+            energy += float(np.sum(W.reshape(m, self._nq) * self._w[e0:e1]))
             Pw = P.reshape(m, self._nq, 3, 3) * self._w[e0:e1, :, None, None]
             Rloc[e0:e1] = self._element_vectors(e0, e1, Pw)
+        self._remember(u, energy)
         return self._assemble_vector(Rloc)
 
     def tangent(self, u: ArrayLike) -> tuple[sp.csr_matrix, Array]:
@@ -372,16 +389,19 @@ class HyperelasticKernel:
         ul = self._local(u)
         Rloc = np.empty((self._nel, self._nd))
         Kloc = np.empty((self._nel, self._nd * self._nd))
+        energy = 0.0
         for e0, e1 in self._chunks():
             m = e1 - e0
             F = self._F(ul[e0:e1], e0, e1)
-            _, P, A = self._material(F.reshape(-1, 3, 3), e0, e1, tangent=True)
+            W, P, A = self._material(F.reshape(-1, 3, 3), e0, e1, tangent=True)
             assert A is not None
             w = self._w[e0:e1]
+            energy += float(np.sum(W.reshape(m, self._nq) * w))
             Pw = P.reshape(m, self._nq, 3, 3) * w[:, :, None, None]
             Aw = A.reshape((m, self._nq) + A.shape[1:]) * w[:, :, None, None]
             Rloc[e0:e1] = self._element_vectors(e0, e1, Pw)
             Kloc[e0:e1] = self._element_matrices(e0, e1, Aw).reshape(m, -1)
+        self._remember(u, energy)
         data = cast(Array, np.bincount(self._slot, weights=Kloc.ravel(), minlength=self.nnz))
         # Fresh index arrays: a caller's in-place edit (eliminate_zeros, ...) must not
         # corrupt the pattern shared by later calls.
@@ -392,6 +412,9 @@ class HyperelasticKernel:
 
     def energy(self, u: ArrayLike) -> float:
         """Stored strain energy (N mm) at displacement ``u`` (mm)."""
+        recalled = self._recalled(u)
+        if recalled is not None:  # assembled at this very u a moment ago
+            return recalled
         ul = self._local(u)
         total = 0.0
         for e0, e1 in self._chunks():

@@ -47,7 +47,8 @@ class SingularTangent(RuntimeError):
 def _load_mkl() -> ctypes.CDLL | None:
     if os.environ.get("TISSUEBENCH_SOLVER", "").lower() == "superlu":
         return None
-    names = [ctypes.util.find_library("mkl_rt")]
+    found = ctypes.util.find_library("mkl_rt")
+    names = ([found] if found else [])
     names += sorted(glob.glob(os.path.join(sys.prefix, "lib", "libmkl_rt.so*")), key=len)
     for name in names:
         if not name:
