@@ -37,7 +37,10 @@ class AxisymMeshSizes:
     """Mesh sizes of the axisymmetric block, mm.
 
     Attributes:
-        h_fine_mm: element size in the pin zone (contact front and pin edge), mm.
+        h_fine_mm: element size in the pin zone (contact front and pin edge), mm. The
+            default 0.2 mm (with ``h_contact_mm`` 2.0, capped by the skin thickness) reads
+            the as-built device within 0.15 % of the finest mesh run, 0.025 mm, for the
+            corner and the sphere tip (``python -m studies.convergence_indentation``).
         h_contact_mm: element size in the skin under the plate, out past its edge, mm.
         h_far_mm: largest element size (far field), mm.
         block_radius_mm: outer radius of the block, mm.
@@ -49,8 +52,8 @@ class AxisymMeshSizes:
         skin_elements: at least this many elements through the skin under the plate.
     """
 
-    h_fine_mm: float = 0.05
-    h_contact_mm: float = 0.5
+    h_fine_mm: float = 0.2
+    h_contact_mm: float = 2.0
     h_far_mm: float = 10.0
     block_radius_mm: float = 150.0
     fine_radius_mm: float = 1.0

@@ -34,20 +34,23 @@ def main(argv: list[str] | None = None) -> dict[str, float]:
     t0 = time.perf_counter()
     model = AxisymIndentationModel(design, tissue, IndentationSettings())
     setup_s = time.perf_counter() - t0
-    walls, last = [], None
+    walls, cpus, last = [], [], None
     for k in range(args.runs):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         last = model.with_tissue(tissue).solve()
         walls.append(time.perf_counter() - t0)
-        print(f"run {k + 1}: {walls[-1]:.2f} s, indenter force {last.indenter_force_N:.5f} N",
-              flush=True)
+        cpus.append(time.process_time() - c0)
+        print(f"run {k + 1}: {walls[-1]:.2f} s wall, {cpus[-1]:.2f} s CPU, indenter force "
+              f"{last.indenter_force_N:.5f} N", flush=True)
     assert last is not None
     st = last.stats
-    out = {"median_wall_s": statistics.median(walls), "setup_s": setup_s,
+    out = {"median_wall_s": statistics.median(walls), "median_cpu_s": statistics.median(cpus),
+           "setup_s": setup_s,
            "dofs": st["dofs"], "steps": st["steps"], "newton_iterations": st["newton_iterations"],
            "factorisations": st["factorisations"], "assembly_s": st["assembly_s"],
            "solve_s": st["solve_s"], "indenter_force_N": last.indenter_force_N}
-    print(f"median {out['median_wall_s']:.2f} s over {args.runs} runs (mesh+basis set-up "
+    print(f"median {out['median_wall_s']:.2f} s wall, {out['median_cpu_s']:.2f} s CPU over "
+          f"{args.runs} runs (mesh+basis set-up "
           f"{setup_s:.2f} s, once); {int(st['dofs'])} DOFs, {int(st['steps'])} load steps, "
           f"{int(st['newton_iterations'])} Newton iterations, {int(st['factorisations'])} "
           f"factorisations; last run: assembly {st['assembly_s']:.2f} s, factorise+solve "

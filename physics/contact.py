@@ -190,6 +190,21 @@ class RigidContact:
         dg = np.einsum("ni,ni->n", n, dx) + n[:, axis]
         return g, dg, -self.eps * slope * dg
 
+    def force_variation(self, u: np.ndarray, du: np.ndarray, dd: float, gap_fn: GapFunction,
+                        axis: int) -> np.ndarray:
+        """First-order change of the force on the skin per point, (Nq, dim), N, for a change
+        ``du`` (mm) of the displacement and ``dd`` (mm) of the body's descent along
+        ``-axis``, at fixed multipliers: the linearisation of ``w p n`` with
+        ``dp = -eps p'(t) dg``, ``dg = n . (dx + dd e)``, ``dn = H (dx + dd e)``."""
+        g, n, hess, _ = gap_fn(self.positions(u))
+        _, p, slope = self._ramp(self.lam - self.eps * g)
+        dx = (self.N @ du).reshape(self.dim, -1).T
+        dx[:, axis] += dd
+        dg = np.einsum("ni,ni->n", n, dx)
+        dn = np.einsum("nij,nj->ni", hess, dx)
+        dp = -self.eps * slope * dg
+        return self.weight[:, None] * (dp[:, None] * n + p[:, None] * dn)
+
     def update_multipliers(self, gap: np.ndarray) -> None:
         """Uzawa update ``lam <- ramp(lam - eps g)`` (the current pressure)."""
         self.lam = self._ramp(self.lam - self.eps * gap)[1]

@@ -199,14 +199,9 @@ class AxisymIndentationModel:
         self.with_tissue(tissue)
 
     # ------------------------------------------------------------------------------------
-    def with_tissue(self, tissue: TissueStack) -> "AxisymIndentationModel":
-        """Set the materials (same thicknesses; the mesh is kept). Returns self."""
-        for name, layer in tissue.layers():
-            built = self.mesh.info.get("thickness_mm", {}).get(name)
-            if built is not None and abs(built - layer.thickness_mm) > 1e-9:
-                raise ValueError(f"{name}.thickness_mm = {layer.thickness_mm} differs from the "
-                                 f"mesh's {built}; build a new model for a new thickness")
-        self.tissue = tissue
+    def material_kernel(self, tissue: TissueStack) -> HyperelasticKernel:
+        """The kernel of this mesh with the materials of ``tissue`` (thicknesses unused);
+        after the first, kernels share the basis and sparsity pattern."""
         nel = self.mesh.mesh.t.shape[1]
         E = np.zeros(nel)
         nu = np.zeros(nel)
@@ -219,12 +214,19 @@ class AxisymIndentationModel:
                 eps0[idx], E_f[idx] = layer.eps0, layer.E_f_MPa
         dirs = AXISYM_SKIN_FIBRES if np.any(E_f > 0) else None
         if hasattr(self, "kernel"):  # same mesh: keep the sparsity pattern
-            self.kernel: HyperelasticKernel = self.kernel.with_materials(E, nu, eps0=eps0, E_f=E_f,
-                                                     fibre_directions=dirs)
-        else:
-            self.kernel = HyperelasticKernel(self.basis, E, nu, axisymmetric=True, eps0=eps0,
-                                             E_f=E_f, fibre_directions=dirs,
-                                             smoothing=self.settings.fibre_smoothing)
+            return self.kernel.with_materials(E, nu, eps0=eps0, E_f=E_f, fibre_directions=dirs)
+        return HyperelasticKernel(self.basis, E, nu, axisymmetric=True, eps0=eps0, E_f=E_f,
+                                  fibre_directions=dirs, smoothing=self.settings.fibre_smoothing)
+
+    def with_tissue(self, tissue: TissueStack) -> "AxisymIndentationModel":
+        """Set the materials (same thicknesses; the mesh is kept). Returns self."""
+        for name, layer in tissue.layers():
+            built = self.mesh.info.get("thickness_mm", {}).get(name)
+            if built is not None and abs(built - layer.thickness_mm) > 1e-9:
+                raise ValueError(f"{name}.thickness_mm = {layer.thickness_mm} differs from the "
+                                 f"mesh's {built}; build a new model for a new thickness")
+        self.tissue = tissue
+        self.kernel: HyperelasticKernel = self.material_kernel(tissue)
         # The penalty scales with the local facet size (E / h), as a stiffness of the skin
         # element it acts on: stiff at the pin edge (fine facets), soft under the plate
         # (coarse facets), so that Newton does not chatter where the plate lands.
@@ -283,6 +285,7 @@ class AxisymIndentationModel:
                            self.settings.newton, stats)
                 state = self.contact.evaluate(u, gap_fn, False)
                 if state.max_penetration_mm <= self.settings.contact.gap_tol_mm:
+                    self.converged_lam = self.contact.lam.copy()  # the state's multipliers
                     self.contact.update_multipliers(state.gap)  # carry pressures forward
                     return u, state
                 self.contact.update_multipliers(state.gap)
@@ -386,7 +389,12 @@ class AxisymIndentationModel:
             slope = (rec["total_force_N"] - rows[-2]["total_force_N"]) / max(d - d_prev, 1e-12)
             if slope > 0 and descent_mm is None:
                 step = min(step, max(1.05 * (target - f_total) / slope, s.min_step_mm * 2))
+        return self._result(u_end, rows, rec, stats, t_start)
+
+    def _result(self, u_end: np.ndarray, rows: list[dict[str, float]], rec: dict[str, float],
+                stats: NewtonStats, t_start: float, warm: bool = False) -> IndentationResult:
         self.u = u_end
+        self.descent_mm = float(rec["descent_mm"])
         fields = self.kernel.fields(u_end)
         curve = pd.DataFrame(rows)
         layers = self._layer_summary(fields)
@@ -396,12 +404,56 @@ class AxisymIndentationModel:
             "newton_iterations": float(stats.iterations),
             "factorisations": float(stats.factorisations), "wall_s": wall,
             "assembly_s": stats.assembly_s, "solve_s": stats.solve_s,
+            "warm_start": float(warm),
         }
         return IndentationResult(
             indenter_force_N=rec["indenter_force_N"], total_force_N=rec["total_force_N"],
             plate_force_N=rec["plate_force_N"], descent_mm=rec["descent_mm"], curve=curve,
             layers=layers, stats=result_stats,
         )
+
+    def solve_warm(self, max_updates: int = 8) -> IndentationResult:
+        """The reading of the current materials, started from the last converged reading.
+
+        For material perturbations on one mesh (sensitivities, calibration): Newton
+        re-equilibrates the last reading's displacement and contact pressures at its
+        descent under the new materials, then Newton on the descent (the slope
+        ``dF/dd`` from the rate problem on the factorised tangent) brings the total force
+        back to the target. The problem is path-independent, so this reaches the same
+        state as :meth:`solve` from zero (the tests check it). The curve holds only these
+        few points. Falls back to :meth:`solve` when there is no earlier reading or the
+        warm path fails.
+        """
+        s = self.settings
+        if getattr(self, "u", None) is None or getattr(self, "converged_lam", None) is None:
+            return self.solve()
+        t_start = time.perf_counter()
+        stats = NewtonStats(linear=self._linear)
+        target = s.total_force_N
+        u, d = self.u, self.descent_mm
+        self.contact.lam = self.converged_lam.copy()
+        rows: list[dict[str, float]] = []
+        try:
+            for _ in range(max_updates):
+                it0 = stats.iterations
+                u, state = self.equilibrium(u, d, stats)
+                rec = self._record(u, d, state, stats.iterations - it0)
+                rows.append(rec)
+                miss = target - rec["total_force_N"]
+                if abs(miss) <= s.force_rtol * target:
+                    return self._result(u, rows, rec, stats, t_start, warm=True)
+                du, _, _, _ = self.rates(u, d, stats)
+                dfz = -self.contact.force_variation(u, du, 1.0, self._gap_fn(d), axis=1)[:, 1]
+                slope = float(dfz.sum())
+                if not slope > 0:
+                    break
+                step = float(np.clip(miss / slope, -s.max_step_mm, s.max_step_mm))
+                guess = u + step * du
+                u, d = (guess if self._admissible(guess) else u), d + step
+                self.contact.lam = self.converged_lam.copy()
+        except NewtonFailure:
+            pass
+        return self.solve()
 
     def rates(self, u: np.ndarray, descent: float, stats: NewtonStats, reuse: bool = False
               ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:

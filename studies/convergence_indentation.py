@@ -43,7 +43,7 @@ DEFAULT_CONFIG: dict[str, Any] = {
     # 3D-fit tissue and on the no-fibre axisymmetric fit, and the hemispherical tip.
     "cases": [["stiffness-meter", "indent-3d"], ["stiffness-meter", "indent-axisym"],
               ["grid-d2.0-L1.0-sphere", "indent-3d"]],
-    "h_fine_mm": [0.2, 0.1, 0.05, 0.025],
+    "h_fine_mm": [0.4, 0.2, 0.1, 0.05, 0.025],
     "h_contact_per_h_fine": 10.0,
     "block_radius_mm": 150.0,
     "truncation_radii_mm": [50.0, 100.0, 150.0, 200.0],

@@ -11,6 +11,8 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
+import pandas as pd
+
 
 def check_out_dir(out: str | Path) -> Path:
     """Validate an output directory before any work: it is a directory or can be made one.
@@ -74,3 +76,17 @@ def write_files(out_dir: str | Path, files: Mapping[str, str]) -> dict[str, Path
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     return {name: out / name for name in files}
+
+
+def write_parquet(out_dir: str | Path, name: str, table: pd.DataFrame) -> Path:
+    """Write ``table`` as Parquet file ``name`` in ``out_dir`` atomically (temp + rename)."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{name}.", suffix=".tmp", dir=out)
+    os.close(fd)
+    try:
+        table.to_parquet(tmp, index=False)
+        os.replace(tmp, out / name)
+    finally:
+        Path(tmp).unlink(missing_ok=True)
+    return out / name

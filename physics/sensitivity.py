@@ -1,0 +1,230 @@
+"""Sensitivity of a device reading to the tissue parameters (BRIEF section 5).
+
+Two measures.
+
+* The finite metric of the source, :func:`finite_sensitivity`: set one parameter to 50 %
+  and to 200 % of its reference value, read the device at each, and report the mean of
+  the absolute relative changes of the reading, in %. The signed changes are kept too.
+  Poisson's ratio cannot double (``nu < 0.5``): for ``nu`` the factor scales the distance
+  to the incompressible limit instead, ``nu' = 0.5 - (0.5 - nu) / factor`` (``nu`` 0.4 ->
+  0.3 at "50 %", 0.45 at "200 %"), which is monotone in the factor and stays admissible.
+  Every other parameter (moduli, ``eps0``, ``E_f``) is scaled as it is.
+
+* The local sensitivity ``d ln R / d ln p`` by direct differentiation of the converged
+  equilibrium, :func:`indentation_local_sensitivities`. At the reading the residual
+  ``R(u, d; p) = 0`` holds with the total force ``F(u, d) = 3.93 N``. With the tangent
+  ``K`` factorised once at that state, each parameter costs one back-substitution
+  ``u_p = -K^-1 dR/dln p`` and the descent costs one more, ``u_d = -K^-1 dR/dd``.
+  Holding the total force moves the rigid descent by ``dd/dln p = -F_u u_p / (F_u u_d +
+  F_d)``, and the reading (indenter force ``G``) changes by ``dG/dln p = G_u u_p + (G_u
+  u_d + G_d) dd/dln p``. ``dR/dln p`` at fixed ``u`` is a central difference of the
+  internal-force vector over ``ln p +- 1e-4`` (no solve: the residual is evaluated at the
+  converged displacement; it is linear in the moduli, so exact for ``E``, and smooth in
+  ``nu``, ``eps0`` and ``E_f``). The contact is linearised with its active set and
+  pressures at the converged state and a penalty :data:`HARD_CONTACT_FACTOR` times the
+  solve's, i.e. in the limit of hard contact (the penalty is a numerical device, not part
+  of the tissue; its own compliance would bias the derivative).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from designspace.tissue import TISSUE_PARAMETERS, TissueStack
+
+FINITE_FACTORS: tuple[float, float] = (0.5, 2.0)
+"""The source's perturbation factors: 50 % and 200 % of the reference value."""
+
+NU_LIMIT = 0.5
+
+HARD_CONTACT_FACTOR = 1e3
+"""The sensitivity tangent's penalty, relative to the solve's: the derivative of the
+frictionless contact problem itself, not of its penalty regularisation (measured: the
+solve's own penalty gave d ln R / d ln E_skin 2.9 % below a finite difference of full
+solves)."""
+
+
+def check_parameter(tissue: TissueStack, name: str) -> float:
+    """The reference value of ``name`` in ``tissue``; a clear error where it does not apply.
+
+    Raises:
+        ValueError: an unknown name, or a parameter the stack does not have (``eps0`` or
+            ``E_f`` of a skin without fibres) or that is zero.
+    """
+    if name not in TISSUE_PARAMETERS:
+        raise ValueError(f"parameter = {name!r}; allowed: {', '.join(TISSUE_PARAMETERS)}")
+    value = tissue.get(name)
+    if value is None:
+        raise ValueError(f"parameter {name!r} is not set in this tissue (skin without fibres); "
+                         f"allowed here: {', '.join(applicable_parameters(tissue))}")
+    if not float(value) > 0:
+        raise ValueError(f"parameter {name!r} = {value!r}: a relative sensitivity needs a "
+                         f"value > 0")
+    return float(value)
+
+
+def applicable_parameters(tissue: TissueStack) -> tuple[str, ...]:
+    """The tissue parameters that are set and positive in ``tissue``."""
+    out = []
+    for name in TISSUE_PARAMETERS:
+        value = tissue.get(name)
+        if value is not None and float(value) > 0:
+            out.append(name)
+    return tuple(out)
+
+
+def perturbed_value(name: str, value: float, factor: float) -> float:
+    """The value of parameter ``name`` at the finite metric's ``factor`` (module docstring)."""
+    if not factor > 0:
+        raise ValueError(f"factor = {factor!r}; must be > 0")
+    if name.endswith(".nu"):
+        return NU_LIMIT - (NU_LIMIT - value) / factor
+    return value * factor
+
+
+@dataclass(frozen=True)
+class FiniteSensitivity:
+    """The finite 50 %/200 % sensitivity of one reading to one parameter.
+
+    Attributes:
+        parameter: dotted tissue parameter, e.g. ``skin.E_MPa``.
+        reference_value: its reference value (in the parameter's unit).
+        reference_reading: the reading at the reference (N or mm).
+        factors: the perturbation factors (0.5, 2.0).
+        values: the perturbed parameter values.
+        readings: the readings at them.
+        changes_pct: signed relative change of the reading at each factor, %.
+        sensitivity_pct: mean of the absolute relative changes, % (the source's metric).
+    """
+
+    parameter: str
+    reference_value: float
+    reference_reading: float
+    factors: tuple[float, ...]
+    values: tuple[float, ...]
+    readings: tuple[float, ...]
+    changes_pct: tuple[float, ...]
+    sensitivity_pct: float
+
+    def row(self) -> dict[str, Any]:
+        """One flat table row (units in the reading's columns are the caller's)."""
+        out: dict[str, Any] = {"parameter": self.parameter,
+                               "reference_value": self.reference_value,
+                               "reference_reading": self.reference_reading,
+                               "sensitivity_pct": self.sensitivity_pct}
+        for f, v, r, c in zip(self.factors, self.values, self.readings, self.changes_pct):
+            tag = f"{100 * f:.0f}pct"
+            out[f"value_{tag}"] = v
+            out[f"reading_{tag}"] = r
+            out[f"change_{tag}_pct"] = c
+        return out
+
+
+def finite_from_readings(name: str, reference_value: float, reference_reading: float,
+                         values: Sequence[float], readings: Sequence[float],
+                         factors: Sequence[float] = FINITE_FACTORS) -> FiniteSensitivity:
+    """Assemble the metric from readings already computed (e.g. in parallel or cached)."""
+    if not (math.isfinite(reference_reading) and reference_reading != 0):
+        raise ValueError(f"reference reading = {reference_reading!r}: must be finite, non-zero")
+    changes = tuple(100.0 * (r - reference_reading) / reference_reading for r in readings)
+    return FiniteSensitivity(name, reference_value, reference_reading, tuple(factors),
+                             tuple(values), tuple(readings), changes,
+                             float(np.mean(np.abs(changes))))
+
+
+def finite_sensitivity(reading: Callable[[TissueStack], float], tissue: TissueStack, name: str,
+                       reference_reading: float | None = None,
+                       factors: Sequence[float] = FINITE_FACTORS) -> FiniteSensitivity:
+    """The finite metric of ``reading`` (tissue -> reading) for parameter ``name``.
+
+    Args:
+        reading: a device model's reading of a tissue stack (same thicknesses).
+        tissue: the reference stack.
+        name: dotted parameter (``designspace.tissue.TISSUE_PARAMETERS``).
+        reference_reading: the reading at ``tissue`` if already known.
+        factors: perturbation factors.
+    """
+    ref_value = check_parameter(tissue, name)
+    base = reading(tissue) if reference_reading is None else reference_reading
+    values = [perturbed_value(name, ref_value, f) for f in factors]
+    readings = [reading(tissue.with_parameter(name, v)) for v in values]
+    return finite_from_readings(name, ref_value, base, values, readings, factors)
+
+
+# ------------------------------------------------------------------- local (indentation)
+@dataclass(frozen=True)
+class LocalSensitivity:
+    """``d ln R / d ln p`` of the indentation reading at fixed total force.
+
+    Attributes:
+        parameter: dotted tissue parameter.
+        elasticity: ``d ln R / d ln p`` (-).
+        descent_elasticity: ``d d / d ln p`` of the rigid descent holding the total force, mm.
+    """
+
+    parameter: str
+    elasticity: float
+    descent_elasticity_mm: float
+
+
+def indentation_local_sensitivities(model: Any, names: Sequence[str],
+                                    rel_step: float = 1e-4) -> list[LocalSensitivity]:
+    """Local sensitivities of an :class:`~physics.indentation.AxisymIndentationModel` that
+    has just solved to its target total force (module docstring).
+
+    One factorisation of the tangent at the converged state, then one back-substitution
+    for the descent and one per parameter.
+
+    Raises:
+        ValueError: the model has not been solved, or a parameter does not apply.
+    """
+    if getattr(model, "u", None) is None or getattr(model, "converged_lam", None) is None:
+        raise ValueError("solve the model before asking for local sensitivities")
+    tissue: TissueStack = model.tissue
+    refs = {name: check_parameter(tissue, name) for name in names}
+    u, d, free = model.u, model.descent_mm, model.free
+    contact = model.contact
+    saved = contact.lam, contact.eps
+    gap_fn = model._gap_fn(d)
+    contact.lam = model.converged_lam
+    gap = contact.evaluate(u, gap_fn, False).gap
+    # The hard-contact limit: a stiffer penalty with the multipliers shifted so that the
+    # converged pressures are unchanged (lam' - eps' g = lam - eps g).
+    stiff = contact.eps * HARD_CONTACT_FACTOR
+    contact.lam = model.converged_lam + (stiff - contact.eps) * gap
+    contact.eps = stiff
+    try:
+        K, _ = model.kernel.tangent(u)
+        state = contact.evaluate(u, gap_fn, True)
+        assert state.tangent is not None
+        solve = model._linear.factorise((K + state.tangent)[free][:, free])
+        sensing = model.profile.label_mask(state.segment, model._sensing)
+        reading = float(-state.force[sensing, 1].sum())
+
+        def forces(du: np.ndarray, dd: float) -> tuple[float, float]:
+            dfz = -contact.force_variation(u, du, dd, gap_fn, axis=1)[:, 1]
+            return float(dfz.sum()), float(dfz[sensing].sum())
+
+        dR_dd, _ = contact.descent_derivative(u, gap_fn, axis=1)
+        u_d = np.zeros_like(u)
+        u_d[free] = -solve(dR_dd[free])
+        total_d, ind_d = forces(u_d, 1.0)
+        out = []
+        for name in names:
+            p = refs[name]
+            r_hi = model.material_kernel(tissue.with_parameter(name, p * math.exp(rel_step)))
+            r_lo = model.material_kernel(tissue.with_parameter(name, p * math.exp(-rel_step)))
+            dR = (r_hi.residual(u) - r_lo.residual(u)) / (2.0 * rel_step)
+            u_p = np.zeros_like(u)
+            u_p[free] = -solve(dR[free])
+            total_p, ind_p = forces(u_p, 0.0)
+            dd = -total_p / total_d
+            out.append(LocalSensitivity(name, (ind_p + ind_d * dd) / reading, dd))
+        return out
+    finally:
+        contact.lam, contact.eps = saved

@@ -1,0 +1,108 @@
+"""On-disk cache of device readings, keyed by what determines them.
+
+A key is the content hash (``designspace.serial.content_hash``: labels stripped, keys
+sorted) of the design, the tissue stack with its thicknesses applied, the solver
+settings, the model kind, and a fingerprint of the physics and meshing sources, so a
+changed solver never serves an old number. Each entry is one small JSON file written
+atomically (temporary file, then ``os.replace``): a study killed at any moment leaves
+only whole entries, and a rerun or a resumed study computes nothing it already has.
+Failed solves are stored too (with their reason): they are deterministic, and a study
+must not spend its budget failing the same way twice.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import os
+import tempfile
+from functools import lru_cache
+from pathlib import Path
+from typing import Any
+
+from designspace.serial import content_hash
+
+SOURCE_DIRS = ("physics", "meshing")
+"""Packages whose sources decide a reading (their hash enters every key)."""
+
+
+@lru_cache(maxsize=1)
+def code_fingerprint() -> str:
+    """Hash (12 hex digits) of every ``.py`` file under :data:`SOURCE_DIRS`."""
+    root = Path(__file__).resolve().parent.parent
+    h = hashlib.sha256()
+    for d in SOURCE_DIRS:
+        for path in sorted((root / d).glob("*.py")):
+            if path.name.startswith("bench_"):
+                continue  # benchmarks do not change results
+            h.update(path.name.encode())
+            h.update(path.read_bytes())
+    return h.hexdigest()[:12]
+
+
+def settings_dict(settings: Any) -> dict[str, Any]:
+    """Plain dict of a (nested) settings dataclass, for hashing and for result files."""
+    if dataclasses.is_dataclass(settings) and not isinstance(settings, type):
+        return dataclasses.asdict(settings)
+    if isinstance(settings, dict):
+        return dict(settings)
+    raise TypeError(f"settings must be a dataclass or a dict, not {type(settings).__name__}")
+
+
+def reading_key(model_kind: str, design: Any, tissue: Any, settings: Any) -> str:
+    """Cache key of one reading (see the module docstring)."""
+    return content_hash({"model": model_kind, "code": code_fingerprint()}, design, tissue,
+                        settings_dict(settings))
+
+
+class ResultCache:
+    """A directory of JSON entries ``<key[:2]>/<key>.json``.
+
+    Args:
+        root: the cache directory (created on first write). ``None``: a cache that
+            remembers nothing (every lookup misses).
+    """
+
+    def __init__(self, root: str | Path | None) -> None:
+        self.root = Path(root) if root is not None else None
+        self.hits = 0
+        self.misses = 0
+
+    def _path(self, key: str) -> Path:
+        assert self.root is not None
+        return self.root / key[:2] / f"{key}.json"
+
+    def get(self, key: str) -> dict[str, Any] | None:
+        """The stored entry, or None (a torn or unreadable file counts as missing)."""
+        if self.root is None:
+            self.misses += 1
+            return None
+        path = self._path(key)
+        try:
+            entry = json.loads(path.read_text(encoding="utf-8"))
+        except (OSError, ValueError):
+            self.misses += 1
+            return None
+        self.hits += 1
+        return entry if isinstance(entry, dict) else None
+
+    def put(self, key: str, entry: dict[str, Any]) -> None:
+        """Store ``entry`` (JSON-able) atomically under ``key``."""
+        if self.root is None:
+            return
+        path = self._path(key)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=f".{key}.", suffix=".tmp", dir=path.parent)
+        try:
+            with os.fdopen(fd, "w", encoding="utf-8") as fh:
+                json.dump(entry, fh, allow_nan=True, sort_keys=True)
+            os.replace(tmp, path)
+        except BaseException:
+            Path(tmp).unlink(missing_ok=True)
+            raise
+
+    def __len__(self) -> int:
+        if self.root is None or not self.root.is_dir():
+            return 0
+        return sum(1 for _ in self.root.glob("*/*.json"))

@@ -1,0 +1,234 @@
+"""The published indenter design study (BRIEF sections 2 and 5): which tip reads what.
+
+For every geometry of the grid preset, at rest, on the 3D fibre-reinforced indentation
+fit (``indent-3d``) by default: the reading (indenter force at 3.93 N total), the finite
+50 %/200 % sensitivity to E_skin, E_adipose, E_muscle and the toe strain eps0, the ratio of
+the skin sensitivity to each of the others, and the same with skin and with adipose at
+50 % and 200 % of their nominal thickness.
+
+Each (design, thickness) pair is one mesh group of ``1 + 2 x len(parameters)`` readings
+(``studies.engine``): one mesh, the perturbations warm-started from the reference, every
+reading cached on disk, groups spread over worker processes.
+
+Run ``tissuebench study design-grid [--config FILE.toml] [--out DIR] [--workers K]`` or
+call :func:`main` with a config dict. Writes ``readings.csv`` (one row per solve),
+``sensitivities.csv`` and ``.parquet`` (one row per design, scenario and parameter),
+``summary.csv`` / ``.parquet`` (one row per design and scenario, wide) and ``summary.md``.
+The curved-forearm model is not available yet in this study (``model`` accepts only
+``axisym``).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from designspace import presets
+from designspace.indenter import IndenterDesign
+from designspace.scenario import NOMINAL, ThicknessScenario
+from physics.indentation import IndentationSettings, replace_settings
+from physics.sensitivity import FINITE_FACTORS, check_parameter, perturbed_value
+from studies.engine import MeshGroup, Variant, default_workers, evaluate_groups
+from studies.outputs import check_out_dir, json_text, write_files, write_parquet
+
+PARAMETER_LABELS = {"skin.E_MPa": "E_skin", "adipose.E_MPa": "E_adipose",
+                    "muscle.E_MPa": "E_muscle", "skin.eps0": "eps0",
+                    "skin.nu": "nu_skin", "adipose.nu": "nu_adipose", "muscle.nu": "nu_muscle",
+                    "skin.E_f_MPa": "E_f"}
+
+DEFAULT_CONFIG: dict[str, Any] = {
+    "designs": "grid",  # "grid" (the 36 presets) or a list of device preset names
+    "tissue": "indent-3d",
+    "parameters": ["skin.E_MPa", "adipose.E_MPa", "muscle.E_MPa", "skin.eps0"],
+    "factors": list(FINITE_FACTORS),
+    "thickness": [["skin", 0.5], ["skin", 2.0], ["adipose", 0.5], ["adipose", 2.0]],
+    "model": "axisym",
+    "mesh": {},  # AxisymMeshSizes overrides, e.g. {"h_fine_mm": 0.4}
+    "workers": None,  # None: one per core
+    "cache_dir": "tissuebench-out/cache",
+    "output_dir": "tissuebench-out/design-grid",
+    "verbose": True,
+}
+"""The full study. Every key may be overridden."""
+
+
+def validate_config(config: dict[str, Any] | None) -> dict[str, Any]:
+    """Defaults updated by ``config``, every name and number checked before any solve.
+
+    Raises:
+        ValueError: naming the key, the value and what is allowed.
+    """
+    cfg = dict(DEFAULT_CONFIG)
+    for key, value in (config or {}).items():
+        if key not in DEFAULT_CONFIG:
+            raise ValueError(f"unknown config key {key!r}; allowed: {', '.join(DEFAULT_CONFIG)}")
+        cfg[key] = value
+    names = list(presets.GRID_NAMES) if cfg["designs"] == "grid" else list(cfg["designs"])
+    if not names:
+        raise ValueError("designs = []: give at least one device preset")
+    for n in names:
+        if not isinstance(presets.DEVICES.get(n), IndenterDesign):
+            raise ValueError(f"designs: {n!r} is not an indenter preset; allowed: 'grid' or "
+                             f"names like {presets.GRID_NAMES[0]!r}")
+    cfg["designs"] = names
+    tissue = presets.tissue(cfg["tissue"])
+    for p in cfg["parameters"]:
+        check_parameter(tissue, p)
+    for f in cfg["factors"]:
+        if not (isinstance(f, (int, float)) and 0 < f < 100 and f != 1):
+            raise ValueError(f"factors: {f!r}; allowed: numbers in (0, 100) other than 1")
+    for item in cfg["thickness"]:
+        layer, scale = item
+        if layer not in ("skin", "adipose", "muscle"):
+            raise ValueError(f"thickness: layer {layer!r}; allowed: skin, adipose, muscle")
+        thickness_scenario(layer, float(scale))  # validates the range
+    if cfg["model"] != "axisym":
+        raise ValueError(f"model = {cfg['model']!r}; allowed: 'axisym' (the curved-forearm "
+                         f"indentation model is not in this study yet)")
+    replace_settings(IndentationSettings(), **{f"mesh__{k}": v for k, v in cfg["mesh"].items()})
+    if cfg["workers"] is not None and not (isinstance(cfg["workers"], int) and cfg["workers"] >= 1):
+        raise ValueError(f"workers = {cfg['workers']!r}; allowed: an integer >= 1 or None")
+    return cfg
+
+
+def thickness_scenario(layer: str, scale: float) -> ThicknessScenario:
+    """One layer's thickness scaled by ``scale``, named e.g. ``skin50``."""
+    kwargs: dict[str, Any] = {f"{layer}_scale": scale, "name": f"{layer}{100 * scale:.0f}"}
+    return ThicknessScenario(**kwargs)
+
+
+def scenarios(cfg: dict[str, Any]) -> list[ThicknessScenario]:
+    """Nominal, then one scenario per (layer, scale) of the config."""
+    out = [NOMINAL]
+    for layer, scale in cfg["thickness"]:
+        out.append(thickness_scenario(layer, float(scale)))
+    return out
+
+
+def build_groups(cfg: dict[str, Any]) -> list[MeshGroup]:
+    """One mesh group per (design, thickness scenario)."""
+    base = presets.tissue(cfg["tissue"])
+    groups = []
+    for name in cfg["designs"]:
+        design = presets.device(name)
+        for sc in scenarios(cfg):
+            ref = sc.apply(base)
+            variants = []
+            for p in cfg["parameters"]:
+                v0 = check_parameter(ref, p)
+                for f in cfg["factors"]:
+                    value = perturbed_value(p, v0, f)
+                    variants.append(Variant(ref.with_parameter(p, value),
+                                            {"parameter": p, "factor": float(f),
+                                             "value": value}))
+            groups.append(MeshGroup(design, ref, tuple(variants),
+                                    {"design": name, "scenario": sc.name}))
+    return groups
+
+
+def sensitivity_table(readings: pd.DataFrame) -> pd.DataFrame:
+    """One row per (design, scenario, parameter): the finite metric and its parts."""
+    rows = []
+    for (design, scenario), g in readings.groupby(["design", "scenario"], sort=False):
+        ref = g[g.variant == "reference"].iloc[0]
+        r0 = float(ref.indenter_force_N) if ref.status == "ok" else math.nan
+        for p, gp in g[g.variant == "perturbed"].groupby("parameter", sort=False):
+            changes = 100.0 * (gp.indenter_force_N.to_numpy() - r0) / r0
+            ok = bool((gp.status == "ok").all()) and math.isfinite(r0)
+            row: dict[str, Any] = {
+                "design": design, "scenario": scenario, "parameter": p,
+                "parameter_label": PARAMETER_LABELS.get(p, p),
+                "reading_N": r0,
+                "sensitivity_pct": float(np.mean(np.abs(changes))) if ok else math.nan,
+                "status": "ok" if ok else "failed",
+            }
+            for f, c, v in zip(gp.factor, changes, gp.value):
+                row[f"change_{100 * f:.0f}pct_pct"] = float(c)
+            rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def summary_table(sens: pd.DataFrame) -> pd.DataFrame:
+    """Wide: one row per (design, scenario) with each parameter's sensitivity and the
+    ratios of the skin sensitivity to each other parameter's."""
+    wide = sens.pivot_table(index=["design", "scenario"], columns="parameter_label",
+                            values="sensitivity_pct", sort=False)
+    wide.columns = [f"S_{c}_pct" for c in wide.columns]
+    out = wide.reset_index()
+    reading = sens.groupby(["design", "scenario"], sort=False).reading_N.first().reset_index()
+    out = reading.merge(out, on=["design", "scenario"])
+    if "S_E_skin_pct" in out:
+        for c in [c for c in out.columns if c.startswith("S_") and c != "S_E_skin_pct"]:
+            label = c[2:-4]
+            out[f"skin_over_{label}"] = out["S_E_skin_pct"] / out[c]
+    return out
+
+
+def markdown_summary(summary: pd.DataFrame, cfg: dict[str, Any]) -> str:
+    """A short account of what the numbers say."""
+    lines = [f"# Design grid on `{cfg['tissue']}`", "",
+             f"{summary.design.nunique()} designs x {summary.scenario.nunique()} thickness "
+             f"scenarios; finite sensitivity = mean |relative change| of the reading at "
+             f"{', '.join(f'{100 * f:.0f} %' for f in cfg['factors'])} of each parameter.", ""]
+    nom = summary[summary.scenario == "nominal"]
+    if len(nom) and "S_E_skin_pct" in nom:
+        best = nom.sort_values("S_E_skin_pct", ascending=False).iloc[0]
+        lines.append(f"- Most skin-sensitive at nominal thickness: **{best.design}** "
+                     f"(S_E_skin {best.S_E_skin_pct:.1f} %, reading {best.reading_N:.3f} N).")
+        if "skin_over_E_adipose" in nom:
+            sel = nom.sort_values("skin_over_E_adipose", ascending=False).iloc[0]
+            lines.append(f"- Most selective for skin over adipose: **{sel.design}** (ratio "
+                         f"{sel.skin_over_E_adipose:.2f}).")
+        if "S_E_adipose_pct" in nom:
+            deep = nom.sort_values("S_E_adipose_pct", ascending=False).iloc[0]
+            lines.append(f"- Most adipose-sensitive: **{deep.design}** (S_E_adipose "
+                         f"{deep.S_E_adipose_pct:.1f} %).")
+    if "S_E_skin_pct" in summary:
+        spread = summary.groupby("design").S_E_skin_pct.agg(["min", "max"])
+        worst = (spread["max"] - spread["min"]).sort_values(ascending=False)
+        if len(worst):
+            lines.append(f"- Thickness moves S_E_skin most for **{worst.index[0]}** "
+                         f"({spread.loc[worst.index[0], 'min']:.1f}-"
+                         f"{spread.loc[worst.index[0], 'max']:.1f} %) and least for "
+                         f"**{worst.index[-1]}**.")
+    lines += ["", "Tables: `summary.csv` (wide), `sensitivities.csv` (long), `readings.csv` "
+              "(every solve, with Newton iterations and cache status).", ""]
+    return "\n".join(lines)
+
+
+def main(config: dict[str, Any] | None = None) -> pd.DataFrame:
+    """Run the study (cached readings are reused); returns the summary table."""
+    cfg = validate_config(config)
+    out_dir = check_out_dir(cfg["output_dir"])
+    say: Callable[[str], None] = ((lambda t: print(t, flush=True)) if cfg["verbose"]
+                                  else (lambda _: None))
+    settings = replace_settings(IndentationSettings(),
+                                **{f"mesh__{k}": v for k, v in cfg["mesh"].items()})
+    groups = build_groups(cfg)
+    workers = cfg["workers"] or default_workers()
+    say(f"design grid: {len(groups)} mesh groups x {1 + len(groups[0].variants)} readings, "
+        f"{workers} worker(s), cache {cfg['cache_dir']}")
+    t0 = time.perf_counter()
+    readings = evaluate_groups(groups, settings, cfg["cache_dir"], workers=workers, say=say)
+    sens = sensitivity_table(readings)
+    summary = summary_table(sens)
+    files = {
+        "readings.csv": readings.to_csv(index=False),
+        "sensitivities.csv": sens.to_csv(index=False),
+        "summary.csv": summary.to_csv(index=False),
+        "summary.md": markdown_summary(summary, cfg),
+        "config.json": json_text({k: v for k, v in cfg.items() if k != "verbose"}),
+    }
+    written = write_files(out_dir, files)
+    write_parquet(out_dir, "sensitivities.parquet", sens)
+    write_parquet(out_dir, "summary.parquet", summary)
+    failed = int((readings.status != "ok").sum())
+    say(f"{len(readings)} readings ({int((~readings.cached).sum())} computed, {failed} failed) "
+        f"in {time.perf_counter() - t0:.1f} s; tables in {Path(written['summary.csv']).parent}")
+    return summary

@@ -1,0 +1,202 @@
+"""Evaluate many readings efficiently: one mesh per thickness scenario, warm starts, an
+on-disk cache and worker processes.
+
+The unit of work is a :class:`MeshGroup`: one design on one set of layer thicknesses,
+with a list of material variants (the reference first, then e.g. the 50 %/200 %
+perturbations). A group builds its mesh, bases and sparsity pattern once, solves the
+reference from zero, and starts every variant from the reference's converged state
+(:meth:`physics.indentation.AxisymIndentationModel.solve_warm`). Each reading is looked
+up in, and written to, a :class:`studies.cache.ResultCache` as soon as it exists, so a
+killed study loses at most the solve in progress.
+
+Groups run in worker processes (``spawn``: each has its own gmsh session and MKL; gmsh
+is process-global, so never threads). Progress is one line per finished group.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+import time
+from collections.abc import Callable, Sequence
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass, field
+import multiprocessing
+from pathlib import Path
+from typing import Any
+
+import pandas as pd
+
+from designspace.indenter import IndenterDesign
+from designspace.tissue import TissueStack
+from studies.cache import ResultCache, reading_key, settings_dict
+
+INDENTATION = "indentation-axisym"
+MODEL_KINDS = (INDENTATION,)
+
+
+@dataclass(frozen=True)
+class Variant:
+    """One material state to read on a group's mesh.
+
+    Attributes:
+        tissue: the tissue stack (same thicknesses as the group's reference).
+        labels: columns copied into the result row (scenario, parameter, factor...).
+    """
+
+    tissue: TissueStack
+    labels: dict[str, Any] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class MeshGroup:
+    """A design on one set of thicknesses with the material variants to read.
+
+    Attributes:
+        design: the device design.
+        reference: the reference tissue (its thicknesses set the mesh); read first.
+        variants: further material states on the same mesh.
+        labels: columns copied into every row of the group.
+        model: model kind (:data:`MODEL_KINDS`).
+    """
+
+    design: Any
+    reference: TissueStack
+    variants: tuple[Variant, ...] = ()
+    labels: dict[str, Any] = field(default_factory=dict)
+    model: str = INDENTATION
+
+    def __post_init__(self) -> None:
+        if self.model not in MODEL_KINDS:
+            raise ValueError(f"model = {self.model!r}; allowed: {', '.join(MODEL_KINDS)}")
+        if self.model == INDENTATION and not isinstance(self.design, IndenterDesign):
+            raise ValueError(f"model {self.model!r} needs an indenter design, got "
+                             f"{type(self.design).__name__}")
+        ref_t = [layer.thickness_mm for _, layer in self.reference.layers()]
+        for v in self.variants:
+            if [layer.thickness_mm for _, layer in v.tissue.layers()] != ref_t:
+                raise ValueError("every variant of a mesh group must keep the reference "
+                                 "thicknesses (one mesh per thickness scenario)")
+
+    def tissues(self) -> list[tuple[TissueStack, dict[str, Any]]]:
+        """(tissue, row labels) of the reference, then of each variant."""
+        out = [(self.reference, {**self.labels, "variant": "reference"})]
+        out += [(v.tissue, {**self.labels, "variant": "perturbed", **v.labels})
+                for v in self.variants]
+        return out
+
+
+_FAILED = {"indenter_force_N": float("nan"), "total_force_N": float("nan"),
+           "plate_force_N": float("nan"), "descent_mm": float("nan")}
+
+
+def _entry_from_result(result: Any) -> dict[str, Any]:
+    st = result.stats
+    return {"status": "ok", "reason": "", "indenter_force_N": result.indenter_force_N,
+            "total_force_N": result.total_force_N, "plate_force_N": result.plate_force_N,
+            "descent_mm": result.descent_mm, "dofs": int(st["dofs"]),
+            "newton_iterations": int(st["newton_iterations"]), "wall_s": st["wall_s"],
+            "warm_start": bool(st.get("warm_start", 0.0)),
+            "max_log_strain_skin": float(result.layers.set_index("layer")
+                                         .loc["skin", "max_log_strain"])}
+
+
+def run_group(group: MeshGroup, settings: Any, cache_root: str | None) -> list[dict[str, Any]]:
+    """Read every tissue of ``group`` (cached ones are not recomputed); one row each."""
+    from meshing.session import MeshingError
+    from physics.errors import SolverDivergence
+    from physics.indentation import AxisymIndentationModel
+    from physics.newton import NewtonFailure
+
+    cache = ResultCache(cache_root)
+    rows: list[dict[str, Any]] = []
+    model: AxisymIndentationModel | None = None
+    ref_state: tuple[Any, Any, float] | None = None
+    for k, (tissue, labels) in enumerate(group.tissues()):
+        key = reading_key(group.model, group.design, tissue, settings)
+        entry = cache.get(key)
+        cached = entry is not None
+        if entry is None:
+            t0 = time.perf_counter()
+            try:
+                if model is None:
+                    model = AxisymIndentationModel(group.design, group.reference, settings)
+                if ref_state is None and k > 0:  # reference was cached: re-solve it once
+                    model.with_tissue(group.reference).solve()
+                    ref_state = (model.u, model.converged_lam, model.descent_mm)
+                model.with_tissue(tissue)
+                if ref_state is not None:
+                    model.u, model.converged_lam, model.descent_mm = ref_state
+                    result = model.solve_warm()
+                else:
+                    result = model.solve()
+                if k == 0:
+                    ref_state = (model.u, model.converged_lam, model.descent_mm)
+                entry = _entry_from_result(result)
+            except (SolverDivergence, NewtonFailure, MeshingError, ValueError) as exc:
+                entry = {"status": "failed", "reason": f"{type(exc).__name__}: {exc}",
+                         **_FAILED, "wall_s": time.perf_counter() - t0}
+                if model is None:  # the mesh itself failed: every variant fails alike
+                    entry["reason"] = f"mesh: {entry['reason']}"
+            cache.put(key, entry)
+        rows.append({**labels, **entry, "cached": cached, "key": key})
+    return rows
+
+
+def _progress_line(done: int, total: int, group: MeshGroup, rows: list[dict[str, Any]],
+                   t0: float) -> str:
+    computed = sum(not r["cached"] for r in rows)
+    failed = sum(r["status"] != "ok" for r in rows)
+    tag = " ".join(f"{k}={v}" for k, v in group.labels.items())
+    return (f"[{done}/{total}] {tag}: {len(rows)} readings ({computed} computed, "
+            f"{len(rows) - computed} cached, {failed} failed), {time.perf_counter() - t0:.1f} s")
+
+
+def flush_say(text: str) -> None:
+    """Print a progress line immediately (also when stdout is a pipe)."""
+    print(text, flush=True)
+    sys.stdout.flush()
+
+
+def evaluate_groups(groups: Sequence[MeshGroup], settings: Any, cache_root: str | Path | None,
+                    workers: int = 1, say: Callable[[str], None] | None = None
+                    ) -> pd.DataFrame:
+    """Run every group (in ``workers`` processes when > 1) and return one row per reading.
+
+    Rows keep the group's and variant's labels plus ``status, reason, indenter_force_N,
+    total_force_N, plate_force_N, descent_mm, dofs, newton_iterations, wall_s,
+    warm_start, cached, key``. Failed readings are rows with ``status == "failed"``.
+    """
+    if workers < 1:
+        raise ValueError(f"workers = {workers}; must be >= 1")
+    root = str(cache_root) if cache_root is not None else None
+    emit: Callable[[str], None] = say if say is not None else flush_say
+    settings_dict(settings)  # fail early on a settings object we cannot hash
+    out: list[list[dict[str, Any]]] = [[] for _ in groups]
+    t0 = time.perf_counter()
+    total = len(groups)
+    if workers == 1 or total <= 1:
+        for i, g in enumerate(groups):
+            out[i] = run_group(g, settings, root)
+            emit(_progress_line(i + 1, total, g, out[i], t0))
+    else:
+        env = {"OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "OMP_NUM_THREADS": "1"}
+        for k, v in env.items():
+            os.environ.setdefault(k, v)
+        ctx = multiprocessing.get_context("spawn")
+        with ProcessPoolExecutor(max_workers=min(workers, total), mp_context=ctx) as pool:
+            futures = {pool.submit(run_group, g, settings, root): i for i, g in enumerate(groups)}
+            for done, fut in enumerate(as_completed(futures), start=1):
+                i = futures[fut]
+                out[i] = fut.result()
+                emit(_progress_line(done, total, groups[i], out[i], t0))
+    rows = [r for group_rows in out for r in group_rows]
+    return pd.DataFrame(rows)
+
+
+def default_workers() -> int:
+    """One worker per available core (the machine's affinity), at least 1."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # pragma: no cover - not Linux
+        return max(1, os.cpu_count() or 1)
