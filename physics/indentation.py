@@ -29,7 +29,7 @@ from skfem import CellBasis, ElementTriP2, ElementVector, FacetBasis
 
 from designspace.errors import check_range
 from designspace.indenter import IndenterDesign
-from designspace.tissue import TissueStack
+from designspace.tissue import TISSUE_PARAMETERS, TissueStack
 from meshing.axisym import AxisymMeshSizes, build_axisym_mesh
 from meshing.profile import PIN_LABELS, PLATE_LABELS, ROD_LABELS, Profile, indenter_profile
 from meshing.tagged import AXIS, BOTTOM, LAYERS, SURFACE, TaggedMesh
@@ -412,48 +412,99 @@ class AxisymIndentationModel:
             layers=layers, stats=result_stats,
         )
 
-    def solve_warm(self, max_updates: int = 8) -> IndentationResult:
+    def solve_warm(self, start: TissueStack | None = None, max_updates: int = 8,
+                   max_depth: int = 3) -> IndentationResult:
         """The reading of the current materials, started from the last converged reading.
 
         For material perturbations on one mesh (sensitivities, calibration): Newton
         re-equilibrates the last reading's displacement and contact pressures at its
         descent under the new materials, then Newton on the descent (the slope
         ``dF/dd`` from the rate problem on the factorised tangent) brings the total force
-        back to the target. The problem is path-independent, so this reaches the same
-        state as :meth:`solve` from zero (the tests check it). The curve holds only these
-        few points. Falls back to :meth:`solve` when there is no earlier reading or the
-        warm path fails.
+        back to the target. When the jump in materials is too large for Newton (halving
+        a modulus at the same descent can leave no admissible step), and ``start`` (the
+        materials of the last reading) is given, the materials are moved there in
+        stages, each parameter geometrically (``p0^(1-s) p1^s``), bisecting a failed
+        stage up to ``max_depth`` times. The problem is path-independent, so this reaches
+        the state :meth:`solve` reaches from zero (the tests check it). The curve holds
+        only the final Newton-on-descent points. Falls back to :meth:`solve` when there is
+        no earlier reading or the warm path fails.
         """
-        s = self.settings
         if getattr(self, "u", None) is None or getattr(self, "converged_lam", None) is None:
             return self.solve()
         t_start = time.perf_counter()
         stats = NewtonStats(linear=self._linear)
-        target = s.total_force_N
-        u, d = self.u, self.descent_mm
-        self.contact.lam = self.converged_lam.copy()
-        rows: list[dict[str, float]] = []
+        target_tissue = self.tissue
+        u, lam, d = self.u, self.converged_lam.copy(), self.descent_mm
         try:
-            for _ in range(max_updates):
-                it0 = stats.iterations
-                u, state = self.equilibrium(u, d, stats)
-                rec = self._record(u, d, state, stats.iterations - it0)
-                rows.append(rec)
-                miss = target - rec["total_force_N"]
-                if abs(miss) <= s.force_rtol * target:
-                    return self._result(u, rows, rec, stats, t_start, warm=True)
-                du, _, _, _ = self.rates(u, d, stats)
-                dfz = -self.contact.force_variation(u, du, 1.0, self._gap_fn(d), axis=1)[:, 1]
-                slope = float(dfz.sum())
-                if not slope > 0:
-                    break
-                step = float(np.clip(miss / slope, -s.max_step_mm, s.max_step_mm))
-                guess = u + step * du
-                u, d = (guess if self._admissible(guess) else u), d + step
-                self.contact.lam = self.converged_lam.copy()
+            if start is not None and start != target_tissue:
+                u, lam = self._material_path(start, target_tissue, u, lam, d, stats,
+                                             max_depth)
+            result = self._warm_to_target(u, lam, d, stats, t_start, max_updates)
         except NewtonFailure:
-            pass
-        return self.solve()
+            result = None
+        finally:
+            if self.tissue is not target_tissue:
+                self.with_tissue(target_tissue)
+        return result if result is not None else self.solve()
+
+    def _material_path(self, start: TissueStack, end: TissueStack, u: np.ndarray,
+                       lam: np.ndarray, d: float, stats: NewtonStats, max_depth: int
+                       ) -> tuple[np.ndarray, np.ndarray]:
+        """Equilibria at descent ``d`` along the geometric material path start -> end."""
+        names = [n for n in TISSUE_PARAMETERS
+                 if start.get(n) != end.get(n) and start.get(n) and end.get(n)]
+
+        def at(frac: float) -> TissueStack:
+            t = end
+            for n in names:
+                a, b = float(start.get(n)), float(end.get(n))
+                t = t.with_parameter(n, a ** (1 - frac) * b ** frac)
+            return t
+
+        stages = [1.0]
+        done = 0.0
+        depth = 0
+        while stages:
+            frac = stages[0]
+            self.with_tissue(at(frac) if frac < 1.0 else end)
+            self.contact.lam = lam.copy()
+            try:
+                u, _ = self.equilibrium(u, d, stats)
+            except NewtonFailure:
+                depth += 1
+                if depth > max_depth:
+                    raise
+                stages.insert(0, 0.5 * (done + frac))
+                continue
+            lam = self.converged_lam.copy()
+            done = stages.pop(0)
+        return u, lam
+
+    def _warm_to_target(self, u: np.ndarray, lam: np.ndarray, d: float, stats: NewtonStats,
+                        t_start: float, max_updates: int) -> IndentationResult | None:
+        """Newton on the descent from an equilibrium-ish start to the target force."""
+        s = self.settings
+        target = s.total_force_N
+        self.contact.lam = lam.copy()
+        rows: list[dict[str, float]] = []
+        for _ in range(max_updates):
+            it0 = stats.iterations
+            u, state = self.equilibrium(u, d, stats)
+            rec = self._record(u, d, state, stats.iterations - it0)
+            rows.append(rec)
+            miss = target - rec["total_force_N"]
+            if abs(miss) <= s.force_rtol * target:
+                return self._result(u, rows, rec, stats, t_start, warm=True)
+            du, _, _, _ = self.rates(u, d, stats)
+            dfz = -self.contact.force_variation(u, du, 1.0, self._gap_fn(d), axis=1)[:, 1]
+            slope = float(dfz.sum())
+            if not slope > 0:
+                return None
+            step = float(np.clip(miss / slope, -s.max_step_mm, s.max_step_mm))
+            guess = u + step * du
+            u, d = (guess if self._admissible(guess) else u), d + step
+            self.contact.lam = self.converged_lam.copy()
+        return None
 
     def rates(self, u: np.ndarray, descent: float, stats: NewtonStats, reuse: bool = False
               ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:

@@ -14,6 +14,7 @@ import inspect
 import json
 import signal
 import sys
+import tomllib
 import time
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
@@ -43,9 +44,9 @@ SET_NAMES: dict[str, tuple[str, float]] = {
 """``--set layer.NAME=value``: NAME -> (Layer field, factor to internal units)."""
 
 MESH_LEVELS: dict[str, dict[str, float]] = {
-    "coarse": {"h_fine_mm": 0.2, "h_contact_mm": 0.5},
+    "coarse": {"h_fine_mm": 0.4, "h_contact_mm": 4.0},
     "default": {},
-    "fine": {"h_fine_mm": 0.025, "h_contact_mm": 0.25},
+    "fine": {"h_fine_mm": 0.05, "h_contact_mm": 0.5},
 }
 """``--mesh`` levels: changes to :class:`meshing.axisym.AxisymMeshSizes` (mm)."""
 
@@ -342,6 +343,44 @@ def cmd_presets(args: argparse.Namespace) -> int:
     return 0
 
 
+STUDIES = ("design-grid",)
+
+
+def study_config(args: argparse.Namespace) -> dict[str, Any]:
+    """The study config from ``--config`` (TOML) and the flags (flags win)."""
+    cfg: dict[str, Any] = {}
+    if args.config:
+        path = Path(args.config)
+        if not path.is_file():
+            raise UsageError(f"--config {args.config!r} is not a file")
+        try:
+            cfg.update(tomllib.loads(path.read_text(encoding="utf-8")))
+        except tomllib.TOMLDecodeError as exc:
+            raise UsageError(f"--config {args.config}: {exc}") from exc
+    flags = {"output_dir": args.out, "workers": args.workers, "cache_dir": args.cache,
+             "tissue": args.tissue}
+    cfg.update({k: v for k, v in flags.items() if v is not None})
+    if args.designs:
+        cfg["designs"] = "grid" if args.designs == "grid" else args.designs.split(",")
+    if args.mesh:
+        cfg["mesh"] = dict(MESH_LEVELS[args.mesh])
+    if args.quiet:
+        cfg["verbose"] = False
+    return cfg
+
+
+def cmd_study(args: argparse.Namespace) -> int:
+    from studies import design_grid
+
+    modules = {"design-grid": design_grid}
+    cfg = study_config(args)
+    try:
+        modules[args.name].main(cfg)
+    except ValueError as exc:
+        raise UsageError(str(exc)) from exc
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="tissuebench",
@@ -356,8 +395,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     set_help = ("set a tissue parameter, layer.NAME=value, layer in skin/adipose/muscle, NAME "
                 "in " + ", ".join(SET_NAMES) + " (eps0 may be none); repeatable")
-    mesh_help = ("mesh level: coarse (pin zone 0.2 mm, for tests), default (0.05 mm), "
-                 "fine (0.025 mm)")
+    mesh_help = ("mesh level: coarse (pin zone 0.4 mm, for tests), default (0.2 mm), "
+                 "fine (0.05 mm); all within 0.4 %% of a 0.025 mm mesh on the as-built reading")
 
     p = sub.add_parser(
         "indent", help="solve the axisymmetric indentation model of an indenter design",
@@ -401,6 +440,23 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", help="write calibration.json into this directory")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress lines on stderr")
     p.set_defaults(func=cmd_calibrate)
+
+    p = sub.add_parser(
+        "study", help="run a published design study (tables, summary) with a result cache",
+        description="Run a study script. Readings are cached on disk (--cache), so a rerun "
+        "or a resumed run computes nothing twice. A TOML --config sets any key of the "
+        "study's DEFAULT_CONFIG; the flags override it.")
+    p.add_argument("name", choices=list(STUDIES), help="the study")
+    p.add_argument("--config", help="TOML file of config keys")
+    p.add_argument("--out", help="output directory")
+    p.add_argument("--workers", type=int, help="worker processes (default: one per core)")
+    p.add_argument("--cache", help="cache directory (default tissuebench-out/cache)")
+    p.add_argument("--tissue", help="tissue preset")
+    p.add_argument("--designs", help="comma-separated device presets (design-grid: default "
+                   "'grid', the 36 published geometries)")
+    p.add_argument("--mesh", choices=list(MESH_LEVELS), help=mesh_help)
+    p.add_argument("-q", "--quiet", action="store_true", help="no progress lines")
+    p.set_defaults(func=cmd_study)
 
     p = sub.add_parser("presets", help="list preset names")
     p.add_argument("kind", nargs="?", choices=["devices", "tissues", "forearms"])

@@ -127,7 +127,7 @@ def run_group(group: MeshGroup, settings: Any, cache_root: str | None) -> list[d
                 model.with_tissue(tissue)
                 if ref_state is not None:
                     model.u, model.converged_lam, model.descent_mm = ref_state
-                    result = model.solve_warm()
+                    result = model.solve_warm(start=group.reference)
                 else:
                     result = model.solve()
                 if k == 0:

@@ -226,7 +226,7 @@ def test_indent_coarse_run_writes_result_and_curve(tmp_path: Path,
         assert key in result, key
     assert result["tissue"]["skin"]["E_MPa"] == pytest.approx(0.25)
     assert result["design"]["kind"] == "indenter"
-    assert result["settings"]["mesh"]["h_fine_mm"] == 0.2
+    assert result["settings"]["mesh"]["h_fine_mm"] == 0.4
     assert [row["layer"] for row in result["layers"]] == ["skin", "adipose", "muscle"]
     assert result["total_force_N"] == pytest.approx(
         result["plate_force_N"] + result["indenter_force_N"], rel=1e-9)

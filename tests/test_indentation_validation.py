@@ -332,7 +332,9 @@ def as_built() -> dict[str, Any]:
 @pytest.mark.fe
 def test_as_built_reaches_target_and_reads_physiologically(as_built: dict[str, Any]) -> None:
     result = as_built["result"]
-    assert result.total_force_N == pytest.approx(TARGET_TOTAL_FORCE_N, rel=2e-5)
+    # the end point's root finding stops within force_rtol of the target
+    rtol = IndentationSettings().force_rtol
+    assert result.total_force_N == pytest.approx(TARGET_TOTAL_FORCE_N, rel=1.01 * rtol)
     # indent-axisym was fitted to the rest reading 0.33 +/- 0.07 N (BRIEF section 4):
     # measured 0.328 N on this mesh, 0.327 at h_fine 0.1.
     assert 0.26 < result.indenter_force_N < 0.40

@@ -162,7 +162,7 @@ def test_axisym_refinement_where_declared(axi: TaggedMesh) -> None:
     h = longest_edge(mesh)
     r, z = _centroids(mesh)
     # gmsh's 2D edges overshoot the target size by up to ~1.4x: 1.5 h is the contract.
-    pin_edge = np.hypot(r - PIN_MM, z) <= 0.2
+    pin_edge = np.hypot(r - PIN_MM, z) <= 3 * AXI.h_fine_mm
     pin_zone = (r <= PIN_MM + AXI.fine_radius_mm) & (z >= -AXI.fine_radius_mm)
     assert pin_edge.sum() > 20 and h[pin_edge].max() <= 1.5 * AXI.h_fine_mm
     assert h[pin_zone].max() <= 1.5 * AXI.h_fine_mm
@@ -172,7 +172,8 @@ def test_axisym_refinement_where_declared(axi: TaggedMesh) -> None:
     h_skin = min(AXI.h_contact_mm, STACK.skin.thickness_mm / AXI.skin_elements)
     assert h[skin_under].max() <= 1.5 * h_skin
     far = r > 100.0
-    assert np.median(h[far]) >= 30 * AXI.h_fine_mm and np.median(h[far]) >= 2 * AXI.h_contact_mm
+    # coarse far away: bounded there by the thinnest layer (the skin), not by the zones
+    assert np.median(h[far]) >= 10 * AXI.h_fine_mm and np.median(h[far]) >= h_skin
 
 
 def test_axisym_is_deterministic(axi: TaggedMesh) -> None:

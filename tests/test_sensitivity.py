@@ -1,0 +1,95 @@
+"""Sensitivity metrics: the finite 50 %/200 % metric on analytic readings, the
+perturbation rules, and (FE) the local derivative against finite differences."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from designspace import presets
+from designspace.indenter import IndenterDesign
+from designspace.tissue import TISSUE_PARAMETERS
+from physics.indentation import AxisymIndentationModel, IndentationSettings, replace_settings
+from physics.sensitivity import (
+    applicable_parameters, check_parameter, finite_from_readings, finite_sensitivity,
+    indentation_local_sensitivities, perturbed_value,
+)
+
+FIBRES = presets.tissue("indent-3d")
+NO_FIBRES = presets.tissue("indent-axisym")
+
+
+def test_power_law_reading_gives_the_closed_form_metric() -> None:
+    # R = c E^a: R(0.5 E)/R = 0.5^a, R(2E)/R = 2^a -> metric = mean(|0.5^a - 1|, |2^a - 1|)
+    a = 0.6
+    def reading(t):  # type: ignore[no-untyped-def]
+        return 0.3 * (t.skin.E_MPa / 0.13) ** a
+    fs = finite_sensitivity(reading, FIBRES, "skin.E_MPa")
+    expected = 100 * (abs(0.5 ** a - 1) + abs(2 ** a - 1)) / 2
+    assert fs.sensitivity_pct == pytest.approx(expected, rel=1e-12)
+    assert fs.changes_pct[0] < 0 < fs.changes_pct[1]
+    assert fs.values == pytest.approx((0.065, 0.26))
+
+
+def test_a_reading_that_ignores_the_parameter_has_zero_sensitivity() -> None:
+    fs = finite_sensitivity(lambda t: 0.33, FIBRES, "muscle.E_MPa")
+    assert fs.sensitivity_pct == 0.0
+
+
+def test_poisson_ratio_is_perturbed_towards_and_away_from_incompressibility() -> None:
+    assert perturbed_value("skin.nu", 0.4, 0.5) == pytest.approx(0.3)
+    assert perturbed_value("skin.nu", 0.4, 2.0) == pytest.approx(0.45)
+    assert perturbed_value("skin.E_MPa", 0.2, 2.0) == pytest.approx(0.4)
+    # every parameter of the fibre set can be perturbed both ways into a valid stack
+    for name in TISSUE_PARAMETERS:
+        v = check_parameter(FIBRES, name)
+        for f in (0.5, 2.0):
+            FIBRES.with_parameter(name, perturbed_value(name, v, f))
+
+
+def test_parameters_that_do_not_apply_are_refused_by_name() -> None:
+    assert "skin.eps0" not in applicable_parameters(NO_FIBRES)
+    assert set(applicable_parameters(FIBRES)) == set(TISSUE_PARAMETERS)
+    with pytest.raises(ValueError, match="skin.eps0"):
+        check_parameter(NO_FIBRES, "skin.eps0")
+    with pytest.raises(ValueError, match="allowed"):
+        check_parameter(FIBRES, "skin.thickness_mm")
+    with pytest.raises(ValueError, match="reference reading"):
+        finite_from_readings("skin.E_MPa", 0.1, 0.0, [0.05], [0.1], [0.5])
+
+
+@pytest.fixture(scope="module")
+def solved() -> AxisymIndentationModel:
+    settings = replace_settings(IndentationSettings(), mesh__h_fine_mm=0.4, mesh__h_contact_mm=4.0)
+    design = presets.device("stiffness-meter")
+    assert isinstance(design, IndenterDesign)
+    model = AxisymIndentationModel(design, NO_FIBRES, settings)
+    model.solve()
+    return model
+
+
+@pytest.mark.fe
+def test_local_sensitivity_matches_finite_differences_of_full_solves(
+        solved: AxisymIndentationModel) -> None:
+    """d ln R / d ln E at fixed total force against a central difference of two full
+    solves at E * exp(+-0.02) (coarse mesh, h_fine 0.4 mm).
+
+    Measured: skin.E_MPa local 0.5513 (hard-contact limit) against 0.5270 by finite
+    differences at the default gap tolerance, where the difference itself is uncertain by
+    about 1-2 % (AL gap tolerance noise in each reading); the solve's own penalty gave
+    0.5115. The tolerance, 6 %, covers that; a sign or factor error fails it by far.
+    """
+    loc = {s.parameter: s for s in indentation_local_sensitivities(
+        solved, ["skin.E_MPa", "adipose.E_MPa"])}
+    base = solved.tissue
+    for name in ("skin.E_MPa", "adipose.E_MPa"):
+        p = base.get(name)
+        h = 0.02
+        r = []
+        for sign in (1, -1):
+            solved.with_tissue(base.with_parameter(name, p * math.exp(sign * h)))
+            r.append(solved.solve().indenter_force_N)
+        fd = (math.log(r[0]) - math.log(r[1])) / (2 * h)
+        assert loc[name].elasticity == pytest.approx(fd, rel=0.06, abs=0.005), name
+    solved.with_tissue(base)

@@ -1,0 +1,100 @@
+"""The result cache, mesh groups and the design-grid study on a tiny config."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+from designspace import presets
+from designspace.scenario import ThicknessScenario
+from physics.indentation import IndentationSettings, replace_settings
+from studies import design_grid
+from studies.cache import ResultCache, reading_key
+from studies.engine import MeshGroup, Variant
+
+DESIGN = presets.device("stiffness-meter")
+TISSUE = presets.tissue("indent-axisym")
+
+
+def test_cache_round_trip_and_torn_entries(tmp_path: Path) -> None:
+    cache = ResultCache(tmp_path / "c")
+    key = reading_key("indentation-axisym", DESIGN, TISSUE, IndentationSettings())
+    assert cache.get(key) is None
+    cache.put(key, {"status": "ok", "indenter_force_N": 0.33})
+    assert cache.get(key) == {"status": "ok", "indenter_force_N": 0.33}
+    assert len(cache) == 1
+    assert not list((tmp_path / "c").rglob("*.tmp"))  # no temporary file left behind
+    # a torn file (a kill mid-write of a non-atomic writer) is a miss, not an error
+    path = next((tmp_path / "c").rglob(f"{key}.json"))
+    path.write_text('{"status": "o')
+    assert cache.get(key) is None
+    assert ResultCache(None).get(key) is None
+
+
+def test_keys_follow_what_decides_a_reading_and_ignore_labels() -> None:
+    s = IndentationSettings()
+    k = reading_key("indentation-axisym", DESIGN, TISSUE, s)
+    assert k == reading_key("indentation-axisym", DESIGN, TISSUE, IndentationSettings())
+    renamed = TISSUE.with_parameter("skin.E_MPa", TISSUE.skin.E_MPa)
+    assert k == reading_key("indentation-axisym", DESIGN, renamed, s)
+    assert k != reading_key("indentation-axisym", DESIGN,
+                            TISSUE.with_parameter("skin.E_MPa", 0.3), s)
+    assert k != reading_key("indentation-axisym", DESIGN, TISSUE,
+                            replace_settings(s, mesh__h_fine_mm=0.4))
+    thick = ThicknessScenario(skin_scale=2.0).apply(TISSUE)
+    assert k != reading_key("indentation-axisym", DESIGN, thick, s)
+
+
+def test_a_group_keeps_one_mesh() -> None:
+    thick = ThicknessScenario(skin_scale=2.0).apply(TISSUE)
+    with pytest.raises(ValueError, match="thicknesses"):
+        MeshGroup(DESIGN, TISSUE, (Variant(thick),))
+    with pytest.raises(ValueError, match="model"):
+        MeshGroup(DESIGN, TISSUE, model="nope")
+
+
+def test_design_grid_config_is_checked_before_any_solve() -> None:
+    with pytest.raises(ValueError, match="designs"):
+        design_grid.validate_config({"designs": ["lymphatouch-head"]})
+    with pytest.raises(ValueError, match="skin.eps0"):
+        design_grid.validate_config({"tissue": "indent-axisym", "parameters": ["skin.eps0"]})
+    with pytest.raises(ValueError, match="unknown config key"):
+        design_grid.validate_config({"desings": "grid"})
+    with pytest.raises(ValueError, match="layer"):
+        design_grid.validate_config({"thickness": [["bone", 2.0]]})
+    cfg = design_grid.validate_config({})
+    assert len(cfg["designs"]) == 36 and cfg["tissue"] == "indent-3d"
+    assert len(design_grid.build_groups(cfg)) == 36 * 5
+
+
+@pytest.mark.fe
+def test_tiny_design_grid_reads_sensitivities_and_resumes_from_cache(tmp_path: Path) -> None:
+    """One corner-tip design, nominal thickness, E_skin at 50 %/200 %, coarse mesh.
+
+    Measured on this config: reading 0.3264 N, S_E_skin 37.8 % (changes -31.8 % and
+    +43.7 %). The bounds are wide enough for the mesh (0.4 % from the finest, see
+    meshing.axisym) and the AL gap tolerance, and tight enough to catch a wrong
+    perturbation or a reading taken at the wrong force.
+    """
+    cfg = {"designs": ["grid-d2.0-L1.0-corner0.2"], "tissue": "indent-axisym",
+           "parameters": ["skin.E_MPa"], "thickness": [],
+           "mesh": {"h_fine_mm": 0.4, "h_contact_mm": 4.0}, "workers": 1,
+           "cache_dir": str(tmp_path / "cache"), "output_dir": str(tmp_path / "out"),
+           "verbose": False}
+    summary = design_grid.main(cfg)
+    row = summary.iloc[0]
+    assert row.reading_N == pytest.approx(0.3264, rel=0.01)
+    assert row.S_E_skin_pct == pytest.approx(37.8, rel=0.05)
+    readings = pd.read_csv(tmp_path / "out" / "readings.csv")
+    assert len(readings) == 3 and (readings.status == "ok").all()
+    assert not readings.cached.any()
+    sens = pd.read_parquet(tmp_path / "out" / "sensitivities.parquet")
+    assert list(sens.parameter) == ["skin.E_MPa"]
+    assert json.loads((tmp_path / "out" / "config.json").read_text())["tissue"] == "indent-axisym"
+    # a rerun computes nothing
+    again = design_grid.main(cfg)
+    assert again.S_E_skin_pct.iloc[0] == row.S_E_skin_pct
+    assert pd.read_csv(tmp_path / "out" / "readings.csv").cached.all()
