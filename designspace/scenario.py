@@ -3,10 +3,13 @@
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass, field
 from typing import Literal
 
-from designspace.errors import check_range
+import numpy as np
+
+from designspace.errors import DesignError, check_range
 from designspace.forearm import ForearmGeometry
 from designspace.tissue import TissueStack
 
@@ -63,4 +66,72 @@ def published_grid() -> tuple[ThicknessScenario, ...]:
     for s in (0.5, 1.0, 2.0):
         for a in (0.5, 1.0, 2.0):
             out.append(ThicknessScenario(s, a, 1.0, name=f"skin{s * 100:.0f}-adipose{a * 100:.0f}"))
+    return tuple(out)
+
+
+@dataclass(frozen=True)
+class ThicknessDistribution:
+    """A layer's thickness across the population, truncated to the observed range.
+
+    Attributes:
+        layer: ``skin``, ``adipose`` or ``muscle``.
+        mean_mm: population mean, mm.
+        sd_mm: population standard deviation, mm.
+        low_mm: smallest observed thickness, mm.
+        high_mm: largest observed thickness, mm.
+        law: ``normal`` or ``lognormal`` (log-normal with this mean and SD).
+    """
+
+    layer: str
+    mean_mm: float
+    sd_mm: float
+    low_mm: float
+    high_mm: float
+    law: Literal["normal", "lognormal"] = "normal"
+
+    def __post_init__(self) -> None:
+        if self.layer not in ("skin", "adipose", "muscle"):
+            raise DesignError("layer", self.layer, "skin, adipose or muscle")
+        check_range("mean_mm", self.mean_mm, 0.0, 100.0, "mm", low_open=True)
+        check_range("sd_mm", self.sd_mm, 0.0, 100.0, "mm", low_open=True)
+        check_range("low_mm", self.low_mm, 0.0, self.mean_mm, "mm", low_open=True)
+        check_range("high_mm", self.high_mm, self.mean_mm, 200.0, "mm")
+        if self.law not in ("normal", "lognormal"):
+            raise DesignError("law", self.law, "normal or lognormal")
+
+    def sample(self, rng: np.random.Generator, n: int) -> np.ndarray:
+        """``n`` thicknesses (mm), exactly the truncated law (rejection sampling)."""
+        out = np.empty(0)
+        while out.size < n:
+            m = max(2 * (n - out.size), 16)
+            if self.law == "normal":
+                x = rng.normal(self.mean_mm, self.sd_mm, m)
+            else:
+                s2 = math.log(1.0 + (self.sd_mm / self.mean_mm) ** 2)
+                x = rng.lognormal(math.log(self.mean_mm) - s2 / 2, math.sqrt(s2), m)
+            out = np.concatenate([out, x[(x >= self.low_mm) & (x <= self.high_mm)]])
+        return out[:n]
+
+
+POPULATION: tuple[ThicknessDistribution, ...] = (
+    ThicknessDistribution("skin", 2.1, 0.4, 1.7, 2.9),
+    ThicknessDistribution("adipose", 2.1, 2.4, 0.3, 8.2, "lognormal"),
+    ThicknessDistribution("muscle", 10.3, 2.0, 6.4, 13.2),
+)
+"""Ultrasound of 9 subjects (BRIEF section 3): mean +- SD and the observed range."""
+
+
+def population_samples(n: int, seed: int, stack: TissueStack,
+                       population: tuple[ThicknessDistribution, ...] = POPULATION
+                       ) -> tuple[ThicknessScenario, ...]:
+    """``n`` seeded thickness scenarios drawn from the population, as scale factors of
+    ``stack``'s thicknesses (named ``pop{seed}-{i}``)."""
+    check_range("n", n, 1, 100_000)
+    rng = np.random.default_rng(seed)
+    draws = {d.layer: d.sample(rng, n) for d in population}
+    out = []
+    for i in range(n):
+        scales = {f"{layer}_scale": float(draws[layer][i] / stack.get(f"{layer}.thickness_mm"))
+                  for layer in draws}
+        out.append(ThicknessScenario(**scales, name=f"pop{seed}-{i}"))
     return tuple(out)

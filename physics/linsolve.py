@@ -165,6 +165,7 @@ class SymmetricSolver:
         self.analyses = 0
         self.factorisations = 0
         self.indefinite = 0
+        self.last_shift = 0.0
 
     @property
     def backend(self) -> str:
@@ -213,36 +214,80 @@ class SymmetricSolver:
         self.analyses += 1
         self._last_pattern = None
 
-    def factorise(self, K: sp.spmatrix) -> Solve:
+    def factorise(self, K: sp.spmatrix, descent: bool = False) -> Solve:
         """Numeric factorisation of the symmetric matrix ``K``; returns ``b -> K^-1 b``.
+
+        Args:
+            K: the matrix.
+            descent: for a minimisation step: if ``K`` is not positive definite, factorise
+                ``K + mu diag(|K_ii|)`` instead, with ``mu`` from 1e-4 up by 10x until
+                Cholesky succeeds (a modified Newton step: always a descent direction, so
+                Newton heads for a minimum and not for a saddle of the energy; at a stable
+                equilibrium ``K`` is positive definite and no shift is added).
 
         Raises:
             SingularTangent: if no factorisation succeeds.
         """
         self.factorisations += 1
-        if _MKL is None:
-            try:
-                return superlu(K)
-            except RuntimeError as exc:  # "Factor is exactly singular"
-                raise SingularTangent(str(exc)) from exc
+        self.last_shift = 0.0
         K = sp.csr_matrix(K)
         K.sum_duplicates()
         K.sort_indices()
+        if _MKL is None:
+            return self._superlu(K, descent)
         if K.shape[0] != self._n or (found := self._positions(K)) is None:
             self._analyse(K)
             found = self._positions(K)
             assert found is not None
         mask, pos = found
-        for mtype in (2, -2):
-            h = self._handles[mtype]
-            h.data[:] = 0.0
-            h.data[pos] = K.data[mask]
-            err, _ = h.call(22)
-            if err == 0:
-                if mtype == -2:
-                    self.indefinite += 1
-                return _solver_of(h)
+        values = K.data[mask]
+        h = self._handles[2]
+        h.data[:] = 0.0
+        h.data[pos] = values
+        err, _ = h.call(22)
+        if err == 0:
+            return _solver_of(h)
+        self.indefinite += 1
+        if descent:
+            diag_slots = self._diagonal_slots()
+            scale = np.abs(h.data[diag_slots]) + 1e-300
+            mu = 1e-4
+            for _ in range(10):
+                h.data[:] = 0.0
+                h.data[pos] = values
+                h.data[diag_slots] += mu * scale
+                err, _ = h.call(22)
+                if err == 0:
+                    self.last_shift = mu
+                    return _solver_of(h)
+                mu *= 10.0
+            raise SingularTangent(f"no positive definite shift up to mu = {mu / 10:g}")
+        h = self._handles[-2]
+        h.data[:] = 0.0
+        h.data[pos] = values
+        err, _ = h.call(22)
+        if err == 0:
+            return _solver_of(h)
         raise SingularTangent(f"PARDISO numeric factorisation failed (error {err})")
+
+    def _diagonal_slots(self) -> np.ndarray:
+        """Positions of the diagonal entries in the stored upper-triangle pattern."""
+        n = self._n
+        diag = np.arange(n, dtype=np.int64) * n + np.arange(n, dtype=np.int64)
+        slots = np.searchsorted(self._keys, diag)
+        if not np.array_equal(self._keys[np.minimum(slots, len(self._keys) - 1)], diag):
+            raise SingularTangent("the tangent has an empty diagonal entry")
+        return slots
+
+    def _superlu(self, K: sp.csr_matrix, descent: bool) -> Solve:
+        try:
+            if descent:  # Cholesky is not available: test definiteness cheaply
+                d = K.diagonal()
+                if np.any(d <= 0):
+                    K = sp.csr_matrix(K + sp.diags(1e-4 * np.abs(d) + 1e-300))
+            return superlu(K)
+        except RuntimeError as exc:  # "Factor is exactly singular"
+            raise SingularTangent(str(exc)) from exc
 
 
 def _solver_of(h: _Pardiso) -> Solve:

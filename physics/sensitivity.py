@@ -42,11 +42,13 @@ FINITE_FACTORS: tuple[float, float] = (0.5, 2.0)
 
 NU_LIMIT = 0.5
 
-HARD_CONTACT_FACTOR = 1e3
-"""The sensitivity tangent's penalty, relative to the solve's: the derivative of the
-frictionless contact problem itself, not of its penalty regularisation (measured: the
-solve's own penalty gave d ln R / d ln E_skin 2.9 % below a finite difference of full
-solves)."""
+HARD_CONTACT_FACTOR = 100.0
+"""The sensitivity tangent's penalty relative to the solve's: the derivative of the
+frictionless contact problem itself, not of its penalty regularisation. Measured on the
+coarse as-built model (h_fine 0.4 mm), d ln R / d ln E_skin: 0.5102 with the solve's own
+penalty, 0.5272 at 10x, 0.5312 at 100x, 0.5464 at 1000x (ill-conditioned), against
+0.5306 from a central difference (ln E +- 0.01) of full solves at gap tolerance 1e-4 mm
+and force tolerance 1e-6: 100x is within 0.1 %."""
 
 
 def check_parameter(tissue: TissueStack, name: str) -> float:

@@ -75,10 +75,11 @@ def test_local_sensitivity_matches_finite_differences_of_full_solves(
     """d ln R / d ln E at fixed total force against a central difference of two full
     solves at E * exp(+-0.02) (coarse mesh, h_fine 0.4 mm).
 
-    Measured: skin.E_MPa local 0.5513 (hard-contact limit) against 0.5270 by finite
-    differences at the default gap tolerance, where the difference itself is uncertain by
-    about 1-2 % (AL gap tolerance noise in each reading); the solve's own penalty gave
-    0.5115. The tolerance, 6 %, covers that; a sign or factor error fails it by far.
+    Measured for skin.E_MPa: local 0.5312; finite differences 0.5306 with tight solver
+    tolerances (gap 1e-4 mm, force 1e-6) and 0.5270 at the defaults used here, where the
+    AL gap tolerance adds about 1 % of noise to a difference over 4 % in E. The tolerance,
+    3 %, covers that; the solve's own penalty (0.5102, 3.8 % low) or a sign or factor
+    error fails it.
     """
     loc = {s.parameter: s for s in indentation_local_sensitivities(
         solved, ["skin.E_MPa", "adipose.E_MPa"])}
@@ -91,5 +92,5 @@ def test_local_sensitivity_matches_finite_differences_of_full_solves(
             solved.with_tissue(base.with_parameter(name, p * math.exp(sign * h)))
             r.append(solved.solve().indenter_force_N)
         fd = (math.log(r[0]) - math.log(r[1])) / (2 * h)
-        assert loc[name].elasticity == pytest.approx(fd, rel=0.06, abs=0.005), name
+        assert loc[name].elasticity == pytest.approx(fd, rel=0.03, abs=0.003), name
     solved.with_tissue(base)
