@@ -24,6 +24,12 @@ from physics.materials import (
     neo_hookean_stress,
     von_mises,
 )
+from physics.rim import RimGap
+from physics.suction import (
+    SUCTION_PRESSURE_MPA, SuctionBody, SuctionModel, SuctionResult, SuctionSettings, block_body,
+    cap_profile, forearm_body, suck, suction_model,
+)
+from physics.surface_probe import SurfaceProbe
 
 __all__ = [
     "AXISYM_SKIN_FIBRES",
@@ -54,4 +60,16 @@ __all__ = [
     "neo_hookean",
     "neo_hookean_stress",
     "von_mises",
+    "RimGap",
+    "SUCTION_PRESSURE_MPA",
+    "SuctionBody",
+    "SuctionModel",
+    "SuctionResult",
+    "SuctionSettings",
+    "SurfaceProbe",
+    "block_body",
+    "cap_profile",
+    "forearm_body",
+    "suck",
+    "suction_model",
 ]

@@ -381,6 +381,96 @@ def cmd_study(args: argparse.Namespace) -> int:
     return 0
 
 
+SUCTION_MESH_LEVELS: dict[str, dict[str, Any]] = {
+    "coarse": {"h_fine_mm": 4.0, "h_far_mm": 24.0, "far_shell_min_mm": 24.0},
+    "default": {},
+    "fine": {"h_fine_mm": 1.0},
+}
+"""``suction --mesh`` levels: changes to the suction model's forearm mesh sizes (mm)."""
+
+DEFAULT_SUCTION_TISSUE = "suction-3d"
+DEFAULT_FOREARM = "forearm-nominal"
+
+
+def _suction_from_args(args: argparse.Namespace) -> Any:
+    from designspace.suction import SuctionHeadDesign
+
+    if not args.preset and not args.design:
+        args.preset = "lymphatouch-head"
+    design = _device_from_args(args)
+    if not isinstance(design, SuctionHeadDesign):
+        what = f"--preset {args.preset}" if args.preset else f"--design {args.design}"
+        raise UsageError(f"{what} is an indenter; indenters are solved by `tissuebench indent`")
+    return design
+
+
+def _suction_settings_from_args(args: argparse.Namespace) -> Any:
+    from physics.suction import SuctionSettings
+
+    base = SuctionSettings()
+    mesh = dataclasses.replace(base.mesh, **SUCTION_MESH_LEVELS[args.mesh])
+    pressure = None if args.pressure_kPa is None else args.pressure_kPa * KPA
+    return dataclasses.replace(base, mesh=mesh, rim=args.rim, pressure_MPa=pressure)
+
+
+def suction_line(result: Any) -> str:
+    """The one-line reading of a suction result."""
+    st = result.stats
+    return (f"rise {result.rise_mm:.3f} mm at {result.pressure_MPa / KPA:.3g} kPa; "
+            f"{int(st['dofs'])} DOFs, {int(st['increments'])} increments, "
+            f"{int(st['newton_iterations'])} Newton iterations, {st['wall_s']:.0f} s")
+
+
+def cmd_suction(args: argparse.Namespace) -> int:
+    from physics.errors import SolverDivergence
+    from physics.suction import suction_model
+
+    design = _suction_from_args(args)
+    tissue = _tissue_from_args(args)
+    forearm = presets.forearm(args.forearm)
+    settings = _suction_settings_from_args(args)
+    out = _out_from_args(args)
+    progress = Progress(sys.stderr, args.quiet)
+    t0 = time.perf_counter()
+    progress(f"meshing {forearm.name} under {design.name or design.label} ({args.mesh} mesh)")
+    model = suction_model(design, tissue, forearm, settings)
+    progress(f"solving: {model.ndofs} DOFs, {tissue.name}, to {model.pressure_MPa / KPA:g} kPa")
+    count = [0]
+
+    def on_row(row: Mapping[str, Any]) -> None:
+        count[0] += 1
+        progress(f"step {count[0]} ({row['phase']}): pressure {row['pressure_kPa']:.3f} kPa, "
+                 f"rise {row['rise_mm']:.4f} mm, rim {row['rim_force_N']:.4f} N, "
+                 f"{int(row['newton_iterations'])} Newton iterations, "
+                 f"{time.perf_counter() - t0:.0f} s")
+
+    try:
+        result = model.solve(progress=on_row)
+    except SolverDivergence as exc:
+        raise _diverged(exc) from exc
+    finally:
+        progress.close()
+    print(suction_line(result))
+    if out is not None:
+        summary = result.summary()
+        for key in ("dofs", "increments", "newton_iterations", "factorisations"):
+            summary[key] = int(summary[key])
+        record = {"pressure_kPa": model.pressure_MPa / KPA, "mesh_level": args.mesh,
+                  "rim": settings.rim, "mesh": dataclasses.asdict(settings.mesh)}
+        payload = {"command": "suction", **summary, "design": _json_value(design),
+                   "tissue": _json_value(tissue), "forearm": _json_value(forearm),
+                   "settings": record,
+                   "content_hash": content_hash(design, tissue, forearm, record)}
+        written = write_files(out, {
+            "result.json": json_text(payload),
+            "curve.csv": result.curve.to_csv(index=False, lineterminator="\n"),
+            "profiles.csv": result.profiles.to_csv(index=False, lineterminator="\n"),
+        })
+        for path in written.values():
+            print(f"wrote {path}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="tissuebench",
@@ -457,6 +547,29 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--mesh", choices=list(MESH_LEVELS), help=mesh_help)
     p.add_argument("-q", "--quiet", action="store_true", help="no progress lines")
     p.set_defaults(func=cmd_study)
+
+    p = sub.add_parser(
+        "suction", help="solve the 3D forearm suction model of a suction head",
+        description="Seal a suction head on the 3D forearm (rigid frictionless rim, "
+        "pre-compressed), raise the negative pressure in the aperture and print the "
+        "reading: the skin rise at the aperture centre. The default tissue is "
+        f"{DEFAULT_SUCTION_TISSUE!r} (skin 1130 kPa with fibres, adipose 0.80 kPa).")
+    _add_device_args(p)
+    p.add_argument("--tissue", default=DEFAULT_SUCTION_TISSUE,
+                   help=f"tissue preset (default {DEFAULT_SUCTION_TISSUE})")
+    p.add_argument("--forearm", default=DEFAULT_FOREARM,
+                   help=f"forearm preset (default {DEFAULT_FOREARM})")
+    p.add_argument("--set", action="append", metavar="LAYER.NAME=VALUE", help=set_help)
+    p.add_argument("--pressure-kPa", type=float, default=None,
+                   help="suction pressure, kPa (default: the design's, 13.3 as built)")
+    p.add_argument("--rim", choices=["contact", "bonded"], default="contact",
+                   help="rim condition: contact (rigid, frictionless, pre-compressed; "
+                   "default) or bonded (skin under the rim held fixed)")
+    p.add_argument("--mesh", choices=list(SUCTION_MESH_LEVELS), default="default",
+                   help="mesh level: coarse (aperture zone 4 mm, for tests), default, fine (1 mm)")
+    p.add_argument("--out", help="write result.json, curve.csv and profiles.csv here")
+    p.add_argument("-q", "--quiet", action="store_true", help="no progress lines on stderr")
+    p.set_defaults(func=cmd_suction)
 
     p = sub.add_parser("presets", help="list preset names")
     p.add_argument("kind", nargs="?", choices=["devices", "tissues", "forearms"])

@@ -1,0 +1,62 @@
+"""Benchmark: the as-built suction reading (lymphatouch-head on the nominal forearm).
+
+Prints the median wall time of ``--runs`` full solves on the default suction mesh (mesh
+and bases built once, as a study reuses them), with DOFs, pressure increments, Newton
+iterations and the split between assembly and factorisation. A benchmark, not a test:
+nothing here asserts a time.
+
+Run: ``.venv/bin/python -m physics.bench_suction [--runs 3] [--tissue suction-3d]``
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import statistics
+import time
+
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+os.environ.setdefault("MKL_NUM_THREADS", "1")
+
+from designspace import presets  # noqa: E402
+from designspace.suction import SuctionHeadDesign  # noqa: E402
+from physics.suction import SuctionSettings, suction_model  # noqa: E402
+
+
+def main(argv: list[str] | None = None) -> dict[str, float]:
+    ap = argparse.ArgumentParser(description=(__doc__ or "").splitlines()[0])
+    ap.add_argument("--runs", type=int, default=3)
+    ap.add_argument("--preset", default="lymphatouch-head")
+    ap.add_argument("--tissue", default="suction-3d")
+    ap.add_argument("--forearm", default="forearm-nominal")
+    args = ap.parse_args(argv)
+    design, tissue = presets.device(args.preset), presets.tissue(args.tissue)
+    if not isinstance(design, SuctionHeadDesign):
+        raise SystemExit(f"--preset {args.preset} is not a suction head")
+    t0 = time.perf_counter()
+    model = suction_model(design, tissue, presets.forearm(args.forearm), SuctionSettings())
+    setup_s = time.perf_counter() - t0
+    walls, last = [], None
+    for k in range(args.runs):
+        t0 = time.perf_counter()
+        last = model.with_tissue(tissue).solve()
+        walls.append(time.perf_counter() - t0)
+        print(f"run {k + 1}: {walls[-1]:.2f} s, rise {last.rise_mm:.5f} mm", flush=True)
+    assert last is not None
+    st = last.stats
+    out = {"median_wall_s": statistics.median(walls), "setup_s": setup_s, "dofs": st["dofs"],
+           "increments": st["increments"], "newton_iterations": st["newton_iterations"],
+           "factorisations": st["factorisations"], "assembly_s": st["assembly_s"],
+           "solve_s": st["solve_s"], "rise_mm": last.rise_mm}
+    print(f"median {out['median_wall_s']:.2f} s over {args.runs} runs (mesh+basis set-up "
+          f"{setup_s:.2f} s, once); {int(st['dofs'])} DOFs, {int(st['increments'])} pressure "
+          f"increments, {int(st['newton_iterations'])} Newton iterations, "
+          f"{int(st['factorisations'])} factorisations; last run: assembly "
+          f"{st['assembly_s']:.2f} s, factorise+solve {st['solve_s']:.2f} s; reading "
+          f"{last.rise_mm:.5f} mm")
+    return out
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,558 @@
+"""The suction head on the 3D forearm: negative pressure inside an elliptical aperture.
+
+Model. The forearm (``meshing.forearm3d``: skin and adipose shells over the muscle, the
+rigid bones as holes) is a finite-strain compressible neo-Hookean solid on P2 tetrahedra
+(``intorder=2``, exact for the linear stiffness; ``physics.kernel``). The skin carries
+tension-only fibres along the forearm axis and around it (reference directions
+``(0, 1, 0)`` and ``(z, 0, -x) / r``). The muscle nodes on the bones do not move, the
+muscle ends are fixed (the skin and adipose ends are free), and the symmetry planes are
+rollers (``u_x = 0`` on SYM_X, ``u_y = 0`` on SYM_Y). The rim of the head is a rigid,
+frictionless body (``physics.rim``: the saddle face of the head's ``fit_radius_mm``
+cylinder with rounded edges) enforced by the penalty / augmented-Lagrangian contact of
+``physics.contact``; it is first lowered by the pre-compression.
+
+Loading. Inside the aperture the skin carries the pressure ``p f(rho)`` per unit
+*reference* area along the *fixed* outward normal ``n0 = (0, 0, 1)`` at the aperture
+centre, with ``rho = sqrt((x/b)^2 + (y/a)^2)`` of the reference point (a along the arm).
+``f`` is the spherical-cap profile (BRIEF section 2): the cap of normalised height ``h``
+over the unit disc, ``f = (sqrt(R^2 - rho^2) - (R - h)) / h`` with ``R = (1 + h^2) /
+(2 h)``, so ``f(0) = 1`` and ``f(1) = 0``; ``h = 1`` (default) is the hemisphere
+``sqrt(1 - rho^2)``. ``uniform`` (``f = 1``) serves the closed-form checks. This is a
+conservative dead load with potential ``-p F.u``: the tangent stays symmetric (no
+follower terms) and Newton minimises one potential. The pressure rises to its target in
+adaptive increments (grown after quick Newton solves, halved on failure), each started
+from a secant extrapolation of the last two converged states.
+
+Reading. The rise is the displacement along ``n0`` of the skin's material point at the
+aperture centre (interpolated in the P2 field), at full pressure; the curve is the rise
+per increment, with the dome profile along both ellipse axes.
+
+Shortcuts (stated): the load acts on the reference area, not the stretched one (the
+source's load also did not follow the surface); the rim's plan outline is the first-order
+offset of the aperture ellipse (``physics.rim``); in the half and quarter models forces
+are reported for the whole device (times 2 or 4).
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import pandas as pd
+from skfem import CellBasis, ElementTetP2, ElementVector, FacetBasis, LinearForm
+
+from designspace.errors import DesignError, check_choice, check_range
+from designspace.forearm import ForearmGeometry
+from designspace.suction import SuctionHeadDesign
+from designspace.tissue import Layer, TissueStack
+from designspace.units import KPA
+from meshing.forearm3d import Symmetry, ForearmMeshSizes, build_forearm_mesh
+from meshing.tagged import (
+    ADIPOSE, BONE_RADIUS, BONE_ULNA, BOTTOM, ENDS, FAR, LAYERS, MUSCLE, SKIN, SURFACE, SYM_X,
+    SYM_Y, TaggedMesh,
+)
+from physics.contact import ContactSettings, RigidContact
+from physics.errors import SolverDivergence
+from physics.kernel import HyperelasticKernel
+from physics.linsolve import SymmetricSolver
+from physics.materials import DEFAULT_SMOOTHING
+from physics.newton import NewtonFailure, NewtonSettings, NewtonStats, newton
+from physics.rim import RimGap
+from physics.surface_probe import SurfaceProbe, layer_peaks
+
+SUCTION_PRESSURE_MPA = 13.3 * KPA
+"""The protocol's negative pressure, 13.3 kPa (100 mmHg), MPa."""
+PROFILES: tuple[str, ...] = ("cap", "uniform")
+RIM_CONDITIONS: tuple[str, ...] = ("contact", "bonded", "none")
+N0 = np.array([0.0, 0.0, 1.0])
+"""Outward skin normal at the aperture centre (the top of the forearm / block)."""
+
+SUCTION_PENALTY_FACTOR = 100.0
+"""Rim penalty ``100 E_skin / h_fine``: the rim carries about the whole suction force (8 N
+as built), which at the indentation default of 10 penetrated twice the gap tolerance and
+cost three or four augmented-Lagrangian re-solves per increment; at 100 one solve
+suffices and the direct solver does not mind the conditioning."""
+
+SUCTION_FOREARM_SIZES = ForearmMeshSizes(h_fine_mm=2.0, h_far_mm=16.0, margin_mm=4.0,
+                                         grading=1.5, layer_aspect=25.0,
+                                         far_shell_min_mm=16.0, circle_elements=8)
+"""Default forearm mesh of the suction model (see ``studies.convergence_suction``)."""
+
+
+@dataclass(frozen=True)
+class SuctionSettings:
+    """Solver settings of the suction model.
+
+    Attributes:
+        pressure_MPa: target pressure, MPa; None: the design's ``pressure_MPa``.
+        mesh: forearm mesh sizes.
+        symmetry: forearm symmetry (``meshing.forearm3d``).
+        contact: rim contact penalty and gap tolerance.
+        newton: Newton tolerances.
+        profile: ``cap`` (spherical cap, the source's) or ``uniform`` pressure.
+        cap_height: normalised height of the spherical cap, (0, 1]; 1 is a hemisphere.
+        rim: ``contact`` (rigid frictionless rim with pre-compression), ``bonded`` (the
+            skin under the rim footprint held fixed, no pre-compression) or ``none``.
+        rim_edge_radius_mm: rounding of the rim's edges, mm.
+        first_step: first pressure increment, a fraction of the target.
+        max_step: largest pressure increment, a fraction of the target.
+        min_step: smallest increment before giving up, a fraction of the target.
+        precompression_steps: equal steps of the rim descent before the pressure.
+        intorder: quadrature order of the P2 tetrahedra.
+        surface_intorder: quadrature order on the skin facets (contact and load).
+        fibre_smoothing: width of the C1 band rounding the fibre toe, a strain.
+        contact_margin_mm: skin within this plan distance of the rim is a contact
+            candidate, mm.
+        profile_points: points of the dome profile along each axis.
+    """
+
+    pressure_MPa: float | None = None
+    mesh: ForearmMeshSizes = SUCTION_FOREARM_SIZES
+    symmetry: Symmetry = "auto"
+    contact: ContactSettings = field(default_factory=lambda: ContactSettings(
+        penalty_factor=SUCTION_PENALTY_FACTOR))
+    newton: NewtonSettings = field(default_factory=NewtonSettings)
+    profile: str = "cap"
+    cap_height: float = 1.0
+    rim: str = "contact"
+    rim_edge_radius_mm: float = 0.5
+    first_step: float = 0.1
+    max_step: float = 0.5
+    min_step: float = 1e-3
+    precompression_steps: int = 2
+    intorder: int = 2
+    surface_intorder: int = 4
+    fibre_smoothing: float = DEFAULT_SMOOTHING
+    contact_margin_mm: float = 2.0
+    profile_points: int = 11
+
+    def __post_init__(self) -> None:
+        if self.pressure_MPa is not None:
+            check_range("pressure_MPa", self.pressure_MPa, 0.0, 0.101325, "MPa", low_open=True)
+        check_choice("profile", self.profile, PROFILES)
+        check_range("cap_height", self.cap_height, 0.0, 1.0, low_open=True)
+        check_choice("rim", self.rim, RIM_CONDITIONS)
+        check_range("rim_edge_radius_mm", self.rim_edge_radius_mm, 0.01, 5.0, "mm")
+        check_range("first_step", self.first_step, 1e-4, 1.0)
+        check_range("max_step", self.max_step, self.first_step, 1.0)
+        check_range("min_step", self.min_step, 1e-8, self.first_step)
+        check_range("precompression_steps", self.precompression_steps, 1, 100)
+        check_range("intorder", self.intorder, 2, 10)
+        check_range("surface_intorder", self.surface_intorder, 2, 19)
+        check_range("contact_margin_mm", self.contact_margin_mm, 0.0, 50.0, "mm")
+        check_range("profile_points", self.profile_points, 2, 200)
+
+
+def cap_profile(rho: np.ndarray, height: float = 1.0) -> np.ndarray:
+    """Spherical-cap pressure profile ``f(rho)`` (-), 1 at the centre, 0 at ``rho >= 1``."""
+    R = (1.0 + height * height) / (2.0 * height)
+    inside = np.sqrt(np.maximum(R * R - np.minimum(rho, 1.0) ** 2, 0.0)) - (R - height)
+    return np.where(rho < 1.0, inside / height, 0.0)
+
+
+@dataclass(frozen=True, eq=False)
+class SuctionBody:
+    """The tissue a suction head is put on: a tagged 3D mesh with supports and materials.
+
+    Attributes:
+        mesh: linear tetrahedra, skin surface SURFACE, aperture centre at ``(0, 0,
+            apex_z_mm)`` with outward normal ``+z``; mm.
+        materials: subdomain name -> layer (its E, nu and fibres are used).
+        supports: ``(facet indices, held components)``, e.g. ``(bone facets, (0, 1, 2))``.
+        apex_z_mm: height of the undeformed skin at the aperture centre, mm.
+        curved: the rim face follows the design's ``fit_radius_mm`` cylinder (forearm);
+            False: a flat face (flat block).
+        fibre_directions: callable of the reference coordinates (``physics.kernel``).
+        symmetry_factor: device forces = model forces times this (4, 2 or 1).
+    """
+
+    mesh: TaggedMesh
+    materials: Mapping[str, Layer]
+    supports: tuple[tuple[np.ndarray, tuple[int, ...]], ...]
+    apex_z_mm: float
+    curved: bool
+    fibre_directions: Callable[[np.ndarray], np.ndarray] | None = None
+    symmetry_factor: float = 1.0
+
+
+def forearm_fibres(x: np.ndarray) -> np.ndarray:
+    """Axial and circumferential unit fibre directions at reference points ``x`` (mm,
+    ``(3, ...)``), shape ``(..., 2, 3)``."""
+    r = np.hypot(x[0], x[2])
+    axial = np.stack(np.broadcast_arrays(0.0 * r, 1.0 + 0.0 * r, 0.0 * r), axis=-1)
+    hoop = np.stack([x[2] / r, 0.0 * r, -x[0] / r], axis=-1)
+    return np.stack([axial, hoop], axis=-2)
+
+
+def forearm_body(forearm: ForearmGeometry, tissue: TissueStack, mesh: TaggedMesh) -> SuctionBody:
+    """Supports and materials of the forearm mesh (the tissue stack's thicknesses are
+    ignored: the forearm's radii set them)."""
+    m = mesh.mesh
+    supports: list[tuple[np.ndarray, tuple[int, ...]]] = []
+    for bone in (BONE_RADIUS, BONE_ULNA):
+        if bone in mesh.boundaries:
+            supports.append((mesh.boundaries[bone], (0, 1, 2)))
+    ends = mesh.boundaries[ENDS]
+    r = np.hypot(m.p[0, m.facets[:, ends]], m.p[2, m.facets[:, ends]]).max(axis=0)
+    supports.append((ends[r <= forearm.muscle_radius_mm * (1 + 1e-9)], (0, 1, 2)))
+    if SYM_X in mesh.boundaries:
+        supports.append((mesh.boundaries[SYM_X], (0,)))
+    if SYM_Y in mesh.boundaries:
+        supports.append((mesh.boundaries[SYM_Y], (1,)))
+    factor = {"quarter": 4.0, "half": 2.0, "full": 1.0}[mesh.info["symmetry"]]
+    materials = {SKIN: tissue.skin, ADIPOSE: tissue.adipose, MUSCLE: tissue.muscle}
+    return SuctionBody(mesh, materials, tuple(supports), forearm.skin_radius_mm, True,
+                       forearm_fibres if tissue.skin.has_fibres else None, factor)
+
+
+def block_body(mesh: TaggedMesh, layer: Layer) -> SuctionBody:
+    """A homogeneous flat block (``meshing.block3d``): bottom and far sides fixed, symmetry
+    planes rollers, top at ``z = 0``, flat rim face."""
+    supports: list[tuple[np.ndarray, tuple[int, ...]]] = [
+        (mesh.boundaries[BOTTOM], (0, 1, 2)), (mesh.boundaries[FAR], (0, 1, 2))]
+    if SYM_X in mesh.boundaries:
+        supports.append((mesh.boundaries[SYM_X], (0,)))
+    if SYM_Y in mesh.boundaries:
+        supports.append((mesh.boundaries[SYM_Y], (1,)))
+    factor = {"quarter": 4.0, "half": 2.0, "full": 1.0}[mesh.info["symmetry"]]
+    return SuctionBody(mesh, {name: layer for name in mesh.subdomains}, tuple(supports), 0.0,
+                       False, None, factor)
+
+
+@dataclass(frozen=True)
+class SuctionResult:
+    """What one suction solve produced.
+
+    Attributes:
+        rise_mm: the reading: rise of the skin at the aperture centre at full pressure, mm.
+        pressure_MPa: the pressure reached (the target), MPa.
+        curve: one row per converged increment: ``phase`` (precompression or pressure),
+            ``pressure_kPa, rise_mm, rim_descent_mm, rim_force_N`` (whole device),
+            ``max_penetration_mm, newton_iterations``.
+        profiles: the dome per increment: ``pressure_kPa, axis`` (major along the arm,
+            minor across), ``s_mm`` (distance from the centre along that axis),
+            ``rise_mm``.
+        layers: per layer ``max_von_mises_kPa`` and ``max_log_strain`` with the
+            reference (x, y, z) in mm where each occurs.
+        stats: ``dofs, increments, newton_iterations, factorisations, wall_s,
+            assembly_s, solve_s, symmetry_factor``.
+    """
+
+    rise_mm: float
+    pressure_MPa: float
+    curve: pd.DataFrame
+    profiles: pd.DataFrame
+    layers: pd.DataFrame
+    stats: dict[str, float]
+
+    def summary(self) -> dict[str, Any]:
+        """Flat JSON-able summary (result.json)."""
+        out: dict[str, Any] = {"rise_mm": self.rise_mm,
+                               "pressure_kPa": self.pressure_MPa / KPA}
+        out.update(self.stats)
+        out["layers"] = self.layers.to_dict(orient="records")
+        return out
+
+
+class SuctionModel:
+    """Mesh, bases, kernel, rim and load of one suction head on one tissue body.
+
+    Args:
+        design: the suction head (aperture, rim width, pre-compression, pressure).
+        body: the tissue; see :func:`forearm_body` (or build one for a flat block).
+        settings: solver settings.
+    """
+
+    def __init__(self, design: SuctionHeadDesign, body: SuctionBody,
+                 settings: SuctionSettings | None = None) -> None:
+        self.design, self.body = design, body
+        s = self.settings = settings or SuctionSettings()
+        self.pressure_MPa = design.pressure_MPa if s.pressure_MPa is None else s.pressure_MPa
+        m = body.mesh.mesh
+        element = ElementVector(ElementTetP2())
+        self.basis = CellBasis(m, element, intorder=s.intorder)
+        self.ndofs = int(self.basis.N)
+        a, b, w = design.semi_major_mm, design.semi_minor_mm, design.rim_width_mm
+        self.rim = RimGap(a, b, w, min(s.rim_edge_radius_mm, w / 2), body.apex_z_mm,
+                          design.fit_radius_mm if body.curved else None)
+        surface = body.mesh.boundaries[SURFACE]
+        fp = m.p[:, m.facets[:, surface]]  # (3, 3 vertices, nf)
+        # The upper half of a forearm (its underside has the same plan coordinates).
+        top = fp[2].mean(axis=0) > 0.0 if body.curved else np.ones(surface.size, bool)
+        xy = fp.transpose(1, 2, 0).reshape(-1, 3)
+        d, _ = self.rim.plan_distance(xy)
+        d = d.reshape(3, -1)
+        fixed = [self.basis.get_dofs(facets).all([f"u^{c + 1}" for c in comps])
+                 for facets, comps in body.supports]
+        self.contact: RigidContact | None = None
+        if s.rim == "contact":
+            near = top & (d.max(axis=0) >= -s.contact_margin_mm) & \
+                (d.min(axis=0) <= w + s.contact_margin_mm)
+            self.contact_basis = FacetBasis(m, element, facets=surface[near],
+                                            intorder=s.surface_intorder)
+        elif s.rim == "bonded":
+            under = top & (d.min(axis=0) >= 0.0) & (d.max(axis=0) <= w)
+            fixed.append(self.basis.get_dofs(surface[under]).all())
+        self.fixed = np.unique(np.concatenate(fixed))
+        self.free = np.setdiff1d(np.arange(self.ndofs), self.fixed)
+        rho = np.sqrt((fp[0] / b) ** 2 + (fp[1] / a) ** 2)
+        loaded = surface[top & (rho.min(axis=0) < 1.0)]
+        self.load_unit = self._load_vector(FacetBasis(m, element, facets=loaded,
+                                                      intorder=max(s.surface_intorder, 6)))
+        self._load_scale = float(np.abs(self.load_unit).sum()) * self.pressure_MPa
+        self._linear = SymmetricSolver()  # one per mesh: its symbolic analysis is reused
+        self._h_ref = float(body.mesh.info.get("sizes", {}).get("h_fine_mm", 1.0))
+        n = s.profile_points
+        self._profile_s = {"major": np.linspace(0.0, a + w, n),
+                           "minor": np.linspace(0.0, b + w, n)}
+        zero = np.zeros(n)
+        xy = np.vstack([np.zeros((1, 2)), np.column_stack([zero, self._profile_s["major"]]),
+                        np.column_stack([self._profile_s["minor"], zero])])
+        self.probe = SurfaceProbe(self.basis, surface[top], xy, N0)
+        self.with_materials(body.materials)
+
+    # ------------------------------------------------------------------------------------
+    def with_materials(self, materials: Mapping[str, Layer]) -> "SuctionModel":
+        """Set the materials per subdomain (same mesh and sparsity pattern). Returns self."""
+        mesh = self.body.mesh
+        nel = mesh.mesh.t.shape[1]
+        E, nu, eps0, E_f = (np.zeros(nel) for _ in range(4))
+        for name, idx in mesh.subdomains.items():
+            if name not in materials:
+                raise DesignError("materials", sorted(materials), f"a layer for every subdomain "
+                                  f"({', '.join(mesh.subdomains)})")
+            layer = materials[name]
+            E[idx], nu[idx] = layer.E_MPa, layer.nu
+            if layer.eps0 is not None:
+                eps0[idx], E_f[idx] = layer.eps0, layer.E_f_MPa
+        dirs = self.body.fibre_directions if np.any(E_f > 0) else None
+        if dirs is None and np.any(E_f > 0):
+            raise DesignError("fibre_directions", None, "a callable for a body with fibres")
+        if hasattr(self, "kernel"):
+            self.kernel: HyperelasticKernel = self.kernel.with_materials(
+                E, nu, eps0=eps0, E_f=E_f, fibre_directions=dirs)
+        else:
+            self.kernel = HyperelasticKernel(self.basis, E, nu, eps0=eps0, E_f=E_f,
+                                             fibre_directions=dirs,
+                                             smoothing=self.settings.fibre_smoothing)
+        self.materials = dict(materials)
+        if self.settings.rim == "contact":
+            surface_E = max(layer.E_MPa for layer in materials.values())
+            if SKIN in materials:
+                surface_E = materials[SKIN].E_MPa
+            eps = self.settings.contact.penalty_factor * surface_E / self._h_ref
+            self.contact = RigidContact(self.contact_basis, False, eps,
+                                        self.settings.contact.smoothing_MPa)
+        return self
+
+    def with_tissue(self, tissue: TissueStack) -> "SuctionModel":
+        """Swap the forearm's tissue materials (same mesh). Returns self."""
+        return self.with_materials({SKIN: tissue.skin, ADIPOSE: tissue.adipose,
+                                    MUSCLE: tissue.muscle})
+
+    def _load_vector(self, fb: FacetBasis) -> np.ndarray:
+        a, b = self.design.semi_major_mm, self.design.semi_minor_mm
+        uniform, height = self.settings.profile == "uniform", self.settings.cap_height
+
+        @LinearForm
+        def traction(v, w):  # type: ignore[no-untyped-def]
+            rho = np.sqrt((w.x[0] / b) ** 2 + (w.x[1] / a) ** 2)
+            f = np.where(rho < 1.0, 1.0, 0.0) if uniform else cap_profile(rho, height)
+            return f * (N0[0] * v[0] + N0[1] * v[1] + N0[2] * v[2])
+
+        return np.asarray(traction.assemble(fb))  # N per MPa of pressure
+
+    # ------------------------------------------------------------------------------------
+    def _gap_fn(self, descent: float):  # type: ignore[no-untyped-def]
+        return lambda x: self.rim.gap(x, descent)
+
+    def _evaluate(self, descent: float, pressure: float):  # type: ignore[no-untyped-def]
+        gap_fn = self._gap_fn(descent)
+        f_ext = pressure * self.load_unit
+
+        def evaluate(u: np.ndarray, want_tangent: bool):  # type: ignore[no-untyped-def]
+            if want_tangent:
+                K, r = self.kernel.tangent(u)
+            else:
+                K, r = None, self.kernel.residual(u)
+            # After the assembly: the kernel recalls the energy of the state it just saw.
+            energy = self.kernel.energy(u) - float(f_ext @ u)
+            r = r - f_ext
+            if self.contact is not None:
+                c = self.contact.evaluate(u, gap_fn, want_tangent)
+                energy += c.energy
+                r = r + c.residual
+                if K is not None:
+                    assert c.tangent is not None
+                    K = K + c.tangent
+            return energy, r, K
+
+        return evaluate
+
+    def _admissible(self, u: np.ndarray) -> bool:
+        return bool(self.kernel.min_jacobian(u) > 0.0)
+
+    def equilibrium(self, u0: np.ndarray, descent: float, pressure: float,
+                    stats: NewtonStats) -> tuple[np.ndarray, float, float]:
+        """Converged displacement at one rim descent (mm) and pressure (MPa), with the
+        rim force on the model (N) and the largest penetration (mm).
+
+        Raises:
+            NewtonFailure: Newton or the multiplier updates did not converge.
+        """
+        evaluate = self._evaluate(descent, pressure)
+        floor = 1e-3 * self._load_scale + 1e-12
+        if self.contact is None:
+            u = newton(u0, self.free, evaluate, self._admissible,
+                       lambda v: pressure * float(np.abs(self.load_unit).sum()) + floor,
+                       self.settings.newton, stats)
+            return u, 0.0, 0.0
+        contact, gap_fn = self.contact, self._gap_fn(descent)
+        lam0 = contact.lam.copy()
+
+        def scale(v: np.ndarray) -> float:
+            st = contact.evaluate(v, gap_fn, False)
+            return (float(np.abs(st.force).sum()) + pressure * float(np.abs(self.load_unit).sum())
+                    + floor)
+
+        u = u0
+        try:
+            for _ in range(self.settings.contact.max_updates):
+                u = newton(u, self.free, evaluate, self._admissible, scale,
+                           self.settings.newton, stats)
+                state = contact.evaluate(u, gap_fn, False)
+                contact.update_multipliers(state.gap)
+                if state.max_penetration_mm <= self.settings.contact.gap_tol_mm:
+                    return u, float(-(state.force @ N0).sum()), state.max_penetration_mm
+        except NewtonFailure:
+            contact.lam = lam0
+            raise
+        contact.lam = lam0
+        raise NewtonFailure(f"penetration {state.max_penetration_mm:.2e} mm above gap_tol_mm "
+                            f"after {self.settings.contact.max_updates} multiplier updates")
+
+    # ------------------------------------------------------------------------------------
+    def solve(self, progress: Callable[[dict[str, float]], None] | None = None) -> SuctionResult:
+        """Pre-compress the rim, then raise the pressure to the target (module docstring).
+
+        Args:
+            progress: called with each converged curve row.
+
+        Raises:
+            SolverDivergence: with the last converged pressure (MPa) and rise (mm) when an
+                increment falls below ``min_step`` of the target.
+        """
+        s = self.settings
+        t_start = time.perf_counter()
+        stats = NewtonStats(linear=self._linear)
+        if self.contact is not None:
+            self.contact.lam = np.zeros(self.contact.n_points)
+        u = np.zeros(self.ndofs)
+        rows: list[dict[str, float]] = []
+        profiles: list[pd.DataFrame] = []
+
+        def record(phase: str, uu: np.ndarray, descent: float, pressure: float, force: float,
+                   pen: float, iters: int) -> None:
+            values = self.probe(uu)
+            row = {"phase": phase, "pressure_kPa": pressure / KPA, "rise_mm": float(values[0]),
+                   "rim_descent_mm": descent, "rim_force_N": force * self.body.symmetry_factor,
+                   "max_penetration_mm": pen, "newton_iterations": iters}
+            rows.append(row)  # type: ignore[arg-type]
+            n = s.profile_points
+            for k, (axis, s_) in enumerate(self._profile_s.items()):
+                profiles.append(pd.DataFrame({
+                    "pressure_kPa": pressure / KPA, "axis": axis, "s_mm": s_,
+                    "rise_mm": values[1 + k * n: 1 + (k + 1) * n]}))
+            if progress:
+                progress(row)  # type: ignore[arg-type]
+
+        record("start", u, 0.0, 0.0, 0.0, 0.0, 0)
+        descent = 0.0
+        if self.contact is not None and self.design.rim_precompression_mm > 0:
+            target = self.design.rim_precompression_mm
+            step = target / s.precompression_steps
+            while descent < target - 1e-12:
+                d_try = min(descent + step, target)
+                it0 = stats.iterations
+                lam = self.contact.lam.copy()
+                try:
+                    u_try, force, pen = self.equilibrium(u, d_try, 0.0, stats)
+                except NewtonFailure as exc:
+                    self.contact.lam = lam
+                    step *= 0.5
+                    if step < s.min_step * target:
+                        raise SolverDivergence(f"rim pre-compression stalled ({exc})", 0.0,
+                                               0.0, load_unit="MPa") from exc
+                    continue
+                u, descent = u_try, d_try
+                record("precompression", u, descent, 0.0, force, pen, stats.iterations - it0)
+        target_p = self.pressure_MPa
+        lam_p, lam_prev, u_prev, step_prev = 0.0, 0.0, u, 0.0
+        mult_prev = None if self.contact is None else self.contact.lam.copy()
+        step = s.first_step
+        while lam_p < 1.0 - 1e-12:
+            step = min(step, 1.0 - lam_p)
+            u0 = u
+            mult = None if self.contact is None else self.contact.lam.copy()
+            if step_prev > 0:  # secant predictor from the last two converged states
+                ratio = step / step_prev
+                guess = u + ratio * (u - u_prev)
+                if self._admissible(guess):
+                    u0 = guess
+                    if self.contact is not None and mult is not None and mult_prev is not None:
+                        self.contact.lam = np.maximum(mult + ratio * (mult - mult_prev), 0.0)
+            it0 = stats.iterations
+            try:
+                u_try, force, pen = self.equilibrium(u0, descent, (lam_p + step) * target_p,
+                                                     stats)
+            except NewtonFailure as exc:
+                if self.contact is not None and mult is not None:
+                    self.contact.lam = mult
+                step *= 0.5
+                if step < s.min_step:
+                    rise = rows[-1]["rise_mm"]
+                    raise SolverDivergence(f"pressure increment below {s.min_step:g} of the "
+                                           f"target ({exc})", lam_p * target_p, rise,
+                                           load_unit="MPa") from exc
+                continue
+            iters = stats.iterations - it0
+            u_prev, lam_prev, step_prev, mult_prev = u, lam_p, step, mult
+            u, lam_p = u_try, lam_p + step
+            record("pressure", u, descent, lam_p * target_p, force, pen, iters)
+            step = min(step * (1.5 if iters <= 6 else 1.0), s.max_step)
+        self.u = u
+        layers = layer_peaks(self.kernel.fields(u), self.body.mesh.subdomains,
+                             [n for n in LAYERS if n in self.body.mesh.subdomains]
+                             or list(self.body.mesh.subdomains))
+        wall = time.perf_counter() - t_start
+        result_stats = {
+            "dofs": float(self.ndofs),
+            "increments": float(sum(r["phase"] == "pressure" for r in rows)),
+            "newton_iterations": float(stats.iterations),
+            "factorisations": float(stats.factorisations), "wall_s": wall,
+            "assembly_s": stats.assembly_s, "solve_s": stats.solve_s,
+            "symmetry_factor": self.body.symmetry_factor,
+        }
+        return SuctionResult(rise_mm=rows[-1]["rise_mm"], pressure_MPa=target_p,
+                             curve=pd.DataFrame(rows), profiles=pd.concat(profiles,
+                                                                          ignore_index=True),
+                             layers=layers, stats=result_stats)
+
+
+def suction_model(design: SuctionHeadDesign, tissue: TissueStack, forearm: ForearmGeometry,
+                  settings: SuctionSettings | None = None,
+                  mesh: TaggedMesh | None = None) -> SuctionModel:
+    """The suction model of a design on a forearm: meshes it (unless ``mesh`` is given)."""
+    s = settings or SuctionSettings()
+    footprint = (design.semi_major_mm, design.semi_minor_mm)
+    tm = mesh or build_forearm_mesh(forearm, footprint, s.mesh, s.symmetry)
+    return SuctionModel(design, forearm_body(forearm, tissue, tm), s)
+
+
+def suck(design: SuctionHeadDesign, tissue: TissueStack, forearm: ForearmGeometry,
+         settings: SuctionSettings | None = None) -> SuctionResult:
+    """Mesh, solve and read one suction head on one tissue and forearm."""
+    return suction_model(design, tissue, forearm, settings).solve()

@@ -1,0 +1,153 @@
+"""Mesh convergence of the as-built suction reading (skin rise at 13.3 kPa, BRIEF section 2).
+
+The lymphatouch head is solved on the nominal forearm on a sequence of meshes whose size
+under the aperture, ``h_fine_mm``, shrinks level by level (the other sizes of
+:data:`physics.suction.SUCTION_FOREARM_SIZES` fixed). The table gives each level's DOFs,
+reading, Newton iterations and wall time, its relative change against the finest level
+and the observed order of three successive levels (``studies.convergence_indentation``).
+The recommended mesh is the coarsest level whose reading, and every finer one's, is within
+``tolerance`` of the finest.
+
+Run ``python -m studies.convergence_suction`` (the full study: about an hour on one core)
+or call :func:`main` with a small config. The table goes to ``output_dir`` as CSV with
+``summary.json``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from typing import Any
+
+import pandas as pd
+
+from designspace import presets
+from designspace.errors import DesignError
+from designspace.suction import SuctionHeadDesign
+from meshing.session import MeshingError
+from physics.errors import SolverDivergence
+from physics.suction import SuctionSettings, suction_model
+from studies.convergence_indentation import format_table, observed_orders
+from studies.outputs import check_out_dir, json_text, write_files
+
+DEFAULT_CONFIG: dict[str, Any] = {
+    "device": "lymphatouch-head",
+    "tissue": "suction-3d",
+    "forearm": "forearm-nominal",
+    "h_fine_mm": [4.0, 3.0, 2.0, 1.5, 1.0],
+    "pressure_kPa": None,  # None: the design's (13.3 kPa as built)
+    "tolerance": 0.02,
+    "output_dir": "tissuebench-out/convergence-suction",
+    "verbose": True,
+}
+"""The full study; every key may be overridden by :func:`main`'s ``config``."""
+
+MESH_CSV = "mesh_convergence.csv"
+SUMMARY_JSON = "summary.json"
+
+
+def validate_config(config: dict[str, Any] | None) -> dict[str, Any]:
+    """The default config updated by ``config``, checked before any solve.
+
+    Raises:
+        ValueError: an unknown key or preset, or a bad size list.
+    """
+    cfg = dict(DEFAULT_CONFIG)
+    for key, value in (config or {}).items():
+        if key not in DEFAULT_CONFIG:
+            raise ValueError(f"unknown config key {key!r}; allowed: {', '.join(DEFAULT_CONFIG)}")
+        cfg[key] = value
+    try:
+        if not isinstance(presets.device(cfg["device"]), SuctionHeadDesign):
+            raise ValueError(f"device {cfg['device']!r} is not a suction head")
+        presets.tissue(cfg["tissue"])
+        presets.forearm(cfg["forearm"])
+        sizes = [float(h) for h in cfg["h_fine_mm"]]
+        if len(sizes) < 2 or any(h <= 0 for h in sizes) or len(set(sizes)) != len(sizes):
+            raise ValueError(f"h_fine_mm must hold >= 2 distinct sizes > 0, got {sizes}")
+        cfg["h_fine_mm"] = sorted(sizes, reverse=True)
+        for h in sizes:
+            dataclasses.replace(SuctionSettings().mesh, h_fine_mm=h)
+        if cfg["pressure_kPa"] is not None:
+            SuctionSettings(pressure_MPa=float(cfg["pressure_kPa"]) * 1e-3)
+    except DesignError as exc:
+        raise ValueError(str(exc)) from exc
+    cfg["output_dir"] = str(check_out_dir(cfg["output_dir"]))
+    return cfg
+
+
+def solve_level(cfg: dict[str, Any], h_fine_mm: float) -> dict[str, Any]:
+    """One solve on the mesh of ``h_fine_mm``; a failure becomes a row with its reason."""
+    base = SuctionSettings()
+    pressure = None if cfg["pressure_kPa"] is None else float(cfg["pressure_kPa"]) * 1e-3
+    settings = dataclasses.replace(base, pressure_MPa=pressure,
+                                   mesh=dataclasses.replace(base.mesh, h_fine_mm=h_fine_mm))
+    design = presets.device(cfg["device"])
+    assert isinstance(design, SuctionHeadDesign)
+    row: dict[str, Any] = {"h_fine_mm": h_fine_mm}
+    t0 = time.perf_counter()
+    try:
+        model = suction_model(design, presets.tissue(cfg["tissue"]),
+                              presets.forearm(cfg["forearm"]), settings)
+        result = model.solve()
+    except (SolverDivergence, MeshingError) as exc:
+        return {**row, "status": "failed", "reason": str(exc), "rise_mm": float("nan"),
+                "wall_s": time.perf_counter() - t0}
+    st = result.stats
+    return {**row, "status": "ok", "reason": "", "dofs": int(st["dofs"]),
+            "rise_mm": result.rise_mm, "increments": int(st["increments"]),
+            "newton_iterations": int(st["newton_iterations"]),
+            "wall_s": time.perf_counter() - t0}
+
+
+def convergence_table(rows: list[dict[str, Any]]) -> pd.DataFrame:
+    """Rows with ``rel_change_vs_finest_pct`` and ``observed_order``, coarse to fine."""
+    g = pd.DataFrame(rows).sort_values("h_fine_mm", ascending=False).reset_index(drop=True)
+    ok = g[g.status == "ok"]
+    finest = ok.rise_mm.iloc[-1] if len(ok) else float("nan")
+    g["rel_change_vs_finest_pct"] = 100.0 * (g.rise_mm - finest) / finest
+    g["observed_order"] = observed_orders(list(g.h_fine_mm), list(g.rise_mm))
+    return g
+
+
+def recommend(table: pd.DataFrame, tolerance: float) -> float | None:
+    """Coarsest ``h_fine_mm`` whose reading, and every finer one's, is within ``tolerance``
+    (a fraction) of the finest; None if no level is."""
+    best = None
+    for _, row in table.iloc[::-1].iterrows():  # fine to coarse
+        if row.status != "ok" or abs(row.rel_change_vs_finest_pct) > 100 * tolerance:
+            break
+        best = float(row.h_fine_mm)
+    return best
+
+
+def main(config: dict[str, Any] | None = None) -> pd.DataFrame:
+    """Run the study (module docstring), print and write the table; return it."""
+    cfg = validate_config(config)
+    rows: list[dict[str, Any]] = []
+    columns = ["h_fine_mm", "status", "dofs", "rise_mm", "rel_change_vs_finest_pct",
+               "observed_order", "increments", "newton_iterations", "wall_s"]
+    table = pd.DataFrame()
+    for h in cfg["h_fine_mm"]:
+        rows.append(solve_level(cfg, h))
+        table = convergence_table(rows)
+        if cfg["verbose"]:
+            r = rows[-1]
+            print(f"h_fine {h:g} mm: {r['status']}, rise {r['rise_mm']:.4f} mm, "
+                  f"{r['wall_s']:.0f} s", flush=True)
+        write_files(cfg["output_dir"], {MESH_CSV: table.to_csv(index=False,
+                                                                lineterminator="\n")})
+    h_rec = recommend(table, cfg["tolerance"])
+    default_h = SuctionSettings().mesh.h_fine_mm
+    summary = {"recommended_h_fine_mm": h_rec, "default_h_fine_mm": default_h,
+               "tolerance": cfg["tolerance"], "config": cfg}
+    write_files(cfg["output_dir"], {SUMMARY_JSON: json_text(summary)})
+    print(format_table(f"suction rise, {cfg['device']} on {cfg['forearm']} / {cfg['tissue']}",
+                       table, [c for c in columns if c in table.columns]))
+    print(f"recommended h_fine_mm: {h_rec} (default {default_h}; tolerance "
+          f"{100 * cfg['tolerance']:g} % of the finest)")
+    return table
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,158 @@
+"""The suction model: rim gap, load profile, surface probe, and closed forms on a block.
+
+Measured on this machine (Dec 2026) with the block of ``meshing.block3d``, E = 0.1 MPa,
+p = 1e-4 MPa (linear regime, rise/a ~ 1e-3), P2 tetrahedra:
+
+- uniform pressure on a circle a = 10 mm, nu = 0.4, h = 1 mm, free surface (no rim): the
+  centre rise is below the half-space value 2 (1 - nu^2) p a / E by 8.6 % (block half
+  width W = 100 mm), 2.95 % (300 mm), 1.10 % (1000 mm); h = 0.5 mm at W = 300 mm changed
+  it by 0.1 %. The error is block truncation, ~ c / W: the 1/W extrapolation of the
+  W = 300 and 1000 mm solves is within 0.3 % of the closed form.
+- Theret aspiration, circle a = 10 mm with a rigid frictionless flat rim of width 10 mm
+  (wall ratio 1), nu = 0.49: Phi = 2 pi E L / (3 a p) = 2.138 (h = 2 mm, W = 300 mm),
+  2.128 (h = 1 mm), 2.135 (h = 2 mm, W = 1000 mm); 2.163 with a 5 mm rim. The bonded rim
+  gave 2.070 (h = 1 mm). Scaled to nu = 0.5 by (1 - nu^2): 2.10, the top of the
+  2.0-2.1 band of BRIEF section 6.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from scipy.special import ellipk
+
+from designspace.errors import DesignError
+from designspace.suction import SuctionHeadDesign
+from designspace.tissue import Layer
+from meshing.block3d import BlockMeshSizes, build_block_mesh
+from physics.rim import SEGMENT_FACE, SEGMENT_INNER_EDGE, SEGMENT_WALL, RimGap
+from physics.suction import (
+    SuctionModel, SuctionSettings, block_body, cap_profile, forearm_fibres,
+)
+
+E_BLOCK, P_SMALL = 0.1, 1e-4
+
+
+def _rim_points(rim: RimGap, n: int, seed: int) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    th = rng.uniform(0, 2 * np.pi, n)
+    d = rng.uniform(-2.0, rim.width_mm + 2.0, n)
+    z = rim.apex_z_mm + rng.uniform(-1.0, 0.8, n)
+    return np.stack([(rim.semi_minor_mm + d) * np.cos(th),
+                     (rim.semi_major_mm + d) * np.sin(th), z], axis=1)
+
+
+@pytest.mark.parametrize("fit", [None, 40.9])
+def test_rim_gap_gradient_and_hessian_match_finite_differences(fit: float | None) -> None:
+    rim = RimGap(21.75, 14.0, 3.0, 0.5, 40.9, fit)
+    x = _rim_points(rim, 300, 1)
+    g, n, H, seg = rim.gap(x, 0.2)
+    assert set(np.unique(seg)) >= {SEGMENT_FACE, SEGMENT_INNER_EDGE, SEGMENT_WALL}
+    h = 1e-6
+    for j in range(3):
+        e = np.zeros(3)
+        e[j] = h
+        gp, n_p, _, _ = rim.gap(x + e, 0.2)
+        gm, n_m, _, _ = rim.gap(x - e, 0.2)
+        # Central differences with h = 1e-6 mm: truncation ~h^2 |g'''| and round-off
+        # ~1e-16 / h, both far below 1e-6 (the corner curvature is <= 1 / 0.5 mm).
+        assert np.allclose((gp - gm) / (2 * h), n[:, j], atol=1e-6)
+        assert np.allclose((n_p - n_m) / (2 * h), H[:, :, j], atol=1e-5)
+
+
+def test_rim_gap_is_the_face_depth_under_the_rim_and_the_wall_distance_inside() -> None:
+    rim = RimGap(21.75, 14.0, 3.0, 0.5, 40.9, 40.9)
+    # On the minor axis, 1.5 mm out from the aperture edge: under the flat of the rim.
+    x = np.array([[15.5, 0.0, 40.0]])
+    g, n, _, seg = rim.gap(x, 0.2)
+    assert seg[0] == SEGMENT_FACE
+    assert g[0] == pytest.approx(40.9 - math.hypot(15.5, 40.0 + 0.2), abs=1e-12)
+    # On the major axis, 2 mm inside the aperture and 1 mm above the rim level: the gap is
+    # the plan distance to the aperture wall (exact on the axes).
+    x = np.array([[0.0, 19.75, 40.9 + 1.0]])
+    g, n, _, seg = rim.gap(x, 0.0)
+    assert seg[0] == SEGMENT_WALL
+    assert g[0] == pytest.approx(2.0, abs=1e-12)
+    assert n[0] == pytest.approx([0.0, -1.0, 0.0], abs=1e-12)  # closes towards the wall
+
+
+def test_rim_gap_rejects_an_edge_radius_wider_than_half_the_rim() -> None:
+    with pytest.raises(DesignError, match="edge_radius_mm"):
+        RimGap(21.75, 14.0, 3.0, 2.0, 40.9)
+
+
+def test_cap_profile_is_one_at_the_centre_zero_at_the_rim_and_hemispherical_by_default() -> None:
+    rho = np.linspace(0.0, 1.2, 25)
+    f = cap_profile(rho)
+    assert f[0] == 1.0 and np.all(f[rho >= 1.0] == 0.0)
+    assert np.allclose(f[rho < 1], np.sqrt(1 - rho[rho < 1] ** 2))
+    flat = cap_profile(rho, 0.3)
+    assert flat[0] == pytest.approx(1.0) and np.all(np.diff(flat) <= 0)
+    assert np.all(flat <= f + 1e-12)  # a flatter sphere portion lies under the hemisphere
+    # A very shallow cap tends to the paraboloid 1 - rho^2.
+    assert np.allclose(cap_profile(rho, 1e-4), np.maximum(1 - rho**2, 0.0), atol=1e-4)
+
+
+def test_forearm_fibres_are_unit_axial_and_circumferential() -> None:
+    rng = np.random.default_rng(3)
+    th = rng.uniform(0, np.pi, 50)
+    r = rng.uniform(36.0, 41.0, 50)
+    x = np.stack([r * np.cos(th), rng.uniform(0, 150, 50), r * np.sin(th)])
+    d = forearm_fibres(x)
+    assert d.shape == (50, 2, 3)
+    assert np.allclose(np.linalg.norm(d, axis=-1), 1.0)
+    radial = np.stack([x[0], 0 * x[0], x[2]], axis=-1) / r[:, None]
+    assert np.allclose(np.einsum("ni,ni->n", d[:, 1], radial), 0.0)
+    assert np.allclose(d[:, 0], [0.0, 1.0, 0.0])
+
+
+@pytest.mark.parametrize("bad", [{"profile": "cone"}, {"rim": "glued"}, {"pressure_MPa": -1.0},
+                                 {"cap_height": 0.0}, {"first_step": 0.0}])
+def test_bad_settings_name_the_field(bad: dict[str, object]) -> None:
+    with pytest.raises(DesignError, match=next(iter(bad))):
+        SuctionSettings(**bad)  # type: ignore[arg-type]
+
+
+# ----------------------------------------------------------------------------- FE checks
+def _block_rise(semi_major: float, semi_minor: float, half_width: float, h: float, nu: float,
+                rim: str, rim_width: float = 3.0) -> float:
+    sizes = BlockMeshSizes(half_width_mm=half_width, depth_mm=half_width, h_fine_mm=h,
+                           fine_radius_mm=semi_major + rim_width + 1.0,
+                           h_far_mm=half_width / 4)
+    design = SuctionHeadDesign(major_axis_mm=2 * semi_major, minor_axis_mm=2 * semi_minor,
+                               rim_width_mm=rim_width, rim_precompression_mm=0.0,
+                               pressure_MPa=P_SMALL)
+    settings = SuctionSettings(profile="uniform", rim=rim, first_step=1.0, max_step=1.0)
+    body = block_body(build_block_mesh(sizes), Layer(half_width, E_BLOCK, nu))
+    result = SuctionModel(design, body, settings).solve()
+    assert result.curve.rise_mm.is_monotonic_increasing
+    return result.rise_mm
+
+
+@pytest.mark.fe
+def test_uniform_pressure_on_an_ellipse_matches_the_half_space_closed_form() -> None:
+    """Ellipse 15 x 10 mm, nu = 0.4, h = 2 mm. The two block sizes bracket the truncation
+    error (measured ~ c / W, see the module docstring); their 1/W extrapolation is
+    compared with w0 = 4 (1 - nu^2) p B K(m) / (pi E). 2 % covers the extrapolation
+    (0.3 % off on the circle) and the h = 2 mm discretisation (0.1-0.5 %)."""
+    A, B, nu = 15.0, 10.0, 0.4
+    w0 = 4 * (1 - nu**2) * P_SMALL * B * ellipk(1 - B**2 / A**2) / (math.pi * E_BLOCK)
+    w_small = _block_rise(A, B, 300.0, 2.0, nu, "none")
+    w_large = _block_rise(A, B, 1000.0, 2.0, nu, "none")
+    assert w_small < w_large < w0  # truncation stiffens the block
+    extrapolated = w_large + (w_large - w_small) * (1 / 1000.0) / (1 / 300.0 - 1 / 1000.0)
+    assert extrapolated == pytest.approx(w0, rel=0.02)
+
+
+@pytest.mark.fe
+def test_theret_aspiration_factor_is_in_the_published_band() -> None:
+    """Circle a = 10 mm, rigid frictionless rim 10 mm wide, nu = 0.49, h = 2 mm, W = 300
+    mm: measured Phi = 2.138 (2.128 at h = 1 mm, 2.135 at W = 1000 mm). Theret's 2.0-2.1
+    is for an incompressible half-space; (1 - nu^2) moves Phi by 1.3 % from nu = 0.49 to
+    0.5, so [2.0, 2.2] holds the band plus that and the 0.5 % mesh error."""
+    a = 10.0
+    rise = _block_rise(a, a, 300.0, 2.0, 0.49, "contact", rim_width=10.0)
+    phi = 2 * math.pi * E_BLOCK * rise / (3 * a * P_SMALL)
+    assert 2.0 <= phi <= 2.2
