@@ -330,17 +330,32 @@ class AxisymIndentationModel:
         s = self.settings
         t_start = time.perf_counter()
         stats = NewtonStats(linear=self._linear)
+        return self._load(np.zeros(self.ndofs), np.zeros(self.contact.n_points), None,
+                          stats, t_start, descent_mm, progress)
+
+    def _load(self, u: np.ndarray, lam: np.ndarray, start: dict[str, float] | None,
+              stats: NewtonStats, t_start: float, descent_mm: float | None = None,
+              progress: Callable[[dict[str, float]], None] | None = None,
+              warm: bool = False) -> IndentationResult:
+        """Adaptive descent steps from the equilibrium ``u`` (multipliers ``lam``) whose
+        curve row is ``start`` (None: the unloaded state) to the target (see solve)."""
+        s = self.settings
         target = s.total_force_N
-        self.contact.lam = np.zeros(self.contact.n_points)
-        u = np.zeros(self.ndofs)
+        self.contact.lam = lam.copy()
         rate: tuple[np.ndarray, ...] | None = None
-        d, d_prev = 0.0, 0.0
-        f_total = 0.0
-        lam = self.contact.lam.copy()
-        rows = [{"descent_mm": 0.0, "total_force_N": 0.0, "plate_force_N": 0.0,
-                 "indenter_force_N": 0.0, "contact_radius_mm": 0.0,
-                 "pin_contact_radius_mm": 0.0, "newton_iterations": 0}]
+        rows = [start or {"descent_mm": 0.0, "total_force_N": 0.0, "plate_force_N": 0.0,
+                          "indenter_force_N": 0.0, "contact_radius_mm": 0.0,
+                          "pin_contact_radius_mm": 0.0, "newton_iterations": 0}]
+        d = d_prev = float(rows[0]["descent_mm"])
+        f_total = float(rows[0]["total_force_N"])
         step = s.first_step_mm
+        if start is not None:  # continuing from an equilibrium: predict from its rates
+            rate = self.rates(u, d, stats)
+            dfz = -self.contact.force_variation(u, rate[0], 1.0, self._gap_fn(d), axis=1)[:, 1]
+            slope = float(dfz.sum())
+            step = s.max_step_mm
+            if slope > 0 and descent_mm is None:  # aim just past the target
+                step = min(step, max(1.05 * (target - f_total) / slope, 2 * s.min_step_mm))
         while True:
             if rate is not None:
                 step = min(step, self._event_step(rate[2], rate[3]))
@@ -389,7 +404,7 @@ class AxisymIndentationModel:
             slope = (rec["total_force_N"] - rows[-2]["total_force_N"]) / max(d - d_prev, 1e-12)
             if slope > 0 and descent_mm is None:
                 step = min(step, max(1.05 * (target - f_total) / slope, s.min_step_mm * 2))
-        return self._result(u_end, rows, rec, stats, t_start)
+        return self._result(u_end, rows, rec, stats, t_start, warm=warm)
 
     def _result(self, u_end: np.ndarray, rows: list[dict[str, float]], rec: dict[str, float],
                 stats: NewtonStats, t_start: float, warm: bool = False) -> IndentationResult:
@@ -495,6 +510,8 @@ class AxisymIndentationModel:
             miss = target - rec["total_force_N"]
             if abs(miss) <= s.force_rtol * target:
                 return self._result(u, rows, rec, stats, t_start, warm=True)
+            if miss > 0:  # softer: continue loading with the adaptive steps from here
+                return self._load(u, self.converged_lam, rec, stats, t_start, warm=True)
             du, _, _, _ = self.rates(u, d, stats)
             dfz = -self.contact.force_variation(u, du, 1.0, self._gap_fn(d), axis=1)[:, 1]
             slope = float(dfz.sum())

@@ -49,6 +49,7 @@ DEFAULT_CONFIG: dict[str, Any] = {
     "factors": list(FINITE_FACTORS),
     "thickness": [["skin", 0.5], ["skin", 2.0], ["adipose", 0.5], ["adipose", 2.0]],
     "model": "axisym",
+    "mode": "finite",  # "finite" (50 %/200 %), "local" (d ln R / d ln p) or "both"
     "mesh": {},  # AxisymMeshSizes overrides, e.g. {"h_fine_mm": 0.4}
     "workers": None,  # None: one per core
     "cache_dir": "tissuebench-out/cache",
@@ -88,6 +89,8 @@ def validate_config(config: dict[str, Any] | None) -> dict[str, Any]:
         if layer not in ("skin", "adipose", "muscle"):
             raise ValueError(f"thickness: layer {layer!r}; allowed: skin, adipose, muscle")
         thickness_scenario(layer, float(scale))  # validates the range
+    if cfg["mode"] not in ("finite", "local", "both"):
+        raise ValueError(f"mode = {cfg['mode']!r}; allowed: 'finite', 'local', 'both'")
     if cfg["model"] != "axisym":
         raise ValueError(f"model = {cfg['model']!r}; allowed: 'axisym' (the curved-forearm "
                          f"indentation model is not in this study yet)")
@@ -120,36 +123,47 @@ def build_groups(cfg: dict[str, Any]) -> list[MeshGroup]:
         for sc in scenarios(cfg):
             ref = sc.apply(base)
             variants = []
-            for p in cfg["parameters"]:
+            finite = cfg["mode"] in ("finite", "both")
+            for p in (cfg["parameters"] if finite else []):
                 v0 = check_parameter(ref, p)
                 for f in cfg["factors"]:
                     value = perturbed_value(p, v0, f)
                     variants.append(Variant(ref.with_parameter(p, value),
                                             {"parameter": p, "factor": float(f),
                                              "value": value}))
+            local = tuple(cfg["parameters"]) if cfg["mode"] in ("local", "both") else ()
             groups.append(MeshGroup(design, ref, tuple(variants),
-                                    {"design": name, "scenario": sc.name}))
+                                    {"design": name, "scenario": sc.name}, local=local))
     return groups
 
 
 def sensitivity_table(readings: pd.DataFrame) -> pd.DataFrame:
-    """One row per (design, scenario, parameter): the finite metric and its parts."""
+    """One row per (design, scenario, parameter): the finite metric and its parts, and the
+    local elasticity ``dlnR_dlnp`` where it was asked for."""
     rows = []
     for (design, scenario), g in readings.groupby(["design", "scenario"], sort=False):
         ref = g[g.variant == "reference"].iloc[0]
         r0 = float(ref.indenter_force_N) if ref.status == "ok" else math.nan
-        for p, gp in g[g.variant == "perturbed"].groupby("parameter", sort=False):
+        local = g[g.variant == "local"].set_index("parameter") if "elasticity" in g else None
+        params = list(dict.fromkeys(g[g.variant != "reference"].parameter))
+        for p in params:
+            gp = g[(g.variant == "perturbed") & (g.parameter == p)]
             changes = 100.0 * (gp.indenter_force_N.to_numpy() - r0) / r0
             ok = bool((gp.status == "ok").all()) and math.isfinite(r0)
             row: dict[str, Any] = {
                 "design": design, "scenario": scenario, "parameter": p,
                 "parameter_label": PARAMETER_LABELS.get(p, p),
                 "reading_N": r0,
-                "sensitivity_pct": float(np.mean(np.abs(changes))) if ok else math.nan,
+                "sensitivity_pct": (float(np.mean(np.abs(changes))) if ok and len(gp)
+                                    else math.nan),
                 "status": "ok" if ok else "failed",
             }
-            for f, c, v in zip(gp.factor, changes, gp.value):
+            for f, c in zip(gp.factor, changes):
                 row[f"change_{100 * f:.0f}pct_pct"] = float(c)
+            if local is not None and p in local.index:
+                row["dlnR_dlnp"] = float(local.loc[p, "elasticity"])
+                if local.loc[p, "status"] != "ok":
+                    row["status"] = "failed"
             rows.append(row)
     return pd.DataFrame(rows)
 
@@ -157,12 +171,14 @@ def sensitivity_table(readings: pd.DataFrame) -> pd.DataFrame:
 def summary_table(sens: pd.DataFrame) -> pd.DataFrame:
     """Wide: one row per (design, scenario) with each parameter's sensitivity and the
     ratios of the skin sensitivity to each other parameter's."""
-    wide = sens.pivot_table(index=["design", "scenario"], columns="parameter_label",
-                            values="sensitivity_pct", sort=False)
-    wide.columns = [f"S_{c}_pct" for c in wide.columns]
-    out = wide.reset_index()
-    reading = sens.groupby(["design", "scenario"], sort=False).reading_N.first().reset_index()
-    out = reading.merge(out, on=["design", "scenario"])
+    out = sens.groupby(["design", "scenario"], sort=False).reading_N.first().reset_index()
+    for value, fmt in (("sensitivity_pct", "S_{}_pct"), ("dlnR_dlnp", "dlnR_dln_{}")):
+        if value not in sens or sens[value].isna().all():
+            continue
+        wide = sens.pivot_table(index=["design", "scenario"], columns="parameter_label",
+                                values=value, sort=False, dropna=False)
+        wide.columns = [fmt.format(c) for c in wide.columns]
+        out = out.merge(wide.reset_index(), on=["design", "scenario"])
     if "S_E_skin_pct" in out:
         for c in [c for c in out.columns if c.startswith("S_") and c != "S_E_skin_pct"]:
             label = c[2:-4]

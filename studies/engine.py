@@ -58,6 +58,8 @@ class MeshGroup:
         variants: further material states on the same mesh.
         labels: columns copied into every row of the group.
         model: model kind (:data:`MODEL_KINDS`).
+        local: parameters whose local sensitivity ``d ln R / d ln p`` is wanted at the
+            reference (one back-substitution each on the reference's tangent).
     """
 
     design: Any
@@ -65,6 +67,7 @@ class MeshGroup:
     variants: tuple[Variant, ...] = ()
     labels: dict[str, Any] = field(default_factory=dict)
     model: str = INDENTATION
+    local: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         if self.model not in MODEL_KINDS:
@@ -102,16 +105,33 @@ def _entry_from_result(result: Any) -> dict[str, Any]:
 
 
 def run_group(group: MeshGroup, settings: Any, cache_root: str | None) -> list[dict[str, Any]]:
-    """Read every tissue of ``group`` (cached ones are not recomputed); one row each."""
+    """Read every tissue of ``group`` (cached ones are not recomputed); one row each, then
+    one row per local sensitivity (``variant == "local"``) if the group asks for them."""
     from meshing.session import MeshingError
     from physics.errors import SolverDivergence
     from physics.indentation import AxisymIndentationModel
     from physics.newton import NewtonFailure
+    from physics.sensitivity import indentation_local_sensitivities
 
+    failures = (SolverDivergence, NewtonFailure, MeshingError, ValueError)
     cache = ResultCache(cache_root)
     rows: list[dict[str, Any]] = []
     model: AxisymIndentationModel | None = None
     ref_state: tuple[Any, Any, float] | None = None
+    ref_failed = False
+
+    def reference_model() -> AxisymIndentationModel:
+        """The model at the reference's converged state (solving it if only cached)."""
+        nonlocal model, ref_state
+        if model is None:
+            model = AxisymIndentationModel(group.design, group.reference, settings)
+        model.with_tissue(group.reference)
+        if ref_state is None:
+            model.solve()
+            ref_state = (model.u, model.converged_lam, model.descent_mm)
+        model.u, model.converged_lam, model.descent_mm = ref_state
+        return model
+
     for k, (tissue, labels) in enumerate(group.tissues()):
         key = reading_key(group.model, group.design, tissue, settings)
         entry = cache.get(key)
@@ -119,28 +139,59 @@ def run_group(group: MeshGroup, settings: Any, cache_root: str | None) -> list[d
         if entry is None:
             t0 = time.perf_counter()
             try:
-                if model is None:
-                    model = AxisymIndentationModel(group.design, group.reference, settings)
-                if ref_state is None and k > 0:  # reference was cached: re-solve it once
-                    model.with_tissue(group.reference).solve()
-                    ref_state = (model.u, model.converged_lam, model.descent_mm)
-                model.with_tissue(tissue)
-                if ref_state is not None:
-                    model.u, model.converged_lam, model.descent_mm = ref_state
-                    result = model.solve_warm(start=group.reference)
+                if k == 0 or ref_failed:
+                    if model is None:
+                        model = AxisymIndentationModel(group.design, group.reference, settings)
+                    result = model.with_tissue(tissue).solve()
+                    if k == 0:
+                        ref_state = (model.u, model.converged_lam, model.descent_mm)
                 else:
-                    result = model.solve()
-                if k == 0:
-                    ref_state = (model.u, model.converged_lam, model.descent_mm)
+                    m = reference_model()
+                    result = m.with_tissue(tissue).solve_warm(start=group.reference)
                 entry = _entry_from_result(result)
-            except (SolverDivergence, NewtonFailure, MeshingError, ValueError) as exc:
+            except failures as exc:
                 entry = {"status": "failed", "reason": f"{type(exc).__name__}: {exc}",
                          **_FAILED, "wall_s": time.perf_counter() - t0}
                 if model is None:  # the mesh itself failed: every variant fails alike
                     entry["reason"] = f"mesh: {entry['reason']}"
+                ref_failed = ref_failed or k == 0
             cache.put(key, entry)
+        elif k == 0 and entry.get("status") != "ok":
+            ref_failed = True
         rows.append({**labels, **entry, "cached": cached, "key": key})
+    if group.local:
+        rows += _local_rows(group, settings, cache, ref_failed, reference_model,
+                            indentation_local_sensitivities, failures)
     return rows
+
+
+def _local_rows(group: MeshGroup, settings: Any, cache: ResultCache, ref_failed: bool,
+                reference_model: Callable[[], Any], local: Callable[..., Any],
+                failures: tuple[type[Exception], ...]) -> list[dict[str, Any]]:
+    names = list(group.local)
+    key = reading_key(f"{group.model}:local:{','.join(names)}", group.design,
+                      group.reference, settings)
+    entry = cache.get(key)
+    cached = entry is not None
+    if entry is None:
+        t0 = time.perf_counter()
+        if ref_failed:
+            entry = {"status": "failed", "reason": "the reference reading failed",
+                     "elasticities": {}, "wall_s": 0.0}
+        else:
+            try:
+                sens = local(reference_model(), names)
+                entry = {"status": "ok", "reason": "",
+                         "elasticities": {s.parameter: s.elasticity for s in sens},
+                         "wall_s": time.perf_counter() - t0}
+            except failures as exc:
+                entry = {"status": "failed", "reason": f"{type(exc).__name__}: {exc}",
+                         "elasticities": {}, "wall_s": time.perf_counter() - t0}
+        cache.put(key, entry)
+    return [{**group.labels, "variant": "local", "parameter": n, "status": entry["status"],
+             "reason": entry["reason"],
+             "elasticity": entry["elasticities"].get(n, float("nan")),
+             "wall_s": entry["wall_s"], "cached": cached, "key": key} for n in names]
 
 
 def _progress_line(done: int, total: int, group: MeshGroup, rows: list[dict[str, Any]],
