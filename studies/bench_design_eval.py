@@ -26,7 +26,7 @@ from designspace import presets  # noqa: E402
 from designspace.scenario import published_grid  # noqa: E402
 from physics.indentation import IndentationSettings, replace_settings  # noqa: E402
 from physics.sensitivity import FINITE_FACTORS, check_parameter, perturbed_value  # noqa: E402
-from studies.engine import MeshGroup, Variant, evaluate_groups  # noqa: E402
+from studies.engine import MeshGroup, Variant, evaluate_groups, flush_say  # noqa: E402
 
 PARAMETERS = ("skin.E_MPa", "adipose.E_MPa", "muscle.E_MPa", "skin.eps0")
 
@@ -70,7 +70,7 @@ def main(argv: list[str] | None = None) -> dict[str, float]:
             t0 = time.perf_counter()
             table = evaluate_groups(groups(args.preset, args.tissue, mode), settings,
                                     os.path.join(tmp, cache), workers=args.workers,
-                                    say=print if "cold" in label else quiet)
+                                    say=flush_say if "cold" in label else quiet)
             wall = time.perf_counter() - t0
             solved = table[~table.cached.astype(bool)]
             its = solved.newton_iterations.sum() if "newton_iterations" in solved else 0

@@ -358,10 +358,12 @@ def study_config(args: argparse.Namespace) -> dict[str, Any]:
         except tomllib.TOMLDecodeError as exc:
             raise UsageError(f"--config {args.config}: {exc}") from exc
     flags = {"output_dir": args.out, "workers": args.workers, "cache_dir": args.cache,
-             "tissue": args.tissue}
+             "tissue": args.tissue, "mode": args.mode}
     cfg.update({k: v for k, v in flags.items() if v is not None})
     if args.designs:
         cfg["designs"] = "grid" if args.designs == "grid" else args.designs.split(",")
+    if args.states:
+        cfg["states"] = args.states.split(",")
     if args.mesh:
         cfg["mesh"] = dict(MESH_LEVELS[args.mesh])
     if args.quiet:
@@ -544,6 +546,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--tissue", help="tissue preset")
     p.add_argument("--designs", help="comma-separated device presets (design-grid: default "
                    "'grid', the 36 published geometries)")
+    p.add_argument("--states", help="comma-separated physiological states (rest, flexor, "
+                   "extensor, occlusion; default rest)")
+    p.add_argument("--mode", choices=["finite", "local", "both"],
+                   help="finite 50 %%/200 %% metric, local d ln R / d ln p, or both")
     p.add_argument("--mesh", choices=list(MESH_LEVELS), help=mesh_help)
     p.add_argument("-q", "--quiet", action="store_true", help="no progress lines")
     p.set_defaults(func=cmd_study)

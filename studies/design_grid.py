@@ -20,6 +20,7 @@ The curved-forearm model is not available yet in this study (``model`` accepts o
 
 from __future__ import annotations
 
+import itertools
 import math
 import time
 from collections.abc import Callable
@@ -45,6 +46,7 @@ PARAMETER_LABELS = {"skin.E_MPa": "E_skin", "adipose.E_MPa": "E_adipose",
 DEFAULT_CONFIG: dict[str, Any] = {
     "designs": "grid",  # "grid" (the 36 presets) or a list of device preset names
     "tissue": "indent-3d",
+    "states": ["rest"],  # physiological states: rest, flexor, extensor, occlusion
     "parameters": ["skin.E_MPa", "adipose.E_MPa", "muscle.E_MPa", "skin.eps0"],
     "factors": list(FINITE_FACTORS),
     "thickness": [["skin", 0.5], ["skin", 2.0], ["adipose", 0.5], ["adipose", 2.0]],
@@ -79,6 +81,10 @@ def validate_config(config: dict[str, Any] | None) -> dict[str, Any]:
                              f"names like {presets.GRID_NAMES[0]!r}")
     cfg["designs"] = names
     tissue = presets.tissue(cfg["tissue"])
+    if not cfg["states"]:
+        raise ValueError("states = []: give at least one of rest, flexor, extensor, occlusion")
+    for st in cfg["states"]:
+        presets.apply_state(tissue, st)  # DesignError naming the state if unknown
     for p in cfg["parameters"]:
         check_parameter(tissue, p)
     for f in cfg["factors"]:
@@ -116,24 +122,24 @@ def scenarios(cfg: dict[str, Any]) -> list[ThicknessScenario]:
 
 def build_groups(cfg: dict[str, Any]) -> list[MeshGroup]:
     """One mesh group per (design, thickness scenario)."""
-    base = presets.tissue(cfg["tissue"])
     groups = []
-    for name in cfg["designs"]:
+    for name, state, sc in itertools.product(cfg["designs"], cfg["states"], scenarios(cfg)):
         design = presets.device(name)
-        for sc in scenarios(cfg):
-            ref = sc.apply(base)
-            variants = []
-            finite = cfg["mode"] in ("finite", "both")
-            for p in (cfg["parameters"] if finite else []):
-                v0 = check_parameter(ref, p)
-                for f in cfg["factors"]:
-                    value = perturbed_value(p, v0, f)
-                    variants.append(Variant(ref.with_parameter(p, value),
-                                            {"parameter": p, "factor": float(f),
-                                             "value": value}))
-            local = tuple(cfg["parameters"]) if cfg["mode"] in ("local", "both") else ()
-            groups.append(MeshGroup(design, ref, tuple(variants),
-                                    {"design": name, "scenario": sc.name}, local=local))
+        base = presets.apply_state(presets.tissue(cfg["tissue"]), state)
+        ref = sc.apply(base)
+        variants = []
+        finite = cfg["mode"] in ("finite", "both")
+        for p in (cfg["parameters"] if finite else []):
+            v0 = check_parameter(ref, p)
+            for f in cfg["factors"]:
+                value = perturbed_value(p, v0, f)
+                variants.append(Variant(ref.with_parameter(p, value),
+                                        {"parameter": p, "factor": float(f),
+                                         "value": value}))
+        local = tuple(cfg["parameters"]) if cfg["mode"] in ("local", "both") else ()
+        groups.append(MeshGroup(design, ref, tuple(variants),
+                                {"design": name, "state": state, "scenario": sc.name},
+                                local=local))
     return groups
 
 
@@ -141,7 +147,8 @@ def sensitivity_table(readings: pd.DataFrame) -> pd.DataFrame:
     """One row per (design, scenario, parameter): the finite metric and its parts, and the
     local elasticity ``dlnR_dlnp`` where it was asked for."""
     rows = []
-    for (design, scenario), g in readings.groupby(["design", "scenario"], sort=False):
+    for (design, state, scenario), g in readings.groupby(["design", "state", "scenario"],
+                                                         sort=False):
         ref = g[g.variant == "reference"].iloc[0]
         r0 = float(ref.indenter_force_N) if ref.status == "ok" else math.nan
         local = g[g.variant == "local"].set_index("parameter") if "elasticity" in g else None
@@ -151,7 +158,7 @@ def sensitivity_table(readings: pd.DataFrame) -> pd.DataFrame:
             changes = 100.0 * (gp.indenter_force_N.to_numpy() - r0) / r0
             ok = bool((gp.status == "ok").all()) and math.isfinite(r0)
             row: dict[str, Any] = {
-                "design": design, "scenario": scenario, "parameter": p,
+                "design": design, "state": state, "scenario": scenario, "parameter": p,
                 "parameter_label": PARAMETER_LABELS.get(p, p),
                 "reading_N": r0,
                 "sensitivity_pct": (float(np.mean(np.abs(changes))) if ok and len(gp)
@@ -169,16 +176,17 @@ def sensitivity_table(readings: pd.DataFrame) -> pd.DataFrame:
 
 
 def summary_table(sens: pd.DataFrame) -> pd.DataFrame:
-    """Wide: one row per (design, scenario) with each parameter's sensitivity and the
+    """Wide: one row per (design, state, scenario) with each parameter's sensitivity and the
     ratios of the skin sensitivity to each other parameter's."""
-    out = sens.groupby(["design", "scenario"], sort=False).reading_N.first().reset_index()
+    keys = ["design", "state", "scenario"]
+    out = sens.groupby(keys, sort=False).reading_N.first().reset_index()
     for value, fmt in (("sensitivity_pct", "S_{}_pct"), ("dlnR_dlnp", "dlnR_dln_{}")):
         if value not in sens or sens[value].isna().all():
             continue
-        wide = sens.pivot_table(index=["design", "scenario"], columns="parameter_label",
-                                values=value, sort=False, dropna=False)
+        wide = sens.pivot_table(index=keys, columns="parameter_label", values=value,
+                                sort=False, dropna=False)
         wide.columns = [fmt.format(c) for c in wide.columns]
-        out = out.merge(wide.reset_index(), on=["design", "scenario"])
+        out = out.merge(wide.reset_index(), on=keys)
     if "S_E_skin_pct" in out:
         for c in [c for c in out.columns if c.startswith("S_") and c != "S_E_skin_pct"]:
             label = c[2:-4]
@@ -192,7 +200,7 @@ def markdown_summary(summary: pd.DataFrame, cfg: dict[str, Any]) -> str:
              f"{summary.design.nunique()} designs x {summary.scenario.nunique()} thickness "
              f"scenarios; finite sensitivity = mean |relative change| of the reading at "
              f"{', '.join(f'{100 * f:.0f} %' for f in cfg['factors'])} of each parameter.", ""]
-    nom = summary[summary.scenario == "nominal"]
+    nom = summary[(summary.scenario == "nominal") & (summary.state == cfg["states"][0])]
     if len(nom) and "S_E_skin_pct" in nom:
         best = nom.sort_values("S_E_skin_pct", ascending=False).iloc[0]
         lines.append(f"- Most skin-sensitive at nominal thickness: **{best.design}** "

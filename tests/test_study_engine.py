@@ -68,6 +68,10 @@ def test_design_grid_config_is_checked_before_any_solve() -> None:
     cfg = design_grid.validate_config({})
     assert len(cfg["designs"]) == 36 and cfg["tissue"] == "indent-3d"
     assert len(design_grid.build_groups(cfg)) == 36 * 5
+    cfg = design_grid.validate_config({"states": ["rest", "flexor"], "thickness": []})
+    assert [g.labels["state"] for g in design_grid.build_groups(cfg)[:2]] == ["rest", "flexor"]
+    with pytest.raises(Exception, match="state"):
+        design_grid.validate_config({"states": ["sleepy"]})
 
 
 @pytest.mark.fe
@@ -98,3 +102,15 @@ def test_tiny_design_grid_reads_sensitivities_and_resumes_from_cache(tmp_path: P
     again = design_grid.main(cfg)
     assert again.S_E_skin_pct.iloc[0] == row.S_E_skin_pct
     assert pd.read_csv(tmp_path / "out" / "readings.csv").cached.all()
+
+
+def test_study_cli_refuses_bad_input_and_writes_nothing(tmp_path: Path) -> None:
+    from studies.cli import main
+
+    out = tmp_path / "out"
+    assert main(["study", "design-grid", "--designs", "lymphatouch-head", "--out", str(out)]) == 2
+    assert main(["study", "design-grid", "--states", "sleepy", "--out", str(out)]) == 2
+    bad = tmp_path / "bad.toml"
+    bad.write_text("tissue = [")
+    assert main(["study", "design-grid", "--config", str(bad), "--out", str(out)]) == 2
+    assert not out.exists()
