@@ -50,10 +50,11 @@ def settings_dict(settings: Any) -> dict[str, Any]:
     raise TypeError(f"settings must be a dataclass or a dict, not {type(settings).__name__}")
 
 
-def reading_key(model_kind: str, design: Any, tissue: Any, settings: Any) -> str:
-    """Cache key of one reading (see the module docstring)."""
+def reading_key(model_kind: str, design: Any, tissue: Any, settings: Any, *more: Any) -> str:
+    """Cache key of one reading (see the module docstring); ``more``: further values that
+    decide it (e.g. the forearm geometry of a 3D model)."""
     return content_hash({"model": model_kind, "code": code_fingerprint()}, design, tissue,
-                        settings_dict(settings))
+                        settings_dict(settings), *more)
 
 
 class ResultCache:

@@ -343,7 +343,7 @@ def cmd_presets(args: argparse.Namespace) -> int:
     return 0
 
 
-STUDIES = ("design-grid",)
+STUDIES = ("design-grid", "parameter-table")
 
 
 def study_config(args: argparse.Namespace) -> dict[str, Any]:
@@ -359,6 +359,11 @@ def study_config(args: argparse.Namespace) -> dict[str, Any]:
             raise UsageError(f"--config {args.config}: {exc}") from exc
     flags = {"output_dir": args.out, "workers": args.workers, "cache_dir": args.cache,
              "tissue": args.tissue, "mode": args.mode}
+    if args.name == "parameter-table":  # its keys differ: one tissue per device
+        for name in ("tissue", "mode"):
+            if flags.pop(name) is not None:
+                raise UsageError(f"--{name} does not apply to parameter-table; use --config "
+                                 f"(indenter_tissue, suction_tissue)")
     cfg.update({k: v for k, v in flags.items() if v is not None})
     if args.designs:
         cfg["designs"] = "grid" if args.designs == "grid" else args.designs.split(",")
@@ -366,15 +371,17 @@ def study_config(args: argparse.Namespace) -> dict[str, Any]:
         cfg["states"] = args.states.split(",")
     if args.mesh:
         cfg["mesh"] = dict(MESH_LEVELS[args.mesh])
+    if args.name == "parameter-table" and (args.designs or args.states):
+        raise UsageError("--designs and --states do not apply to parameter-table")
     if args.quiet:
         cfg["verbose"] = False
     return cfg
 
 
 def cmd_study(args: argparse.Namespace) -> int:
-    from studies import design_grid
+    from studies import design_grid, parameter_table
 
-    modules = {"design-grid": design_grid}
+    modules = {"design-grid": design_grid, "parameter-table": parameter_table}
     cfg = study_config(args)
     try:
         modules[args.name].main(cfg)

@@ -23,7 +23,6 @@ from __future__ import annotations
 import itertools
 import math
 import time
-from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -36,7 +35,9 @@ from designspace.scenario import NOMINAL, ThicknessScenario
 from physics.indentation import IndentationSettings, replace_settings
 from physics.sensitivity import FINITE_FACTORS, check_parameter, perturbed_value
 from studies.engine import MeshGroup, Variant, default_workers, evaluate_groups
-from studies.outputs import check_out_dir, json_text, write_files, write_parquet
+from studies.outputs import (
+    check_out_dir, json_text, merge_config, progress_printer, write_files, write_parquet,
+)
 
 PARAMETER_LABELS = {"skin.E_MPa": "E_skin", "adipose.E_MPa": "E_adipose",
                     "muscle.E_MPa": "E_muscle", "skin.eps0": "eps0",
@@ -67,11 +68,7 @@ def validate_config(config: dict[str, Any] | None) -> dict[str, Any]:
     Raises:
         ValueError: naming the key, the value and what is allowed.
     """
-    cfg = dict(DEFAULT_CONFIG)
-    for key, value in (config or {}).items():
-        if key not in DEFAULT_CONFIG:
-            raise ValueError(f"unknown config key {key!r}; allowed: {', '.join(DEFAULT_CONFIG)}")
-        cfg[key] = value
+    cfg = merge_config(DEFAULT_CONFIG, config)
     names = list(presets.GRID_NAMES) if cfg["designs"] == "grid" else list(cfg["designs"])
     if not names:
         raise ValueError("designs = []: give at least one device preset")
@@ -230,8 +227,7 @@ def main(config: dict[str, Any] | None = None) -> pd.DataFrame:
     """Run the study (cached readings are reused); returns the summary table."""
     cfg = validate_config(config)
     out_dir = check_out_dir(cfg["output_dir"])
-    say: Callable[[str], None] = ((lambda t: print(t, flush=True)) if cfg["verbose"]
-                                  else (lambda _: None))
+    say = progress_printer(cfg["verbose"])
     settings = replace_settings(IndentationSettings(),
                                 **{f"mesh__{k}": v for k, v in cfg["mesh"].items()})
     groups = build_groups(cfg)

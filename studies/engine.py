@@ -27,12 +27,17 @@ from typing import Any
 
 import pandas as pd
 
+from designspace.forearm import ForearmGeometry
 from designspace.indenter import IndenterDesign
+from designspace.suction import SuctionHeadDesign
 from designspace.tissue import TissueStack
 from studies.cache import ResultCache, reading_key, settings_dict
 
 INDENTATION = "indentation-axisym"
-MODEL_KINDS = (INDENTATION,)
+SUCTION = "suction-3d"
+MODEL_KINDS = (INDENTATION, SUCTION)
+READING_UNITS = {INDENTATION: "N", SUCTION: "mm"}
+"""The reading of each model kind: indenter force at 3.93 N total (N), skin rise (mm)."""
 
 
 @dataclass(frozen=True)
@@ -59,7 +64,9 @@ class MeshGroup:
         labels: columns copied into every row of the group.
         model: model kind (:data:`MODEL_KINDS`).
         local: parameters whose local sensitivity ``d ln R / d ln p`` is wanted at the
-            reference (one back-substitution each on the reference's tangent).
+            reference (one back-substitution each on the reference's tangent; indentation).
+        forearm: the forearm geometry of a 3D (suction) group, thicknesses applied; the
+            tissue stack's thicknesses are then not used.
     """
 
     design: Any
@@ -68,6 +75,7 @@ class MeshGroup:
     labels: dict[str, Any] = field(default_factory=dict)
     model: str = INDENTATION
     local: tuple[str, ...] = ()
+    forearm: ForearmGeometry | None = None
 
     def __post_init__(self) -> None:
         if self.model not in MODEL_KINDS:
@@ -75,6 +83,14 @@ class MeshGroup:
         if self.model == INDENTATION and not isinstance(self.design, IndenterDesign):
             raise ValueError(f"model {self.model!r} needs an indenter design, got "
                              f"{type(self.design).__name__}")
+        if self.model == SUCTION:
+            if not isinstance(self.design, SuctionHeadDesign):
+                raise ValueError(f"model {self.model!r} needs a suction head design, got "
+                                 f"{type(self.design).__name__}")
+            if self.forearm is None:
+                raise ValueError(f"model {self.model!r} needs a forearm geometry")
+            if self.local:
+                raise ValueError("local sensitivities are available for indentation only")
         ref_t = [layer.thickness_mm for _, layer in self.reference.layers()]
         for v in self.variants:
             if [layer.thickness_mm for _, layer in v.tissue.layers()] != ref_t:
@@ -89,13 +105,55 @@ class MeshGroup:
         return out
 
 
-_FAILED = {"indenter_force_N": float("nan"), "total_force_N": float("nan"),
+_FAILED = {"reading": float("nan"), "indenter_force_N": float("nan"), "total_force_N": float("nan"),
            "plate_force_N": float("nan"), "descent_mm": float("nan")}
+
+
+def _suction_entry(result: Any) -> dict[str, Any]:
+    st = result.stats
+    return {"status": "ok", "reason": "", "reading": result.rise_mm, "rise_mm": result.rise_mm,
+            "pressure_kPa": result.pressure_MPa * 1e3, "dofs": int(st["dofs"]),
+            "newton_iterations": int(st["newton_iterations"]), "wall_s": st["wall_s"],
+            "warm_start": False,
+            "max_log_strain_skin": float(result.layers.set_index("layer")
+                                         .loc["skin", "max_log_strain"])}
+
+
+def run_suction_group(group: MeshGroup, settings: Any, cache_root: str | None
+                      ) -> list[dict[str, Any]]:
+    """Every tissue of a suction group on one 3D mesh (cold solves; cached ones skipped)."""
+    from meshing.session import MeshingError
+    from physics.errors import SolverDivergence
+    from physics.newton import NewtonFailure
+    from physics.suction import suction_model
+
+    cache = ResultCache(cache_root)
+    rows: list[dict[str, Any]] = []
+    model = None
+    for tissue, labels in group.tissues():
+        key = reading_key(group.model, group.design, tissue, settings, group.forearm)
+        entry = cache.get(key)
+        cached = entry is not None
+        if entry is None:
+            t0 = time.perf_counter()
+            try:
+                if model is None:
+                    assert group.forearm is not None  # checked in MeshGroup
+                    model = suction_model(group.design, tissue, group.forearm, settings)
+                entry = _suction_entry(model.with_tissue(tissue).solve())
+            except (SolverDivergence, NewtonFailure, MeshingError, ValueError) as exc:
+                entry = {"status": "failed", "reason": f"{type(exc).__name__}: {exc}",
+                         "reading": float("nan"), "rise_mm": float("nan"),
+                         "wall_s": time.perf_counter() - t0}
+            cache.put(key, entry)
+        rows.append({**labels, **entry, "cached": cached, "key": key})
+    return rows
 
 
 def _entry_from_result(result: Any) -> dict[str, Any]:
     st = result.stats
-    return {"status": "ok", "reason": "", "indenter_force_N": result.indenter_force_N,
+    return {"status": "ok", "reason": "", "reading": result.indenter_force_N,
+            "indenter_force_N": result.indenter_force_N,
             "total_force_N": result.total_force_N, "plate_force_N": result.plate_force_N,
             "descent_mm": result.descent_mm, "dofs": int(st["dofs"]),
             "newton_iterations": int(st["newton_iterations"]), "wall_s": st["wall_s"],
@@ -107,6 +165,8 @@ def _entry_from_result(result: Any) -> dict[str, Any]:
 def run_group(group: MeshGroup, settings: Any, cache_root: str | None) -> list[dict[str, Any]]:
     """Read every tissue of ``group`` (cached ones are not recomputed); one row each, then
     one row per local sensitivity (``variant == "local"``) if the group asks for them."""
+    if group.model == SUCTION:
+        return run_suction_group(group, settings, cache_root)
     from meshing.session import MeshingError
     from physics.errors import SolverDivergence
     from physics.indentation import AxisymIndentationModel

@@ -7,7 +7,7 @@ import math
 import os
 import shutil
 import tempfile
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -90,3 +90,20 @@ def write_parquet(out_dir: str | Path, name: str, table: pd.DataFrame) -> Path:
     finally:
         Path(tmp).unlink(missing_ok=True)
     return out / name
+
+
+def merge_config(defaults: Mapping[str, Any], config: Mapping[str, Any] | None) -> dict[str, Any]:
+    """``defaults`` updated by ``config``; an unknown key is a ValueError naming it."""
+    cfg = dict(defaults)
+    for key, value in (config or {}).items():
+        if key not in defaults:
+            raise ValueError(f"unknown config key {key!r}; allowed: {', '.join(defaults)}")
+        cfg[key] = value
+    return cfg
+
+
+def progress_printer(verbose: bool) -> Callable[[str], None]:
+    """A line printer that flushes (progress through a pipe), or a no-op."""
+    if not verbose:
+        return lambda _: None
+    return lambda text: print(text, flush=True)

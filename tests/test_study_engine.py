@@ -114,3 +114,36 @@ def test_study_cli_refuses_bad_input_and_writes_nothing(tmp_path: Path) -> None:
     bad.write_text("tissue = [")
     assert main(["study", "design-grid", "--config", str(bad), "--out", str(out)]) == 2
     assert not out.exists()
+
+
+def test_parameter_table_config_and_groups() -> None:
+    from studies import parameter_table as pt
+
+    with pytest.raises(ValueError, match="nothing"):
+        pt.validate_config({"indenter": None, "suction": None})
+    with pytest.raises(ValueError, match="not a suction-head"):
+        pt.validate_config({"suction": "stiffness-meter"})
+    groups = pt.build_groups(pt.validate_config({}))
+    kinds = [g.model for g in groups]
+    assert kinds == ["indentation-axisym", "suction-3d"]
+    # every applicable parameter at 50 % and 200 %: 8 parameters of the fibre sets
+    assert [len(g.variants) for g in groups] == [16, 16]
+    assert groups[0].local and not groups[1].local
+
+
+@pytest.mark.fe
+def test_tiny_parameter_table_on_the_stiffness_meter(tmp_path: Path) -> None:
+    """E_skin on the coarse mesh: S 37.8 % (as in the design-grid test), the local
+    elasticity 0.532 (0.5306 by a tight finite difference, see test_sensitivity)."""
+    from studies import parameter_table as pt
+
+    tab = pt.main({"suction": None, "parameters": ["skin.E_MPa"],
+                   "indenter_tissue": "indent-axisym",
+                   "mesh": {"h_fine_mm": 0.4, "h_contact_mm": 4.0}, "workers": 1,
+                   "cache_dir": str(tmp_path / "c"), "output_dir": str(tmp_path / "o"),
+                   "verbose": False})
+    row = tab.iloc[0]
+    assert row.sensitivity_pct == pytest.approx(37.8, rel=0.05)
+    assert row.dlnR_dlnp == pytest.approx(0.531, rel=0.03)
+    assert row.change_50pct_pct < 0 < row.change_200pct_pct
+    assert (tmp_path / "o" / "parameter_table.parquet").is_file()

@@ -1,0 +1,176 @@
+"""The full one-at-a-time sensitivity table: every tissue parameter, both devices as built.
+
+For each device, its reading at the reference tissue and at 50 % and 200 % of each tissue
+parameter that applies (E and nu of each layer, skin eps0 and E_f; nu perturbed towards
+and away from incompressibility, see ``physics.sensitivity``), on one mesh per device.
+Indentation also gets the local elasticity d ln R / d ln p at the reference.
+
+Devices (defaults): the stiffness meter on the axisymmetric block with the 3D
+indentation fit (``indent-3d``), and the suction head on the nominal 3D forearm with the
+3D suction fit (``suction-3d``). Either can be switched off.
+
+Run ``tissuebench study parameter-table [--config FILE.toml] [--out DIR]`` or call
+:func:`main`. Writes ``parameter_table.csv`` / ``.parquet`` (one row per device and
+parameter), ``readings.csv`` and ``summary.md``.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from designspace import presets
+from designspace.indenter import IndenterDesign
+from designspace.suction import SuctionHeadDesign
+from physics.indentation import IndentationSettings, replace_settings
+from physics.sensitivity import (
+    FINITE_FACTORS, applicable_parameters, check_parameter, perturbed_value,
+)
+from studies.engine import (
+    INDENTATION, READING_UNITS, SUCTION, MeshGroup, Variant, default_workers, evaluate_groups,
+)
+from studies.outputs import (
+    check_out_dir, json_text, merge_config, progress_printer, write_files, write_parquet,
+)
+
+DEFAULT_CONFIG: dict[str, Any] = {
+    "indenter": "stiffness-meter",  # None to skip
+    "indenter_tissue": "indent-3d",
+    "suction": "lymphatouch-head",  # None to skip
+    "suction_tissue": "suction-3d",
+    "forearm": "forearm-nominal",
+    "parameters": None,  # None: every parameter that applies to each tissue
+    "factors": list(FINITE_FACTORS),
+    "local": True,  # indentation: also d ln R / d ln p
+    "mesh": {},  # AxisymMeshSizes overrides for the indentation model
+    "workers": None,
+    "cache_dir": "tissuebench-out/cache",
+    "output_dir": "tissuebench-out/parameter-table",
+    "verbose": True,
+}
+
+
+def validate_config(config: dict[str, Any] | None) -> dict[str, Any]:
+    """Defaults updated by ``config``, every name checked before any solve."""
+    cfg = merge_config(DEFAULT_CONFIG, config)
+    if cfg["indenter"] is None and cfg["suction"] is None:
+        raise ValueError("indenter and suction are both None: nothing to tabulate")
+    if cfg["indenter"] is not None and not isinstance(presets.DEVICES.get(cfg["indenter"]),
+                                                      IndenterDesign):
+        raise ValueError(f"indenter = {cfg['indenter']!r} is not an indenter preset")
+    if cfg["suction"] is not None and not isinstance(presets.DEVICES.get(cfg["suction"]),
+                                                     SuctionHeadDesign):
+        raise ValueError(f"suction = {cfg['suction']!r} is not a suction-head preset")
+    for key in ("indenter_tissue", "suction_tissue"):
+        tissue = presets.tissue(cfg[key])
+        for p in cfg["parameters"] or []:
+            check_parameter(tissue, p)
+    presets.forearm(cfg["forearm"])
+    replace_settings(IndentationSettings(), **{f"mesh__{k}": v for k, v in cfg["mesh"].items()})
+    return cfg
+
+
+def build_groups(cfg: dict[str, Any]) -> list[MeshGroup]:
+    """One group per device: the reference and every perturbation on one mesh."""
+    groups = []
+    for device_key, tissue_key, kind in (("indenter", "indenter_tissue", INDENTATION),
+                                         ("suction", "suction_tissue", SUCTION)):
+        if cfg[device_key] is None:
+            continue
+        ref = presets.tissue(cfg[tissue_key])
+        names = list(cfg["parameters"] or applicable_parameters(ref))
+        variants = []
+        for p in names:
+            v0 = check_parameter(ref, p)
+            for f in cfg["factors"]:
+                value = perturbed_value(p, v0, f)
+                variants.append(Variant(ref.with_parameter(p, value),
+                                        {"parameter": p, "factor": float(f), "value": value}))
+        local = tuple(names) if (cfg["local"] and kind == INDENTATION) else ()
+        forearm = presets.forearm(cfg["forearm"]) if kind == SUCTION else None
+        groups.append(MeshGroup(presets.device(cfg[device_key]), ref, tuple(variants),
+                                {"device": cfg[device_key], "tissue": cfg[tissue_key],
+                                 "model": kind}, model=kind, local=local, forearm=forearm))
+    return groups
+
+
+def table(readings: pd.DataFrame) -> pd.DataFrame:
+    """One row per (device, parameter): reference value and reading, the readings and
+    signed changes at each factor, the finite metric, and the local elasticity."""
+    rows = []
+    for device, g in readings.groupby("device", sort=False):
+        ref = g[g.variant == "reference"].iloc[0]
+        r0 = float(ref.reading) if ref.status == "ok" else math.nan
+        unit = READING_UNITS[str(ref.model)]
+        local = g[g.variant == "local"].set_index("parameter") if "elasticity" in g else None
+        for p, gp in g[g.variant == "perturbed"].groupby("parameter", sort=False):
+            ok = bool((gp.status == "ok").all()) and math.isfinite(r0)
+            changes = 100.0 * (gp.reading.to_numpy() - r0) / r0
+            row: dict[str, Any] = {"device": device, "tissue": ref.tissue, "parameter": p,
+                                   "reference_value": check_parameter(
+                                       presets.tissue(str(ref.tissue)), str(p)),
+                                   f"reading_{unit}": r0,
+                                   "sensitivity_pct": (float(np.mean(np.abs(changes)))
+                                                       if ok else math.nan),
+                                   "status": "ok" if ok else "failed"}
+            for f, v, r, c in zip(gp.factor, gp.value, gp.reading, changes):
+                tag = f"{100 * f:.0f}pct"
+                row[f"value_{tag}"] = float(v)
+                row[f"reading_{tag}_{unit}"] = float(r)
+                row[f"change_{tag}_pct"] = float(c)
+            if local is not None and p in local.index:
+                row["dlnR_dlnp"] = float(local.loc[p, "elasticity"])
+            rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def markdown_summary(tab: pd.DataFrame) -> str:
+    """The ranking of parameters per device, in words."""
+    lines = ["# One-at-a-time sensitivity of each device's reading", ""]
+    for device, g in tab.groupby("device", sort=False):
+        ranked = g.sort_values("sensitivity_pct", ascending=False)
+        top = ", ".join(f"{r.parameter} {r.sensitivity_pct:.1f} %" for r in ranked.itertuples()
+                        if math.isfinite(r.sensitivity_pct))
+        lines.append(f"- **{device}** on `{g.tissue.iloc[0]}`: {top}.")
+        failed = g[g.status != "ok"]
+        if len(failed):
+            lines.append(f"  Failed perturbations: {', '.join(failed.parameter)} (see "
+                         f"readings.csv).")
+    lines += ["", "sensitivity_pct is the mean |relative change| of the reading at 50 % and "
+              "200 % of the parameter (nu: of its distance to 0.5).", ""]
+    return "\n".join(lines)
+
+
+def main(config: dict[str, Any] | None = None) -> pd.DataFrame:
+    """Run the table (cached readings reused); returns it."""
+    cfg = validate_config(config)
+    out_dir = check_out_dir(cfg["output_dir"])
+    say = progress_printer(cfg["verbose"])
+    groups = build_groups(cfg)
+    settings_by_kind: dict[str, Any] = {INDENTATION: replace_settings(
+        IndentationSettings(), **{f"mesh__{k}": v for k, v in cfg["mesh"].items()})}
+    t0 = time.perf_counter()
+    frames = []
+    for kind in (INDENTATION, SUCTION):
+        mine = [g for g in groups if g.model == kind]
+        if not mine:
+            continue
+        if kind == SUCTION:
+            from physics.suction import SuctionSettings
+            settings_by_kind[SUCTION] = SuctionSettings()
+        frames.append(evaluate_groups(mine, settings_by_kind[kind], cfg["cache_dir"],
+                                      workers=cfg["workers"] or default_workers(), say=say))
+    readings = pd.concat(frames, ignore_index=True)
+    tab = table(readings)
+    write_files(out_dir, {"parameter_table.csv": tab.to_csv(index=False),
+                          "readings.csv": readings.to_csv(index=False),
+                          "summary.md": markdown_summary(tab),
+                          "config.json": json_text({k: v for k, v in cfg.items()
+                                                    if k != "verbose"})})
+    write_parquet(out_dir, "parameter_table.parquet", tab)
+    say(f"{len(readings)} readings in {time.perf_counter() - t0:.1f} s; table in {out_dir}")
+    return tab
