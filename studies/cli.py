@@ -343,7 +343,7 @@ def cmd_presets(args: argparse.Namespace) -> int:
     return 0
 
 
-STUDIES = ("design-grid", "parameter-table")
+STUDIES = ("design-grid", "parameter-table", "aperture-sweep")
 
 
 def study_config(args: argparse.Namespace) -> dict[str, Any]:
@@ -359,29 +359,32 @@ def study_config(args: argparse.Namespace) -> dict[str, Any]:
             raise UsageError(f"--config {args.config}: {exc}") from exc
     flags = {"output_dir": args.out, "workers": args.workers, "cache_dir": args.cache,
              "tissue": args.tissue, "mode": args.mode}
-    if args.name == "parameter-table":  # its keys differ: one tissue per device
-        for name in ("tissue", "mode"):
+    if args.name != "design-grid":  # only the design grid has one tissue and modes
+        for name in (["mode"] if args.name == "aperture-sweep" else ["tissue", "mode"]):
             if flags.pop(name) is not None:
-                raise UsageError(f"--{name} does not apply to parameter-table; use --config "
-                                 f"(indenter_tissue, suction_tissue)")
+                raise UsageError(f"--{name} does not apply to {args.name}; use --config")
     cfg.update({k: v for k, v in flags.items() if v is not None})
     if args.designs:
         cfg["designs"] = "grid" if args.designs == "grid" else args.designs.split(",")
     if args.states:
         cfg["states"] = args.states.split(",")
     if args.mesh:
+        if args.name == "aperture-sweep":
+            raise UsageError("--mesh (axisymmetric levels) does not apply to aperture-sweep; "
+                             "set mesh = {h_fine_mm = ...} in --config")
         cfg["mesh"] = dict(MESH_LEVELS[args.mesh])
-    if args.name == "parameter-table" and (args.designs or args.states):
-        raise UsageError("--designs and --states do not apply to parameter-table")
+    if args.name != "design-grid" and (args.designs or args.states):
+        raise UsageError(f"--designs and --states do not apply to {args.name}")
     if args.quiet:
         cfg["verbose"] = False
     return cfg
 
 
 def cmd_study(args: argparse.Namespace) -> int:
-    from studies import design_grid, parameter_table
+    from studies import aperture_sweep, design_grid, parameter_table
 
-    modules = {"design-grid": design_grid, "parameter-table": parameter_table}
+    modules = {"design-grid": design_grid, "parameter-table": parameter_table,
+               "aperture-sweep": aperture_sweep}
     cfg = study_config(args)
     try:
         modules[args.name].main(cfg)

@@ -111,7 +111,10 @@ _FAILED = {"reading": float("nan"), "indenter_force_N": float("nan"), "total_for
 
 def _suction_entry(result: Any) -> dict[str, Any]:
     st = result.stats
+    loading = result.curve[result.curve.phase == "pressure"]
     return {"status": "ok", "reason": "", "reading": result.rise_mm, "rise_mm": result.rise_mm,
+            "curve_pressure_kPa": [float(v) for v in loading.pressure_kPa],
+            "curve_rise_mm": [float(v) for v in loading.rise_mm],
             "pressure_kPa": result.pressure_MPa * 1e3, "dofs": int(st["dofs"]),
             "newton_iterations": int(st["newton_iterations"]), "wall_s": st["wall_s"],
             "warm_start": False,

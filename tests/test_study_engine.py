@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 
 import pandas as pd
@@ -147,3 +148,21 @@ def test_tiny_parameter_table_on_the_stiffness_meter(tmp_path: Path) -> None:
     assert row.dlnR_dlnp == pytest.approx(0.531, rel=0.03)
     assert row.change_50pct_pct < 0 < row.change_200pct_pct
     assert (tmp_path / "o" / "parameter_table.parquet").is_file()
+
+
+def test_aperture_sweep_config_groups_and_interpolation() -> None:
+    from studies import aperture_sweep as sw
+
+    cfg = sw.validate_config({})
+    groups = sw.build_groups(cfg)
+    assert len(groups) == 7 and all(g.model == "suction-3d" for g in groups)
+    assert groups[0].design.minor_axis_mm == 2.0 and groups[5].design.major_axis_mm == 43.5
+    with pytest.raises(ValueError, match="apertures"):
+        sw.validate_config({"apertures": [[10.0, 80.0]]})  # minor > major
+    with pytest.raises(ValueError, match="pressures_kPa"):
+        sw.validate_config({"pressures_kPa": [20.0]})  # above the head's 13.3 kPa
+    row = pd.Series({"status": "ok", "curve_pressure_kPa": [5.0, 10.0],
+                     "curve_rise_mm": [1.0, 3.0]})
+    assert sw.rise_at(row, 7.5) == pytest.approx(2.0)
+    assert sw.rise_at(row, 2.5) == pytest.approx(0.5)  # from the unloaded state
+    assert math.isnan(sw.rise_at(row, 12.0))  # beyond the curve: not extrapolated

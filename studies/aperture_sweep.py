@@ -1,0 +1,188 @@
+"""Aperture sweep of the suction head: how aperture size selects the depth probed.
+
+Apertures from small circles up to ellipses beyond the as-built head (43.5 x 28 mm), each
+on the nominal 3D forearm with the 3D suction fit (``suction-3d``). For each aperture:
+the rise at several pressure levels along the loading curve (small versus large
+deformation), and the finite 50 %/200 % sensitivity of the rise to each tissue's
+stiffness at each level. Each aperture is one mesh group (one 3D mesh, every perturbation
+on it); readings are cached.
+
+The rise at a pressure level is interpolated (linearly) on the converged increments of
+that solve; every level asked for must lie on the loading curve (up to the head's
+pressure).
+
+Run ``tissuebench study aperture-sweep [--config FILE.toml] [--out DIR]`` or call
+:func:`main`. Writes ``sweep.csv`` / ``.parquet`` (one row per aperture, pressure level
+and parameter), ``rises.csv`` (rise per aperture and level), ``readings.csv`` and
+``summary.md``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from designspace import presets
+from designspace.errors import DesignError
+from designspace.suction import SuctionHeadDesign
+from designspace.units import KPA
+from physics.sensitivity import FINITE_FACTORS, check_parameter, perturbed_value
+from studies.engine import SUCTION, MeshGroup, Variant, default_workers, evaluate_groups
+from studies.outputs import (
+    check_out_dir, json_text, merge_config, progress_printer, write_files, write_parquet,
+)
+
+DEFAULT_CONFIG: dict[str, Any] = {
+    # [major_mm, minor_mm]: circles 2-16 mm, then the as-built ellipse at 50/100/120 %
+    "apertures": [[2.0, 2.0], [4.0, 4.0], [8.0, 8.0], [16.0, 16.0], [21.75, 14.0],
+                  [43.5, 28.0], [52.2, 33.6]],
+    "head": "lymphatouch-head",  # rim width, pre-compression and pressure from this preset
+    "tissue": "suction-3d",
+    "forearm": "forearm-nominal",
+    "parameters": ["skin.E_MPa", "adipose.E_MPa", "muscle.E_MPa"],
+    "factors": list(FINITE_FACTORS),
+    "pressures_kPa": [1.33, 3.33, 6.65, 13.3],
+    "mesh": {},  # ForearmMeshSizes overrides, e.g. {"h_fine_mm": 3.0}
+    "workers": None,
+    "cache_dir": "tissuebench-out/cache",
+    "output_dir": "tissuebench-out/aperture-sweep",
+    "verbose": True,
+}
+
+
+def _designs(cfg: dict[str, Any]) -> list[SuctionHeadDesign]:
+    head = presets.device(cfg["head"])
+    if not isinstance(head, SuctionHeadDesign):
+        raise ValueError(f"head = {cfg['head']!r} is not a suction-head preset")
+    out = []
+    for item in cfg["apertures"]:
+        if len(item) != 2:
+            raise ValueError(f"apertures: {item!r}; each must be [major_mm, minor_mm]")
+        major, minor = (float(v) for v in item)
+        try:
+            out.append(dataclasses.replace(head, major_axis_mm=major, minor_axis_mm=minor,
+                                           name=f"aperture-{major:g}x{minor:g}"))
+        except DesignError as exc:
+            raise ValueError(f"apertures: {item!r}: {exc}") from exc
+    return out
+
+
+def validate_config(config: dict[str, Any] | None) -> dict[str, Any]:
+    """Defaults updated by ``config``; every design and name checked before any solve."""
+    cfg = merge_config(DEFAULT_CONFIG, config)
+    designs = _designs(cfg)
+    if not designs:
+        raise ValueError("apertures = []: give at least one [major_mm, minor_mm]")
+    tissue = presets.tissue(cfg["tissue"])
+    for p in cfg["parameters"]:
+        check_parameter(tissue, p)
+    presets.forearm(cfg["forearm"])
+    top = min(d.pressure_MPa for d in designs) / KPA
+    for level in cfg["pressures_kPa"]:
+        if not 0 < float(level) <= top + 1e-9:
+            raise ValueError(f"pressures_kPa: {level!r}; allowed: (0, {top:g}] kPa")
+    settings(cfg)
+    return cfg
+
+
+def settings(cfg: dict[str, Any]) -> Any:
+    """The suction solver settings with the config's mesh overrides."""
+    from physics.suction import SuctionSettings
+
+    base = SuctionSettings()
+    return dataclasses.replace(base, mesh=dataclasses.replace(base.mesh, **cfg["mesh"]))
+
+
+def build_groups(cfg: dict[str, Any]) -> list[MeshGroup]:
+    """One group per aperture: the reference tissue and each perturbation."""
+    ref = presets.tissue(cfg["tissue"])
+    forearm = presets.forearm(cfg["forearm"])
+    groups = []
+    for design in _designs(cfg):
+        variants = []
+        for p in cfg["parameters"]:
+            v0 = check_parameter(ref, p)
+            for f in cfg["factors"]:
+                value = perturbed_value(p, v0, f)
+                variants.append(Variant(ref.with_parameter(p, value),
+                                        {"parameter": p, "factor": float(f), "value": value}))
+        groups.append(MeshGroup(design, ref, tuple(variants),
+                                {"aperture": design.name, "major_mm": design.major_axis_mm,
+                                 "minor_mm": design.minor_axis_mm},
+                                model=SUCTION, forearm=forearm))
+    return groups
+
+
+def rise_at(row: pd.Series, level_kPa: float) -> float:
+    """Rise (mm) of one reading at a pressure level, interpolated on its curve."""
+    if row.status != "ok":
+        return math.nan
+    p = np.asarray(row.curve_pressure_kPa, dtype=float)
+    r = np.asarray(row.curve_rise_mm, dtype=float)
+    if p.size == 0 or level_kPa > p.max() + 1e-9:
+        return math.nan
+    return float(np.interp(level_kPa, np.concatenate([[0.0], p]), np.concatenate([[0.0], r])))
+
+
+def sweep_tables(readings: pd.DataFrame, levels: list[float]) -> tuple[pd.DataFrame,
+                                                                        pd.DataFrame]:
+    """(rises: aperture x level at the reference; sweep: + each parameter's sensitivity)."""
+    rises, rows = [], []
+    for aperture, g in readings.groupby("aperture", sort=False):
+        ref = g[g.variant == "reference"].iloc[0]
+        for level in levels:
+            r0 = rise_at(ref, level)
+            rises.append({"aperture": aperture, "major_mm": ref.major_mm,
+                          "minor_mm": ref.minor_mm, "pressure_kPa": level, "rise_mm": r0})
+            for p, gp in g[g.variant == "perturbed"].groupby("parameter", sort=False):
+                rs = np.array([rise_at(r, level) for _, r in gp.iterrows()])
+                changes = 100.0 * (rs - r0) / r0
+                rows.append({"aperture": aperture, "major_mm": ref.major_mm,
+                             "minor_mm": ref.minor_mm, "pressure_kPa": level, "parameter": p,
+                             "rise_mm": r0, "sensitivity_pct": float(np.mean(np.abs(changes))),
+                             **{f"change_{100 * f:.0f}pct_pct": float(c)
+                                for f, c in zip(gp.factor, changes)}})
+    return pd.DataFrame(rises), pd.DataFrame(rows)
+
+
+def markdown_summary(sweep: pd.DataFrame) -> str:
+    """Which tissue each aperture reads, at the head's pressure."""
+    lines = ["# Aperture sweep: what the rise reads", ""]
+    if len(sweep):
+        top = sweep[sweep.pressure_kPa == sweep.pressure_kPa.max()]
+        for aperture, g in top.groupby("aperture", sort=False):
+            s = g.set_index("parameter").sensitivity_pct
+            order = ", ".join(f"{k} {v:.1f} %" for k, v in s.sort_values(ascending=False).items())
+            lines.append(f"- **{aperture}** (rise {g.rise_mm.iloc[0]:.2f} mm): {order}")
+        lines += ["", "A small aperture deforms mostly the skin; a large one reaches adipose and "
+                  "muscle: compare the skin share of the sensitivities down the list.", ""]
+    return "\n".join(lines)
+
+
+def main(config: dict[str, Any] | None = None) -> pd.DataFrame:
+    """Run the sweep (cached readings reused); returns the sweep table."""
+    cfg = validate_config(config)
+    out_dir = check_out_dir(cfg["output_dir"])
+    say = progress_printer(cfg["verbose"])
+    groups = build_groups(cfg)
+    t0 = time.perf_counter()
+    readings = evaluate_groups(groups, settings(cfg), cfg["cache_dir"],
+                               workers=cfg["workers"] or default_workers(), say=say)
+    levels = [float(v) for v in cfg["pressures_kPa"]]
+    rises, sweep = sweep_tables(readings, levels)
+    flat = readings.drop(columns=[c for c in ("curve_pressure_kPa", "curve_rise_mm")
+                                  if c in readings])
+    write_files(out_dir, {"sweep.csv": sweep.to_csv(index=False),
+                          "rises.csv": rises.to_csv(index=False),
+                          "readings.csv": flat.to_csv(index=False),
+                          "summary.md": markdown_summary(sweep),
+                          "config.json": json_text({k: v for k, v in cfg.items()
+                                                    if k != "verbose"})})
+    write_parquet(out_dir, "sweep.parquet", sweep)
+    say(f"{len(readings)} readings in {time.perf_counter() - t0:.1f} s; tables in {out_dir}")
+    return sweep
