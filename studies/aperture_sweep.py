@@ -33,9 +33,7 @@ from designspace.suction import SuctionHeadDesign
 from designspace.units import KPA
 from physics.sensitivity import FINITE_FACTORS, check_parameter, perturbed_value
 from studies.engine import SUCTION, MeshGroup, Variant, default_workers, evaluate_groups
-from studies.outputs import (
-    check_out_dir, json_text, merge_config, progress_printer, write_files, write_parquet,
-)
+from studies.outputs import check_out_dir, merge_config, progress_printer, write_study
 
 DEFAULT_CONFIG: dict[str, Any] = {
     # [major_mm, minor_mm]: circles 2-16 mm, then the as-built ellipse at 50/100/120 %
@@ -177,12 +175,7 @@ def main(config: dict[str, Any] | None = None) -> pd.DataFrame:
     rises, sweep = sweep_tables(readings, levels)
     flat = readings.drop(columns=[c for c in ("curve_pressure_kPa", "curve_rise_mm")
                                   if c in readings])
-    write_files(out_dir, {"sweep.csv": sweep.to_csv(index=False),
-                          "rises.csv": rises.to_csv(index=False),
-                          "readings.csv": flat.to_csv(index=False),
-                          "summary.md": markdown_summary(sweep),
-                          "config.json": json_text({k: v for k, v in cfg.items()
-                                                    if k != "verbose"})})
-    write_parquet(out_dir, "sweep.parquet", sweep)
+    write_study(out_dir, {"sweep": sweep, "rises": rises, "readings": flat}, ["sweep"],
+                markdown_summary(sweep), cfg)
     say(f"{len(readings)} readings in {time.perf_counter() - t0:.1f} s; tables in {out_dir}")
     return sweep

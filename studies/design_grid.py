@@ -23,7 +23,6 @@ from __future__ import annotations
 import itertools
 import math
 import time
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -35,9 +34,7 @@ from designspace.scenario import NOMINAL, ThicknessScenario
 from physics.indentation import IndentationSettings, replace_settings
 from physics.sensitivity import FINITE_FACTORS, check_parameter, perturbed_value
 from studies.engine import MeshGroup, Variant, default_workers, evaluate_groups
-from studies.outputs import (
-    check_out_dir, json_text, merge_config, progress_printer, write_files, write_parquet,
-)
+from studies.outputs import check_out_dir, merge_config, progress_printer, write_study
 
 PARAMETER_LABELS = {"skin.E_MPa": "E_skin", "adipose.E_MPa": "E_adipose",
                     "muscle.E_MPa": "E_muscle", "skin.eps0": "eps0",
@@ -238,17 +235,9 @@ def main(config: dict[str, Any] | None = None) -> pd.DataFrame:
     readings = evaluate_groups(groups, settings, cfg["cache_dir"], workers=workers, say=say)
     sens = sensitivity_table(readings)
     summary = summary_table(sens)
-    files = {
-        "readings.csv": readings.to_csv(index=False),
-        "sensitivities.csv": sens.to_csv(index=False),
-        "summary.csv": summary.to_csv(index=False),
-        "summary.md": markdown_summary(summary, cfg),
-        "config.json": json_text({k: v for k, v in cfg.items() if k != "verbose"}),
-    }
-    written = write_files(out_dir, files)
-    write_parquet(out_dir, "sensitivities.parquet", sens)
-    write_parquet(out_dir, "summary.parquet", summary)
+    write_study(out_dir, {"readings": readings, "sensitivities": sens, "summary": summary},
+                ["sensitivities", "summary"], markdown_summary(summary, cfg), cfg)
     failed = int((readings.status != "ok").sum())
     say(f"{len(readings)} readings ({int((~readings.cached).sum())} computed, {failed} failed) "
-        f"in {time.perf_counter() - t0:.1f} s; tables in {Path(written['summary.csv']).parent}")
+        f"in {time.perf_counter() - t0:.1f} s; tables in {out_dir}")
     return summary

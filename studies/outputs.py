@@ -7,7 +7,7 @@ import math
 import os
 import shutil
 import tempfile
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -107,3 +107,15 @@ def progress_printer(verbose: bool) -> Callable[[str], None]:
     if not verbose:
         return lambda _: None
     return lambda text: print(text, flush=True)
+
+
+def write_study(out_dir: str | Path, tables: Mapping[str, pd.DataFrame], parquet: Sequence[str],
+                summary_md: str, cfg: Mapping[str, Any]) -> None:
+    """Write a study's tables: ``NAME.csv`` for each table, ``NAME.parquet`` for those in
+    ``parquet``, ``summary.md`` and ``config.json`` (the config without ``verbose``)."""
+    files = {f"{name}.csv": t.to_csv(index=False) for name, t in tables.items()}
+    files["summary.md"] = summary_md
+    files["config.json"] = json_text({k: v for k, v in cfg.items() if k != "verbose"})
+    write_files(out_dir, files)
+    for name in parquet:
+        write_parquet(out_dir, f"{name}.parquet", tables[name])

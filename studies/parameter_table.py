@@ -33,9 +33,7 @@ from physics.sensitivity import (
 from studies.engine import (
     INDENTATION, READING_UNITS, SUCTION, MeshGroup, Variant, default_workers, evaluate_groups,
 )
-from studies.outputs import (
-    check_out_dir, json_text, merge_config, progress_printer, write_files, write_parquet,
-)
+from studies.outputs import check_out_dir, merge_config, progress_printer, write_study
 
 DEFAULT_CONFIG: dict[str, Any] = {
     "indenter": "stiffness-meter",  # None to skip
@@ -166,11 +164,7 @@ def main(config: dict[str, Any] | None = None) -> pd.DataFrame:
                                       workers=cfg["workers"] or default_workers(), say=say))
     readings = pd.concat(frames, ignore_index=True)
     tab = table(readings)
-    write_files(out_dir, {"parameter_table.csv": tab.to_csv(index=False),
-                          "readings.csv": readings.to_csv(index=False),
-                          "summary.md": markdown_summary(tab),
-                          "config.json": json_text({k: v for k, v in cfg.items()
-                                                    if k != "verbose"})})
-    write_parquet(out_dir, "parameter_table.parquet", tab)
+    write_study(out_dir, {"parameter_table": tab, "readings": readings}, ["parameter_table"],
+                markdown_summary(tab), cfg)
     say(f"{len(readings)} readings in {time.perf_counter() - t0:.1f} s; table in {out_dir}")
     return tab
