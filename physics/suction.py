@@ -70,12 +70,6 @@ RIM_CONDITIONS: tuple[str, ...] = ("contact", "bonded", "none")
 N0 = np.array([0.0, 0.0, 1.0])
 """Outward skin normal at the aperture centre (the top of the forearm / block)."""
 
-SUCTION_PENALTY_FACTOR = 100.0
-"""Rim penalty ``100 E_skin / h_fine``: the rim carries about the whole suction force (8 N
-as built), which at the indentation default of 10 penetrated twice the gap tolerance and
-cost three or four augmented-Lagrangian re-solves per increment; at 100 one solve
-suffices and the direct solver does not mind the conditioning."""
-
 SUCTION_FOREARM_SIZES = ForearmMeshSizes(h_fine_mm=2.0, h_far_mm=16.0, margin_mm=4.0,
                                          grading=1.5, layer_aspect=25.0,
                                          far_shell_min_mm=16.0, circle_elements=8)
@@ -112,8 +106,7 @@ class SuctionSettings:
     pressure_MPa: float | None = None
     mesh: ForearmMeshSizes = SUCTION_FOREARM_SIZES
     symmetry: Symmetry = "auto"
-    contact: ContactSettings = field(default_factory=lambda: ContactSettings(
-        penalty_factor=SUCTION_PENALTY_FACTOR))
+    contact: ContactSettings = field(default_factory=ContactSettings)
     newton: NewtonSettings = field(default_factory=NewtonSettings)
     profile: str = "cap"
     cap_height: float = 1.0
@@ -294,8 +287,15 @@ class SuctionModel:
             self.contact_basis = FacetBasis(m, element, facets=surface[near],
                                             intorder=s.surface_intorder)
         elif s.rim == "bonded":
-            under = top & (d.min(axis=0) >= 0.0) & (d.max(axis=0) <= w)
-            fixed.append(self.basis.get_dofs(surface[under]).all())
+            # Every surface node (vertex or edge midpoint) under the rim footprint, so a
+            # mesh coarser than the rim still holds the skin there.
+            dofs = self.basis.get_dofs(surface[top]).all()
+            d_dof, _ = self.rim.plan_distance(self.basis.doflocs[:, dofs].T)
+            under = dofs[(d_dof >= 0.0) & (d_dof <= w)]
+            if under.size == 0:
+                raise DesignError("rim_width_mm", w, "wider than the mesh spacing",
+                                  "no skin node lies under the bonded rim")
+            fixed.append(under)
         self.fixed = np.unique(np.concatenate(fixed))
         self.free = np.setdiff1d(np.arange(self.ndofs), self.fixed)
         rho = np.sqrt((fp[0] / b) ** 2 + (fp[1] / a) ** 2)

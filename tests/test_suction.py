@@ -156,3 +156,31 @@ def test_theret_aspiration_factor_is_in_the_published_band() -> None:
     rise = _block_rise(a, a, 300.0, 2.0, 0.49, "contact", rim_width=10.0)
     phi = 2 * math.pi * E_BLOCK * rise / (3 * a * P_SMALL)
     assert 2.0 <= phi <= 2.2
+
+
+@pytest.mark.fe
+def test_quarter_and_half_forearm_models_agree() -> None:
+    """Symmetric bones (7.0 mm both), coarse mesh (4 mm under the aperture), 2 kPa, bonded
+    rim: the quarter model (27.8k DOFs) and the half model (its own, non-mirrored mesh,
+    50.0k DOFs) read 1.0775 and 1.0608 mm (1.6 % apart: at 4 mm the set of skin nodes
+    under the 3 mm rim differs between the two meshes). 2.5 % allows that while catching
+    a wrong symmetry condition (without the rim nodes held, the rise doubled)."""
+    import dataclasses
+
+    from designspace import presets
+    from designspace.forearm import ForearmGeometry
+    from physics.suction import suction_model
+
+    forearm = ForearmGeometry(radius_bone_radius_mm=7.0, ulna_radius_mm=7.0)
+    base = SuctionSettings(pressure_MPa=2e-3, rim="bonded")
+    coarse = dataclasses.replace(base.mesh, h_fine_mm=4.0, h_far_mm=24.0, far_shell_min_mm=24.0)
+    design = presets.device("lymphatouch-head")
+    assert isinstance(design, SuctionHeadDesign)
+    tissue = presets.tissue("suction-3d")
+    rises = {}
+    for symmetry in ("auto", "half"):
+        settings = dataclasses.replace(base, mesh=coarse, symmetry=symmetry)  # type: ignore[arg-type]
+        model = suction_model(design, tissue, forearm, settings)
+        rises[model.body.mesh.info["symmetry"]] = model.solve().rise_mm
+    assert set(rises) == {"quarter", "half"}
+    assert rises["quarter"] == pytest.approx(rises["half"], rel=0.025)
