@@ -41,6 +41,9 @@ from physics.materials import DEFAULT_SMOOTHING
 from physics.newton import NewtonFailure, NewtonSettings, NewtonStats, factorise, newton
 
 TARGET_TOTAL_FORCE_N = 3.93
+
+ROOT_RETRIES = 4
+"""End-point search: times a failed trial descent is pulled towards the converged end."""
 """The protocol's total force: the reading is the indenter force at 3.93 N total."""
 
 
@@ -587,16 +590,23 @@ class AxisymIndentationModel:
             if abs(f_hi - target) <= s.force_rtol * target:
                 break
             d_mid = d_hi - (f_hi - target) * (d_hi - d_lo) / (f_hi - f_lo)
-            w = (d_mid - d_lo) / (d_hi - d_lo)
-            guess = u_lo + w * (u_hi - u_lo)
-            if not self._admissible(guess):
-                guess = u_lo
-            self.contact.lam = lam_lo + w * (lam_hi - lam_lo)
-            try:
-                u_mid, state_mid = self.equilibrium(guess, d_mid, stats)
-            except NewtonFailure as exc:
-                raise SolverDivergence(f"end-point search failed at {d_mid:.6g} mm ({exc})",
-                                       f_lo, d_lo) from exc
+            # Newton may fail from the interpolated guess when the bracket is wide (a
+            # stiffening curve overshoots); move the trial point towards the converged
+            # lower end, where the guess is good, and try again.
+            for attempt in range(ROOT_RETRIES + 1):
+                w = (d_mid - d_lo) / (d_hi - d_lo)
+                guess = u_lo + w * (u_hi - u_lo)
+                if not self._admissible(guess):
+                    guess = u_lo
+                self.contact.lam = lam_lo + w * (lam_hi - lam_lo)
+                try:
+                    u_mid, state_mid = self.equilibrium(guess, d_mid, stats)
+                    break
+                except NewtonFailure as exc:
+                    if attempt == ROOT_RETRIES or d_mid - d_lo < s.min_step_mm:
+                        raise SolverDivergence(f"end-point search failed at {d_mid:.6g} mm "
+                                               f"({exc})", f_lo, d_lo) from exc
+                    d_mid = d_lo + 0.25 * (d_mid - d_lo)
             rec_mid = self._record(u_mid, d_mid, state_mid, stats.iterations - it0)
             f_mid = rec_mid["total_force_N"]
             best = (u_mid, state_mid, rec_mid)

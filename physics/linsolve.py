@@ -69,6 +69,9 @@ def _load_mkl() -> ctypes.CDLL | None:
 
 _MKL: ctypes.CDLL | None = _load_mkl()
 
+SKIP_SPD_AFTER_FAILURE = 3
+"""After a failed Cholesky, factorise this many tangents with LDL^T before trying again."""
+
 _I32P = ctypes.POINTER(ctypes.c_int32)
 _F64P = ctypes.POINTER(ctypes.c_double)
 
@@ -166,6 +169,7 @@ class SymmetricSolver:
         self.factorisations = 0
         self.indefinite = 0
         self.last_shift = 0.0
+        self._skip_spd = 0
 
     @property
     def backend(self) -> str:
@@ -241,6 +245,12 @@ class SymmetricSolver:
             assert found is not None
         mask, pos = found
         values = K.data[mask]
+        if self._skip_spd > 0 and not descent:
+            # The last tangents were indefinite: a failed Cholesky costs up to a whole
+            # factorisation, so go to LDL^T directly for a few calls, then try again.
+            self._skip_spd -= 1
+            self.indefinite += 1
+            return self._ldlt(pos, values)
         h = self._handles[2]
         h.data[:] = 0.0
         h.data[pos] = values
@@ -248,6 +258,7 @@ class SymmetricSolver:
         if err == 0:
             return _solver_of(h)
         self.indefinite += 1
+        self._skip_spd = SKIP_SPD_AFTER_FAILURE
         if descent:
             diag_slots = self._diagonal_slots()
             scale = np.abs(h.data[diag_slots]) + 1e-300
@@ -262,6 +273,9 @@ class SymmetricSolver:
                     return _solver_of(h)
                 mu *= 10.0
             raise SingularTangent(f"no positive definite shift up to mu = {mu / 10:g}")
+        return self._ldlt(pos, values)
+
+    def _ldlt(self, pos: np.ndarray, values: np.ndarray) -> Solve:
         h = self._handles[-2]
         h.data[:] = 0.0
         h.data[pos] = values
