@@ -133,8 +133,8 @@ def run_suction_group(group: MeshGroup, settings: Any, cache_root: str | None
     cache = ResultCache(cache_root)
     rows: list[dict[str, Any]] = []
     model = None
-    for tissue, labels in group.tissues():
-        key = reading_key(group.model, group.design, tissue, settings, group.forearm)
+    keys, _ = _keys(group, settings)
+    for (tissue, labels), key in zip(group.tissues(), keys):
         entry = cache.get(key)
         cached = entry is not None
         if entry is None:
@@ -195,8 +195,8 @@ def run_group(group: MeshGroup, settings: Any, cache_root: str | None) -> list[d
         model.u, model.converged_lam, model.descent_mm = ref_state
         return model
 
-    for k, (tissue, labels) in enumerate(group.tissues()):
-        key = reading_key(group.model, group.design, tissue, settings)
+    keys, _ = _keys(group, settings)
+    for k, ((tissue, labels), key) in enumerate(zip(group.tissues(), keys)):
         entry = cache.get(key)
         cached = entry is not None
         if entry is None:
@@ -228,12 +228,52 @@ def run_group(group: MeshGroup, settings: Any, cache_root: str | None) -> list[d
     return rows
 
 
+def _keys(group: MeshGroup, settings: Any) -> tuple[list[str], str | None]:
+    """Cache keys of the group's readings (reference first) and of its local entry."""
+    more = (group.forearm,) if group.model == SUCTION else ()
+    keys = [reading_key(group.model, group.design, t, settings, *more)
+            for t, _ in group.tissues()]
+    local = (reading_key(f"{group.model}:local:{','.join(group.local)}", group.design,
+                         group.reference, settings) if group.local else None)
+    return keys, local
+
+
+def cached_rows(group: MeshGroup, settings: Any, cache_root: str | None
+                ) -> list[dict[str, Any]] | None:
+    """The group's rows if the cache holds every one of them, else None."""
+    if cache_root is None:
+        return None
+    cache = ResultCache(cache_root)
+    keys, local_key = _keys(group, settings)
+    rows = []
+    for (_, labels), key in zip(group.tissues(), keys):
+        entry = cache.get(key)
+        if entry is None:
+            return None
+        rows.append({**labels, **entry, "cached": True, "key": key})
+    if local_key is not None:
+        entry = cache.get(local_key)
+        if entry is None:
+            return None
+        rows += _local_from_entry(group, entry, True, local_key)
+    return rows
+
+
+def _local_from_entry(group: MeshGroup, entry: dict[str, Any], cached: bool, key: str
+                      ) -> list[dict[str, Any]]:
+    return [{**group.labels, "variant": "local", "parameter": n, "status": entry["status"],
+             "reason": entry["reason"],
+             "elasticity": entry["elasticities"].get(n, float("nan")),
+             "wall_s": entry["wall_s"], "cached": cached, "key": key} for n in group.local]
+
+
 def _local_rows(group: MeshGroup, settings: Any, cache: ResultCache, ref_failed: bool,
                 reference_model: Callable[[], Any], local: Callable[..., Any],
                 failures: tuple[type[Exception], ...]) -> list[dict[str, Any]]:
     names = list(group.local)
-    key = reading_key(f"{group.model}:local:{','.join(names)}", group.design,
-                      group.reference, settings)
+    _, local_key = _keys(group, settings)
+    assert local_key is not None
+    key = local_key
     entry = cache.get(key)
     cached = entry is not None
     if entry is None:
@@ -251,10 +291,7 @@ def _local_rows(group: MeshGroup, settings: Any, cache: ResultCache, ref_failed:
                 entry = {"status": "failed", "reason": f"{type(exc).__name__}: {exc}",
                          "elasticities": {}, "wall_s": time.perf_counter() - t0}
         cache.put(key, entry)
-    return [{**group.labels, "variant": "local", "parameter": n, "status": entry["status"],
-             "reason": entry["reason"],
-             "elasticity": entry["elasticities"].get(n, float("nan")),
-             "wall_s": entry["wall_s"], "cached": cached, "key": key} for n in names]
+    return _local_from_entry(group, entry, cached, key)
 
 
 def _progress_line(done: int, total: int, group: MeshGroup, rows: list[dict[str, Any]],
@@ -289,18 +326,29 @@ def evaluate_groups(groups: Sequence[MeshGroup], settings: Any, cache_root: str 
     out: list[list[dict[str, Any]]] = [[] for _ in groups]
     t0 = time.perf_counter()
     total = len(groups)
-    if workers == 1 or total <= 1:
-        for i, g in enumerate(groups):
-            out[i] = run_group(g, settings, root)
-            emit(_progress_line(i + 1, total, g, out[i], t0))
-    else:
+    # Groups the cache answers completely need no worker (nor its imports and meshing).
+    pending = []
+    for i, g in enumerate(groups):
+        rows = cached_rows(g, settings, root)
+        if rows is None:
+            pending.append(i)
+        else:
+            out[i] = rows
+    if total > len(pending):
+        emit(f"{total - len(pending)} of {total} groups answered by the cache")
+    if workers == 1 or len(pending) <= 1:
+        for done, i in enumerate(pending, start=total - len(pending) + 1):
+            out[i] = run_group(groups[i], settings, root)
+            emit(_progress_line(done, total, groups[i], out[i], t0))
+    elif pending:
         env = {"OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "OMP_NUM_THREADS": "1"}
         for k, v in env.items():
             os.environ.setdefault(k, v)
         ctx = multiprocessing.get_context("spawn")
-        with ProcessPoolExecutor(max_workers=min(workers, total), mp_context=ctx) as pool:
-            futures = {pool.submit(run_group, g, settings, root): i for i, g in enumerate(groups)}
-            for done, fut in enumerate(as_completed(futures), start=1):
+        with ProcessPoolExecutor(max_workers=min(workers, len(pending)),
+                                 mp_context=ctx) as pool:
+            futures = {pool.submit(run_group, groups[i], settings, root): i for i in pending}
+            for done, fut in enumerate(as_completed(futures), start=total - len(pending) + 1):
                 i = futures[fut]
                 out[i] = fut.result()
                 emit(_progress_line(done, total, groups[i], out[i], t0))
