@@ -2,8 +2,8 @@
 
 A key is the content hash (``designspace.serial.content_hash``: labels stripped, keys
 sorted) of the design, the tissue stack with its thicknesses applied, the solver
-settings, the model kind, and a fingerprint of the physics and meshing sources, so a
-changed solver never serves an old number. Each entry is one small JSON file written
+settings, the model kind, and a fingerprint of the sources that model's readings depend
+on (:data:`SOURCES`), so a changed solver never serves an old number. Each entry is one small JSON file written
 atomically (temporary file, then ``os.replace``): a study killed at any moment leaves
 only whole entries, and a rerun or a resumed study computes nothing it already has.
 Failed solves are stored too (with their reason): they are deterministic, and a study
@@ -23,21 +23,34 @@ from typing import Any
 
 from designspace.serial import content_hash
 
-SOURCE_DIRS = ("physics", "meshing")
-"""Packages whose sources decide a reading (their hash enters every key)."""
+_COMMON = ("physics/kernel.py", "physics/materials.py", "physics/contact.py",
+           "physics/newton.py", "physics/linsolve.py", "physics/errors.py",
+           "meshing/tagged.py", "meshing/session.py", "designspace/tissue.py")
+SOURCES: dict[str, tuple[str, ...]] = {
+    "indentation-axisym": _COMMON + ("physics/indentation.py", "physics/sensitivity.py",
+                                     "meshing/axisym.py", "meshing/profile.py",
+                                     "designspace/indenter.py"),
+    "suction-3d": _COMMON + ("physics/suction.py", "physics/rim.py", "physics/surface_probe.py",
+                             "meshing/forearm3d.py", "designspace/suction.py",
+                             "designspace/forearm.py"),
+}
+"""The sources that decide each model kind's readings (their hash enters its keys), so
+that editing the suction model does not invalidate cached indentation readings."""
 
 
-@lru_cache(maxsize=1)
-def code_fingerprint() -> str:
-    """Hash (12 hex digits) of every ``.py`` file under :data:`SOURCE_DIRS`."""
+@lru_cache(maxsize=None)
+def code_fingerprint(model_kind: str) -> str:
+    """Hash (12 hex digits) of the sources of ``model_kind`` (:data:`SOURCES`; the part
+    before a ``:`` names the kind)."""
     root = Path(__file__).resolve().parent.parent
+    kind = model_kind.split(":", 1)[0]
+    if kind not in SOURCES:
+        raise ValueError(f"model kind {model_kind!r}; allowed: {', '.join(SOURCES)}")
     h = hashlib.sha256()
-    for d in SOURCE_DIRS:
-        for path in sorted((root / d).glob("*.py")):
-            if path.name.startswith("bench_"):
-                continue  # benchmarks do not change results
-            h.update(path.name.encode())
-            h.update(path.read_bytes())
+    for name in SOURCES[kind]:
+        path = root / name
+        h.update(name.encode())
+        h.update(path.read_bytes() if path.exists() else b"")
     return h.hexdigest()[:12]
 
 
@@ -53,7 +66,8 @@ def settings_dict(settings: Any) -> dict[str, Any]:
 def reading_key(model_kind: str, design: Any, tissue: Any, settings: Any, *more: Any) -> str:
     """Cache key of one reading (see the module docstring); ``more``: further values that
     decide it (e.g. the forearm geometry of a 3D model)."""
-    return content_hash({"model": model_kind, "code": code_fingerprint()}, design, tissue,
+    return content_hash({"model": model_kind, "code": code_fingerprint(model_kind)}, design,
+                        tissue,
                         settings_dict(settings), *more)
 
 

@@ -166,3 +166,16 @@ def test_aperture_sweep_config_groups_and_interpolation() -> None:
     assert sw.rise_at(row, 7.5) == pytest.approx(2.0)
     assert sw.rise_at(row, 2.5) == pytest.approx(0.5)  # from the unloaded state
     assert math.isnan(sw.rise_at(row, 12.0))  # beyond the curve: not extrapolated
+
+
+def test_each_model_kind_has_its_own_source_fingerprint() -> None:
+    from studies.cache import SOURCES, code_fingerprint
+
+    root = Path(__file__).resolve().parents[1]
+    for files in SOURCES.values():
+        assert all((root / f).is_file() for f in files)  # no stale file names
+    ind, suc = code_fingerprint("indentation-axisym"), code_fingerprint("suction-3d")
+    assert ind != suc and code_fingerprint("indentation-axisym:local:skin.E_MPa") == ind
+    assert "physics/suction.py" not in SOURCES["indentation-axisym"]
+    with pytest.raises(ValueError, match="model kind"):
+        code_fingerprint("nope")
