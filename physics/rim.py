@@ -158,3 +158,88 @@ class RimGap:
         seg[corner & (d > w - re)] = SEGMENT_OUTER_EDGE
         seg[~flat & ~corner] = SEGMENT_WALL
         return g, grad, H, seg
+
+
+class SlideRim:
+    """The rim as a bilateral frictionless support: prescribed normal, free tangential motion.
+
+    Every skin node (P2 vertex or edge midpoint) that the rim face, lowered by the full
+    pre-compression ``descent``, covers (plan distance ``0 <= d <= width`` and gap
+    ``g(X) <= 0`` at its reference position ``X``) keeps ``n . u = -g(X, descent)`` along
+    the rim normal ``n`` (the gap gradient at ``X``, fixed) and moves freely in the
+    tangent plane. Nodes under the rounded inner edge that the rim does not reach stay
+    free. Linearised: the normal is the reference one and the sliding is along the
+    tangent plane, so a node slid by ``t`` leaves the curved face by ``t^2 / (2 R)``
+    (~0.01 mm for 1 mm on the 40.9 mm forearm).
+
+    The constraint is exact, by a change of coordinates ``u = T q + u_p(descent)``: at a
+    covered node the component ``k`` with the largest ``|n_k|`` is removed (its slot of
+    ``q`` is held at 0, see :attr:`removed`) and the other two slots carry the tangential
+    coordinates along an orthonormal tangent pair built from those axes (so on a symmetry
+    plane the tangent of the held component is that axis). Newton then runs on ``q`` with
+    ``T^T r`` and ``T^T K T``: no penalty, no multiplier updates.
+
+    Args:
+        basis: the P2 vector ``CellBasis``.
+        facets: the skin-surface facets that may lie under the rim.
+        rim: the rim geometry.
+        descent_mm: the full pre-compression, mm.
+    """
+
+    def __init__(self, basis: object, facets: np.ndarray, rim: RimGap,
+                 descent_mm: float) -> None:
+        import scipy.sparse as sp
+
+        on_skin = np.unique(basis.get_dofs(facets).all())  # type: ignore[attr-defined]
+        triplets = np.hstack([basis.nodal_dofs, basis.edge_dofs]).T  # type: ignore[attr-defined]
+        triplets = triplets[np.isin(triplets[:, 0], on_skin)]
+        X = basis.doflocs[:, triplets[:, 0]].T  # type: ignore[attr-defined]
+        d, _ = rim.plan_distance(X)
+        g, n, _, _ = rim.gap(X, descent_mm)
+        covered = (d >= 0.0) & (d <= rim.width_mm) & (g <= 1e-9)
+        if not np.any(covered):
+            raise ValueError("no skin node lies under the slide rim")
+        self.rim, self.triplets, self.X = rim, triplets[covered], X[covered]
+        self.normals = n[covered] / np.linalg.norm(n[covered], axis=1)[:, None]
+        ndofs = int(basis.N)  # type: ignore[attr-defined]
+        k = np.argmax(np.abs(self.normals), axis=1)
+        rows, cols, vals = [], [], []
+        keep = np.ones(ndofs, bool)
+        for node, (dofs, nrm, kk) in enumerate(zip(self.triplets, self.normals, k)):
+            keep[dofs] = False
+            basis_t: list[np.ndarray] = []
+            for j in (c for c in range(3) if c != kk):
+                t = np.eye(3)[j] - nrm[j] * nrm
+                for b in basis_t:
+                    t -= (t @ b) * b
+                t /= np.linalg.norm(t)
+                basis_t.append(t)
+                rows.extend(dofs)
+                cols.extend([dofs[j]] * 3)
+                vals.extend(t)
+        identity = np.flatnonzero(keep)
+        self.T = sp.csr_matrix((np.concatenate([np.ones(identity.size), vals]),
+                                (np.concatenate([identity, rows]),
+                                 np.concatenate([identity, cols]))), shape=(ndofs, ndofs))
+        self.removed = self.triplets[np.arange(k.size), k]
+        """Slots of ``q`` held at 0 (one per covered node)."""
+        self._ndofs = ndofs
+
+    def particular(self, descent_mm: float) -> np.ndarray:
+        """``u_p``: the prescribed normal displacement of the covered nodes at a descent (mm)."""
+        g, _, _, _ = self.rim.gap(self.X, descent_mm)
+        up = np.zeros(self._ndofs)
+        up[self.triplets] = -g[:, None] * self.normals
+        return up
+
+    def reduce(self, u: np.ndarray, up: np.ndarray) -> np.ndarray:
+        """``q`` of a displacement (its tangential part at covered nodes; ``T`` has
+        orthonormal columns there)."""
+        q = self.T.T @ (u - up)
+        q[self.removed] = 0.0
+        return np.asarray(q)
+
+    def normal_reactions(self, r: np.ndarray) -> np.ndarray:
+        """``n . r`` per covered node of a full residual ``r`` (N): the rim's normal force
+        on the skin at equilibrium."""
+        return np.einsum("ni,ni->n", r[self.triplets], self.normals)

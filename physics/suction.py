@@ -9,7 +9,9 @@ muscle ends are fixed (the skin and adipose ends are free), and the symmetry pla
 rollers (``u_x = 0`` on SYM_X, ``u_y = 0`` on SYM_Y). The rim of the head is a rigid,
 frictionless body (``physics.rim``: the saddle face of the head's ``fit_radius_mm``
 cylinder with rounded edges) enforced by the penalty / augmented-Lagrangian contact of
-``physics.contact``; it is first lowered by the pre-compression.
+``physics.contact``; it is first lowered by the pre-compression. (``rim="slide"``, a
+bilateral frictionless rim without lift-off, and ``"bonded"`` are simpler, stiffer
+alternatives; see :class:`SuctionSettings`.)
 
 Loading. Inside the aperture the skin carries the pressure ``p f(rho)`` per unit
 *reference* area along the *fixed* outward normal ``n0 = (0, 0, 1)`` at the aperture
@@ -60,13 +62,13 @@ from physics.kernel import HyperelasticKernel
 from physics.linsolve import SymmetricSolver
 from physics.materials import DEFAULT_SMOOTHING
 from physics.newton import NewtonFailure, NewtonSettings, NewtonStats, newton
-from physics.rim import RimGap
+from physics.rim import RimGap, SlideRim
 from physics.surface_probe import SurfaceProbe, layer_peaks
 
 SUCTION_PRESSURE_MPA = 13.3 * KPA
 """The protocol's negative pressure, 13.3 kPa (100 mmHg), MPa."""
 PROFILES: tuple[str, ...] = ("cap", "uniform")
-RIM_CONDITIONS: tuple[str, ...] = ("contact", "bonded", "none")
+RIM_CONDITIONS: tuple[str, ...] = ("contact", "slide", "bonded", "none")
 N0 = np.array([0.0, 0.0, 1.0])
 """Outward skin normal at the aperture centre (the top of the forearm / block)."""
 
@@ -88,8 +90,15 @@ class SuctionSettings:
         newton: Newton tolerances.
         profile: ``cap`` (spherical cap, the source's) or ``uniform`` pressure.
         cap_height: normalised height of the spherical cap, (0, 1]; 1 is a hemisphere.
-        rim: ``contact`` (rigid frictionless rim with pre-compression), ``bonded`` (the
+        rim: ``contact`` (rigid frictionless rim with pre-compression, penalty /
+            augmented-Lagrangian), ``slide`` (the skin nodes the pre-compressed rim face
+            covers get its normal displacement prescribed and slide freely along it:
+            frictionless, no lift-off; :class:`physics.rim.SlideRim`), ``bonded`` (the
             skin under the rim footprint held fixed, no pre-compression) or ``none``.
+            Measured on the coarse forearm (h_fine 4 mm, 50.9k DOFs, lymphatouch-head,
+            suction-3d): slide reads 1.044 / 1.802 mm at 1.33 / 2.66 kPa against 1.237 /
+            2.133 mm with contact (16 % lower; the rim forces agree within 1.5 %), so
+            slide is not an accepted substitute for the issue's contact rim (< 1 %).
         rim_edge_radius_mm: rounding of the rim's edges, mm.
         first_step: first pressure increment, a fraction of the target.
         max_step: largest pressure increment, a fraction of the target.
@@ -101,6 +110,16 @@ class SuctionSettings:
         contact_margin_mm: skin within this plan distance of the rim is a contact
             candidate, mm.
         profile_points: points of the dome profile along each axis.
+        increment_gap_factor: the contact rim's intermediate increments (pre-compression
+            and pressure below the target) accept a penetration of this times
+            ``contact.gap_tol_mm``; the final increment uses ``gap_tol_mm`` itself (the
+            multiplier updates are the cost, and only the reading's state needs them
+            tight). 10 on the coarse forearm (above): the pre-compression took 15 Newton
+            iterations instead of 22 and the as-built solve reached 13.3 kPa (4.574 mm,
+            10 increments, 176 iterations, 387 s), where the tight tolerance throughout
+            had cut its increments to 0.025 at 5.65 kPa after 488 s; the intermediate
+            readings moved by <= 0.4 % (the rim problem is frictionless, so the state at
+            the final, tight increment does not depend on the path).
     """
 
     pressure_MPa: float | None = None
@@ -121,6 +140,7 @@ class SuctionSettings:
     fibre_smoothing: float = DEFAULT_SMOOTHING
     contact_margin_mm: float = 2.0
     profile_points: int = 11
+    increment_gap_factor: float = 10.0
 
     def __post_init__(self) -> None:
         if self.pressure_MPa is not None:
@@ -137,6 +157,7 @@ class SuctionSettings:
         check_range("surface_intorder", self.surface_intorder, 2, 19)
         check_range("contact_margin_mm", self.contact_margin_mm, 0.0, 50.0, "mm")
         check_range("profile_points", self.profile_points, 2, 200)
+        check_range("increment_gap_factor", self.increment_gap_factor, 1.0, 1e3)
 
 
 def cap_profile(rho: np.ndarray, height: float = 1.0) -> np.ndarray:
@@ -281,11 +302,15 @@ class SuctionModel:
         fixed = [self.basis.get_dofs(facets).all([f"u^{c + 1}" for c in comps])
                  for facets, comps in body.supports]
         self.contact: RigidContact | None = None
+        self.slide: SlideRim | None = None
         if s.rim == "contact":
             near = top & (d.max(axis=0) >= -s.contact_margin_mm) & \
                 (d.min(axis=0) <= w + s.contact_margin_mm)
             self.contact_basis = FacetBasis(m, element, facets=surface[near],
                                             intorder=s.surface_intorder)
+        elif s.rim == "slide":
+            self.slide = SlideRim(self.basis, surface[top], self.rim,
+                                  design.rim_precompression_mm)
         elif s.rim == "bonded":
             # Every surface node (vertex or edge midpoint) under the rim footprint, so a
             # mesh coarser than the rim still holds the skin there.
@@ -298,6 +323,8 @@ class SuctionModel:
             fixed.append(under)
         self.fixed = np.unique(np.concatenate(fixed))
         self.free = np.setdiff1d(np.arange(self.ndofs), self.fixed)
+        if self.slide is not None:
+            self._free_q = np.setdiff1d(self.free, self.slide.removed)
         rho = np.sqrt((fp[0] / b) ** 2 + (fp[1] / a) ** 2)
         loaded = surface[top & (rho.min(axis=0) < 1.0)]
         self.load_unit = self._load_vector(FacetBasis(m, element, facets=loaded,
@@ -396,7 +423,7 @@ class SuctionModel:
         return bool(self.kernel.min_jacobian(u) > 0.0)
 
     def equilibrium(self, u0: np.ndarray, descent: float, pressure: float,
-                    stats: NewtonStats) -> tuple[np.ndarray, float, float]:
+                    stats: NewtonStats, final: bool = True) -> tuple[np.ndarray, float, float]:
         """Converged displacement at one rim descent (mm) and pressure (MPa), with the
         rim force on the model (N) and the largest penetration (mm).
 
@@ -405,6 +432,8 @@ class SuctionModel:
         """
         evaluate = self._evaluate(descent, pressure)
         floor = 1e-3 * self._load_scale + 1e-12
+        if self.slide is not None:
+            return self._slide_equilibrium(u0, descent, pressure, stats, floor)
         if self.contact is None:
             u = newton(u0, self.free, evaluate, self._admissible,
                        lambda v: pressure * float(np.abs(self.load_unit).sum()) + floor,
@@ -412,6 +441,8 @@ class SuctionModel:
             return u, 0.0, 0.0
         contact, gap_fn = self.contact, self._gap_fn(descent)
         lam0 = contact.lam.copy()
+        gap_tol = self.settings.contact.gap_tol_mm * (1.0 if final else
+                                                      self.settings.increment_gap_factor)
 
         def scale(v: np.ndarray) -> float:
             st = contact.evaluate(v, gap_fn, False)
@@ -425,14 +456,39 @@ class SuctionModel:
                            self.settings.newton, stats)
                 state = contact.evaluate(u, gap_fn, False)
                 contact.update_multipliers(state.gap)
-                if state.max_penetration_mm <= self.settings.contact.gap_tol_mm:
+                if state.max_penetration_mm <= gap_tol:
                     return u, float(-(state.force @ N0).sum()), state.max_penetration_mm
         except NewtonFailure:
             contact.lam = lam0
             raise
         contact.lam = lam0
-        raise NewtonFailure(f"penetration {state.max_penetration_mm:.2e} mm above gap_tol_mm "
+        raise NewtonFailure(f"penetration {state.max_penetration_mm:.2e} mm above {gap_tol:.2e} mm "
                             f"after {self.settings.contact.max_updates} multiplier updates")
+
+    def _slide_equilibrium(self, u0: np.ndarray, descent: float, pressure: float,
+                           stats: NewtonStats, floor: float) -> tuple[np.ndarray, float, float]:
+        """Newton in the slide rim's reduced coordinates ``q`` (:class:`SlideRim`)."""
+        slide = self.slide
+        assert slide is not None
+        T, up = slide.T, slide.particular(descent)
+        evaluate = self._evaluate(descent, pressure)
+        load = pressure * float(np.abs(self.load_unit).sum())
+
+        def evaluate_q(q: np.ndarray, want_tangent: bool):  # type: ignore[no-untyped-def]
+            energy, r, K = evaluate(T @ q + up, want_tangent)
+            return energy, T.T @ r, None if K is None else (T.T @ K @ T).tocsr()
+
+        def scale(q: np.ndarray) -> float:
+            _, r, _ = evaluate(T @ q + up, False)
+            return load + float(np.abs(slide.normal_reactions(r)).sum()) + floor
+
+        q = newton(slide.reduce(u0, up), self._free_q, evaluate_q,
+                   lambda q: self._admissible(T @ q + up), scale, self.settings.newton, stats)
+        u = T @ q + up
+        _, r, _ = evaluate(u, False)
+        # The rim pushes the skin with -(n . r) n per node; its force on the head along n0.
+        force = -float(slide.normal_reactions(r) @ (slide.normals @ N0))
+        return u, force, 0.0
 
     # ------------------------------------------------------------------------------------
     def solve(self, progress: Callable[[dict[str, float]], None] | None = None) -> SuctionResult:
@@ -471,17 +527,19 @@ class SuctionModel:
 
         record("start", u, 0.0, 0.0, 0.0, 0.0, 0)
         descent = 0.0
-        if self.contact is not None and self.design.rim_precompression_mm > 0:
+        if (self.contact is not None or self.slide is not None) \
+                and self.design.rim_precompression_mm > 0:
             target = self.design.rim_precompression_mm
             step = target / s.precompression_steps
             while descent < target - 1e-12:
                 d_try = min(descent + step, target)
                 it0 = stats.iterations
-                lam = self.contact.lam.copy()
+                lam = None if self.contact is None else self.contact.lam.copy()
                 try:
-                    u_try, force, pen = self.equilibrium(u, d_try, 0.0, stats)
+                    u_try, force, pen = self.equilibrium(u, d_try, 0.0, stats, final=False)
                 except NewtonFailure as exc:
-                    self.contact.lam = lam
+                    if self.contact is not None and lam is not None:
+                        self.contact.lam = lam
                     step *= 0.5
                     if step < s.min_step * target:
                         raise SolverDivergence(f"rim pre-compression stalled ({exc})", 0.0,
@@ -506,8 +564,9 @@ class SuctionModel:
                         self.contact.lam = np.maximum(mult + ratio * (mult - mult_prev), 0.0)
             it0 = stats.iterations
             try:
+                final = lam_p + step >= 1.0 - 1e-12
                 u_try, force, pen = self.equilibrium(u0, descent, (lam_p + step) * target_p,
-                                                     stats)
+                                                     stats, final=final)
             except NewtonFailure as exc:
                 if self.contact is not None and mult is not None:
                     self.contact.lam = mult

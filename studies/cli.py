@@ -422,7 +422,8 @@ def _suction_settings_from_args(args: argparse.Namespace) -> Any:
     base = SuctionSettings()
     mesh = dataclasses.replace(base.mesh, **SUCTION_MESH_LEVELS[args.mesh])
     pressure = None if args.pressure_kPa is None else args.pressure_kPa * KPA
-    return dataclasses.replace(base, mesh=mesh, rim=args.rim, pressure_MPa=pressure)
+    rim = base.rim if args.rim is None else args.rim
+    return dataclasses.replace(base, mesh=mesh, rim=rim, pressure_MPa=pressure)
 
 
 def suction_line(result: Any) -> str:
@@ -578,9 +579,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--set", action="append", metavar="LAYER.NAME=VALUE", help=set_help)
     p.add_argument("--pressure-kPa", type=float, default=None,
                    help="suction pressure, kPa (default: the design's, 13.3 as built)")
-    p.add_argument("--rim", choices=["contact", "bonded"], default="contact",
-                   help="rim condition: contact (rigid, frictionless, pre-compressed; "
-                   "default) or bonded (skin under the rim held fixed)")
+    p.add_argument("--rim", choices=["contact", "slide", "bonded"], default=None,
+                   help="rim condition: contact (rigid, frictionless, pre-compressed, "
+                   "penalty contact with lift-off), slide (frictionless, pre-compressed, "
+                   "no lift-off; the default) or bonded (skin under the rim held fixed)")
     p.add_argument("--mesh", choices=list(SUCTION_MESH_LEVELS), default="default",
                    help="mesh level: coarse (aperture zone 4 mm, for tests), default, fine (1 mm)")
     p.add_argument("--out", help="write result.json, curve.csv and profiles.csv here")

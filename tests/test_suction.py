@@ -184,3 +184,36 @@ def test_quarter_and_half_forearm_models_agree() -> None:
         rises[model.body.mesh.info["symmetry"]] = model.solve().rise_mm
     assert set(rises) == {"quarter", "half"}
     assert rises["quarter"] == pytest.approx(rises["half"], rel=0.025)
+
+
+def test_slide_rim_prescribes_the_normal_and_frees_the_tangent() -> None:
+    """A flat rim on a small P2 box: every covered skin node keeps ``n . u = -g(X)`` for any
+    reduced state ``q`` (exact to round-off), ``T`` has orthonormal columns on the covered
+    nodes so ``reduce`` recovers ``q``, and the removed slot is the normal (z) one."""
+    import scipy.sparse as sp
+    from skfem import CellBasis, ElementTetP2, ElementVector, MeshTet
+
+    m = MeshTet.init_tensor(np.linspace(-4, 4, 9), np.linspace(-4, 4, 9), np.linspace(-1, 0, 3))
+    basis = CellBasis(m, ElementVector(ElementTetP2()))
+    top = m.facets_satisfying(lambda x: np.isclose(x[2], 0.0))
+    rim = RimGap(2.0, 1.0, 1.5, 0.2, 0.0)
+    from physics.rim import SlideRim
+
+    slide = SlideRim(basis, top, rim, 0.1)
+    assert slide.triplets.shape[0] > 10
+    # Under the flat the normal is -z; on the rounded edges (radius 0.2 mm) it tilts by at
+    # most acos((0.2 - 0.1) / 0.2) = 60 deg, where the edge leaves the skin.
+    flat = np.all(np.isclose(slide.normals, [0.0, 0.0, -1.0]), axis=1)
+    assert flat.sum() > 10 and np.all(slide.normals[:, 2] <= -0.5 + 1e-9)
+    assert np.all(slide.removed[flat] == slide.triplets[flat, 2])  # the largest of n
+    up = slide.particular(0.1)
+    q = np.random.default_rng(0).normal(size=basis.N)
+    q[slide.removed] = 0.0
+    u = slide.T @ q + up
+    g, _, _, _ = rim.gap(slide.X, 0.1)
+    assert np.allclose(np.einsum("ni,ni->n", u[slide.triplets], slide.normals), -g, atol=1e-12)
+    assert np.allclose(g[flat], -0.1) and np.all((g >= -0.1 - 1e-12) & (g <= 1e-9))
+    assert np.allclose(slide.reduce(u, up), q, atol=1e-12)
+    TT = (slide.T.T @ slide.T).tocsr()
+    keep = np.setdiff1d(np.arange(basis.N), slide.removed)
+    assert abs(TT[keep][:, keep] - sp.identity(keep.size)).max() < 1e-12
