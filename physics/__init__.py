@@ -30,6 +30,11 @@ from physics.suction import (
     cap_profile, forearm_body, suck, suction_model,
 )
 from physics.surface_probe import SurfaceProbe
+from physics.linsolve import SingularTangent, SymmetricSolver
+from physics.sensitivity import (
+    FiniteSensitivity, LocalSensitivity, finite_sensitivity, indentation_local_sensitivities,
+    perturbed_value,
+)
 
 __all__ = [
     "AXISYM_SKIN_FIBRES",
@@ -72,4 +77,11 @@ __all__ = [
     "forearm_body",
     "suck",
     "suction_model",
+    "SingularTangent",
+    "SymmetricSolver",
+    "FiniteSensitivity",
+    "LocalSensitivity",
+    "finite_sensitivity",
+    "indentation_local_sensitivities",
+    "perturbed_value",
 ]
