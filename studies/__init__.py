@@ -2,7 +2,12 @@
 
 optuna lives here (and nowhere else). The console script ``tissuebench`` is
 ``studies.cli:main``; it is not imported here so that ``python -m studies.cli`` and light
-imports of study modules stay clean.
+imports of study modules stay clean. The study scripts (``design_grid``,
+``parameter_table``, ``aperture_sweep``, ``convergence_indentation``) each expose
+``main(config)``.
 """
 
-__all__: list[str] = []
+from studies.cache import ResultCache, reading_key
+from studies.engine import MeshGroup, Variant, evaluate_groups
+
+__all__ = ["MeshGroup", "ResultCache", "Variant", "evaluate_groups", "reading_key"]
