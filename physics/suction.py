@@ -119,7 +119,10 @@ class SuctionSettings:
             10 increments, 176 iterations, 387 s), where the tight tolerance throughout
             had cut its increments to 0.025 at 5.65 kPa after 488 s; the intermediate
             readings moved by <= 0.4 % (the rim problem is frictionless, so the state at
-            the final, tight increment does not depend on the path).
+            the final, tight increment does not depend on the path). Not yet robust: on
+            the study's h_fine 4 mm mesh (far sizes 16 mm) the same solve stalled at
+            13.05 kPa, 4.635 mm (Newton: no convergence in 25 iterations, increments
+            cut below 1e-3) after 1016 s.
     """
 
     pressure_MPa: float | None = None
