@@ -21,8 +21,13 @@ Skin fibres (tension-only collagen): each reference direction ``a`` has stretch
 so a fibre is exactly stress-free at or below the toe-limit strain (tension only, no
 compression), the nominal fibre stress ``E_f r(x)`` rises with slope ``E_f`` above the
 band, and the fibre tangent ``E_f r'(x)`` is continuous: Newton sees no kink even with
-``E_f = 4.4 GPa``. The price is a shift of the effective toe by ``delta / 2`` (0.05 %
-strain at the default ``delta = 1e-3``).
+``E_f = 4.4 GPa``. Above the band the fibre stress is that of a toe shifted by
+``delta / 2`` (0.05 % strain at the default ``delta = 1e-3``). With ``E_f = 4.4 GPa``
+the fibres of a loaded skin never get past the band: at the as-built stiffness-meter
+reading on ``indent-3d`` every engaged fibre point sat inside it (strain past the toe at
+most 9.1e-4), i.e. the fibres act as a strain limiter within 0.1 % strain of ``eps0``,
+and Newton works in the quadratic part of the ramp (slow: see the session notes on the
+fibre set's iteration counts).
 """
 
 from __future__ import annotations
