@@ -26,8 +26,8 @@ band, and the fibre tangent ``E_f r'(x)`` is continuous: Newton sees no kink eve
 the fibres of a loaded skin never get past the band: at the as-built stiffness-meter
 reading on ``indent-3d`` every engaged fibre point sat inside it (strain past the toe at
 most 9.1e-4), i.e. the fibres act as a strain limiter within 0.1 % strain of ``eps0``,
-and Newton works in the quadratic part of the ramp (slow: see the session notes on the
-fibre set's iteration counts).
+and Newton works in the quadratic part of the ramp (slowly: 184 iterations for the
+as-built reading on the default mesh against 70 without fibres).
 """
 
 from __future__ import annotations
