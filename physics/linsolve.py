@@ -161,6 +161,7 @@ class SymmetricSolver:
 
     def __init__(self) -> None:
         self._handles: dict[int, _Pardiso] = {}
+        self._pattern: tuple[int, np.ndarray, np.ndarray] = (0, np.zeros(1), np.zeros(0))
         self._n = -1
         self._keys = np.zeros(0, dtype=np.int64)  # sorted upper-triangle keys of the union
         self._last_pattern: tuple[np.ndarray, np.ndarray] | None = None
@@ -168,7 +169,6 @@ class SymmetricSolver:
         self.analyses = 0
         self.factorisations = 0
         self.indefinite = 0
-        self.last_shift = 0.0
         self._skip_spd = 0
 
     @property
@@ -210,48 +210,49 @@ class SymmetricSolver:
         for handle in self._handles.values():
             handle.release()
         self._handles = {}
-        assert _MKL is not None
-        for mtype in (2, -2):
-            h = _Pardiso(_MKL)
-            h.analyse(n, indptr, cols, mtype)
-            self._handles[mtype] = h
+        self._pattern = (n, indptr, cols)
+        self._handle(2)
         self.analyses += 1
         self._last_pattern = None
 
-    def factorise(self, K: sp.spmatrix, descent: bool = False) -> Solve:
-        """Numeric factorisation of the symmetric matrix ``K``; returns ``b -> K^-1 b``.
+    def _handle(self, mtype: int) -> _Pardiso:
+        """The PARDISO handle of ``mtype`` on the current pattern, analysed on first use
+        (the indefinite one only when a tangent turns out not to be SPD)."""
+        if mtype not in self._handles:
+            assert _MKL is not None
+            h = _Pardiso(_MKL)
+            h.analyse(*self._pattern, mtype)
+            self._handles[mtype] = h
+        return self._handles[mtype]
 
-        Args:
-            K: the matrix.
-            descent: for a minimisation step: if ``K`` is not positive definite, factorise
-                ``K + mu diag(|K_ii|)`` instead, with ``mu`` from 1e-4 up by 10x until
-                Cholesky succeeds (a modified Newton step: always a descent direction, so
-                Newton heads for a minimum and not for a saddle of the energy; at a stable
-                equilibrium ``K`` is positive definite and no shift is added).
+    def factorise(self, K: sp.spmatrix) -> Solve:
+        """Numeric factorisation of the symmetric matrix ``K``; returns ``b -> K^-1 b``.
 
         Raises:
             SingularTangent: if no factorisation succeeds.
         """
         self.factorisations += 1
-        self.last_shift = 0.0
         K = sp.csr_matrix(K)
         K.sum_duplicates()
         K.sort_indices()
         if _MKL is None:
-            return self._superlu(K, descent)
+            try:
+                return superlu(K)
+            except RuntimeError as exc:  # "Factor is exactly singular"
+                raise SingularTangent(str(exc)) from exc
         if K.shape[0] != self._n or (found := self._positions(K)) is None:
             self._analyse(K)
             found = self._positions(K)
             assert found is not None
         mask, pos = found
         values = K.data[mask]
-        if self._skip_spd > 0 and not descent:
+        if self._skip_spd > 0:
             # The last tangents were indefinite: a failed Cholesky costs up to a whole
             # factorisation, so go to LDL^T directly for a few calls, then try again.
             self._skip_spd -= 1
             self.indefinite += 1
             return self._ldlt(pos, values)
-        h = self._handles[2]
+        h = self._handle(2)
         h.data[:] = 0.0
         h.data[pos] = values
         err, _ = h.call(22)
@@ -259,49 +260,16 @@ class SymmetricSolver:
             return _solver_of(h)
         self.indefinite += 1
         self._skip_spd = SKIP_SPD_AFTER_FAILURE
-        if descent:
-            diag_slots = self._diagonal_slots()
-            scale = np.abs(h.data[diag_slots]) + 1e-300
-            mu = 1e-4
-            for _ in range(10):
-                h.data[:] = 0.0
-                h.data[pos] = values
-                h.data[diag_slots] += mu * scale
-                err, _ = h.call(22)
-                if err == 0:
-                    self.last_shift = mu
-                    return _solver_of(h)
-                mu *= 10.0
-            raise SingularTangent(f"no positive definite shift up to mu = {mu / 10:g}")
         return self._ldlt(pos, values)
 
     def _ldlt(self, pos: np.ndarray, values: np.ndarray) -> Solve:
-        h = self._handles[-2]
+        h = self._handle(-2)
         h.data[:] = 0.0
         h.data[pos] = values
         err, _ = h.call(22)
         if err == 0:
             return _solver_of(h)
         raise SingularTangent(f"PARDISO numeric factorisation failed (error {err})")
-
-    def _diagonal_slots(self) -> np.ndarray:
-        """Positions of the diagonal entries in the stored upper-triangle pattern."""
-        n = self._n
-        diag = np.arange(n, dtype=np.int64) * n + np.arange(n, dtype=np.int64)
-        slots = np.searchsorted(self._keys, diag)
-        if not np.array_equal(self._keys[np.minimum(slots, len(self._keys) - 1)], diag):
-            raise SingularTangent("the tangent has an empty diagonal entry")
-        return slots
-
-    def _superlu(self, K: sp.csr_matrix, descent: bool) -> Solve:
-        try:
-            if descent:  # Cholesky is not available: test definiteness cheaply
-                d = K.diagonal()
-                if np.any(d <= 0):
-                    K = sp.csr_matrix(K + sp.diags(1e-4 * np.abs(d) + 1e-300))
-            return superlu(K)
-        except RuntimeError as exc:  # "Factor is exactly singular"
-            raise SingularTangent(str(exc)) from exc
 
 
 def _solver_of(h: _Pardiso) -> Solve:

@@ -66,17 +66,15 @@ Evaluate = Callable[[np.ndarray, bool], tuple[float, np.ndarray, "sp.csr_matrix 
 """u, want_tangent -> (potential N mm, residual N, tangent N/mm or None)."""
 
 
-def factorise(K: sp.spmatrix, stats: NewtonStats, descent: bool = False
-              ) -> Callable[[np.ndarray], np.ndarray]:
+def factorise(K: sp.spmatrix, stats: NewtonStats) -> Callable[[np.ndarray], np.ndarray]:
     """Sparse direct factorisation of a (free-dof) symmetric tangent with the solver in
-    ``stats`` (``physics.linsolve``); returns a solve function. ``descent``: shift an
-    indefinite tangent until positive definite (Newton steps of a minimisation).
+    ``stats`` (``physics.linsolve``); returns a solve function.
 
     Raises:
         NewtonFailure: the tangent is singular.
     """
     try:
-        solve = stats.linear.factorise(K, descent=descent)
+        solve = stats.linear.factorise(K)
     except SingularTangent as exc:
         raise NewtonFailure(f"singular tangent ({exc})") from exc
     stats.factorisations += 1

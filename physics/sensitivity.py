@@ -34,6 +34,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from designspace.tissue import TISSUE_PARAMETERS, TissueStack
 
@@ -127,16 +128,30 @@ class FiniteSensitivity:
         return out
 
 
+def finite_metric_pct(reference_reading: float, readings: ArrayLike
+                      ) -> tuple[np.ndarray, float]:
+    """(signed relative changes of ``readings`` from the reference, %, and their mean
+    absolute value, %: the source's metric). NaN where the reference is not a finite,
+    non-zero reading or a reading is missing (a failed solve): no number from nothing."""
+    r = np.asarray(readings, dtype=float)
+    if not (math.isfinite(reference_reading) and reference_reading != 0):
+        return np.full(r.shape, math.nan), math.nan
+    changes = 100.0 * (r - reference_reading) / reference_reading
+    if r.size == 0 or not np.all(np.isfinite(changes)):
+        return changes, math.nan
+    return changes, float(np.mean(np.abs(changes)))
+
+
 def finite_from_readings(name: str, reference_value: float, reference_reading: float,
                          values: Sequence[float], readings: Sequence[float],
                          factors: Sequence[float] = FINITE_FACTORS) -> FiniteSensitivity:
     """Assemble the metric from readings already computed (e.g. in parallel or cached)."""
     if not (math.isfinite(reference_reading) and reference_reading != 0):
         raise ValueError(f"reference reading = {reference_reading!r}: must be finite, non-zero")
-    changes = tuple(100.0 * (r - reference_reading) / reference_reading for r in readings)
+    changes, metric = finite_metric_pct(reference_reading, readings)
     return FiniteSensitivity(name, reference_value, reference_reading, tuple(factors),
-                             tuple(values), tuple(readings), changes,
-                             float(np.mean(np.abs(changes))))
+                             tuple(values), tuple(readings), tuple(float(c) for c in changes),
+                             metric)
 
 
 def finite_sensitivity(reading: Callable[[TissueStack], float], tissue: TissueStack, name: str,

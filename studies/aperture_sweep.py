@@ -31,8 +31,8 @@ from designspace import presets
 from designspace.errors import DesignError
 from designspace.suction import SuctionHeadDesign
 from designspace.units import KPA
-from physics.sensitivity import FINITE_FACTORS, check_parameter, perturbed_value
-from studies.engine import SUCTION, MeshGroup, Variant, default_workers, evaluate_groups
+from physics.sensitivity import FINITE_FACTORS, check_parameter, finite_metric_pct
+from studies.engine import SUCTION, MeshGroup, default_workers, evaluate_groups, perturbations
 from studies.outputs import check_out_dir, merge_config, progress_printer, write_study
 
 DEFAULT_CONFIG: dict[str, Any] = {
@@ -101,15 +101,9 @@ def build_groups(cfg: dict[str, Any]) -> list[MeshGroup]:
     ref = presets.tissue(cfg["tissue"])
     forearm = presets.forearm(cfg["forearm"])
     groups = []
+    variants = perturbations(ref, cfg["parameters"], cfg["factors"])
     for design in _designs(cfg):
-        variants = []
-        for p in cfg["parameters"]:
-            v0 = check_parameter(ref, p)
-            for f in cfg["factors"]:
-                value = perturbed_value(p, v0, f)
-                variants.append(Variant(ref.with_parameter(p, value),
-                                        {"parameter": p, "factor": float(f), "value": value}))
-        groups.append(MeshGroup(design, ref, tuple(variants),
+        groups.append(MeshGroup(design, ref, variants,
                                 {"aperture": design.name, "major_mm": design.major_axis_mm,
                                  "minor_mm": design.minor_axis_mm},
                                 model=SUCTION, forearm=forearm))
@@ -139,10 +133,10 @@ def sweep_tables(readings: pd.DataFrame, levels: list[float]) -> tuple[pd.DataFr
                           "minor_mm": ref.minor_mm, "pressure_kPa": level, "rise_mm": r0})
             for p, gp in g[g.variant == "perturbed"].groupby("parameter", sort=False):
                 rs = np.array([rise_at(r, level) for _, r in gp.iterrows()])
-                changes = 100.0 * (rs - r0) / r0
+                changes, metric = finite_metric_pct(r0, rs)
                 rows.append({"aperture": aperture, "major_mm": ref.major_mm,
                              "minor_mm": ref.minor_mm, "pressure_kPa": level, "parameter": p,
-                             "rise_mm": r0, "sensitivity_pct": float(np.mean(np.abs(changes))),
+                             "rise_mm": r0, "sensitivity_pct": metric,
                              **{f"change_{100 * f:.0f}pct_pct": float(c)
                                 for f, c in zip(gp.factor, changes)}})
     return pd.DataFrame(rises), pd.DataFrame(rows)

@@ -25,8 +25,8 @@ os.environ.setdefault("MKL_NUM_THREADS", "1")
 from designspace import presets  # noqa: E402
 from designspace.scenario import published_grid  # noqa: E402
 from physics.indentation import IndentationSettings, replace_settings  # noqa: E402
-from physics.sensitivity import FINITE_FACTORS, check_parameter, perturbed_value  # noqa: E402
-from studies.engine import MeshGroup, Variant, evaluate_groups, flush_say  # noqa: E402
+from physics.sensitivity import FINITE_FACTORS  # noqa: E402
+from studies.engine import MeshGroup, evaluate_groups, flush_say, perturbations  # noqa: E402
 
 PARAMETERS = ("skin.E_MPa", "adipose.E_MPa", "muscle.E_MPa", "skin.eps0")
 
@@ -38,15 +38,8 @@ def groups(preset: str, tissue_name: str, mode: str) -> list[MeshGroup]:
     out = []
     for sc in published_grid():
         ref = sc.apply(base)
-        variants: list[Variant] = []
-        if mode == "finite":
-            for p in names:
-                v0 = check_parameter(ref, p)
-                for f in FINITE_FACTORS:
-                    v = perturbed_value(p, v0, f)
-                    variants.append(Variant(ref.with_parameter(p, v), {"parameter": p,
-                                                                       "factor": f}))
-        out.append(MeshGroup(design, ref, tuple(variants), {"scenario": sc.name},
+        variants = perturbations(ref, names if mode == "finite" else [], FINITE_FACTORS)
+        out.append(MeshGroup(design, ref, variants, {"scenario": sc.name},
                              local=tuple(names) if mode == "local" else ()))
     return out
 

@@ -36,6 +36,8 @@ from meshing.axisym import AxisymMeshSizes
 from meshing.session import MeshingError
 from physics.errors import SolverDivergence
 from physics.indentation import AxisymIndentationModel, IndentationSettings, replace_settings
+from studies.cache import code_fingerprint
+from studies.engine import INDENTATION
 from studies.outputs import check_out_dir, json_text, write_files
 
 DEFAULT_CONFIG: dict[str, Any] = {
@@ -264,7 +266,7 @@ def main(config: dict[str, Any] | None = None) -> pd.DataFrame:
     out_dir = check_out_dir(cfg["output_dir"])
     say: Callable[[str], None] = print if cfg["verbose"] else (lambda _: None)
     fingerprint = source_fingerprint()
-    code_version = hashlib.sha256(json_text(fingerprint).encode()).hexdigest()[:8]
+    code_version = code_fingerprint(INDENTATION)  # the same version the result cache keys
     cache = _earlier_rows(cfg["resume_from"])
 
     def reading(device_name: str, tissue_name: str, sizes: AxisymMeshSizes) -> dict[str, Any]:

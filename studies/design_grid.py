@@ -25,15 +25,14 @@ import math
 import time
 from typing import Any
 
-import numpy as np
 import pandas as pd
 
 from designspace import presets
 from designspace.indenter import IndenterDesign
 from designspace.scenario import NOMINAL, ThicknessScenario
 from physics.indentation import IndentationSettings, replace_settings
-from physics.sensitivity import FINITE_FACTORS, check_parameter, perturbed_value
-from studies.engine import MeshGroup, Variant, default_workers, evaluate_groups
+from physics.sensitivity import FINITE_FACTORS, check_parameter, finite_metric_pct
+from studies.engine import MeshGroup, default_workers, evaluate_groups, perturbations
 from studies.outputs import check_out_dir, merge_config, progress_printer, write_study
 
 PARAMETER_LABELS = {"skin.E_MPa": "E_skin", "adipose.E_MPa": "E_adipose",
@@ -121,17 +120,10 @@ def build_groups(cfg: dict[str, Any]) -> list[MeshGroup]:
         design = presets.device(name)
         base = presets.apply_state(presets.tissue(cfg["tissue"]), state)
         ref = sc.apply(base)
-        variants = []
         finite = cfg["mode"] in ("finite", "both")
-        for p in (cfg["parameters"] if finite else []):
-            v0 = check_parameter(ref, p)
-            for f in cfg["factors"]:
-                value = perturbed_value(p, v0, f)
-                variants.append(Variant(ref.with_parameter(p, value),
-                                        {"parameter": p, "factor": float(f),
-                                         "value": value}))
+        variants = perturbations(ref, cfg["parameters"] if finite else [], cfg["factors"])
         local = tuple(cfg["parameters"]) if cfg["mode"] in ("local", "both") else ()
-        groups.append(MeshGroup(design, ref, tuple(variants),
+        groups.append(MeshGroup(design, ref, variants,
                                 {"design": name, "state": state, "scenario": sc.name},
                                 local=local))
     return groups
@@ -149,14 +141,13 @@ def sensitivity_table(readings: pd.DataFrame) -> pd.DataFrame:
         params = list(dict.fromkeys(g[g.variant != "reference"].parameter))
         for p in params:
             gp = g[(g.variant == "perturbed") & (g.parameter == p)]
-            changes = 100.0 * (gp.indenter_force_N.to_numpy() - r0) / r0
+            changes, metric = finite_metric_pct(r0, gp.indenter_force_N.to_numpy())
             ok = bool((gp.status == "ok").all()) and math.isfinite(r0)
             row: dict[str, Any] = {
                 "design": design, "state": state, "scenario": scenario, "parameter": p,
                 "parameter_label": PARAMETER_LABELS.get(p, p),
                 "reading_N": r0,
-                "sensitivity_pct": (float(np.mean(np.abs(changes))) if ok and len(gp)
-                                    else math.nan),
+                "sensitivity_pct": metric if ok else math.nan,
                 "status": "ok" if ok else "failed",
             }
             for f, c in zip(gp.factor, changes):

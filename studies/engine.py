@@ -53,6 +53,22 @@ class Variant:
     labels: dict[str, Any] = field(default_factory=dict)
 
 
+def perturbations(reference: TissueStack, names: Sequence[str],
+                  factors: Sequence[float]) -> tuple[Variant, ...]:
+    """The finite metric's variants: each parameter of ``names`` at each factor
+    (``physics.sensitivity.perturbed_value``), labelled ``parameter, factor, value``."""
+    from physics.sensitivity import check_parameter, perturbed_value
+
+    out = []
+    for p in names:
+        v0 = check_parameter(reference, p)
+        for f in factors:
+            value = perturbed_value(p, v0, f)
+            out.append(Variant(reference.with_parameter(p, value),
+                               {"parameter": p, "factor": float(f), "value": value}))
+    return tuple(out)
+
+
 @dataclass(frozen=True)
 class MeshGroup:
     """A design on one set of thicknesses with the material variants to read.

@@ -20,7 +20,6 @@ import math
 import time
 from typing import Any
 
-import numpy as np
 import pandas as pd
 
 from designspace import presets
@@ -28,10 +27,11 @@ from designspace.indenter import IndenterDesign
 from designspace.suction import SuctionHeadDesign
 from physics.indentation import IndentationSettings, replace_settings
 from physics.sensitivity import (
-    FINITE_FACTORS, applicable_parameters, check_parameter, perturbed_value,
+    FINITE_FACTORS, applicable_parameters, check_parameter, finite_metric_pct,
 )
 from studies.engine import (
-    INDENTATION, READING_UNITS, SUCTION, MeshGroup, Variant, default_workers, evaluate_groups,
+    INDENTATION, READING_UNITS, SUCTION, MeshGroup, default_workers, evaluate_groups,
+    perturbations,
 )
 from studies.outputs import check_out_dir, merge_config, progress_printer, write_study
 
@@ -81,16 +81,10 @@ def build_groups(cfg: dict[str, Any]) -> list[MeshGroup]:
             continue
         ref = presets.tissue(cfg[tissue_key])
         names = list(cfg["parameters"] or applicable_parameters(ref))
-        variants = []
-        for p in names:
-            v0 = check_parameter(ref, p)
-            for f in cfg["factors"]:
-                value = perturbed_value(p, v0, f)
-                variants.append(Variant(ref.with_parameter(p, value),
-                                        {"parameter": p, "factor": float(f), "value": value}))
+        variants = perturbations(ref, names, cfg["factors"])
         local = tuple(names) if (cfg["local"] and kind == INDENTATION) else ()
         forearm = presets.forearm(cfg["forearm"]) if kind == SUCTION else None
-        groups.append(MeshGroup(presets.device(cfg[device_key]), ref, tuple(variants),
+        groups.append(MeshGroup(presets.device(cfg[device_key]), ref, variants,
                                 {"device": cfg[device_key], "tissue": cfg[tissue_key],
                                  "model": kind}, model=kind, local=local, forearm=forearm))
     return groups
@@ -107,13 +101,12 @@ def table(readings: pd.DataFrame) -> pd.DataFrame:
         local = g[g.variant == "local"].set_index("parameter") if "elasticity" in g else None
         for p, gp in g[g.variant == "perturbed"].groupby("parameter", sort=False):
             ok = bool((gp.status == "ok").all()) and math.isfinite(r0)
-            changes = 100.0 * (gp.reading.to_numpy() - r0) / r0
+            changes, metric = finite_metric_pct(r0, gp.reading.to_numpy())
             row: dict[str, Any] = {"device": device, "tissue": ref.tissue, "parameter": p,
                                    "reference_value": check_parameter(
                                        presets.tissue(str(ref.tissue)), str(p)),
                                    f"reading_{unit}": r0,
-                                   "sensitivity_pct": (float(np.mean(np.abs(changes)))
-                                                       if ok else math.nan),
+                                   "sensitivity_pct": metric if ok else math.nan,
                                    "status": "ok" if ok else "failed"}
             for f, v, r, c in zip(gp.factor, gp.value, gp.reading, changes):
                 tag = f"{100 * f:.0f}pct"

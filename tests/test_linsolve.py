@@ -53,17 +53,3 @@ def test_pardiso_agrees_with_superlu() -> None:
     x2 = superlu(A)(b)
     assert np.allclose(x1, x2, rtol=1e-10, atol=1e-12)
 
-
-def test_descent_mode_shifts_an_indefinite_matrix_to_a_descent_direction() -> None:
-    n = 300
-    A = sp.csr_matrix(_spd(n, 5) - sp.eye(n) * 12.0)  # indefinite
-    s = SymmetricSolver()
-    g = np.random.default_rng(1).normal(size=n)
-    step = -s.factorise(A, descent=True)(g)
-    assert float(g @ step) < 0  # downhill for any gradient
-    if s.backend == "pardiso":
-        assert s.last_shift > 0 and s.indefinite == 1
-    # a positive definite matrix is factorised as it is
-    B = _spd(n, 5)
-    assert _residual(B, s.factorise(B, descent=True), g) < 1e-12
-    assert s.last_shift == 0.0

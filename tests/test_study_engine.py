@@ -79,9 +79,9 @@ def test_design_grid_config_is_checked_before_any_solve() -> None:
 def test_tiny_design_grid_reads_sensitivities_and_resumes_from_cache(tmp_path: Path) -> None:
     """One corner-tip design, nominal thickness, E_skin at 50 %/200 %, coarse mesh.
 
-    Measured on this config: reading 0.3264 N, S_E_skin 37.8 % (changes -31.8 % and
-    +43.7 %). The bounds are wide enough for the mesh (0.4 % from the finest, see
-    meshing.axisym) and the AL gap tolerance, and tight enough to catch a wrong
+    Measured on this config: reading 0.3264 N, S_E_skin 37.76 % with the perturbations
+    solved cold and 37.79 % warm-started (changes -31.8 % and +43.7 %). The 1 % bounds
+    cover that 0.1 % path difference and the solver tolerances, and catch a wrong
     perturbation or a reading taken at the wrong force.
     """
     cfg = {"designs": ["grid-d2.0-L1.0-corner0.2"], "tissue": "indent-axisym",
@@ -92,7 +92,7 @@ def test_tiny_design_grid_reads_sensitivities_and_resumes_from_cache(tmp_path: P
     summary = design_grid.main(cfg)
     row = summary.iloc[0]
     assert row.reading_N == pytest.approx(0.3264, rel=0.01)
-    assert row.S_E_skin_pct == pytest.approx(37.8, rel=0.05)
+    assert row.S_E_skin_pct == pytest.approx(37.78, rel=0.01)
     readings = pd.read_csv(tmp_path / "out" / "readings.csv")
     assert len(readings) == 3 and (readings.status == "ok").all()
     assert not readings.cached.any()
@@ -144,7 +144,7 @@ def test_tiny_parameter_table_on_the_stiffness_meter(tmp_path: Path) -> None:
                    "cache_dir": str(tmp_path / "c"), "output_dir": str(tmp_path / "o"),
                    "verbose": False})
     row = tab.iloc[0]
-    assert row.sensitivity_pct == pytest.approx(37.8, rel=0.05)
+    assert row.sensitivity_pct == pytest.approx(37.78, rel=0.01)
     assert row.dlnR_dlnp == pytest.approx(0.531, rel=0.03)
     assert row.change_50pct_pct < 0 < row.change_200pct_pct
     assert (tmp_path / "o" / "parameter_table.parquet").is_file()
