@@ -321,6 +321,14 @@ def _shown(name: str, value: float) -> str:
 
 
 def cmd_export(args: argparse.Namespace) -> int:
+    if args.study:
+        from studies.cli_optimise import export_from_study
+
+        if args.preset or args.design:
+            raise UsageError("give --study or one of --preset/--design, not both")
+        return export_from_study(args)
+    if args.trial is not None or args.pareto or args.storage:
+        raise UsageError("--trial, --pareto and --storage go with --study NAME")
     design = _device_from_args(args)
     out = Path(args.out)
     if out.exists() and not out.is_dir():
@@ -491,8 +499,14 @@ def build_parser() -> argparse.ArgumentParser:
     )
     sub = parser.add_subparsers(dest="command", required=True)
 
-    p = sub.add_parser("export", help="write the CAD dimension table, STEP and drawing of a design")
+    p = sub.add_parser("export", help="write the CAD dimension table, STEP and drawing of a "
+                       "design, or of designs chosen in a study")
     _add_device_args(p)
+    p.add_argument("--study", help="study name: export its --trial N or --pareto designs, "
+                   "with their readings and objectives (trial.csv) next to the dimensions")
+    p.add_argument("--storage", help="storage URL of --study")
+    p.add_argument("--trial", type=int, help="trial number of --study")
+    p.add_argument("--pareto", action="store_true", help="every Pareto design of --study")
     p.add_argument("--out", required=True, help="output directory")
     p.set_defaults(func=cmd_export)
 
@@ -588,6 +602,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", help="write result.json, curve.csv and profiles.csv here")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress lines on stderr")
     p.set_defaults(func=cmd_suction)
+
+    from studies.cli_optimise import add_commands
+
+    add_commands(sub)
 
     p = sub.add_parser("presets", help="list preset names")
     p.add_argument("kind", nargs="?", choices=["devices", "tissues", "forearms"])

@@ -175,6 +175,8 @@ def _entry_from_result(result: Any) -> dict[str, Any]:
             "indenter_force_N": result.indenter_force_N,
             "total_force_N": result.total_force_N, "plate_force_N": result.plate_force_N,
             "descent_mm": result.descent_mm, "dofs": int(st["dofs"]),
+            "curve_total_force_N": [float(v) for v in result.curve.total_force_N],
+            "curve_indenter_force_N": [float(v) for v in result.curve.indenter_force_N],
             "newton_iterations": int(st["newton_iterations"]), "wall_s": st["wall_s"],
             "warm_start": bool(st.get("warm_start", 0.0)),
             "max_log_strain_skin": float(result.layers.set_index("layer")

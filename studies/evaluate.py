@@ -1,0 +1,152 @@
+"""One design's answers to a study's question: readings and sensitivities over the
+thickness scenarios, through the sensitivity engine (one mesh per scenario, warm starts,
+the on-disk cache), and the details of a chosen design for the dashboard.
+
+Everything goes through :func:`studies.engine.evaluate_groups` with its
+:class:`~studies.cache.ResultCache`: a trial re-run after a kill (its parameters
+re-queued) reads what it had already computed from the cache and computes nothing twice.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Any
+
+import pandas as pd
+
+from designspace import presets
+from designspace.scenario import NOMINAL, ThicknessScenario
+from designspace.tissue import TissueStack
+from physics.sensitivity import FINITE_FACTORS, applicable_parameters, finite_metric_pct
+from studies.engine import INDENTATION, SUCTION, MeshGroup, evaluate_groups, perturbations
+from studies.objectives import ScenarioReading
+from studies.optspec import StudySpec
+
+
+class EvaluationFailed(Exception):
+    """A reading of the trial failed (meshing or solve); the message says which and why."""
+
+
+def reference_tissue(spec: StudySpec) -> TissueStack:
+    """The study's tissue preset in its physiological state."""
+    return presets.apply_state(presets.tissue(spec["tissue"]), spec["state"])
+
+
+def solver_settings(spec: StudySpec) -> Any:
+    """The model's solver settings at the study's mesh level."""
+    from studies.cli import MESH_LEVELS, SUCTION_MESH_LEVELS
+
+    if spec["device"] == "indenter":
+        from physics.indentation import IndentationSettings, replace_settings
+
+        changes = {f"mesh__{k}": v for k, v in MESH_LEVELS[spec["mesh"]].items()}
+        return replace_settings(IndentationSettings(), **changes)
+    from physics.suction import SuctionSettings
+
+    base = SuctionSettings()
+    return dataclasses.replace(base, mesh=dataclasses.replace(
+        base.mesh, **SUCTION_MESH_LEVELS[spec["mesh"]]))
+
+
+def _group(spec: StudySpec, design: Any, sc: ThicknessScenario, names: tuple[str, ...],
+           finite: bool, local: bool) -> MeshGroup:
+    base = reference_tissue(spec)
+    labels = {"scenario": sc.name, "skin_scale": sc.skin_scale,
+              "adipose_scale": sc.adipose_scale, "muscle_scale": sc.muscle_scale}
+    if spec["device"] == "indenter":
+        ref = sc.apply(base)
+        variants = perturbations(ref, names, FINITE_FACTORS) if finite else ()
+        return MeshGroup(design, ref, variants, labels, model=INDENTATION,
+                         local=names if local else ())
+    forearm = sc.apply_forearm(presets.forearm("forearm-nominal"))
+    variants = perturbations(base, names, FINITE_FACTORS) if finite else ()
+    return MeshGroup(design, base, variants, labels, model=SUCTION, forearm=forearm)
+
+
+def _check(rows: pd.DataFrame) -> None:
+    bad = rows[rows.status != "ok"]
+    if len(bad):
+        first = bad.iloc[0]
+        raise EvaluationFailed(f"{len(bad)} of {len(rows)} readings failed; first: scenario "
+                               f"{first.scenario}, {first.variant}: {first.reason}")
+
+
+def sensitivities(spec: StudySpec, rows: pd.DataFrame) -> pd.DataFrame:
+    """One row per (scenario, parameter): the reading and the sensitivity (signed local
+    elasticity ``dlnR_dlnp`` or finite ``sensitivity_pct``) from the engine's rows."""
+    out = []
+    for scenario, g in rows.groupby("scenario", sort=False):
+        ref = g[g.variant == "reference"].iloc[0]
+        base = {"scenario": scenario, "skin_scale": ref.skin_scale,
+                "adipose_scale": ref.adipose_scale, "muscle_scale": ref.muscle_scale,
+                "reading": float(ref.reading),
+                "max_skin_log_strain": float(ref.max_log_strain_skin)}
+        for p in dict.fromkeys(g.parameter.dropna()):
+            if spec["sensitivity"] == "local":
+                loc = g[(g.variant == "local") & (g.parameter == p)]
+                value = float(loc.elasticity.iloc[0])
+            else:
+                gp = g[(g.variant == "perturbed") & (g.parameter == p)]
+                _, value = finite_metric_pct(float(ref.reading), gp.reading.to_numpy())
+            out.append({**base, "parameter": p, "sensitivity": value})
+    return pd.DataFrame(out)
+
+
+def evaluate_design(spec: StudySpec, design: Any, say: Any = None
+                    ) -> tuple[list[ScenarioReading], pd.DataFrame]:
+    """The design read on every scenario of the study, with the objectives' sensitivities.
+
+    Returns the per-scenario answers (nominal first) and the long sensitivity table.
+
+    Raises:
+        EvaluationFailed: any reading failed.
+    """
+    local = spec["sensitivity"] == "local"
+    groups = [_group(spec, design, sc, spec.parameters, not local, local)
+              for sc in spec.scenarios()]
+    rows = evaluate_groups(groups, solver_settings(spec), spec["cache_dir"], workers=1,
+                           say=say or (lambda _: None))
+    _check(rows)
+    sens = sensitivities(spec, rows)
+    answers = []
+    for scenario, g in sens.groupby("scenario", sort=False):
+        answers.append(ScenarioReading(
+            str(scenario), float(g.reading.iloc[0]),
+            {str(p): float(v) for p, v in zip(g.parameter, g.sensitivity)},
+            float(g.max_skin_log_strain.iloc[0])))
+    if any(not math.isfinite(v) for a in answers for v in a.sensitivity.values()):
+        raise EvaluationFailed("a sensitivity is not finite")
+    return answers, sens
+
+
+def design_details(spec: StudySpec, design: Any) -> dict[str, pd.DataFrame]:
+    """A chosen design's tornado (every tissue parameter at 50 %/200 %, nominal
+    thickness) and loading curve at nominal thickness; cached like every reading.
+
+    Returns ``{"tornado": parameter, factor, change_pct, sensitivity_pct;
+    "curve": the loading curve columns}``.
+    """
+    names = applicable_parameters(reference_tissue(spec))
+    group = _group(spec, design, NOMINAL, names, finite=True, local=False)
+    rows = evaluate_groups([group], solver_settings(spec), spec["cache_dir"], workers=1,
+                           say=lambda _: None)
+    ref = rows[rows.variant == "reference"].iloc[0]
+    tornado = []
+    for p in names:
+        gp = rows[(rows.variant == "perturbed") & (rows.parameter == p)]
+        changes, metric = finite_metric_pct(float(ref.reading), gp.reading.to_numpy())
+        for f, c in zip(gp.factor, changes):
+            tornado.append({"parameter": p, "factor": float(f), "change_pct": float(c),
+                            "sensitivity_pct": metric})
+    if spec["device"] == "indenter":
+        x, y = "total_force_N", "indenter_force_N"
+    else:
+        x, y = "pressure_kPa", "rise_mm"
+    curve = pd.DataFrame({x: _listed(ref.get(f"curve_{x}")), y: _listed(ref.get(f"curve_{y}"))})
+    return {"tornado": pd.DataFrame(tornado), "curve": curve}
+
+
+def _listed(value: Any) -> list[float]:
+    """A cached curve column, or [] where the entry predates curves."""
+    return [float(v) for v in value] if isinstance(value, (list, tuple)) else []

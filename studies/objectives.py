@@ -1,0 +1,139 @@
+"""Objectives, constraints and Pareto sets from per-scenario readings (pure functions).
+
+The inputs are one :class:`ScenarioReading` per thickness scenario (nominal first): the
+reading, the sensitivity of the reading to each layer modulus and the peak skin strain.
+The meaning of each objective is in :mod:`studies.optspec`.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from studies.optspec import OBJECTIVES, StudySpec
+from studies.searchspace import seal_half_angle_deg
+
+
+@dataclass(frozen=True)
+class ScenarioReading:
+    """One thickness scenario's answer.
+
+    Attributes:
+        scenario: scenario name.
+        reading: the device reading (indenter force N, or rise mm).
+        sensitivity: parameter -> sensitivity (signed local ``d ln R / d ln p``, or the
+            finite metric in %).
+        max_skin_log_strain: largest logarithmic strain in the skin.
+    """
+
+    scenario: str
+    reading: float
+    sensitivity: Mapping[str, float]
+    max_skin_log_strain: float
+
+
+def aggregate(values: Sequence[float], robust: str, quantile: float) -> float:
+    """The worst (smallest) value, or the ``quantile`` of the values."""
+    arr = np.asarray(values, dtype=float)
+    if robust == "worst":
+        return float(arr.min())
+    return float(np.quantile(arr, quantile))
+
+
+def objective_values(spec: StudySpec, rows: Sequence[ScenarioReading]) -> dict[str, float]:
+    """Every objective of :data:`studies.optspec.OBJECTIVES` (not only the study's)."""
+    target, *others = spec.parameters
+    s_target = [abs(r.sensitivity[target]) for r in rows]
+    selectivity = [abs(r.sensitivity[target]) / max(abs(r.sensitivity[o]) for o in others)
+                   if max(abs(r.sensitivity[o]) for o in others) > 0 else math.inf
+                   for r in rows]
+    readings = np.array([r.reading for r in rows])
+    nominal = rows[0]
+    if spec["sensitivity"] == "local":
+        spread = math.log(readings.max() / readings.min())
+    else:
+        spread = 100.0 * (readings.max() - readings.min()) / nominal.reading
+    s_nom = abs(nominal.sensitivity[target])
+    return {
+        "robust_sensitivity": aggregate(s_target, spec["robust"], spec["quantile"]),
+        "selectivity": aggregate(selectivity, spec["robust"], spec["quantile"]),
+        "confounding": spread / s_nom if s_nom > 0 else math.inf,
+    }
+
+
+def constraint_values(spec: StudySpec, design: object, rows: Sequence[ScenarioReading]
+                      ) -> dict[str, float]:
+    """Dimensionless constraints, feasible where ``g <= 0``."""
+    c = spec["constraints"]
+    out: dict[str, float] = {}
+    if spec["device"] == "indenter":
+        out["load_cell"] = max(r.reading for r in rows) / c["load_cell_N"] - 1.0
+        length = getattr(design, "pin_length_mm")
+        if c["min_pin_length_mm"] > 0:
+            out["min_pin_length"] = 1.0 - length / c["min_pin_length_mm"]
+    else:
+        angle = seal_half_angle_deg(getattr(design, "minor_axis_mm"),
+                                    getattr(design, "rim_width_mm"),
+                                    getattr(design, "fit_radius_mm"))
+        out["seal"] = angle / c["max_seal_half_angle_deg"] - 1.0
+    out["skin_strain"] = max(r.max_skin_log_strain for r in rows) / c["max_skin_log_strain"] - 1.0
+    return out
+
+
+def signed_for_minimisation(values: Sequence[float], directions: Sequence[str]) -> np.ndarray:
+    """Objective vector with maximised entries negated (so that smaller is better)."""
+    return np.array([-v if d == "maximize" else v for v, d in zip(values, directions)])
+
+
+def non_dominated(points: np.ndarray) -> np.ndarray:
+    """Mask of the rows of ``points`` (minimised in every column) that no other row
+    dominates (no worse in every column, better in one). Equal rows are all kept."""
+    pts = np.asarray(points, dtype=float)
+    n = len(pts)
+    keep = np.ones(n, dtype=bool)
+    for i in range(n):
+        no_worse = np.all(pts <= pts[i], axis=1)
+        better = np.any(pts < pts[i], axis=1)
+        if np.any(no_worse & better):
+            keep[i] = False
+    return keep
+
+
+def objective_unit(spec: StudySpec, name: str) -> tuple[str, str]:
+    """(column suffix, unit text) of an objective's value in this study."""
+    if name == "robust_sensitivity":
+        return ("dlnR_dlnE", "1") if spec["sensitivity"] == "local" else ("pct", "%")
+    return ("ratio", "1")
+
+
+def objective_column(spec: StudySpec, name: str) -> str:
+    """The results-table column of objective ``name``."""
+    return f"{name}_{objective_unit(spec, name)[0]}"
+
+
+def describe_objectives(spec: StudySpec) -> list[dict[str, str]]:
+    """The study's objectives for tables and dashboards: column, label, direction, unit,
+    description."""
+    target = spec["target"]
+    out = []
+    for name in spec["objectives"]:
+        direction, words = OBJECTIVES[name]
+        label = {"robust_sensitivity": f"robust sensitivity to E_{target}",
+                 "selectivity": f"selectivity for {target}",
+                 "confounding": "thickness confounding"}[name]
+        out.append({"column": objective_column(spec, name), "label": label,
+                    "direction": direction, "unit": objective_unit(spec, name)[1],
+                    "description": words})
+    return out
+
+
+CONSTRAINT_WORDS = {
+    "load_cell": "largest indenter reading over the 1000 g load cell's range, minus 1",
+    "min_pin_length": "1 minus pin length over the minimum usable pin length",
+    "skin_strain": "peak skin log strain over the allowed limit, minus 1",
+    "seal": "half-angle of the arm the rim wraps over the largest that seals, minus 1",
+}
+"""What each constraint value means (feasible where it is <= 0)."""

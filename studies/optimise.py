@@ -1,0 +1,267 @@
+"""Design optimisation with optuna: the trial, the worker loop and the launcher.
+
+A trial draws a design (:mod:`studies.searchspace`), reads it on every thickness scenario
+(:mod:`studies.evaluate`, through the result cache), and reports the study's objectives
+and its constraints (``trial.set_constraint``, feasible where ``g <= 0``). A design that
+is not valid, or a reading that fails, makes the trial FAIL with the reason in its user
+attribute ``fail_reason``; the study goes on.
+
+Workers are processes, never threads (gmsh is process-global). Each takes tickets from the
+study's queue (:mod:`studies.storage`) until none is left. The launcher
+(:func:`optimise`) creates the study once, tops the queue up to the budget, starts the
+worker processes, re-queues the trials of workers that die, and draws one progress bar
+from the storage (a plain line per finished trial when not on a terminal).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import subprocess
+import sys
+import threading
+import time
+import traceback
+import warnings
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import optuna
+from optuna.trial import FrozenTrial, TrialState
+
+from designspace.errors import DesignError
+from designspace.serial import to_json
+from studies import storage as st
+from studies.evaluate import EvaluationFailed, evaluate_design
+from studies.objectives import (constraint_values, non_dominated, objective_values,
+                                signed_for_minimisation)
+from studies.optspec import StudySpec, spec
+from studies.searchspace import suggest
+
+optuna.logging.set_verbosity(optuna.logging.WARNING)
+
+
+def make_sampler(spec: StudySpec, offset: int = 0) -> optuna.samplers.BaseSampler:
+    """The study's sampler, seeded with ``seed + offset`` (workers pass distinct offsets)."""
+    seed = int(spec["seed"]) + offset
+    if spec["sampler"] == "nsga2":
+        return optuna.samplers.NSGAIISampler(population_size=int(spec["population_size"]),
+                                             seed=seed)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+        return optuna.samplers.TPESampler(
+            n_startup_trials=int(spec["startup_trials"]), multivariate=True, group=True,
+            constant_liar=True, seed=seed)
+
+
+class _Heartbeat:
+    """Records the trial's heartbeat from a thread while the trial runs (RDB storage)."""
+
+    def __init__(self, storage: Any, trial_id: int, interval_s: float) -> None:
+        self._storage, self._id, self._dt = storage, trial_id, interval_s
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._beat, daemon=True)
+
+    def _beat(self) -> None:
+        while not self._stop.is_set():
+            try:
+                self._storage.record_heartbeat(self._id)
+            except Exception:  # noqa: BLE001 - a missed beat only delays stale detection
+                pass
+            self._stop.wait(self._dt)
+
+    def __enter__(self) -> "_Heartbeat":
+        if hasattr(self._storage, "record_heartbeat") and \
+                self._storage.get_heartbeat_interval() is not None:
+            self._thread.start()
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        self._stop.set()
+        if self._thread.is_alive():
+            self._thread.join()
+
+
+def _fail(study: optuna.Study, trial: optuna.Trial, reason: str) -> None:
+    trial.set_user_attr(st.FAIL_ATTR, reason[:2000])
+    study.tell(trial, state=TrialState.FAIL)
+
+
+def run_trial(study: optuna.Study, trial: optuna.Trial, spec: StudySpec) -> TrialState:
+    """Evaluate one trial and tell the study; returns the final state."""
+    t0 = time.perf_counter()
+    try:
+        design, cols = suggest(trial, spec)
+    except DesignError as exc:
+        _fail(study, trial, f"invalid design: {exc}")
+        return TrialState.FAIL
+    trial.set_user_attr("design", to_json(design))
+    trial.set_user_attr("design_label", design.label)
+    trial.set_user_attr("columns", {k: (None if isinstance(v, float) and math.isnan(v) else v)
+                                    for k, v in cols.items()})
+    try:
+        answers, sens = evaluate_design(spec, design)
+    except (EvaluationFailed, DesignError) as exc:
+        _fail(study, trial, f"{type(exc).__name__}: {exc}")
+        return TrialState.FAIL
+    except Exception as exc:  # noqa: BLE001 - any failure is recorded, the study goes on
+        tail = "".join(traceback.format_exception(exc)[-3:])
+        _fail(study, trial, f"{type(exc).__name__}: {exc}\n{tail}")
+        return TrialState.FAIL
+    objs = objective_values(spec, answers)
+    cons = constraint_values(spec, design, answers)
+    trial.set_user_attr("scenarios", sens.to_dict(orient="records"))
+    trial.set_user_attr("objectives_all", objs)
+    trial.set_user_attr("reading_nominal", answers[0].reading)
+    trial.set_user_attr("reading_max", max(a.reading for a in answers))
+    trial.set_user_attr("max_skin_log_strain", max(a.max_skin_log_strain for a in answers))
+    trial.set_user_attr("wall_s", time.perf_counter() - t0)
+    values = [objs[o] for o in spec["objectives"]]
+    if not all(math.isfinite(v) for v in values):
+        _fail(study, trial, f"an objective is not finite: {dict(zip(spec['objectives'], values))}")
+        return TrialState.FAIL
+    for name, g in cons.items():
+        trial.set_constraint(name, g)
+    study.tell(trial, values)
+    return TrialState.COMPLETE
+
+
+def load(study_name: str, url: str, offset: int = 0) -> tuple[optuna.Study, StudySpec]:
+    """The stored study with its spec and a sampler for worker ``offset``."""
+    storage = st.open_storage(url)
+    probe = optuna.load_study(study_name=study_name, storage=storage)
+    s = spec(st.spec_of(probe))
+    storage = st.open_storage(url, int(s["heartbeat_s"]))
+    used = st.budget_used(probe.get_trials(deepcopy=False))
+    # Offset by the trials already spent: a resumed sampler does not redraw its first points.
+    study = optuna.load_study(study_name=study_name, storage=storage,
+                              sampler=make_sampler(s, 1000 * offset + 7919 * used))
+    return study, s
+
+
+def run_worker(study_name: str, url: str, offset: int = 0,
+               say: Callable[[str], None] | None = None) -> int:
+    """Take tickets from the study until none is left; returns the trials run."""
+    study, s = load(study_name, url, offset)
+    done = 0
+    while True:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+            optuna.storages.fail_stale_trials(study)  # RDB: dead workers' trials re-queued
+        trial = st.take_ticket(study)
+        if trial is None:
+            return done
+        with _Heartbeat(study._storage, trial._trial_id, float(s["heartbeat_s"])):  # noqa: SLF001
+            state = run_trial(study, trial, s)
+        done += 1
+        if say is not None:
+            say(f"trial {trial.number} {state.name}")
+
+
+def feasible(t: FrozenTrial) -> bool:
+    """A complete trial whose every constraint is <= 0."""
+    return t.state == TrialState.COMPLETE and all(c <= 0 for c in t.constraints.values())
+
+
+def pareto_numbers(trials: list[FrozenTrial], directions: list[str]) -> list[int]:
+    """Numbers of the feasible complete trials that no other feasible trial dominates."""
+    ok = [t for t in trials if feasible(t) and t.values is not None]
+    if not ok:
+        return []
+    pts = np.array([signed_for_minimisation(t.values, directions) for t in ok])
+    return [t.number for t, keep in zip(ok, non_dominated(pts)) if keep]
+
+
+def progress_text(trials: list[FrozenTrial], total: int, directions: list[str],
+                  t0: float) -> str:
+    """``done/total`` with failures, running workers and the Pareto-set size."""
+    retried = st._retried(trials)  # noqa: SLF001
+    done = sum(t.state == TrialState.COMPLETE for t in trials)
+    failed = sum(t.state == TrialState.FAIL and t.number not in retried for t in trials)
+    running = sum(t.state == TrialState.RUNNING for t in trials)
+    width = 24
+    filled = int(width * (done + failed) / max(total, 1))
+    return (f"[{'#' * filled}{'.' * (width - filled)}] {done + failed}/{total} trials, "
+            f"{failed} failed, {running} running, Pareto {len(pareto_numbers(trials, directions))}"
+            f", {time.perf_counter() - t0:.0f} s")
+
+
+def trial_line(t: FrozenTrial, objectives: list[str]) -> str:
+    """One plain line about a finished trial."""
+    label = t.user_attrs.get("design_label", "?")
+    if t.state == TrialState.COMPLETE and t.values is not None:
+        vals = ", ".join(f"{o} {v:.4g}" for o, v in zip(objectives, t.values))
+        return f"trial {t.number} {label}: {vals}{'' if feasible(t) else ' (infeasible)'}"
+    reason = str(t.user_attrs.get(st.FAIL_ATTR, "")).splitlines()[0:1]
+    return f"trial {t.number} {label}: {t.state.name} {reason[0] if reason else ''}"
+
+
+def _spawn(name: str, url: str, offset: int, log_dir: Path) -> subprocess.Popen[bytes]:
+    env = {**os.environ, "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1",
+           "OMP_NUM_THREADS": "1"}
+    log_dir.mkdir(parents=True, exist_ok=True)
+    log = open(log_dir / f"worker-{offset}.log", "ab")  # noqa: SIM115 - owned by the child
+    return subprocess.Popen([sys.executable, "-m", "studies.cli", "worker", "--study", name,
+                             "--storage", url, "--seed-offset", str(offset)],
+                            stdout=log, stderr=subprocess.STDOUT, env=env)
+
+
+def optimise(s: StudySpec, url: str, say: Callable[[str], None], tty: bool = False,
+             poll_s: float = 1.0) -> optuna.Study:
+    """Create or resume the study and run it to its budget with ``s["workers"]`` worker
+    processes; returns the study."""
+    storage = st.open_storage(url, int(s["heartbeat_s"]))
+    study = st.create_or_load(s, storage)
+    requeued = st.requeue_dead(study, stale_after_s=float(s["stale_after_s"]))
+    if requeued:
+        say(f"re-queued trials {requeued} of workers that died")
+    added = st.top_up(study, int(s["trials"]))
+    total = int(s["trials"])
+    say(f"study {s['name']}: {total} trials ({added} new), {s['workers']} worker(s), "
+        f"storage {url}")
+    log_dir = Path(s["output_dir"]) / "workers"
+    procs: dict[int, subprocess.Popen[bytes]] = {}
+    spawned = 0
+    seen: set[int] = set()
+    t0 = time.perf_counter()
+    try:
+        while True:
+            dead = [st.worker_id(p.pid) for p in procs.values()
+                    if p.poll() is not None and p.returncode != 0]
+            if dead:
+                st.requeue_dead(study, dead, float(s["stale_after_s"]))
+            procs = {k: p for k, p in procs.items() if p.poll() is None}
+            trials = study.get_trials(deepcopy=False)
+            for t in trials:
+                if t.state.is_finished() and t.number not in seen:
+                    seen.add(t.number)
+                    if not tty:
+                        say(trial_line(t, s["objectives"]) + " | "
+                            + progress_text(trials, total, s.directions, t0))
+            waiting = sum(t.state == TrialState.WAITING for t in trials)
+            running = sum(t.state == TrialState.RUNNING for t in trials)
+            if waiting + running == 0:
+                break
+            while waiting > 0 and len(procs) < min(int(s["workers"]), waiting + running):
+                if spawned >= int(s["workers"]) + 2 * total:
+                    raise RuntimeError("workers keep dying; see the logs in " + str(log_dir))
+                procs[spawned] = _spawn(s["name"], url, spawned, log_dir)
+                spawned += 1
+            if not procs and running:
+                st.requeue_dead(study, (), float(s["stale_after_s"]))
+            if tty:
+                sys.stdout.write("\r" + progress_text(trials, total, s.directions, t0))
+                sys.stdout.flush()
+            time.sleep(poll_s)
+    finally:
+        for p in procs.values():
+            if p.poll() is None:
+                p.terminate()
+        for p in procs.values():
+            p.wait()
+    if tty:
+        sys.stdout.write("\n")
+    say(progress_text(study.get_trials(deepcopy=False), total, s.directions, t0))
+    return study

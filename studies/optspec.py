@@ -1,0 +1,289 @@
+"""What an optimisation study asks: device, target tissue, objectives, constraints, search
+bounds, thickness scenarios and budget, as one validated value.
+
+A study is described by a TOML file whose keys are those of :data:`DEFAULT_SPEC`
+(``tissuebench optimise --config study.toml``); the CLI flags override it. Every key is
+checked before anything is meshed, solved or stored, and an error names the key, the value
+and what is allowed. The validated spec is stored with the study (as JSON in its user
+attributes), so that a worker joining from another machine evaluates exactly the same
+question.
+
+The objectives (BRIEF section 5), over the thickness scenarios of the study:
+
+* ``robust_sensitivity`` (maximised): the target's sensitivity ``|S_target|`` in the worst
+  scenario (``robust = "worst"``) or at a low quantile (``robust = "quantile"``, ``quantile``).
+  ``S`` is the local ``|d ln R / d ln E|`` (``sensitivity = "local"``, one
+  back-substitution per parameter) or the finite 50 %/200 % metric in % (``"finite"``).
+* ``selectivity`` (maximised): ``|S_target| / max |S_other|`` per scenario (others: the
+  other two layers' moduli), aggregated like the sensitivity.
+* ``confounding`` (minimised): how far thickness alone moves the reading relative to the
+  change that the target's stiffness causes: ``ln(R_max / R_min)`` over the scenarios at the
+  reference stiffness, divided by the nominal ``|d ln R / d ln E_target|`` (local), i.e. the
+  change of ``ln E_target`` that would move the reading as much as the thickness spread; or
+  the spread in % over the nominal finite metric in % (finite).
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+import re
+from dataclasses import dataclass
+from typing import Any
+
+from designspace import presets
+from designspace.bounds import Bound
+from designspace.indenter import INDENTER_BOUNDS, INDENTER_RATIO_BOUNDS, IndenterDesign
+from designspace.scenario import NOMINAL, ThicknessScenario, population_samples, published_grid
+from designspace.suction import SUCTION_BOUNDS, SUCTION_RATIO_BOUNDS, SuctionHeadDesign
+
+OBJECTIVES: dict[str, tuple[str, str]] = {
+    "robust_sensitivity": ("maximize", "sensitivity of the reading to the target tissue's "
+                           "stiffness in the worst (or a low-quantile) thickness scenario"),
+    "selectivity": ("maximize", "target sensitivity over the largest other tissue's "
+                    "sensitivity, worst (or low-quantile) scenario"),
+    "confounding": ("minimize", "how far thickness variation alone moves the reading, as a "
+                    "multiple of the change the target's stiffness causes"),
+}
+"""Objective name -> (direction, what it means in words)."""
+
+TARGETS = ("skin", "adipose", "muscle")
+DEVICES = ("indenter", "suction")
+SAMPLERS = ("tpe", "nsga2")
+MESH_LEVELS = ("coarse", "default", "fine")
+LOAD_CELL_N = 1.0 * 9.80665
+"""Full scale of the 1000 g indenter load cell (BRIEF section 2), N."""
+
+DEFAULT_SPEC: dict[str, Any] = {
+    "name": "skin-indenter",
+    "device": "indenter",
+    "target": "skin",
+    "objectives": ["robust_sensitivity", "selectivity", "confounding"],
+    "robust": "worst",  # "worst" or "quantile"
+    "quantile": 0.1,
+    "sensitivity": "local",  # "local" (d ln R / d ln E) or "finite" (50 %/200 %, in %)
+    "tissue": "indent-axisym",
+    "state": "rest",
+    "base_design": "",  # preset the unsearched fields come from; "" = the as-built device
+    "search": [],  # searched fields; [] = every searchable field of the device
+    "tip_families": ["corner", "sphere", "oval"],
+    "bounds": {},  # {"pin_diameter_mm": [1.5, 3.0], ...} within the design space
+    "scenarios": "grid",  # "grid" (BRIEF 5), "nominal", "population", or [[skin, adipose, muscle], ...]
+    "population": {"n": 9, "seed": 1},
+    "mesh": "coarse",
+    "constraints": {"load_cell_N": LOAD_CELL_N, "min_pin_length_mm": 1.0,
+                    "max_skin_log_strain": 0.5, "max_seal_half_angle_deg": 60.0},
+    "sampler": "tpe",
+    "seed": 1,
+    "startup_trials": 10,
+    "population_size": 20,
+    "trials": 20,
+    "workers": 1,
+    "heartbeat_s": 10,
+    "stale_after_s": 3600.0,
+    "output_dir": "",  # "" = tissuebench-out/optimise/<name>
+    "cache_dir": "tissuebench-out/cache",
+    "report": True,  # write results, dimension tables and the dashboard at the end
+}
+"""Every key of a study file, with its default."""
+
+INDENTER_SEARCH = ("pin_diameter_mm", "pin_length_mm", "tip")
+SUCTION_SEARCH = ("minor_axis_mm", "aspect_ratio", "rim_width_mm")
+
+
+def _fail(key: str, value: Any, allowed: str) -> ValueError:
+    return ValueError(f"{key} = {value!r} is invalid; allowed: {allowed}")
+
+
+@dataclass(frozen=True)
+class StudySpec:
+    """A validated study description (see the module docstring); build with :func:`spec`."""
+
+    data: dict[str, Any]
+
+    def __getitem__(self, key: str) -> Any:
+        return self.data[key]
+
+    @property
+    def directions(self) -> list[str]:
+        return [OBJECTIVES[o][0] for o in self.data["objectives"]]
+
+    @property
+    def parameters(self) -> tuple[str, ...]:
+        """The tissue moduli whose sensitivities the objectives need, target first."""
+        target = self.data["target"]
+        return tuple(f"{layer}.E_MPa" for layer in
+                     [target] + [t for t in TARGETS if t != target])
+
+    def bounds(self) -> dict[str, Bound]:
+        """Search bound of each searched optuna parameter (overrides applied)."""
+        return search_bounds(self.data)
+
+    def base(self) -> IndenterDesign | SuctionHeadDesign:
+        name = self.data["base_design"] or ("stiffness-meter" if self.data["device"] == "indenter"
+                                            else "lymphatouch-head")
+        return presets.device(name)  # type: ignore[return-value]
+
+    def scenarios(self) -> tuple[ThicknessScenario, ...]:
+        return thickness_scenarios(self.data)
+
+
+def _all_bounds(device: str) -> dict[str, Bound]:
+    """Every bound of the device keyed by its optuna parameter name."""
+    if device == "indenter":
+        table = {b.name: b for b in INDENTER_BOUNDS + INDENTER_RATIO_BOUNDS}
+        return {"pin_diameter_mm": table["pin_diameter_mm"],
+                "pin_length_mm": table["pin_length_mm"],
+                "fillet_ratio": table["tip.fillet_ratio"],
+                "sphere_ratio": table["tip.sphere_ratio"]}
+    table = {b.name: b for b in SUCTION_BOUNDS + SUCTION_RATIO_BOUNDS}
+    return {n: table[n] for n in SUCTION_SEARCH}
+
+
+def search_bounds(data: dict[str, Any]) -> dict[str, Bound]:
+    """The searched parameters' bounds, with the study's overrides checked and applied."""
+    from dataclasses import replace
+
+    every = _all_bounds(data["device"])
+    searched = list(data["search"]) or list(INDENTER_SEARCH if data["device"] == "indenter"
+                                            else SUCTION_SEARCH)
+    names = []
+    for s in searched:
+        names += ["fillet_ratio", "sphere_ratio"] if s == "tip" else [s]
+    out = {}
+    for n in names:
+        out[n] = every[n]
+    for n, pair in data["bounds"].items():
+        if n not in out:
+            raise _fail(f"bounds.{n}", pair, "a searched parameter: " + ", ".join(out))
+        b = out[n]
+        if not (isinstance(pair, (list, tuple)) and len(pair) == 2
+                and all(isinstance(v, (int, float)) for v in pair)):
+            raise _fail(f"bounds.{n}", pair, f"[low, high] in {b.unit}")
+        lo, hi = float(pair[0]), float(pair[1])
+        if not (b.low <= lo < hi <= b.high) or hi - lo < b.resolution:
+            raise _fail(f"bounds.{n}", pair, f"low < high within [{b.low:g}, {b.high:g}] "
+                        f"{b.unit}, at least one resolution step ({b.resolution:g}) apart")
+        out[n] = replace(b, low=lo, high=hi)
+    return out
+
+
+def thickness_scenarios(data: dict[str, Any]) -> tuple[ThicknessScenario, ...]:
+    """The study's thickness scenarios (nominal always first)."""
+    sc = data["scenarios"]
+    if sc == "grid":
+        grid = published_grid()
+        return (NOMINAL,) + tuple(s for s in grid if s.name != "skin100-adipose100")
+    if sc == "nominal":
+        return (NOMINAL,)
+    if sc == "population":
+        pop = data["population"]
+        return (NOMINAL,) + population_samples(int(pop["n"]), int(pop["seed"]),
+                                               presets.tissue(data["tissue"]))
+    out = [NOMINAL]
+    for i, item in enumerate(sc):
+        s, a, m = (float(v) for v in item)
+        name = f"skin{100 * s:.0f}-adipose{100 * a:.0f}-muscle{100 * m:.0f}"
+        if (s, a, m) != (1.0, 1.0, 1.0):
+            out.append(ThicknessScenario(s, a, m, name=name))
+    return tuple(out)
+
+
+def _check_number(key: str, value: Any, low: float, high: float, integer: bool = False) -> None:
+    kind = int if integer else (int, float)
+    if isinstance(value, bool) or not isinstance(value, kind) or not (
+            math.isfinite(value) and low <= value <= high):
+        what = "an integer" if integer else "a number"
+        raise _fail(key, value, f"{what} in [{low:g}, {high:g}]")
+
+
+def spec(config: dict[str, Any] | None = None) -> StudySpec:
+    """Defaults updated by ``config``, every key and value checked.
+
+    Raises:
+        ValueError: naming the key, the value and what is allowed.
+    """
+    data = copy.deepcopy(DEFAULT_SPEC)
+    for k, v in (config or {}).items():
+        if k not in data:
+            raise _fail(k, v, "a key of " + ", ".join(DEFAULT_SPEC))
+        if isinstance(data[k], dict) and k != "bounds":
+            if not isinstance(v, dict):
+                raise _fail(k, v, "a table with keys " + ", ".join(data[k]))
+            for kk in v:
+                if kk not in data[k]:
+                    raise _fail(f"{k}.{kk}", v[kk], "a key of " + ", ".join(data[k]))
+            data[k].update(v)
+        else:
+            data[k] = copy.deepcopy(v)
+    if not (isinstance(data["name"], str) and re.fullmatch(r"[A-Za-z0-9][A-Za-z0-9_.-]{0,63}",
+                                                           data["name"])):
+        raise _fail("name", data["name"], "1-64 letters, digits, '_', '.', '-'")
+    for key, choices in (("device", DEVICES), ("target", TARGETS), ("sampler", SAMPLERS),
+                         ("robust", ("worst", "quantile")), ("sensitivity", ("local", "finite")),
+                         ("mesh", MESH_LEVELS)):
+        if data[key] not in choices:
+            raise _fail(key, data[key], ", ".join(choices))
+    objs = data["objectives"]
+    if (not isinstance(objs, list) or not 1 <= len(objs) <= 3 or len(set(objs)) != len(objs)
+            or any(o not in OBJECTIVES for o in objs)):
+        raise _fail("objectives", objs, "1 to 3 distinct of " + ", ".join(OBJECTIVES))
+    _check_number("quantile", data["quantile"], 0.0, 0.5)
+    if data["device"] == "suction" and data["sensitivity"] == "local":
+        raise _fail("sensitivity", "local", "'finite' for the suction head (the local "
+                    "derivative is implemented for indentation only)")
+    tissue = presets.tissue(data["tissue"])  # DesignError names an unknown preset
+    presets.apply_state(tissue, data["state"])
+    base = StudySpec(data).base()
+    want = IndenterDesign if data["device"] == "indenter" else SuctionHeadDesign
+    if not isinstance(base, want):
+        raise _fail("base_design", data["base_design"], f"a {data['device']} preset")
+    allowed = INDENTER_SEARCH if data["device"] == "indenter" else SUCTION_SEARCH
+    if not isinstance(data["search"], list) or any(s not in allowed for s in data["search"]):
+        raise _fail("search", data["search"], "a list of " + ", ".join(allowed))
+    fams = data["tip_families"]
+    if (not isinstance(fams, list) or not fams or len(set(fams)) != len(fams)
+            or any(f not in ("corner", "sphere", "oval") for f in fams)):
+        raise _fail("tip_families", fams, "a non-empty list of corner, sphere, oval")
+    if not isinstance(data["bounds"], dict):
+        raise _fail("bounds", data["bounds"], "a table {parameter = [low, high]}")
+    search_bounds(data)
+    sc = data["scenarios"]
+    if isinstance(sc, list):
+        if not sc:
+            raise _fail("scenarios", sc, "a non-empty list of [skin, adipose, muscle] scales")
+        for i, item in enumerate(sc):
+            if not (isinstance(item, (list, tuple)) and len(item) == 3):
+                raise _fail(f"scenarios[{i}]", item, "[skin, adipose, muscle] thickness scales")
+    elif sc not in ("grid", "nominal", "population"):
+        raise _fail("scenarios", sc, "'grid', 'nominal', 'population' or a list of scales")
+    _check_number("population.n", data["population"]["n"], 1, 1000, integer=True)
+    _check_number("population.seed", data["population"]["seed"], 0, 2**31 - 1, integer=True)
+    thickness_scenarios(data)  # scale ranges (DesignError)
+    c = data["constraints"]
+    _check_number("constraints.load_cell_N", c["load_cell_N"], 0.01, 1000.0)
+    _check_number("constraints.min_pin_length_mm", c["min_pin_length_mm"], 0.0, 20.0)
+    _check_number("constraints.max_skin_log_strain", c["max_skin_log_strain"], 0.01, 5.0)
+    _check_number("constraints.max_seal_half_angle_deg", c["max_seal_half_angle_deg"], 5.0, 60.0)
+    _check_number("seed", data["seed"], 0, 2**31 - 1, integer=True)
+    _check_number("startup_trials", data["startup_trials"], 0, 10_000, integer=True)
+    _check_number("population_size", data["population_size"], 2, 10_000, integer=True)
+    _check_number("trials", data["trials"], 1, 1_000_000, integer=True)
+    _check_number("workers", data["workers"], 1, 256, integer=True)
+    _check_number("heartbeat_s", data["heartbeat_s"], 1, 3600, integer=True)
+    _check_number("stale_after_s", data["stale_after_s"], 1.0, 1e7)
+    for key in ("output_dir", "cache_dir"):
+        if not isinstance(data[key], str):
+            raise _fail(key, data[key], "a path")
+    if not data["output_dir"]:
+        data["output_dir"] = f"tissuebench-out/optimise/{data['name']}"
+    if not isinstance(data["report"], bool):
+        raise _fail("report", data["report"], "true or false")
+    return StudySpec(data)
+
+
+QUESTION_KEYS = ("device", "target", "objectives", "robust", "quantile", "sensitivity",
+                 "tissue", "state", "base_design", "search", "tip_families", "bounds",
+                 "scenarios", "population", "mesh", "constraints", "sampler")
+"""The keys that define the question a study answers: a study resumed with different
+values of these would mix answers to different questions, and is refused."""

@@ -1,0 +1,256 @@
+"""What a study found, as tables and files: every trial, the Pareto set, the CAD export of
+chosen designs, and the stored answers a dashboard reads.
+
+``write_results`` writes into one directory:
+
+* ``trials.csv`` / ``trials.parquet``: one row per trial, every parameter, objective,
+  constraint and reading with units in the column names;
+* ``pareto.csv``: the feasible non-dominated trials;
+* ``pareto/trial-<N>/``: each Pareto design's dimension table, STEP solid and drawing
+  (:func:`meshing.export.export_design`) and ``trial.csv`` with its readings, objectives
+  and constraints next to them;
+* ``bundle/``: the dashboard's data (``meta.json``, one Parquet file per table,
+  ``drawings/<N>.svg``), read by :func:`dashboards.load_bundle`. The Pareto designs'
+  tornado (every tissue parameter at 50 %/200 %) and loading curve are computed here,
+  through the result cache.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import optuna
+import pandas as pd
+from optuna.trial import FrozenTrial, TrialState
+
+from designspace.dimensions import dimension_table
+from designspace.serial import from_json
+from studies import storage as st
+from studies.design_grid import PARAMETER_LABELS
+from studies.objectives import CONSTRAINT_WORDS, describe_objectives
+from studies.optimise import feasible, pareto_numbers
+from studies.optspec import StudySpec, spec
+from studies.outputs import json_text, write_files, write_parquet
+
+PARAMS = {"indenter": [("tip_family", "tip family", ""), ("pin_diameter_mm", "pin diameter", "mm"),
+                       ("pin_length_mm", "pin length", "mm"),
+                       ("fillet_radius_mm", "corner fillet radius", "mm"),
+                       ("sphere_radius_mm", "oval sphere radius", "mm")],
+          "suction": [("major_axis_mm", "major axis", "mm"), ("minor_axis_mm", "minor axis", "mm"),
+                      ("aspect_ratio", "aspect ratio", "1"), ("rim_width_mm", "rim width", "mm")]}
+
+
+def readings_meta(s: StudySpec) -> list[dict[str, str]]:
+    """The reading columns of the trials table."""
+    if s["device"] == "indenter":
+        return [{"column": "reading_N", "label": "indenter force at 3.93 N total, nominal "
+                 "thickness", "unit": "N"},
+                {"column": "max_reading_N", "label": "largest indenter force over the "
+                 "scenarios", "unit": "N"},
+                {"column": "max_skin_log_strain", "label": "peak skin log strain", "unit": "1"}]
+    return [{"column": "rise_mm", "label": "skin rise at nominal thickness", "unit": "mm"},
+            {"column": "max_rise_mm", "label": "largest rise over the scenarios", "unit": "mm"},
+            {"column": "max_skin_log_strain", "label": "peak skin log strain", "unit": "1"}]
+
+
+def _design(t: FrozenTrial) -> Any:
+    return from_json(t.user_attrs["design"]) if "design" in t.user_attrs else None
+
+
+def trials_table(study: optuna.Study, s: StudySpec) -> pd.DataFrame:
+    """One row per trial (module docstring); retried originals say ``retried_by``."""
+    trials = study.get_trials(deepcopy=False)
+    pareto = set(pareto_numbers(trials, s.directions))
+    retry_of = {int(t.system_attrs["failed_trial"]): t.number for t in trials
+                if "failed_trial" in t.system_attrs}
+    objectives = describe_objectives(s)
+    reads = [r["column"] for r in readings_meta(s)]
+    rows = []
+    for t in trials:
+        cols = dict(t.user_attrs.get("columns") or {})
+        row: dict[str, Any] = {
+            "trial": t.number, "state": t.state.name,
+            "fail_reason": str(t.user_attrs.get(st.FAIL_ATTR, "")),
+            "feasible": feasible(t), "pareto": t.number in pareto,
+            "datetime_start": t.datetime_start, "datetime_complete": t.datetime_complete,
+            "duration_s": (t.duration.total_seconds() if t.duration is not None else math.nan),
+            "design_label": str(t.user_attrs.get("design_label", "")),
+            "worker": str(t.user_attrs.get(st.WORKER_ATTR, "")),
+            "retry_of": t.system_attrs.get("failed_trial", math.nan),
+            "retried_by": retry_of.get(t.number, math.nan),
+        }
+        for name, _, _ in PARAMS[s["device"]]:
+            v = cols.get(name, t.params.get(name))
+            row[name] = math.nan if v is None else v
+        for obj, meta in zip(s["objectives"], objectives):
+            row[meta["column"]] = (t.values[s["objectives"].index(obj)]
+                                   if t.state == TrialState.COMPLETE and t.values else math.nan)
+        for name, g in t.constraints.items():
+            row[f"g_{name}"] = g
+        values = [t.user_attrs.get("reading_nominal"), t.user_attrs.get("reading_max"),
+                  t.user_attrs.get("max_skin_log_strain")]
+        for c, v in zip(reads, values):
+            row[c] = math.nan if v is None else float(v)
+        row["wall_s"] = float(t.user_attrs.get("wall_s", math.nan))
+        rows.append(row)
+    df = pd.DataFrame(rows)
+    if len(df):
+        df["datetime_start"] = pd.to_datetime(df["datetime_start"])
+        df["datetime_complete"] = pd.to_datetime(df["datetime_complete"])
+    return df
+
+
+def _value_of(i: int) -> Callable[[FrozenTrial], float]:
+    def value(t: FrozenTrial) -> float:
+        return float(t.values[i])
+    return value
+
+
+def importances(study: optuna.Study, s: StudySpec) -> pd.DataFrame:
+    """Parameter importance for each objective (optuna's default evaluator); empty when
+    too few trials are complete."""
+    cols = describe_objectives(s)
+    done = [t for t in study.get_trials(deepcopy=False) if t.state == TrialState.COMPLETE]
+    rows = []
+    if len(done) < 3:
+        return pd.DataFrame(columns=["objective", "parameter", "importance"])
+    for i, meta in enumerate(cols):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            try:
+                imp = optuna.importance.get_param_importances(study, target=_value_of(i))
+            except (RuntimeError, ValueError, ZeroDivisionError):
+                continue
+        rows += [{"objective": meta["column"], "parameter": p, "importance": float(v)}
+                 for p, v in imp.items()]
+    return pd.DataFrame(rows, columns=["objective", "parameter", "importance"])
+
+
+def _trial_csv(row: pd.Series, s: StudySpec) -> str:
+    """The trial's objectives, constraints and readings, beside its dimension table."""
+    lines = ["name,value,unit,meaning"]
+    for meta in describe_objectives(s):
+        lines.append(f"{meta['column']},{row[meta['column']]:.6g},{meta['unit']},"
+                     f"\"{meta['description']} ({meta['direction']}d)\"")
+    for c in [c for c in row.index if c.startswith("g_")]:
+        lines.append(f"{c},{row[c]:.6g},1,\"{CONSTRAINT_WORDS.get(c[2:], '')}; feasible <= 0\"")
+    for meta in readings_meta(s):
+        lines.append(f"{meta['column']},{row[meta['column']]:.6g},{meta['unit']},"
+                     f"\"{meta['label']}\"")
+    return "\n".join(lines) + "\n"
+
+
+def export_trials(study: optuna.Study, s: StudySpec, numbers: list[int], out_dir: Path
+                  ) -> dict[int, Path]:
+    """Dimension table, STEP, drawing and ``trial.csv`` of each trial in ``numbers``.
+
+    Raises:
+        ValueError: a trial number that does not exist or has no complete design.
+    """
+    from meshing.export import export_design
+
+    table = trials_table(study, s).set_index("trial")
+    by_number = {t.number: t for t in study.get_trials(deepcopy=False)}
+    out = {}
+    for n in numbers:
+        t = by_number.get(n)
+        if t is None or t.state != TrialState.COMPLETE:
+            have = sorted(k for k, v in by_number.items() if v.state == TrialState.COMPLETE)
+            raise ValueError(f"--trial {n}: no complete trial of that number; complete: {have}")
+        d = out_dir / f"trial-{n}"
+        export_design(_design(t), d)
+        write_files(d, {"trial.csv": _trial_csv(table.loc[n], s)})
+        out[n] = d
+    return out
+
+
+def bundle_tables(study: optuna.Study, s: StudySpec, numbers: list[int],
+                  say: Callable[[str], None]) -> dict[str, pd.DataFrame]:
+    """The per-design tables of the dashboard for the trials in ``numbers``."""
+    from studies.evaluate import design_details
+
+    by_number = {t.number: t for t in study.get_trials(deepcopy=False)}
+    sens_col = "dlnR_dlnp" if s["sensitivity"] == "local" else "sensitivity_pct"
+    tornado, robust, curves, dims = [], [], [], []
+    for k, n in enumerate(numbers, start=1):
+        t = by_number[n]
+        design = _design(t)
+        say(f"details of Pareto design {k}/{len(numbers)}: trial {n} {design.label}")
+        details = design_details(s, design)
+        tor = details["tornado"].assign(trial=n)
+        tor["parameter_label"] = tor.parameter.map(lambda p: PARAMETER_LABELS.get(p, p))
+        tornado.append(tor)
+        sc = pd.DataFrame(t.user_attrs.get("scenarios", []))
+        if len(sc):
+            sc = sc.rename(columns={"sensitivity": sens_col}).assign(trial=n)
+            sc["parameter_label"] = sc.parameter.map(lambda p: PARAMETER_LABELS.get(p, p))
+            robust.append(sc)
+        curves.append(details["curve"].assign(trial=n))
+        dims.append(dimension_table(design).assign(trial=n))
+
+    def cat(frames: list[pd.DataFrame]) -> pd.DataFrame:
+        return pd.concat(frames, ignore_index=True) if frames else pd.DataFrame({"trial": []})
+
+    return {"tornado": cat(tornado), "robustness": cat(robust), "curves": cat(curves),
+            "dimensions": cat(dims)}
+
+
+def bundle_meta(study: optuna.Study, s: StudySpec, url: str) -> dict[str, Any]:
+    cons = sorted({name for t in study.get_trials(deepcopy=False) for name in t.constraints})
+    local = s["sensitivity"] == "local"
+    curve = ({"x": "total_force_N", "y": "indenter_force_N", "x_label": "total force (N)",
+              "y_label": "indenter force (N)"} if s["device"] == "indenter" else
+             {"x": "pressure_kPa", "y": "rise_mm", "x_label": "suction pressure (kPa)",
+              "y_label": "skin rise (mm)"})
+    return {
+        "study": s["name"], "device": s["device"], "target": s["target"],
+        "sampler": s["sampler"], "storage": url, "objectives": describe_objectives(s),
+        "constraints": [{"column": f"g_{c}", "label": c.replace("_", " "),
+                         "description": CONSTRAINT_WORDS.get(c, "")} for c in cons],
+        "params": [{"column": c, "label": lab, "unit": u} for c, lab, u in PARAMS[s["device"]]],
+        "readings": readings_meta(s),
+        "sensitivity": {"column": "dlnR_dlnp" if local else "sensitivity_pct",
+                        "label": "d ln R / d ln E" if local else "finite sensitivity (50 %/200 %)",
+                        "unit": "1" if local else "%"},
+        "curve": curve, "scenarios": [sc.name for sc in s.scenarios()],
+        "tissue": s["tissue"], "state": s["state"], "mesh": s["mesh"],
+    }
+
+
+def write_results(study_name: str, url: str, out_dir: str | Path,
+                  say: Callable[[str], None] = print) -> Path:
+    """Write every results file of the study into ``out_dir`` (module docstring)."""
+    from meshing.drawing import indenter_drawing_svg, suction_drawing_svg
+
+    storage = st.open_storage(url)
+    study = optuna.load_study(study_name=study_name, storage=storage)
+    s = spec(st.spec_of(study))
+    out = Path(out_dir)
+    table = trials_table(study, s)
+    write_parquet(out, "trials.parquet", table)
+    write_files(out, {"trials.csv": table.to_csv(index=False),
+                      "pareto.csv": table[table.pareto].to_csv(index=False)
+                      if len(table) else ""})
+    numbers = [int(n) for n in table[table.pareto].trial] if len(table) else []
+    exported = export_trials(study, s, numbers, out / "pareto")
+    say(f"{len(table)} trials, {len(numbers)} on the Pareto front; designs in {out / 'pareto'}")
+    tables = bundle_tables(study, s, numbers, say)
+    bundle = out / "bundle"
+    for name, df in {"trials": table, **tables, "importances": importances(study, s)}.items():
+        write_parquet(bundle, f"{name}.parquet", df)
+    by_number = {t.number: t for t in study.get_trials(deepcopy=False)}
+    drawings = {}
+    for n in exported:
+        d = _design(by_number[n])
+        svg = indenter_drawing_svg(d) if s["device"] == "indenter" else suction_drawing_svg(d)
+        drawings[f"drawings/{n}.svg"] = svg
+    files = {"meta.json": json_text(bundle_meta(study, s, url))}
+    write_files(bundle, files)
+    if drawings:
+        write_files(bundle / "drawings", {k.split("/")[1]: v for k, v in drawings.items()})
+    return out
+

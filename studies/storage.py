@@ -1,0 +1,198 @@
+"""Where a study lives: optuna storages chosen by URL, study creation, and the trial queue.
+
+* ``sqlite:///path.db`` (the default for one worker process): embedded, zero set-up.
+* ``journal:path`` or a path ending in ``.journal``: optuna's journal file, for several
+  worker processes on one machine (concurrent SQLite writers die with "database is
+  locked").
+* any other SQLAlchemy URL, in particular ``postgresql://user@host/db``: many workers on
+  many machines.
+
+RDB storages (SQLite, PostgreSQL) run with heartbeats: a trial whose worker stopped
+beating for ``grace`` seconds is failed and re-queued with the same parameters by
+optuna's ``RetryHeartbeatStaleTrialCallback``. The journal file has no heartbeat; there
+the launcher fails and re-queues the trials of workers it saw die, and any RUNNING trial
+older than ``stale_after_s`` (:func:`requeue_dead`).
+
+The budget is a queue of tickets: ``N`` trials are enqueued as WAITING trials with no
+fixed parameters (the sampler draws them when a worker takes one), and a worker takes a
+ticket atomically (WAITING -> RUNNING) or stops. So ``N`` is exact however many workers
+share the study, and a retried trial replaces its failed original instead of adding one.
+"""
+
+from __future__ import annotations
+
+import os
+import socket
+import time
+import warnings
+from collections.abc import Iterable
+from pathlib import Path
+from typing import Any
+
+import optuna
+from optuna.storages import RetryHeartbeatStaleTrialCallback
+from optuna.trial import FrozenTrial, TrialState
+
+from studies.optspec import QUESTION_KEYS, StudySpec
+
+# Heartbeats, the retry callback and fail_stale_trials are marked experimental; they are
+# what the issue asks for and are pinned by the tests.
+warnings.filterwarnings("ignore", category=optuna.exceptions.ExperimentalWarning)
+
+SPEC_ATTR = "tissuebench_spec"
+WORKER_ATTR = "worker"
+STARTED_ATTR = "started_unix_s"
+FAIL_ATTR = "fail_reason"
+MAX_RETRY = 3
+"""Times a trial whose worker died is re-run before it is left failed."""
+
+
+def is_journal(url: str) -> bool:
+    return url.startswith("journal:") or url.endswith(".journal")
+
+
+def default_url(output_dir: str | Path, workers: int) -> str:
+    """SQLite for one worker process, the journal file for several."""
+    out = Path(output_dir).absolute()
+    return f"journal:{out / 'study.journal'}" if workers > 1 else f"sqlite:///{out / 'study.db'}"
+
+
+def open_storage(url: str, heartbeat_s: int = 10) -> optuna.storages.BaseStorage:
+    """The storage behind ``url`` (module docstring)."""
+    if is_journal(url):
+        from optuna.storages.journal import JournalFileBackend, JournalStorage
+
+        path = Path(url.removeprefix("journal:"))
+        path.parent.mkdir(parents=True, exist_ok=True)
+        return JournalStorage(JournalFileBackend(str(path)))
+    if "://" not in url:
+        raise ValueError(f"storage = {url!r}; allowed: sqlite:///FILE, journal:FILE, "
+                         f"FILE.journal or an SQLAlchemy URL such as postgresql://...")
+    if url.startswith("sqlite:///"):
+        Path(url.removeprefix("sqlite:///")).absolute().parent.mkdir(parents=True, exist_ok=True)
+    engine: dict[str, Any] = ({"connect_args": {"timeout": 60}} if url.startswith("sqlite")
+                              else {"pool_pre_ping": True})
+    return optuna.storages.RDBStorage(
+        url, engine_kwargs=engine, heartbeat_interval=heartbeat_s, grace_period=3 * heartbeat_s,
+        heartbeat_stale_trial_callback=RetryHeartbeatStaleTrialCallback(max_retry=MAX_RETRY))
+
+
+def spec_of(study: optuna.Study) -> dict[str, Any]:
+    """The spec a study was created with."""
+    data = study.user_attrs.get(SPEC_ATTR)
+    if data is None:
+        raise ValueError(f"study {study.study_name!r} was not created by tissuebench optimise "
+                         f"(it has no {SPEC_ATTR!r} attribute)")
+    return dict(data)
+
+
+def create_or_load(spec: StudySpec, storage: optuna.storages.BaseStorage) -> optuna.Study:
+    """Create the study (once, before any worker starts) or load it to resume.
+
+    Raises:
+        ValueError: the stored study asks a different question (a key of
+            :data:`studies.optspec.QUESTION_KEYS` differs), naming the key.
+    """
+    name = spec["name"]
+    try:
+        study = optuna.load_study(study_name=name, storage=storage)
+    except KeyError:
+        study = optuna.create_study(study_name=name, storage=storage,
+                                    directions=[optuna.study.StudyDirection.MAXIMIZE
+                                                if d == "maximize" else
+                                                optuna.study.StudyDirection.MINIMIZE
+                                                for d in spec.directions])
+        study.set_user_attr(SPEC_ATTR, spec.data)
+        return study
+    stored = spec_of(study)
+    for key in QUESTION_KEYS:
+        if stored.get(key) != spec[key]:
+            raise ValueError(f"study {name!r} exists with {key} = {stored.get(key)!r}, not "
+                             f"{spec[key]!r}; use another name or the stored value")
+    return study
+
+
+def _retried(trials: Iterable[FrozenTrial]) -> set[int]:
+    """Numbers of failed trials that have a retry (their budget moved to the retry)."""
+    return {int(t.system_attrs["failed_trial"]) for t in trials
+            if "failed_trial" in t.system_attrs}
+
+
+def budget_used(trials: list[FrozenTrial]) -> int:
+    """Tickets spent or held: every trial but a failed one that was retried."""
+    retried = _retried(trials)
+    return sum(1 for t in trials if not (t.state == TrialState.FAIL and t.number in retried))
+
+
+def top_up(study: optuna.Study, n_trials: int) -> int:
+    """Enqueue tickets until the study's budget is ``n_trials``; returns how many."""
+    trials = study.get_trials(deepcopy=False)
+    missing = max(0, n_trials - budget_used(trials))
+    for _ in range(missing):
+        study.enqueue_trial({}, user_attrs={"ticket": True})
+    return missing
+
+
+def take_ticket(study: optuna.Study) -> optuna.Trial | None:
+    """Take a WAITING trial atomically (RUNNING now), or None when the queue is empty."""
+    storage = study._storage  # noqa: SLF001 - optuna's documented pattern (Study.ask)
+    for t in study.get_trials(deepcopy=False, states=(TrialState.WAITING,)):
+        try:
+            if not storage.set_trial_state_values(t._trial_id, state=TrialState.RUNNING):
+                continue
+        except optuna.exceptions.UpdateFinishedTrialError:
+            continue
+        trial = optuna.Trial(study, t._trial_id)
+        trial.set_user_attr(WORKER_ATTR, worker_id())
+        trial.set_user_attr(STARTED_ATTR, time.time())
+        trial.set_user_attr(FAIL_ATTR, "")  # a retry inherits its original's attributes
+        return trial
+    return None
+
+
+def worker_id(pid: int | None = None) -> str:
+    return f"{socket.gethostname()}:{pid or os.getpid()}"
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def requeue_dead(study: optuna.Study, dead: Iterable[str] = (), stale_after_s: float = 3600.0
+                 ) -> list[int]:
+    """Fail and re-queue RUNNING trials whose worker is gone; returns their numbers.
+
+    A worker is gone when it is named in ``dead``, when it ran on this host and its
+    process no longer exists, or when its trial started more than ``stale_after_s`` ago.
+    On RDB storage this complements the heartbeat (which catches workers on other hosts);
+    on the journal file it is the only guard. The re-queued trial keeps the parameters.
+    """
+    dead = set(dead)
+    host = socket.gethostname()
+    storage = study._storage  # noqa: SLF001
+    retry = RetryHeartbeatStaleTrialCallback(max_retry=MAX_RETRY)
+    now = time.time()
+    out = []
+    for t in study.get_trials(deepcopy=False, states=(TrialState.RUNNING,)):
+        wid = str(t.user_attrs.get(WORKER_ATTR, ""))
+        started = float(t.user_attrs.get(STARTED_ATTR, now))
+        w_host, _, w_pid = wid.rpartition(":")
+        gone = (wid in dead or (w_host == host and w_pid.isdigit() and not _alive(int(w_pid)))
+                or now - started > stale_after_s)
+        if not gone:
+            continue
+        try:
+            if not storage.set_trial_state_values(t._trial_id, state=TrialState.FAIL):
+                continue
+        except optuna.exceptions.UpdateFinishedTrialError:
+            continue
+        storage.set_trial_user_attr(t._trial_id, FAIL_ATTR, f"worker {wid} died; re-queued")
+        retry(study, storage.get_trial(t._trial_id))
+        out.append(t.number)
+    return out
