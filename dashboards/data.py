@@ -1,0 +1,192 @@
+"""Data builders of the study-wide views: pure functions from bundle tables to plot data.
+
+Pareto points with their hover text, the feasible / infeasible / failed split, the
+non-dominated check, parallel-coordinate columns, optimisation history and parameter
+importances. No plotly here: :mod:`dashboards.figures` draws what these return, and the
+tests check these values directly.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from dashboards.bundle import meta_columns
+
+CATEGORIES = ("infeasible", "feasible", "pareto")
+"""Plotted trial categories, drawn in this order (the Pareto designs on top)."""
+CATEGORY_LABELS = {"pareto": "Pareto-optimal", "feasible": "Feasible, dominated",
+                   "infeasible": "Infeasible (violates a constraint)"}
+
+
+def unit_text(unit: str) -> str:
+    """The unit as shown in a title: dimensionless ``""`` or ``"1"`` shows as ``-``."""
+    return "-" if unit in ("", "1") else unit
+
+
+def axis_title(label: str, unit: str) -> str:
+    """``label (unit)``, the form of every axis title."""
+    return f"{label} ({unit_text(unit)})"
+
+
+def fmt_value(value: Any, unit: str = "") -> str:
+    """A value for people: 4 significant digits and the unit; NaN and None as ``n/a``."""
+    if value is None or (isinstance(value, float) and math.isnan(value)):
+        return "n/a"
+    if isinstance(value, (bool, np.bool_)):
+        return "yes" if value else "no"
+    if isinstance(value, (int, float, np.integer, np.floating)):
+        text = f"{float(value):.4g}"
+    else:
+        text = str(value)
+    return f"{text} {unit}".strip() if unit not in ("", "1") else text
+
+
+def non_dominated(values: np.ndarray, directions: Sequence[str]) -> np.ndarray:
+    """Mask of the rows of ``values`` (n x k) that no other row dominates.
+
+    Row a dominates row b when a is at least as good in every column and better in one
+    (``directions[j]`` is ``"maximize"`` or ``"minimize"``). Rows with a NaN neither
+    dominate nor are kept.
+    """
+    v = np.asarray(values, dtype=float).reshape(len(values), -1)
+    if v.shape[1] != len(directions):
+        raise ValueError(f"values have {v.shape[1]} columns but {len(directions)} directions")
+    sign = np.array([-1.0 if d == "maximize" else 1.0 for d in directions])
+    cost = v * sign  # everything minimised
+    ok = np.isfinite(cost).all(axis=1)
+    keep = ok.copy()
+    for i in np.flatnonzero(ok):
+        others = cost[ok]
+        dominated = (others <= cost[i]).all(axis=1) & (others < cost[i]).any(axis=1)
+        keep[i] = not dominated.any()
+    return keep
+
+
+def trial_categories(trials: pd.DataFrame, meta: dict[str, Any]) -> pd.Series:
+    """Per trial: ``pareto``, ``feasible``, ``infeasible``, or ``failed`` (not complete, or
+    an objective missing: not plotted, only counted)."""
+    objectives = trials[meta_columns(meta, "objectives")].astype(float)
+    plotted = (trials.state == "COMPLETE") & np.isfinite(objectives).all(axis=1)
+    cat = np.where(trials.pareto.astype(bool), "pareto",
+                   np.where(trials.feasible.astype(bool), "feasible", "infeasible"))
+    return pd.Series(np.where(plotted, cat, "failed"), index=trials.index, name="category")
+
+
+def trial_counts(trials: pd.DataFrame, meta: dict[str, Any]) -> dict[str, int]:
+    """Counts for the page header: trials, complete, feasible, Pareto, failed, and the
+    trials still running or pruned (``other``)."""
+    cat = trial_categories(trials, meta)
+    state = trials.state.astype(str)
+    return {"trials": len(trials), "complete": int((state == "COMPLETE").sum()),
+            "feasible": int(cat.isin(["feasible", "pareto"]).sum()),
+            "pareto": int((cat == "pareto").sum()), "failed": int((state == "FAIL").sum()),
+            "other": int((~state.isin(["COMPLETE", "FAIL"])).sum())}
+
+
+def _lines(items: list[dict[str, Any]], row: pd.Series) -> list[str]:
+    return [f"{it['label']}: {fmt_value(row[it['column']], it.get('unit', ''))}" for it in items]
+
+
+def hover_text(row: pd.Series, meta: dict[str, Any]) -> str:
+    """Hover text of one trial: objectives, design parameters, readings (with units) and,
+    when infeasible, the violated constraints."""
+    head = f"<b>Trial {int(row['trial'])}</b> {row['design_label']}"
+    parts = [head, CATEGORY_LABELS.get(str(row.get("category", "")), "")]
+    parts += ["<i>Objectives</i>", *_lines(meta["objectives"], row)]
+    parts += ["<i>Design</i>", *_lines(meta["params"], row)]
+    parts += ["<i>Readings</i>", *_lines(meta["readings"], row)]
+    violated = [c for c in meta["constraints"] if float(row[c["column"]]) > 0]
+    if violated:
+        parts.append("<i>Violated</i>")
+        parts += [f"{c['label']}: g = {float(row[c['column']]):.3g} > 0" for c in violated]
+    return "<br>".join(p for p in parts if p)
+
+
+def front_points(trials: pd.DataFrame, meta: dict[str, Any]) -> pd.DataFrame:
+    """The plotted trials (complete, every objective finite): ``trial, category,
+    design_label``, the objective columns and ``hover``; infeasible first, Pareto last."""
+    t = trials.assign(category=trial_categories(trials, meta))
+    t = t[t.category != "failed"].copy()
+    t["hover"] = [hover_text(r, meta) for _, r in t.iterrows()]
+    order = {c: i for i, c in enumerate(CATEGORIES)}
+    t = t.assign(_o=t.category.map(order)).sort_values(["_o", "trial"], kind="stable")
+    return t[["trial", "category", "design_label", *meta_columns(meta, "objectives"),
+              "hover"]].reset_index(drop=True)
+
+
+def _nice_ticks(lo: float, hi: float, n: int = 5) -> list[float]:
+    if not hi > lo:
+        return [lo]
+    return [float(f"{v:.3g}") for v in np.linspace(lo, hi, n)]
+
+
+def parcoords_columns(trials: pd.DataFrame, meta: dict[str, Any]) -> dict[str, Any]:
+    """Parallel-coordinate axes of the plotted trials: design parameters then objectives.
+
+    Returns ``{"dimensions": [{label, values, range?, tickvals?, ticktext?}], "category":
+    [...], "trial": [...]}``. A categorical parameter (``tip_family``) is coded 0..k-1 with
+    its names as tick labels; a parameter that does not apply to a trial (NaN) sits on an
+    ``n/a`` tick below its axis range.
+    """
+    pts = front_points(trials, meta)
+    t = trials.set_index("trial").loc[pts.trial]
+    dims: list[dict[str, Any]] = []
+    for p in meta["params"]:
+        col = t[p["column"]]
+        label = axis_title(p["label"], p["unit"]) if p["unit"] else p["label"]
+        if not pd.api.types.is_numeric_dtype(col):
+            names = sorted(str(v) for v in col.dropna().unique())
+            codes = col.map({n: i for i, n in enumerate(names)}).astype(float)
+            dims.append({"label": label, "values": codes.tolist(),
+                         "tickvals": list(range(len(names))), "ticktext": names,
+                         "range": [-0.3, max(len(names) - 0.7, 0.3)]})
+            continue
+        x = col.astype(float)
+        finite = x[np.isfinite(x)]
+        lo, hi = (float(finite.min()), float(finite.max())) if len(finite) else (0.0, 1.0)
+        dim: dict[str, Any] = {"label": label}
+        if x.isna().any():
+            na = lo - 0.15 * (hi - lo if hi > lo else 1.0)
+            ticks = _nice_ticks(lo, hi)
+            dim.update(values=x.fillna(na).tolist(), range=[na, hi], tickvals=[na, *ticks],
+                       ticktext=["n/a", *[f"{v:g}" for v in ticks]])
+        else:
+            dim["values"] = x.tolist()
+        dims.append(dim)
+    for o in meta["objectives"]:
+        dims.append({"label": axis_title(o["label"], o["unit"]),
+                     "values": pts[o["column"]].astype(float).tolist()})
+    return {"dimensions": dims, "category": pts.category.tolist(),
+            "trial": pts.trial.astype(int).tolist()}
+
+
+def history_frame(trials: pd.DataFrame, meta: dict[str, Any]) -> pd.DataFrame:
+    """Plotted trials in trial order with their objectives, and ``best_so_far``: the best
+    feasible value of the first objective up to each trial (its direction respected; NaN
+    before the first feasible trial)."""
+    pts = front_points(trials, meta).sort_values("trial").reset_index(drop=True)
+    first = meta["objectives"][0]
+    v = pts[first["column"]].astype(float).where(pts.category != "infeasible")
+    best = v.cummax() if first["direction"] == "maximize" else v.cummin()
+    return pts.assign(best_so_far=best)
+
+
+def importance_matrix(importances: pd.DataFrame, meta: dict[str, Any]) -> pd.DataFrame:
+    """Parameter importances, one column per objective label and one row per parameter
+    label, the most important (mean over objectives) last, for a horizontal bar chart."""
+    if importances.empty:
+        return pd.DataFrame()
+    plabel = {p["column"]: p["label"] for p in meta["params"]}
+    olabel = {o["column"]: o["label"] for o in meta["objectives"]}
+    m = importances.assign(parameter=importances.parameter.map(lambda c: plabel.get(c, c)),
+                           objective=importances.objective.map(lambda c: olabel.get(c, c)))
+    wide = m.pivot_table(index="parameter", columns="objective", values="importance",
+                         aggfunc="mean", sort=False)
+    order = [o for o in olabel.values() if o in wide.columns]
+    wide = wide[order + [c for c in wide.columns if c not in order]]
+    return wide.loc[wide.mean(axis=1).sort_values().index]

@@ -1,0 +1,124 @@
+"""Figure builders of one design's views, from :mod:`dashboards.design_data`: sensitivity
+tornado, thickness-robustness heatmap, reading curve. The study-table pages reuse them
+(heatmap of design x scenario, tornado-like bars, curves per aperture).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+
+import numpy as np
+import pandas as pd
+import plotly.graph_objects as go
+
+from dashboards.data import unit_text
+from dashboards.style import FACTOR_COLOURS, GREY, HEAT_SCALE, OKABE_ITO, SERIES, base_layout
+
+
+def _factor_name(factor: float) -> str:
+    return f"parameter at {100 * factor:.0f} %"
+
+
+def tornado_figure(order: pd.DataFrame, title: str,
+                   x_title: str = "Change of the reading (%)") -> go.Figure:
+    """Horizontal bars of the reading's change when each parameter is scaled (one trace per
+    factor column ``x<factor>``), the most sensitive parameter on top; each tick label
+    carries its sensitivity ``S``."""
+    labels = [f"{r.parameter_label}  S = {r.sensitivity_pct:.3g} %" for r in order.itertuples()]
+    fig = go.Figure()
+    for col in [c for c in order.columns if c.startswith("x")]:
+        f = float(col[1:])
+        fig.add_trace(go.Bar(y=labels, x=order[col].astype(float).tolist(), orientation="h",
+                             name=_factor_name(f), marker_color=FACTOR_COLOURS.get(f, GREY),
+                             hovertemplate="%{y}<br>%{x:.3g} %<extra>" + _factor_name(f)
+                                           + "</extra>"))
+    fig.update_layout(**base_layout(title, height=140 + 34 * max(len(order), 3),
+                                    barmode="overlay",
+                                    legend={"orientation": "h", "y": -0.18, "x": 0}),
+                      xaxis_title=x_title,
+                      yaxis={"autorange": "reversed", "title": None})
+    fig.add_vline(x=0, line_color="#444", line_width=1)
+    return fig
+
+
+def heatmap_figure(matrix: pd.DataFrame, title: str, z_title: str,
+                   x_title: str = "Tissue parameter", y_title: str = "Thickness scenario",
+                   digits: int = 3, nan_text: str = "failed") -> go.Figure:
+    """A labelled heatmap of ``matrix`` (rows on the y axis, columns on x), each cell's
+    value written in it, ``nan_text`` in the cells without one."""
+    z = matrix.astype(float).to_numpy()
+    fig = go.Figure(go.Heatmap(z=z.tolist(), x=[str(c) for c in matrix.columns],
+                               y=[str(i) for i in matrix.index], colorscale=HEAT_SCALE,
+                               texttemplate=f"%{{z:.{digits}g}}", textfont={"size": 12},
+                               colorbar={"title": {"text": z_title, "side": "right"},
+                                         "thickness": 14},
+                               hovertemplate="%{y}<br>%{x}: %{z:.4g}<extra></extra>"))
+    fig.update_layout(**base_layout(title, height=160 + 30 * max(len(matrix), 4)),
+                      xaxis_title=x_title, yaxis_title=y_title,
+                      yaxis={"autorange": "reversed", "type": "category"},
+                      xaxis={"type": "category", "side": "bottom"})
+    for i, row in enumerate(matrix.index):
+        for j, col in enumerate(matrix.columns):
+            if not np.isfinite(z[i, j]):
+                fig.add_annotation(x=str(col), y=str(row), text=nan_text, showarrow=False,
+                                   font={"color": "#666", "size": 11})
+    return fig
+
+
+def context_trace(curves: Mapping[str, pd.DataFrame], x: str, y: str,
+                  name: str = "other Pareto designs") -> go.Scatter:
+    """Every curve of ``curves`` as one thin grey trace (curves separated by gaps)."""
+    xs: list[float | None] = []
+    ys: list[float | None] = []
+    for df in curves.values():
+        xs += df[x].astype(float).tolist() + [None]
+        ys += df[y].astype(float).tolist() + [None]
+    return go.Scatter(x=xs, y=ys, mode="lines", name=name, hoverinfo="skip",
+                      line={"color": "#BBBBBB", "width": 1})
+
+
+def curve_figure(curves: Mapping[str, pd.DataFrame], x: str, y: str, x_title: str,
+                 y_title: str, title: str, context: go.Scatter | None = None) -> go.Figure:
+    """Loading curves: one coloured line with markers per entry of ``curves`` (name ->
+    frame with columns ``x``, ``y``), over an optional grey ``context`` trace."""
+    fig = go.Figure([context] if context is not None else [])
+    for k, (name, df) in enumerate(curves.items()):
+        colour = OKABE_ITO["vermillion"] if len(curves) == 1 else SERIES[k % len(SERIES)]
+        fig.add_trace(go.Scatter(x=df[x].astype(float).tolist(), y=df[y].astype(float).tolist(),
+                                 mode="lines+markers", name=name,
+                                 line={"color": colour, "width": 2.5}, marker={"size": 5},
+                                 hovertemplate=f"{x_title}: %{{x:.4g}}<br>{y_title}: "
+                                               "%{y:.4g}<extra>" + name + "</extra>"))
+    fig.update_layout(**base_layout(title, height=420,
+                                    legend={"orientation": "h", "y": -0.22, "x": 0}),
+                      xaxis_title=x_title, yaxis_title=y_title)
+    fig.update_xaxes(rangemode="tozero")
+    fig.update_yaxes(rangemode="tozero")
+    return fig
+
+
+def missing_figure(text: str, height: int = 300) -> go.Figure:
+    """An empty figure that says what is missing."""
+    fig = go.Figure()
+    fig.update_layout(**base_layout("", height=height), xaxis={"visible": False},
+                      yaxis={"visible": False})
+    fig.add_annotation(text=text, showarrow=False, xref="paper", yref="paper", x=0.5, y=0.5)
+    return fig
+
+
+def grouped_bars_figure(matrix: pd.DataFrame, title: str, x_title: str,
+                        unit: str = "%") -> go.Figure:
+    """Horizontal grouped bars: one bar group per row of ``matrix`` (top to bottom in row
+    order), one series per column."""
+    fig = go.Figure()
+    rows = [str(i) for i in matrix.index]
+    for k, col in enumerate(matrix.columns):
+        fig.add_trace(go.Bar(y=rows, x=matrix[col].astype(float).tolist(), orientation="h",
+                             name=str(col), marker_color=SERIES[k % len(SERIES)],
+                             hovertemplate=f"%{{y}}<br>{col}: %{{x:.3g}} {unit_text(unit)}"
+                                           "<extra></extra>"))
+    fig.update_layout(**base_layout(title, height=150 + 22 * len(matrix) * max(1, len(
+        matrix.columns)) // 2 + 40, barmode="group",
+        legend={"orientation": "h", "y": -0.12, "yanchor": "top", "x": 0}),
+        xaxis_title=x_title, yaxis={"autorange": "reversed", "title": None})
+    return fig

@@ -1,0 +1,190 @@
+"""Figure builders of the study-wide views, from the data builders of
+:mod:`dashboards.data`: Pareto fronts (2D pairs, 3D), parallel coordinates, optimisation
+history, parameter importances. Each returns a ``go.Figure``; none computes anything.
+"""
+
+from __future__ import annotations
+
+import itertools
+from typing import Any
+
+import pandas as pd
+import plotly.graph_objects as go
+from plotly.subplots import make_subplots
+
+from dashboards.data import CATEGORIES, CATEGORY_LABELS, axis_title
+from dashboards.style import (
+    CATEGORY_STYLE, OKABE_ITO, SELECTED_STYLE, SERIES, base_layout, swatch,
+)
+
+SELECTED_NAME = "Selected design"
+"""Name of the highlight trace (always the last trace of a Pareto figure)."""
+
+
+def objective_title(objective: dict[str, Any], axis: str) -> str:
+    """Axis title with unit and which way is better (``axis`` is ``x``, ``y`` or ``z``)."""
+    up = objective["direction"] == "maximize"
+    arrow = ("\u2192" if up else "\u2190") if axis == "x" else ("\u2191" if up else "\u2193")
+    return f"{axis_title(objective['label'], objective['unit'])}  {arrow} better"
+
+
+def objective_pairs(meta: dict[str, Any]) -> list[tuple[dict[str, Any], dict[str, Any]]]:
+    """Every pair of objectives (none for a single objective)."""
+    return list(itertools.combinations(meta["objectives"], 2))
+
+
+def _marker(category: str) -> dict[str, Any]:
+    s = dict(CATEGORY_STYLE[category])
+    s.pop("opacity", None)
+    return s
+
+
+def _category_traces(points: pd.DataFrame, cols: list[str], three_d: bool,
+                     labels: dict[str, str] | None = None) -> list[Any]:
+    names = CATEGORY_LABELS | (labels or {})
+    traces: list[Any] = []
+    for cat in CATEGORIES:
+        p = points[points.category == cat]
+        if p.empty:
+            continue
+        common = {"name": f"{names[cat]} ({len(p)})", "mode": "markers",
+                  "text": p.hover.tolist(), "customdata": p.trial.astype(int).tolist(),
+                  "hovertemplate": "%{text}<extra></extra>",
+                  "opacity": CATEGORY_STYLE[cat].get("opacity", 1.0)}
+        xyz = dict(zip("xyz", (p[c].astype(float).tolist() for c in cols)))
+        if three_d:
+            m = _marker(cat)
+            m["size"] = max(3, int(m["size"] * 0.6))
+            # gl3d draws symbols as font glyphs: its "x" is an emoji, "cross" a plain "+"
+            m["symbol"] = {"x": "cross", "diamond": "diamond"}.get(m["symbol"], "circle")
+            traces.append(go.Scatter3d(**xyz, marker=m, **common))
+        else:
+            traces.append(go.Scatter(**xyz, marker=_marker(cat), **common))
+    return traces
+
+
+def _selected_xyz(points: pd.DataFrame, cols: list[str], selected: int | None
+                  ) -> dict[str, list[float]]:
+    row = points[points.trial == selected]
+    return {a: row[c].astype(float).tolist() for a, c in zip("xyz", cols)}
+
+
+def front_figure(points: pd.DataFrame, meta: dict[str, Any], x: dict[str, Any],
+                 y: dict[str, Any], selected: int | None = None,
+                 labels: dict[str, str] | None = None) -> go.Figure:
+    """One pair of objectives: a trace per plotted category (legend names from
+    ``labels`` over the defaults), with 2 objectives the front joined in objective order,
+    and last the highlight of the ``selected`` trial."""
+    cols = [x["column"], y["column"]]
+    fig = go.Figure(_category_traces(points, cols, three_d=False, labels=labels))
+    par = points[points.category == "pareto"].sort_values(cols[0])
+    if len(meta["objectives"]) == 2 and len(par) > 1:
+        fig.add_trace(go.Scatter(x=par[cols[0]].tolist(), y=par[cols[1]].tolist(),
+                                 mode="lines", name="Pareto front", hoverinfo="skip",
+                                 line={"color": OKABE_ITO["vermillion"], "width": 1.5,
+                                       "dash": "dot"}))
+    fig.add_trace(go.Scatter(**_selected_xyz(points, cols, selected), mode="markers",
+                             name=SELECTED_NAME, marker=SELECTED_STYLE, hoverinfo="skip"))
+    three = len(meta["objectives"]) == 3  # small panels beside the 3D view: no legend
+    title = "" if three else f"{y['label']} against {x['label']}"
+    fig.update_layout(**base_layout(title, height=380 if three else 460, clickmode="event",
+                                    hovermode="closest", showlegend=not three,
+                                    legend={"orientation": "h", "y": -0.22, "x": 0}),
+                      xaxis_title=objective_title(x, "x"), yaxis_title=objective_title(y, "y"))
+    if three:
+        fig.update_layout(margin={"t": 20})
+    return fig
+
+
+def front3d_figure(points: pd.DataFrame, meta: dict[str, Any],
+                   selected: int | None = None) -> go.Figure:
+    """The three objectives in 3D, the highlight last."""
+    objs = meta["objectives"]
+    cols = [o["column"] for o in objs]
+    fig = go.Figure(_category_traces(points, cols, three_d=True))
+    sel = dict(SELECTED_STYLE, size=10, symbol="circle-open")
+    fig.add_trace(go.Scatter3d(**_selected_xyz(points, cols, selected), mode="markers",
+                               name=SELECTED_NAME, marker=sel, hoverinfo="skip"))
+    short = [axis_title(o["label"], o["unit"]) for o in objs]
+    fig.update_layout(**base_layout("All three objectives (drag to rotate)", height=520,
+                                    margin={"l": 0, "r": 0, "t": 50, "b": 0},
+                                    legend={"orientation": "h", "y": -0.02, "x": 0}),
+                      scene={"xaxis_title": short[0], "yaxis_title": short[1],
+                             "zaxis_title": short[2], "aspectmode": "cube"})
+    return fig
+
+
+def parcoords_figure(columns: dict[str, Any]) -> go.Figure:
+    """Design parameters against objectives, one line per plotted trial coloured by
+    category; drag along an axis to filter."""
+    code = {c: i for i, c in enumerate(CATEGORIES)}
+    n = len(CATEGORIES) - 1
+    # piecewise-constant scale: code i is coloured over [(i - 1/2) / n, (i + 1/2) / n]
+    scale: list[list[Any]] = []
+    for c, i in code.items():
+        colour = CATEGORY_STYLE[c]["color"]
+        scale += [[max(0.0, (i - 0.5) / n), colour], [min(1.0, (i + 0.5) / n), colour]]
+    line = {"color": [code[c] for c in columns["category"]], "colorscale": scale,
+            "cmin": 0, "cmax": n, "showscale": False}
+    fig = go.Figure(go.Parcoords(line=line, dimensions=columns["dimensions"],
+                                 labelangle=-12, labelside="top",
+                                 labelfont={"size": 12}, tickfont={"size": 11}))
+    legend = "   ".join(swatch(CATEGORY_STYLE[c]["color"], CATEGORY_LABELS[c], "\u2501")
+                        for c in reversed(CATEGORIES) if c in columns["category"])
+    fig.update_layout(**base_layout("Design parameters against objectives "
+                                    "(drag along an axis to filter)", height=460,
+                                    margin={"l": 70, "r": 110, "t": 110, "b": 50}))
+    fig.add_annotation(text=legend, showarrow=False, xref="paper", yref="paper", x=0,
+                       y=-0.1, xanchor="left", yanchor="top")
+    return fig
+
+
+def history_figure(history: pd.DataFrame, meta: dict[str, Any]) -> go.Figure:
+    """Each objective against trial number (feasible / infeasible), and the best feasible
+    value so far of the first objective."""
+    objs = meta["objectives"]
+    fig = make_subplots(rows=len(objs), cols=1, shared_xaxes=True, vertical_spacing=0.06)
+    for k, o in enumerate(objs, start=1):
+        for cat, name in (("feasible", "Feasible"), ("infeasible", "Infeasible")):
+            cats = ["feasible", "pareto"] if cat == "feasible" else ["infeasible"]
+            h = history[history.category.isin(cats)]
+            if h.empty:
+                continue
+            fig.add_trace(go.Scatter(x=h.trial.tolist(), y=h[o["column"]].astype(float).tolist(),
+                                     mode="markers", name=name, legendgroup=cat,
+                                     showlegend=k == 1, marker=_marker(cat) | {"size": 6},
+                                     customdata=h.trial.astype(int).tolist(),
+                                     hovertemplate=f"trial %{{x}}<br>{o['label']}: %{{y:.4g}}"
+                                                   "<extra></extra>"), row=k, col=1)
+        fig.update_yaxes(title_text=axis_title(o["label"], o["unit"]), row=k, col=1)
+    best = history.dropna(subset=["best_so_far"])
+    if len(best):
+        fig.add_trace(go.Scatter(x=best.trial.tolist(), y=best.best_so_far.tolist(),
+                                 mode="lines", line={"shape": "hv", "color": OKABE_ITO["black"]},
+                                 name=f"Best feasible {objs[0]['label']} so far"), row=1, col=1)
+    fig.update_xaxes(title_text="Trial number", row=len(objs), col=1)
+    fig.update_layout(**base_layout("Optimisation history", height=230 + 150 * len(objs),
+                                    legend={"orientation": "h", "y": -0.12, "yanchor": "top",
+                                            "x": 0}))
+    return fig
+
+
+def importance_figure(matrix: pd.DataFrame) -> go.Figure:
+    """Horizontal bars of parameter importance, one series per objective."""
+    fig = go.Figure()
+    for k, objective in enumerate(matrix.columns):
+        fig.add_trace(go.Bar(y=list(matrix.index), x=matrix[objective].tolist(),
+                             orientation="h", name=str(objective),
+                             marker_color=SERIES[k % len(SERIES)],
+                             hovertemplate="%{y}: %{x:.3f}<extra>" + str(objective) + "</extra>"))
+    fig.update_layout(**base_layout("Parameter importance (share of each objective's "
+                                    "variance)", height=200 + 28 * max(len(matrix), 4),
+                                    barmode="group",
+                                    legend={"orientation": "h", "y": -0.25, "x": 0}),
+                      xaxis_title="Importance (-)")
+    if matrix.empty:
+        fig.add_annotation(text="No parameter importances stored (too few complete trials)",
+                           showarrow=False, xref="paper", yref="paper", x=0.5, y=0.5)
+        fig.update_xaxes(visible=False)
+        fig.update_yaxes(visible=False)
+    return fig

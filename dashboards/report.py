@@ -1,0 +1,158 @@
+"""The study dashboard: one offline HTML page of a :class:`StudyBundle`.
+
+Header (study, device, target, trial counts), a legend in words of every objective and
+constraint, the Pareto fronts, a details panel of the selected Pareto design with its
+dimension table, that design's tornado, robustness heatmap, reading curve and drawing,
+then parallel coordinates, history and importances.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import plotly.graph_objects as go
+
+from dashboards.bundle import StudyBundle
+from dashboards.data import (
+    axis_title, front_points, history_frame, importance_matrix, parcoords_columns,
+    trial_counts, unit_text,
+)
+from dashboards.design_data import curve_points, heatmap_matrix, pareto_details, tornado_order
+from dashboards.design_figures import context_trace, curve_figure, heatmap_figure, missing_figure, tornado_figure
+from dashboards.figures import (
+    front3d_figure, front_figure, history_figure, importance_figure, objective_pairs,
+    parcoords_figure,
+)
+from dashboards.page import div, esc, figure_json, write_page
+from dashboards.script import STUDY_SCRIPT
+from dashboards.style import CATEGORY_STYLE
+
+DEVICE_WORDS = {"indenter": "indenter pin of a stiffness meter",
+                "suction": "elliptical aperture of a suction head"}
+
+
+def _header(bundle: StudyBundle) -> str:
+    m, c = bundle.meta, trial_counts(bundle.trials, bundle.meta)
+    other = f", {c['other']} running or pruned" if c["other"] else ""
+    return (f"<h1>tissuebench study <code>{esc(m['study'])}</code></h1>"
+            f"<p class='sub'>{esc(DEVICE_WORDS[m['device']])}, optimised for a reading "
+            f"sensitive to <b>{esc(m['target'])}</b> stiffness across layer thicknesses "
+            f"&middot; sampler {esc(m['sampler'])} &middot; storage {esc(m['storage'])}</p>"
+            f"<p class='counts' id='counts'>{c['trials']} trials: {c['complete']} complete, "
+            f"{c['feasible']} feasible, {c['pareto']} Pareto-optimal, {c['failed']} failed "
+            f"(not plotted){other}</p>")
+
+
+def _legend(meta: dict[str, Any]) -> str:
+    objs = "".join(
+        f"<li><b>{esc(o['label'])}</b> ({esc(unit_text(o['unit']))}, "
+        f"{'higher' if o['direction'] == 'maximize' else 'lower'} is better): "
+        f"{esc(o['description'])}</li>" for o in meta["objectives"])
+    cons = "".join(f"<li><b>{esc(k['label'])}</b>: {esc(k['description'])}</li>"
+                   for k in meta["constraints"])
+    mark = {c: f"<span style='color:{CATEGORY_STYLE[c]['color']}'>{s}</span>"
+            for c, s in (("pareto", "\u25c6"), ("feasible", "\u25cf"), ("infeasible", "\u2716"))}
+    return (f"<section class='legend' id='legend'><div><h4>Objectives</h4><ul>{objs}</ul></div>"
+            f"<div><h4>Constraints (a design is feasible when all hold)</h4><ul>{cons}</ul>"
+            f"<p class='note'>{mark['pareto']} Pareto-optimal: feasible, and no feasible design "
+            f"is as good in every objective and better in one. {mark['feasible']} feasible but "
+            f"dominated. {mark['infeasible']} infeasible. Click a diamond, or pick a design in "
+            f"the list on the right, to see its sensitivity, robustness, reading curve, drawing "
+            f"and dimensions.</p></div></section>")
+
+
+def _front_figures(bundle: StudyBundle, selected: int) -> tuple[dict[str, Any], dict[str, Any]]:
+    m = bundle.meta
+    pts = front_points(bundle.trials, m)
+    figures, fronts = {}, {}
+    if len(m["objectives"]) == 3:
+        fig = front3d_figure(pts, m, selected)
+        figures["front3d"] = figure_json(fig)
+        fronts["front3d"] = {"cols": [o["column"] for o in m["objectives"]],
+                             "selected": len(fig.data) - 1}
+    pairs = objective_pairs(m)
+    if not pairs:  # one objective: against the trial number is the history figure
+        return figures, fronts
+    for k, (x, y) in enumerate(pairs):
+        fig = front_figure(pts, m, x, y, selected)
+        figures[f"front-{k}"] = figure_json(fig)
+        fronts[f"front-{k}"] = {"cols": [x["column"], y["column"]], "selected": len(fig.data) - 1}
+    return figures, fronts
+
+
+def _design_figures(bundle: StudyBundle) -> tuple[dict[str, Any], Any]:
+    m = bundle.meta
+    sens, curve = m["sensitivity"], m["curve"]
+    z_title = axis_title(sens["label"], sens["unit"])
+    curves = {str(t): curve_points(bundle.curves, t, curve["x"], curve["y"])
+              for t in bundle.pareto_trials if (bundle.curves.trial == t).any()}
+    out = {}
+    for t in bundle.pareto_trials:
+        label = bundle.trials.loc[bundle.trials.trial == t, "design_label"].iloc[0]
+        name = f"trial {t} ({label})"
+        per = {k: figure_json(missing_figure(f"No {k} stored for {name}"))
+               for k in ("tornado", "heatmap", "curve")}
+        if (bundle.tornado.trial == t).any():
+            per["tornado"] = figure_json(tornado_figure(
+                tornado_order(bundle.tornado, t),
+                "Sensitivity of the reading to each tissue parameter"))
+        if (bundle.robustness.trial == t).any():
+            per["heatmap"] = figure_json(heatmap_figure(
+                heatmap_matrix(bundle.robustness, t, sens["column"], m["scenarios"]),
+                "Robustness: sensitivity per thickness scenario", z_title))
+        if str(t) in curves:
+            per["curve"] = figure_json(curve_figure(
+                {name: curves[str(t)]}, curve["x"], curve["y"], curve["x_label"],
+                curve["y_label"], "Reading curve at nominal thickness"))
+        out[str(t)] = per
+    context = figure_json(go.Figure(context_trace(curves, curve["x"], curve["y"])))["data"]
+    return out, context
+
+
+def _body(bundle: StudyBundle, figures: dict[str, Any], details: dict[str, Any]) -> str:
+    fronts = [k for k in figures if k.startswith("front")]
+    front_html = (div("front3d") if "front3d" in fronts else "") + (
+        "<div class='grid2'>" + "".join(div(k) for k in fronts if k != "front3d") + "</div>"
+        if len(fronts) > 2 else "".join(div(k) for k in fronts if k != "front3d"))
+    options = "".join(
+        f"<option value='{k}'>Trial {k}: {esc(d['design_label'])} \u2014 "
+        + esc(", ".join(f"{o['label']} {o['text']}" for o in d["objectives"])) + "</option>"
+        for k, d in details.items())
+    panel = (f"<aside class='panel'><label for='design-select'><b>Pareto design</b></label>"
+             f"<select id='design-select'>{options}</select><p id='status' class='note'></p>"
+             f"<div id='details'></div></aside>")
+    design = (f"<h2>Selected design: <span class='sel-trial'></span></h2>"
+              f"{div('fig-tornado')}<div class='grid2'>{div('fig-heatmap')}"
+              f"{div('fig-curve')}</div><h4>Drawing to scale, "
+              f"<span class='sel-trial'></span></h4><div class='drawing'>"
+              f"<img id='drawing-img' alt=''></div>")
+    return (_legend(bundle.meta)
+            + f"<div class='cols'><div><h2>Trade-offs between the objectives</h2>{front_html}"
+            f"{design}</div>{panel}</div>"
+            f"<h2>How the design parameters drive the objectives</h2>{div('parcoords')}"
+            f"<h2>The optimisation</h2><div class='grid2'>{div('fig-history')}"
+            f"{div('fig-importance')}</div>")
+
+
+def render_study_html(bundle: StudyBundle, out_path: str | Path) -> Path:
+    """Write the dashboard of ``bundle`` to ``out_path`` (one offline HTML file).
+
+    Raises:
+        ValueError: when the bundle has no Pareto design to show.
+    """
+    m = bundle.meta
+    details = pareto_details(bundle)
+    if not details:
+        raise ValueError(f"study {m['study']!r}: no Pareto design (no feasible complete trial)")
+    default = next(iter(details))
+    figures, fronts = _front_figures(bundle, int(default))
+    figures["parcoords"] = figure_json(parcoords_figure(parcoords_columns(bundle.trials, m)))
+    figures["fig-history"] = figure_json(history_figure(history_frame(bundle.trials, m), m))
+    figures["fig-importance"] = figure_json(importance_figure(
+        importance_matrix(bundle.importances, m)))
+    designs, context = _design_figures(bundle)
+    payload = {"study": m["study"], "figures": figures, "fronts": fronts, "designs": designs,
+               "curve_context": context, "details": details, "default": default}
+    return write_page(out_path, f"tissuebench {m['study']}", _header(bundle),
+                      _body(bundle, figures, details), payload, STUDY_SCRIPT)
