@@ -173,7 +173,7 @@ def history_frame(trials: pd.DataFrame, meta: dict[str, Any]) -> pd.DataFrame:
     first = meta["objectives"][0]
     v = pts[first["column"]].astype(float).where(pts.category != "infeasible")
     best = v.cummax() if first["direction"] == "maximize" else v.cummin()
-    return pts.assign(best_so_far=best)
+    return pts.assign(best_so_far=best.ffill())  # cummax leaves NaN at infeasible rows
 
 
 def importance_matrix(importances: pd.DataFrame, meta: dict[str, Any]) -> pd.DataFrame:

@@ -1,0 +1,179 @@
+"""The study-table pages (design grid, aperture sweep) and the written HTML files.
+
+The tables are made by the studies' own table functions (``summary_table``,
+``sweep_tables``) from small hand-made readings, so the column layout is the real one."""
+
+from __future__ import annotations
+
+import json
+import re
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from dashboards import detect_kind, render_study_html, render_table_html
+from dashboards.tables import (
+    long_form, parameter_bars, parameter_label, reference_condition, rise_curves,
+    selectivity_points, sensitivity_matrix,
+)
+from studies.aperture_sweep import sweep_tables
+from studies.design_grid import PARAMETER_LABELS, summary_table
+from tests.dashboard_fixture import demo_bundle
+
+PARAMS = ["skin.E_MPa", "adipose.E_MPa", "muscle.E_MPa"]
+SCENARIOS = ["nominal", "skin50", "skin200"]
+# design -> sensitivity (%) to E_skin, E_adipose, E_muscle at nominal thickness
+NOMINAL_S = {"grid-d2.0-L1.0-sphere": (41.9, 3.6, 2.9), "grid-d2.0-L1.0-corner0.2": (37.8, 6.3, 5.0),
+             "grid-d2.5-L2.0-oval2.5": (30.0, 1.5, 2.0)}
+
+
+def grid_sensitivities() -> pd.DataFrame:
+    """Rows like design_grid's sensitivities.parquet, one failed reading."""
+    rows = []
+    for d, (s_skin, s_adi, s_mus) in NOMINAL_S.items():
+        for k, sc in enumerate(SCENARIOS):
+            for p, s in zip(PARAMS, (s_skin, s_adi, s_mus)):
+                failed = d.endswith("corner0.2") and sc == "skin50" and p == "skin.E_MPa"
+                s_here = s * (1 + 0.1 * k)
+                rows.append({"design": d, "state": "rest", "scenario": sc, "parameter": p,
+                             "parameter_label": PARAMETER_LABELS[p], "reading_N": 0.2 + 0.05 * k,
+                             "sensitivity_pct": np.nan if failed else s_here,
+                             "status": "failed" if failed else "ok",
+                             "change_50pct_pct": -s_here, "change_200pct_pct": s_here})
+    return pd.DataFrame(rows)
+
+
+def sweep_readings() -> pd.DataFrame:
+    """Readings like the aperture sweep's engine output (curves as lists)."""
+    rows = []
+    p = [1.33, 3.33, 6.65, 13.3]
+    for a, b in ((4.0, 4.0), (21.75, 14.0), (43.5, 28.0)):
+        base = {"aperture": f"aperture-{a:g}x{b:g}", "major_mm": a, "minor_mm": b}
+        rise = lambda f, ex: [0.02 * b * q ** 0.8 * f ** ex for q in p]  # noqa: E731
+        rows.append(base | {"variant": "reference", "parameter": "", "factor": 1.0,
+                            "status": "ok", "curve_pressure_kPa": p,
+                            "curve_rise_mm": rise(1.0, 0.0)})
+        for param, ex in zip(PARAMS, (-0.4 * 4 / b, -0.1 * b / 28, -0.05)):
+            for f in (0.5, 2.0):
+                rows.append(base | {"variant": "perturbed", "parameter": param, "factor": f,
+                                    "status": "ok", "curve_pressure_kPa": p,
+                                    "curve_rise_mm": rise(f, ex)})
+    return pd.DataFrame(rows)
+
+
+@pytest.fixture(scope="module")
+def sweep() -> tuple[pd.DataFrame, pd.DataFrame]:
+    rises, table = sweep_tables(sweep_readings(), [1.33, 6.65, 13.3])
+    return rises, table
+
+
+def test_detect_kind(sweep: tuple[pd.DataFrame, pd.DataFrame]) -> None:
+    sens = grid_sensitivities()
+    assert detect_kind(sens) == "design-grid-sensitivities"
+    assert detect_kind(summary_table(sens)) == "design-grid-summary"
+    assert detect_kind(sweep[1]) == "aperture-sweep"
+    assert detect_kind(sweep[0]) == "aperture-rises"
+    with pytest.raises(ValueError, match=r"design-grid-summary: missing \['design', "
+                                         r"'scenario', 'reading_N', 'S_<label>_pct'\]"):
+        detect_kind(pd.DataFrame({"foo": [1]}))
+
+
+def test_parameter_labels_match_the_design_grid() -> None:
+    assert {p: parameter_label(p) for p in PARAMETER_LABELS} == PARAMETER_LABELS
+
+
+def test_summary_and_sensitivities_give_the_same_long_form() -> None:
+    sens = grid_sensitivities()
+    a = long_form(sens, "design-grid-sensitivities")
+    b = long_form(summary_table(sens), "design-grid-summary")
+    key = ["design", "condition", "parameter_label"]
+    a, b = (x.sort_values(key).reset_index(drop=True) for x in (a, b))
+    pd.testing.assert_frame_equal(a, b, check_dtype=False)
+
+
+def test_grid_matrices() -> None:
+    long = long_form(grid_sensitivities(), "design-grid-sensitivities")
+    m = sensitivity_matrix(long)
+    assert list(m.columns) == SCENARIOS and list(m.index) == list(NOMINAL_S)
+    assert np.isnan(m.loc["grid-d2.0-L1.0-corner0.2", "skin50"])
+    assert m.loc["grid-d2.0-L1.0-sphere", "skin200"] == pytest.approx(41.9 * 1.2)
+    bars = parameter_bars(long, reference_condition(long, "design-grid-sensitivities"))
+    assert list(bars.index) == list(NOMINAL_S)  # 41.9 > 37.8 > 30.0: most skin-sensitive first
+    assert list(bars.columns) == ["E_skin", "E_adipose", "E_muscle"]
+    sel = selectivity_points(long, "nominal").set_index("design")
+    assert sel.loc["grid-d2.0-L1.0-sphere", "selectivity"] == pytest.approx(41.9 / 3.6)
+    assert sel.loc["grid-d2.5-L2.0-oval2.5", "selectivity"] == pytest.approx(30.0 / 2.0)
+    # sphere: best sensitivity; oval: best selectivity; corner is beaten by the sphere
+    assert sel.non_dominated.to_dict() == {"grid-d2.0-L1.0-sphere": True,
+                                           "grid-d2.0-L1.0-corner0.2": False,
+                                           "grid-d2.5-L2.0-oval2.5": True}
+
+
+def test_sweep_long_form_and_curves(sweep: tuple[pd.DataFrame, pd.DataFrame]) -> None:
+    rises, table = sweep
+    long = long_form(table, "aperture-sweep")
+    assert reference_condition(long, "aperture-sweep") == "13.3 kPa"
+    assert set(long.parameter_label) == {"E_skin", "E_adipose", "E_muscle"}
+    m = sensitivity_matrix(long)
+    # the small aperture reads skin more than the large one (the made-up exponents say so)
+    assert m.loc["aperture-4x4", "13.3 kPa"] > m.loc["aperture-43.5x28", "13.3 kPa"]
+    curves = rise_curves(rises)
+    c = curves["aperture-21.75x14"]
+    assert c.pressure_kPa.tolist() == [0.0, 1.33, 6.65, 13.3]
+    assert c.rise_mm.iloc[0] == 0 and c.rise_mm.is_monotonic_increasing
+
+
+def _payload(path: Path) -> dict:
+    text = path.read_text(encoding="utf-8")
+    block = re.search(r'<script id="tb-data" type="application/json">(.*?)</script>', text,
+                      re.S)
+    assert block is not None
+    return json.loads(block.group(1))
+
+
+def _one_offline_plotly(path: Path) -> None:
+    text = path.read_text(encoding="utf-8")
+    assert text.count("* plotly.js v") == 1  # the library's banner: one inlined copy
+    head, lib = text.split('<script type="text/javascript">', 1)
+    page = head + lib.split("</script>", 1)[1]  # the page without the library's own text
+    assert not re.search(r'(src|href)=["\']?(https?:)?//', page)  # nothing to fetch
+    assert page.count("<script") == 2  # the data block and the page script
+
+
+@pytest.mark.parametrize("which", ["sensitivities", "summary", "sweep", "rises"])
+def test_render_table_html(tmp_path: Path, which: str,
+                           sweep: tuple[pd.DataFrame, pd.DataFrame]) -> None:
+    sens = grid_sensitivities()
+    table = {"sensitivities": sens, "summary": summary_table(sens), "sweep": sweep[1],
+             "rises": sweep[0]}[which]
+    src = tmp_path / f"{which}.parquet"
+    table.to_parquet(src)
+    out = render_table_html(src, tmp_path / f"{which}.html")
+    _one_offline_plotly(out)
+    figs = _payload(out)["figures"]
+    heat = figs["fig-reading-heatmap"]["data"][0]
+    assert len(heat["y"]) == 3  # three designs or apertures
+    if which != "rises":
+        assert len(figs["fig-sens-heatmap"]["data"][0]["z"]) == 3
+        assert [t["name"] for t in figs["fig-bars"]["data"]] == ["E_skin", "E_adipose",
+                                                                 "E_muscle"]
+    assert ("fig-rise" in figs) == (which in ("sweep", "rises"))
+    with pytest.raises(ValueError, match="missing columns"):
+        render_table_html(table.drop(columns=table.columns[0]), tmp_path / "x.html",
+                          kind=detect_kind(table))
+
+
+def test_render_study_html_file(tmp_path: Path) -> None:
+    bundle = demo_bundle(n_trials=30, n_objectives=3)
+    out = render_study_html(bundle, tmp_path / "report.html")
+    _one_offline_plotly(out)
+    size = out.stat().st_size
+    assert 4.5e6 < size < 6.5e6, size  # plotly.js is ~4.8 MB; the study adds well under 1 MB
+    p = _payload(out)
+    assert sorted(int(k) for k in p["details"]) == bundle.pareto_trials
+    assert set(p["designs"]) == set(p["details"])
+    assert set(p["fronts"]) == {"front3d", "front-0", "front-1", "front-2"}
+    for d in p["designs"].values():
+        assert set(d) == {"tornado", "heatmap", "curve"}
