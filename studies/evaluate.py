@@ -25,7 +25,15 @@ from studies.optspec import StudySpec
 
 
 class EvaluationFailed(Exception):
-    """A reading of the trial failed (meshing or solve); the message says which and why."""
+    """A reading of the trial failed (meshing or solve); the message says which and why.
+
+    Attributes:
+        counts: cache entries ``computed`` and ``cached`` before the failure was known.
+    """
+
+    def __init__(self, message: str, counts: dict[str, int] | None = None) -> None:
+        super().__init__(message)
+        self.counts = counts or {"computed": 0, "cached": 0}
 
 
 def reference_tissue(spec: StudySpec) -> TissueStack:
@@ -64,12 +72,12 @@ def _group(spec: StudySpec, design: Any, sc: ThicknessScenario, names: tuple[str
     return MeshGroup(design, base, variants, labels, model=SUCTION, forearm=forearm)
 
 
-def _check(rows: pd.DataFrame) -> None:
+def _check(rows: pd.DataFrame, counts: dict[str, int]) -> None:
     bad = rows[rows.status != "ok"]
     if len(bad):
         first = bad.iloc[0]
         raise EvaluationFailed(f"{len(bad)} of {len(rows)} readings failed; first: scenario "
-                               f"{first.scenario}, {first.variant}: {first.reason}")
+                               f"{first.scenario}, {first.variant}: {first.reason}", counts)
 
 
 def sensitivities(spec: StudySpec, rows: pd.DataFrame) -> pd.DataFrame:
@@ -94,10 +102,11 @@ def sensitivities(spec: StudySpec, rows: pd.DataFrame) -> pd.DataFrame:
 
 
 def evaluate_design(spec: StudySpec, design: Any, say: Any = None
-                    ) -> tuple[list[ScenarioReading], pd.DataFrame]:
+                    ) -> tuple[list[ScenarioReading], pd.DataFrame, dict[str, int]]:
     """The design read on every scenario of the study, with the objectives' sensitivities.
 
-    Returns the per-scenario answers (nominal first) and the long sensitivity table.
+    Returns the per-scenario answers (nominal first), the long sensitivity table and the
+    count of cache entries ``computed`` and ``cached`` (served from the cache).
 
     Raises:
         EvaluationFailed: any reading failed.
@@ -107,7 +116,10 @@ def evaluate_design(spec: StudySpec, design: Any, say: Any = None
               for sc in spec.scenarios()]
     rows = evaluate_groups(groups, solver_settings(spec), spec["cache_dir"], workers=1,
                            say=say or (lambda _: None))
-    _check(rows)
+    keys = rows.drop_duplicates("key")  # the local rows of a group share one entry
+    counts = {"computed": int((~keys.cached.astype(bool)).sum()),
+              "cached": int(keys.cached.astype(bool).sum())}
+    _check(rows, counts)
     sens = sensitivities(spec, rows)
     answers = []
     for scenario, g in sens.groupby("scenario", sort=False):
@@ -116,8 +128,8 @@ def evaluate_design(spec: StudySpec, design: Any, say: Any = None
             {str(p): float(v) for p, v in zip(g.parameter, g.sensitivity)},
             float(g.max_skin_log_strain.iloc[0])))
     if any(not math.isfinite(v) for a in answers for v in a.sensitivity.values()):
-        raise EvaluationFailed("a sensitivity is not finite")
-    return answers, sens
+        raise EvaluationFailed("a sensitivity is not finite", counts)
+    return answers, sens, counts
 
 
 def design_details(spec: StudySpec, design: Any) -> dict[str, pd.DataFrame]:

@@ -73,8 +73,7 @@ class _Heartbeat:
             self._stop.wait(self._dt)
 
     def __enter__(self) -> "_Heartbeat":
-        if hasattr(self._storage, "record_heartbeat") and \
-                self._storage.get_heartbeat_interval() is not None:
+        if st.has_heartbeat(self._storage):
             self._thread.start()
         return self
 
@@ -102,8 +101,13 @@ def run_trial(study: optuna.Study, trial: optuna.Trial, spec: StudySpec) -> Tria
     trial.set_user_attr("columns", {k: (None if isinstance(v, float) and math.isnan(v) else v)
                                     for k, v in cols.items()})
     try:
-        answers, sens = evaluate_design(spec, design)
-    except (EvaluationFailed, DesignError) as exc:
+        answers, sens, counts = evaluate_design(spec, design)
+    except EvaluationFailed as exc:
+        trial.set_user_attr("readings_computed", exc.counts["computed"])
+        trial.set_user_attr("readings_cached", exc.counts["cached"])
+        _fail(study, trial, f"{type(exc).__name__}: {exc}")
+        return TrialState.FAIL
+    except DesignError as exc:
         _fail(study, trial, f"{type(exc).__name__}: {exc}")
         return TrialState.FAIL
     except Exception as exc:  # noqa: BLE001 - any failure is recorded, the study goes on
@@ -118,6 +122,8 @@ def run_trial(study: optuna.Study, trial: optuna.Trial, spec: StudySpec) -> Tria
     trial.set_user_attr("reading_max", max(a.reading for a in answers))
     trial.set_user_attr("max_skin_log_strain", max(a.max_skin_log_strain for a in answers))
     trial.set_user_attr("wall_s", time.perf_counter() - t0)
+    trial.set_user_attr("readings_computed", counts["computed"])
+    trial.set_user_attr("readings_cached", counts["cached"])
     values = [objs[o] for o in spec["objectives"]]
     if not all(math.isfinite(v) for v in values):
         _fail(study, trial, f"an objective is not finite: {dict(zip(spec['objectives'], values))}")
@@ -143,8 +149,15 @@ def load(study_name: str, url: str, offset: int = 0) -> tuple[optuna.Study, Stud
 
 def run_worker(study_name: str, url: str, offset: int = 0,
                say: Callable[[str], None] | None = None) -> int:
-    """Take tickets from the study until none is left; returns the trials run."""
+    """Take tickets from the study until none is left; returns the trials run.
+
+    On RDB storage (heartbeats) a worker with no ticket stays while other trials run: if
+    one of their workers dies, the heartbeat fails and re-queues that trial, and this
+    worker takes it. On the journal file the launcher re-queues, and starts workers.
+    """
     study, s = load(study_name, url, offset)
+    storage = study._storage  # noqa: SLF001
+    beating = st.has_heartbeat(storage)
     done = 0
     while True:
         with warnings.catch_warnings():
@@ -152,6 +165,9 @@ def run_worker(study_name: str, url: str, offset: int = 0,
             optuna.storages.fail_stale_trials(study)  # RDB: dead workers' trials re-queued
         trial = st.take_ticket(study)
         if trial is None:
+            if beating and study.get_trials(deepcopy=False, states=(TrialState.RUNNING,)):
+                time.sleep(float(s["heartbeat_s"]))
+                continue
             return done
         with _Heartbeat(study._storage, trial._trial_id, float(s["heartbeat_s"])):  # noqa: SLF001
             state = run_trial(study, trial, s)

@@ -72,9 +72,19 @@ def open_storage(url: str, heartbeat_s: int = 10) -> optuna.storages.BaseStorage
         Path(url.removeprefix("sqlite:///")).absolute().parent.mkdir(parents=True, exist_ok=True)
     engine: dict[str, Any] = ({"connect_args": {"timeout": 60}} if url.startswith("sqlite")
                               else {"pool_pre_ping": True})
-    return optuna.storages.RDBStorage(
-        url, engine_kwargs=engine, heartbeat_interval=heartbeat_s, grace_period=3 * heartbeat_s,
-        heartbeat_stale_trial_callback=RetryHeartbeatStaleTrialCallback(max_retry=MAX_RETRY))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+        return optuna.storages.RDBStorage(
+            url, engine_kwargs=engine, heartbeat_interval=heartbeat_s,
+            grace_period=3 * heartbeat_s,
+            heartbeat_stale_trial_callback=RetryHeartbeatStaleTrialCallback(max_retry=MAX_RETRY))
+
+
+def has_heartbeat(storage: Any) -> bool:
+    """Whether the storage records heartbeats (RDB storage opened by :func:`open_storage`,
+    also behind the cache wrapper optuna puts around it in a study)."""
+    interval = getattr(storage, "get_heartbeat_interval", None)
+    return callable(interval) and interval() is not None
 
 
 def spec_of(study: optuna.Study) -> dict[str, Any]:
@@ -176,7 +186,9 @@ def requeue_dead(study: optuna.Study, dead: Iterable[str] = (), stale_after_s: f
     dead = set(dead)
     host = socket.gethostname()
     storage = study._storage  # noqa: SLF001
-    retry = RetryHeartbeatStaleTrialCallback(max_retry=MAX_RETRY)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+        retry = RetryHeartbeatStaleTrialCallback(max_retry=MAX_RETRY)
     now = time.time()
     out = []
     for t in study.get_trials(deepcopy=False, states=(TrialState.RUNNING,)):
@@ -188,11 +200,13 @@ def requeue_dead(study: optuna.Study, dead: Iterable[str] = (), stale_after_s: f
         if not gone:
             continue
         try:
+            storage.set_trial_user_attr(t._trial_id, FAIL_ATTR, f"worker {wid} died; re-queued")
             if not storage.set_trial_state_values(t._trial_id, state=TrialState.FAIL):
                 continue
         except optuna.exceptions.UpdateFinishedTrialError:
             continue
-        storage.set_trial_user_attr(t._trial_id, FAIL_ATTR, f"worker {wid} died; re-queued")
-        retry(study, storage.get_trial(t._trial_id))
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+            retry(study, storage.get_trial(t._trial_id))
         out.append(t.number)
     return out

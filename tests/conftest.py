@@ -14,3 +14,14 @@ settings.register_profile(
     suppress_health_check=[HealthCheck.too_slow],
 )
 settings.load_profile("tissuebench")
+
+
+import pytest  # noqa: E402
+
+
+@pytest.fixture(scope="session")
+def tiny_study(tmp_path_factory):  # type: ignore[no-untyped-def]
+    """The tiny real study, run once per session (results and dashboard written)."""
+    from tests.study_fixture import run_tiny_study
+
+    return run_tiny_study(tmp_path_factory.mktemp("tiny-study"), report=os.environ.get("TB_NO_REPORT") is None)

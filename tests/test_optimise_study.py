@@ -1,0 +1,133 @@
+"""Real optimisation studies on SQLite: a tiny study end to end, and resume after kill -9."""
+
+from __future__ import annotations
+
+import os
+import signal
+import sqlite3
+import subprocess
+import sys
+import time
+
+import numpy as np
+import optuna
+import pandas as pd
+import pytest
+from optuna.trial import TrialState
+
+from studies import storage as st
+from studies.objectives import non_dominated, signed_for_minimisation
+from tests.study_fixture import REPO, TINY, run_tiny_study, toml
+
+pytestmark = pytest.mark.fe
+
+
+def _load(url: str, name: str) -> optuna.Study:
+    return optuna.load_study(study_name=name, storage=st.open_storage(url))
+
+
+def test_tiny_study_budget_pareto_and_constraints(tiny_study):
+    study = _load(tiny_study.url, tiny_study.name)
+    trials = study.get_trials(deepcopy=False)
+    assert len(trials) == TINY["trials"]
+    assert all(t.state in (TrialState.COMPLETE, TrialState.FAIL) for t in trials)
+    done = [t for t in trials if t.state == TrialState.COMPLETE]
+    assert len(done) >= 3, [t.user_attrs.get("fail_reason") for t in trials]
+    # The progress lines: one per trial and the final bar.
+    assert tiny_study.stdout.count("trial ") >= TINY["trials"]
+    table = pd.read_csv(tiny_study.out / "results" / "trials.csv")
+    assert len(table) == TINY["trials"]
+    for col in ("pin_diameter_mm", "pin_length_mm", "robust_sensitivity_dlnR_dlnE",
+                "selectivity_ratio", "confounding_ratio", "g_load_cell", "g_min_pin_length",
+                "g_skin_strain", "reading_N", "max_skin_log_strain"):
+        assert col in table, col
+    # Feasible designs meet every constraint, and only they can be on the front.
+    g = table[[c for c in table if c.startswith("g_")]]
+    assert ((g.max(axis=1) <= 0) == table.feasible).all()
+    assert not (table.pareto & ~table.feasible).any()
+    # The front is exactly the non-dominated feasible set (brute force).
+    ok = table[table.feasible & (table.state == "COMPLETE")]
+    cols = ["robust_sensitivity_dlnR_dlnE", "selectivity_ratio", "confounding_ratio"]
+    pts = np.array([signed_for_minimisation(r, ["maximize", "maximize", "minimize"])
+                    for r in ok[cols].to_numpy()])
+    for i, p in enumerate(pts):
+        dominated = any(np.all(q <= p) and np.any(q < p) for q in pts)
+        assert dominated != bool(ok.pareto.iloc[i])
+    assert non_dominated(pts).tolist() == ok.pareto.tolist()
+    # Every Pareto design has its dimension table, STEP and readings next to them.
+    for n in ok[ok.pareto].trial:
+        d = tiny_study.out / "results" / "pareto" / f"trial-{n}"
+        assert (d / "dimensions.csv").is_file() and (d / "indenter.step").is_file()
+        readings = pd.read_csv(d / "trial.csv")
+        assert set(cols) <= set(readings.name)
+    # The physics: at these loads every reading is well inside the 1000 g cell.
+    assert (ok.reading_N > 0.05).all() and (ok.reading_N < 2.0).all()
+    assert (ok.robust_sensitivity_dlnR_dlnE > 0.2).all()
+
+
+def _cache_files(root) -> int:
+    return sum(1 for _ in root.rglob("*.json")) if root.exists() else 0
+
+
+def _counts(url: str, name: str) -> tuple[int, list[optuna.trial.FrozenTrial]]:
+    trials = _load(url, name).get_trials(deepcopy=False)
+    finished = sum(int(t.user_attrs.get("readings_computed", 0)) for t in trials
+                   if t.state.is_finished())
+    return finished, trials
+
+
+def test_resume_after_kill_loses_nothing_and_computes_nothing_twice(tmp_path):
+    cfg = {**TINY, "name": "killed", "trials": 3, "report": False,
+           "scenarios": [[0.5, 2.0, 1.0], [2.0, 0.5, 1.0]],
+           "output_dir": str(tmp_path / "study"), "cache_dir": str(tmp_path / "cache")}
+    path = tmp_path / "study.toml"
+    path.write_text(toml(cfg), encoding="utf-8")
+    url = f"sqlite:///{tmp_path / 'study' / 'study.db'}"
+    cmd = [sys.executable, "-m", "studies.cli", "optimise", "--config", str(path)]
+    proc = subprocess.Popen(cmd, cwd=REPO, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                            start_new_session=True)
+    cache = tmp_path / "cache"
+    killed_at = None
+    try:
+        deadline = time.monotonic() + 600
+        while time.monotonic() < deadline and proc.poll() is None:
+            time.sleep(0.05)
+            if not (tmp_path / "study" / "study.db").exists():
+                continue
+            try:
+                computed, trials = _counts(url, "killed")
+            except (KeyError, sqlite3.OperationalError, Exception):  # noqa: BLE001 - db being made
+                continue
+            finished = sum(t.state.is_finished() for t in trials)
+            running = [t for t in trials if t.state == TrialState.RUNNING]
+            # Kill once the second trial is running and has cached part of its readings.
+            if finished >= 1 and running and _cache_files(cache) > computed:
+                os.killpg(proc.pid, signal.SIGKILL)
+                killed_at = (computed, _cache_files(cache), running[0].number)
+                break
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+        proc.wait()
+    assert killed_at is not None, "the study ended before it could be killed mid-trial"
+    computed_before, files_at_kill, victim = killed_at
+    partial = files_at_kill - computed_before
+    assert partial >= 1
+    # Restart: the dead worker's trial is failed, re-queued with its parameters, and run.
+    out = subprocess.run(cmd, cwd=REPO, capture_output=True, text=True, timeout=900)
+    assert out.returncode == 0, out.stdout + out.stderr
+    assert f"re-queued trials [{victim}]" in out.stdout
+    computed_total, trials = _counts(url, "killed")
+    by_number = {t.number: t for t in trials}
+    assert st.budget_used(trials) == 3
+    assert sum(t.state == TrialState.COMPLETE for t in trials) + sum(
+        t.state == TrialState.FAIL and t.number != victim for t in trials) == 3
+    assert by_number[victim].state == TrialState.FAIL
+    retry = [t for t in trials if t.system_attrs.get("failed_trial") == victim]
+    assert len(retry) == 1 and retry[0].params == by_number[victim].params
+    # Nothing computed twice: every cache entry was computed exactly once, and the retry
+    # read from the cache what its killed original had finished.
+    assert _cache_files(cache) == computed_total + partial
+    assert int(retry[0].user_attrs["readings_cached"]) == partial
+    # No finished trial was lost: the first trial is untouched.
+    assert by_number[0].state.is_finished() and 0 != victim
