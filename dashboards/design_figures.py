@@ -32,9 +32,8 @@ def tornado_figure(order: pd.DataFrame, title: str,
                              name=_factor_name(f), marker_color=FACTOR_COLOURS.get(f, GREY),
                              hovertemplate="%{y}<br>%{x:.3g} %<extra>" + _factor_name(f)
                                            + "</extra>"))
-    fig.update_layout(**base_layout(title, height=140 + 34 * max(len(order), 3),
-                                    barmode="overlay",
-                                    legend={"orientation": "h", "y": -0.18, "x": 0}),
+    fig.update_layout(**base_layout(title, height=190 + 34 * max(len(order), 3),
+                                    barmode="overlay", legend_below=True),
                       xaxis_title=x_title,
                       yaxis={"autorange": "reversed", "title": None})
     fig.add_vline(x=0, line_color="#444", line_width=1)
@@ -56,7 +55,7 @@ def heatmap_figure(matrix: pd.DataFrame, title: str, z_title: str,
     fig.update_layout(**base_layout(title, height=160 + 30 * max(len(matrix), 4)),
                       xaxis_title=x_title, yaxis_title=y_title,
                       yaxis={"autorange": "reversed", "type": "category"},
-                      xaxis={"type": "category", "side": "bottom"})
+                      xaxis={"type": "category", "side": "bottom", "tickangle": 0})
     for i, row in enumerate(matrix.index):
         for j, col in enumerate(matrix.columns):
             if not np.isfinite(z[i, j]):
@@ -89,8 +88,7 @@ def curve_figure(curves: Mapping[str, pd.DataFrame], x: str, y: str, x_title: st
                                  line={"color": colour, "width": 2.5}, marker={"size": 5},
                                  hovertemplate=f"{x_title}: %{{x:.4g}}<br>{y_title}: "
                                                "%{y:.4g}<extra>" + name + "</extra>"))
-    fig.update_layout(**base_layout(title, height=420,
-                                    legend={"orientation": "h", "y": -0.22, "x": 0}),
+    fig.update_layout(**base_layout(title, height=460, legend_below=True),
                       xaxis_title=x_title, yaxis_title=y_title)
     fig.update_xaxes(rangemode="tozero")
     fig.update_yaxes(rangemode="tozero")
@@ -117,8 +115,7 @@ def grouped_bars_figure(matrix: pd.DataFrame, title: str, x_title: str,
                              name=str(col), marker_color=SERIES[k % len(SERIES)],
                              hovertemplate=f"%{{y}}<br>{col}: %{{x:.3g}} {unit_text(unit)}"
                                            "<extra></extra>"))
-    fig.update_layout(**base_layout(title, height=150 + 22 * len(matrix) * max(1, len(
-        matrix.columns)) // 2 + 40, barmode="group",
-        legend={"orientation": "h", "y": -0.12, "yanchor": "top", "x": 0}),
-        xaxis_title=x_title, yaxis={"autorange": "reversed", "title": None})
+    height = 230 + 11 * len(matrix) * max(1, len(matrix.columns))
+    fig.update_layout(**base_layout(title, height=height, barmode="group", legend_below=True),
+                      xaxis_title=x_title, yaxis={"autorange": "reversed", "title": None})
     return fig

@@ -87,9 +87,9 @@ def front_figure(points: pd.DataFrame, meta: dict[str, Any], x: dict[str, Any],
                              name=SELECTED_NAME, marker=SELECTED_STYLE, hoverinfo="skip"))
     three = len(meta["objectives"]) == 3  # small panels beside the 3D view: no legend
     title = "" if three else f"{y['label']} against {x['label']}"
-    fig.update_layout(**base_layout(title, height=380 if three else 460, clickmode="event",
+    fig.update_layout(**base_layout(title, height=380 if three else 490, clickmode="event",
                                     hovermode="closest", showlegend=not three,
-                                    legend={"orientation": "h", "y": -0.22, "x": 0}),
+                                    legend_below=not three),
                       xaxis_title=objective_title(x, "x"), yaxis_title=objective_title(y, "y"))
     if three:
         fig.update_layout(margin={"t": 20})
@@ -140,19 +140,19 @@ def parcoords_figure(columns: dict[str, Any]) -> go.Figure:
 
 
 def history_figure(history: pd.DataFrame, meta: dict[str, Any]) -> go.Figure:
-    """Each objective against trial number (feasible / infeasible), and the best feasible
-    value so far of the first objective."""
+    """Each objective against trial number (a trace per category, as on the fronts), and
+    the best feasible value so far of the first objective."""
     objs = meta["objectives"]
     fig = make_subplots(rows=len(objs), cols=1, shared_xaxes=True, vertical_spacing=0.06)
     for k, o in enumerate(objs, start=1):
-        for cat, name in (("feasible", "Feasible"), ("infeasible", "Infeasible")):
-            cats = ["feasible", "pareto"] if cat == "feasible" else ["infeasible"]
-            h = history[history.category.isin(cats)]
+        for cat in CATEGORIES:
+            h = history[history.category == cat]
             if h.empty:
                 continue
             fig.add_trace(go.Scatter(x=h.trial.tolist(), y=h[o["column"]].astype(float).tolist(),
-                                     mode="markers", name=name, legendgroup=cat,
-                                     showlegend=k == 1, marker=_marker(cat) | {"size": 6},
+                                     mode="markers", name=CATEGORY_LABELS[cat], legendgroup=cat,
+                                     showlegend=k == 1,
+                                     marker=_marker(cat) | {"size": 8 if cat == "pareto" else 6},
                                      customdata=h.trial.astype(int).tolist(),
                                      hovertemplate=f"trial %{{x}}<br>{o['label']}: %{{y:.4g}}"
                                                    "<extra></extra>"), row=k, col=1)
@@ -163,9 +163,8 @@ def history_figure(history: pd.DataFrame, meta: dict[str, Any]) -> go.Figure:
                                  mode="lines", line={"shape": "hv", "color": OKABE_ITO["black"]},
                                  name=f"Best feasible {objs[0]['label']} so far"), row=1, col=1)
     fig.update_xaxes(title_text="Trial number", row=len(objs), col=1)
-    fig.update_layout(**base_layout("Optimisation history", height=230 + 150 * len(objs),
-                                    legend={"orientation": "h", "y": -0.12, "yanchor": "top",
-                                            "x": 0}))
+    fig.update_layout(**base_layout("Optimisation history", height=280 + 150 * len(objs),
+                                    legend_below=True))
     return fig
 
 
@@ -178,9 +177,8 @@ def importance_figure(matrix: pd.DataFrame) -> go.Figure:
                              marker_color=SERIES[k % len(SERIES)],
                              hovertemplate="%{y}: %{x:.3f}<extra>" + str(objective) + "</extra>"))
     fig.update_layout(**base_layout("Parameter importance (share of each objective's "
-                                    "variance)", height=200 + 28 * max(len(matrix), 4),
-                                    barmode="group",
-                                    legend={"orientation": "h", "y": -0.25, "x": 0}),
+                                    "variance)", height=250 + 28 * max(len(matrix), 4),
+                                    barmode="group", legend_below=True),
                       xaxis_title="Importance (-)")
     if matrix.empty:
         fig.add_annotation(text="No parameter importances stored (too few complete trials)",

@@ -37,8 +37,9 @@ main { padding: 0 22px 30px; }
         align-items: start; }
 .grid2 { display: grid; grid-template-columns: minmax(0, 1fr) minmax(0, 1fr); gap: 12px; }
 .fig { min-width: 0; border: 1px solid var(--line); margin: 8px 0; }
-.panel { position: sticky; top: 0; max-height: 100vh; overflow-y: auto; padding: 10px 14px;
-         margin-top: 8px; background: var(--panel); border: 1px solid var(--line); }
+.panel { padding: 10px 14px; margin-top: 8px; background: var(--panel);
+         border: 1px solid var(--line); }
+.pad { padding: 14px; font-size: 14px; }
 .panel select { width: 100%; font-size: 14px; padding: 4px; margin: 2px 0 8px; }
 table { border-collapse: collapse; width: 100%; font-size: 13px; }
 th, td { text-align: left; padding: 2px 6px; border-bottom: 1px solid var(--line);
@@ -51,7 +52,7 @@ td.num { text-align: right; font-variant-numeric: tabular-nums; white-space: now
 .drawing img { width: 100%; height: auto; background: #fff; border: 1px solid var(--line); }
 button { font-size: 13px; padding: 3px 10px; margin-top: 6px; cursor: pointer; }
 @media (max-width: 1150px) { .cols, .grid2, .legend { grid-template-columns: 1fr; }
-  .panel { position: static; max-height: none; } }
+}
 """
 
 

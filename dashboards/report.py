@@ -19,7 +19,9 @@ from dashboards.data import (
     trial_counts, unit_text,
 )
 from dashboards.design_data import curve_points, heatmap_matrix, pareto_details, tornado_order
-from dashboards.design_figures import context_trace, curve_figure, heatmap_figure, missing_figure, tornado_figure
+from dashboards.design_figures import (
+    context_trace, curve_figure, heatmap_figure, missing_figure, tornado_figure,
+)
 from dashboards.figures import (
     front3d_figure, front_figure, history_figure, importance_figure, objective_pairs,
     parcoords_figure,
@@ -28,6 +30,10 @@ from dashboards.page import div, esc, figure_json, write_page
 from dashboards.script import STUDY_SCRIPT
 from dashboards.style import CATEGORY_STYLE
 
+THREE_NOTE = ("<b>Reading the three panels.</b> Each shows two of the three objectives, each "
+              "axis title says which way is better. A Pareto design (diamond) can look beaten "
+              "in one panel: it wins on the objective that panel leaves out. The ring marks "
+              "the selected design in every view.")
 DEVICE_WORDS = {"indenter": "indenter pin of a stiffness meter",
                 "suction": "elliptical aperture of a suction head"}
 
@@ -96,15 +102,15 @@ def _design_figures(bundle: StudyBundle) -> tuple[dict[str, Any], Any]:
         if (bundle.tornado.trial == t).any():
             per["tornado"] = figure_json(tornado_figure(
                 tornado_order(bundle.tornado, t),
-                "Sensitivity of the reading to each tissue parameter"))
+                "Sensitivity to each tissue parameter"))
         if (bundle.robustness.trial == t).any():
             per["heatmap"] = figure_json(heatmap_figure(
                 heatmap_matrix(bundle.robustness, t, sens["column"], m["scenarios"]),
-                "Robustness: sensitivity per thickness scenario", z_title))
+                "Robustness across thicknesses", z_title))
         if str(t) in curves:
             per["curve"] = figure_json(curve_figure(
                 {name: curves[str(t)]}, curve["x"], curve["y"], curve["x_label"],
-                curve["y_label"], "Reading curve at nominal thickness"))
+                curve["y_label"], "Reading curve, nominal thickness"))
         out[str(t)] = per
     context = figure_json(go.Figure(context_trace(curves, curve["x"], curve["y"])))["data"]
     return out, context
@@ -112,9 +118,11 @@ def _design_figures(bundle: StudyBundle) -> tuple[dict[str, Any], Any]:
 
 def _body(bundle: StudyBundle, figures: dict[str, Any], details: dict[str, Any]) -> str:
     fronts = [k for k in figures if k.startswith("front")]
-    front_html = (div("front3d") if "front3d" in fronts else "") + (
-        "<div class='grid2'>" + "".join(div(k) for k in fronts if k != "front3d") + "</div>"
-        if len(fronts) > 2 else "".join(div(k) for k in fronts if k != "front3d"))
+    pairs = "".join(div(k) for k in fronts if k != "front3d")
+    front_html = pairs
+    if "front3d" in fronts:  # the three pairs and a note fill a 2 x 2 grid under the 3D view
+        front_html = (div("front3d") + f"<div class='grid2'>{pairs}<div class='fig note "
+                      f"pad'>{THREE_NOTE}</div></div>")
     options = "".join(
         f"<option value='{k}'>Trial {k}: {esc(d['design_label'])} \u2014 "
         + esc(", ".join(f"{o['label']} {o['text']}" for o in d["objectives"])) + "</option>"
@@ -123,8 +131,8 @@ def _body(bundle: StudyBundle, figures: dict[str, Any], details: dict[str, Any])
              f"<select id='design-select'>{options}</select><p id='status' class='note'></p>"
              f"<div id='details'></div></aside>")
     design = (f"<h2>Selected design: <span class='sel-trial'></span></h2>"
-              f"{div('fig-tornado')}<div class='grid2'>{div('fig-heatmap')}"
-              f"{div('fig-curve')}</div><h4>Drawing to scale, "
+              f"<div class='grid2'>{div('fig-tornado')}{div('fig-curve')}</div>"
+              f"{div('fig-heatmap')}<h4>Drawing to scale, "
               f"<span class='sel-trial'></span></h4><div class='drawing'>"
               f"<img id='drawing-img' alt=''></div>")
     return (_legend(bundle.meta)

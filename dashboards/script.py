@@ -10,8 +10,10 @@ there); all values come from the data block.
 
 PLOT_ALL = r"""
 const D = JSON.parse(document.getElementById('tb-data').textContent);
-const CONFIG = {responsive: true, displaylogo: false,
-                modeBarButtonsToRemove: ['lasso2d', 'select2d']};
+// no cloud share button (the page is offline), and a short mode bar that clears the titles
+const CONFIG = {responsive: true, displaylogo: false, showSendToCloud: false,
+                modeBarButtonsToRemove: ['lasso2d', 'select2d', 'zoomIn2d', 'zoomOut2d',
+                                         'autoScale2d']};
 function plotAll() {
   return Promise.all(Object.entries(D.figures).map(
     ([id, fig]) => Plotly.newPlot(id, fig.data, fig.layout, CONFIG)));
@@ -28,26 +30,33 @@ function esc(s) {
                                               '"': '&quot;', "'": '&#39;'}[c]));
 }
 function kvTable(title, rows) {
-  const body = rows.map(r => `<tr><td>${esc(r.label)}</td><td class="num">${esc(r.text)}</td></tr>`);
+  const body = rows.map(
+    r => `<tr><td>${esc(r.label)}</td><td class="num">${esc(r.text)}</td></tr>`);
   return `<h4>${esc(title)}</h4><table class="kv">${body.join('')}</table>`;
 }
 function constraintTable(rows) {
-  const body = rows.map(r => `<tr><td>${esc(r.label)}</td><td class="num">g = ${esc(r.text)}</td>` +
-    `<td class="${r.ok ? 'ok' : 'bad'}">${r.ok ? '\u2713 met' : '\u2717 violated'}</td></tr>`);
+  const body = rows.map(r => `<tr><td>${esc(r.label)}</td>` +
+    `<td class="num">g = ${esc(r.text)}</td><td class="${r.ok ? 'ok' : 'bad'}">` +
+    `${r.ok ? '\u2713 met' : '\u2717 violated'}</td></tr>`);
   return `<h4>Constraints (met when g \u2264 0)</h4><table class="kv">${body.join('')}</table>`;
 }
 const DIM_COLS = ['name', 'value', 'unit', 'tolerance', 'reference', 'note'];
 function dimensionTable(rows) {
-  const body = rows.map(r => `<tr><td>${esc(r.name)}<div class="note">${esc(r.note)}</div></td>` +
-    `<td class="num">${esc(r.value)}</td><td>${esc(r.unit)}</td><td class="num">${r.tolerance ? '\u00b1' + esc(r.tolerance) : 'REF'}</td>` +
-    `<td>${esc(r.reference)}</td></tr>`);
-  return `<h4>Dimensions for CAD</h4><table class="dims" id="dims-table">` +
-    `<tr><th>name</th><th>value</th><th>unit</th><th>tol.</th><th>from</th></tr>${body.join('')}</table>` +
-    `<button id="dims-csv" type="button">Download dimension table (CSV)</button>`;
+  const tol = r => r.tolerance ? '\u00b1' + esc(r.tolerance) : 'REF';
+  const body = rows.map(r => `<tr><td>${esc(r.name)}<div class="note">${esc(r.note)}</div>` +
+    `</td><td class="num">${esc(r.value)}</td><td>${esc(r.unit)}</td>` +
+    `<td class="num">${tol(r)}</td><td>${esc(r.reference)}</td></tr>`);
+  return '<h4>Dimensions for CAD</h4><table class="dims" id="dims-table"><tr><th>name</th>' +
+    '<th>value</th><th>unit</th><th>tol.</th><th>from</th></tr>' + body.join('') +
+    '</table><button id="dims-csv" type="button">Download dimension table (CSV)</button>';
 }
-function csvCell(v) { const s = String(v); return /[",\n]/.test(s) ? '"' + s.replace(/"/g, '""') + '"' : s; }
+function csvCell(v) {
+  const s = String(v);
+  return /[",\n]/.test(s) ? '"' + s.replace(/"/g, '""') + '"' : s;
+}
 function downloadCsv(rec) {
-  const lines = [DIM_COLS.join(',')].concat(rec.dimensions.map(r => DIM_COLS.map(c => csvCell(r[c])).join(',')));
+  const rows = rec.dimensions.map(r => DIM_COLS.map(c => csvCell(r[c])).join(','));
+  const lines = [DIM_COLS.join(',')].concat(rows);
   const a = document.createElement('a');
   a.href = URL.createObjectURL(new Blob([lines.join('\n') + '\n'], {type: 'text/csv'}));
   a.download = `${D.study}-trial${rec.trial}-dimensions.csv`;
@@ -65,10 +74,14 @@ function showDetails(rec) {
     kvTable('Readings', rec.readings) + constraintTable(rec.constraints) +
     dimensionTable(rec.dimensions);
   document.getElementById('dims-csv').onclick = () => downloadCsv(rec);
-  for (const el of document.querySelectorAll('.sel-trial')) el.textContent = `trial ${rec.trial} (${rec.design_label})`;
+  for (const el of document.querySelectorAll('.sel-trial')) {
+    el.textContent = `trial ${rec.trial} (${rec.design_label})`;
+  }
   const img = document.getElementById('drawing-img');
-  if (rec.svg) { img.src = 'data:image/svg+xml;charset=utf-8,' + encodeURIComponent(rec.svg); img.alt = `drawing of trial ${rec.trial}`; }
-  else { img.removeAttribute('src'); img.alt = 'no drawing stored'; }
+  if (rec.svg) {  // an <img> keeps the drawing's ids and styles apart from the page
+    img.src = 'data:image/svg+xml;charset=utf-8,' + encodeURIComponent(rec.svg);
+    img.alt = `drawing of trial ${rec.trial}`;
+  } else { img.removeAttribute('src'); img.alt = 'no drawing stored'; }
 }
 function say(text) { document.getElementById('status').textContent = text; }
 function select(trial) {
@@ -84,7 +97,8 @@ function select(trial) {
   const figs = D.designs[key], jobs = [];
   jobs.push(Plotly.react('fig-tornado', figs.tornado.data, figs.tornado.layout, CONFIG));
   jobs.push(Plotly.react('fig-heatmap', figs.heatmap.data, figs.heatmap.layout, CONFIG));
-  jobs.push(Plotly.react('fig-curve', D.curve_context.concat(figs.curve.data), figs.curve.layout, CONFIG));
+  jobs.push(Plotly.react('fig-curve', D.curve_context.concat(figs.curve.data),
+                         figs.curve.layout, CONFIG));
   const point = Object.fromEntries(rec.objectives.map(o => [o.column, o.value]));
   for (const [id, f] of Object.entries(D.fronts)) {
     const upd = {};
@@ -104,7 +118,8 @@ plotAll().then(() => {
       if (p && p.customdata !== undefined && p.customdata !== null) select(p.customdata);
     });
   }
-  document.getElementById('design-select').addEventListener('change', ev => select(ev.target.value));
+  document.getElementById('design-select').addEventListener(
+    'change', ev => select(ev.target.value));
   return select(D.default);
 }).then(() => { document.body.dataset.ready = '1'; });
 """

@@ -45,13 +45,19 @@ TEMPLATE = go.layout.Template(layout={
 """A small explicit template: plotly's default one would be copied into every figure."""
 
 
-def base_layout(title: str, height: int = 420, **extra: Any) -> dict[str, Any]:
+def base_layout(title: str, height: int = 420, legend_below: bool = False,
+                **extra: Any) -> dict[str, Any]:
     """Layout shared by the figures: the template, a left title, margins that fit a
-    laptop-width column."""
+    laptop-width column; ``legend_below`` puts a horizontal legend under the x-axis title."""
+    margin = {"l": 70, "r": 20, "t": 50, "b": 115 if legend_below else 60}
     layout: dict[str, Any] = {"template": TEMPLATE, "height": height,
                               "title": {"text": title, "x": 0.01, "xanchor": "left",
                                         "font": {"size": 15}},
-                              "margin": {"l": 70, "r": 20, "t": 50, "b": 60}}
+                              "margin": margin}
+    if legend_below:  # 62 px below the plot area clears the tick labels and axis title
+        plot_px = height - margin["t"] - margin["b"]
+        layout["legend"] = {"orientation": "h", "x": 0, "xanchor": "left", "yanchor": "top",
+                            "y": -62 / max(plot_px, 100)}
     layout.update(extra)
     return layout
 

@@ -1,7 +1,8 @@
 """The study-table pages (design grid, aperture sweep) and the written HTML files.
 
-The tables are made by the studies' own table functions (``summary_table``,
-``sweep_tables``) from small hand-made readings, so the column layout is the real one."""
+The summary and sweep tables are made by the studies' own table functions
+(``summary_table``, ``sweep_tables``) from small hand-made rows, so their column layout is
+the real one."""
 
 from __future__ import annotations
 
@@ -20,48 +21,9 @@ from dashboards.tables import (
 )
 from studies.aperture_sweep import sweep_tables
 from studies.design_grid import PARAMETER_LABELS, summary_table
-from tests.dashboard_fixture import demo_bundle
-
-PARAMS = ["skin.E_MPa", "adipose.E_MPa", "muscle.E_MPa"]
-SCENARIOS = ["nominal", "skin50", "skin200"]
-# design -> sensitivity (%) to E_skin, E_adipose, E_muscle at nominal thickness
-NOMINAL_S = {"grid-d2.0-L1.0-sphere": (41.9, 3.6, 2.9), "grid-d2.0-L1.0-corner0.2": (37.8, 6.3, 5.0),
-             "grid-d2.5-L2.0-oval2.5": (30.0, 1.5, 2.0)}
-
-
-def grid_sensitivities() -> pd.DataFrame:
-    """Rows like design_grid's sensitivities.parquet, one failed reading."""
-    rows = []
-    for d, (s_skin, s_adi, s_mus) in NOMINAL_S.items():
-        for k, sc in enumerate(SCENARIOS):
-            for p, s in zip(PARAMS, (s_skin, s_adi, s_mus)):
-                failed = d.endswith("corner0.2") and sc == "skin50" and p == "skin.E_MPa"
-                s_here = s * (1 + 0.1 * k)
-                rows.append({"design": d, "state": "rest", "scenario": sc, "parameter": p,
-                             "parameter_label": PARAMETER_LABELS[p], "reading_N": 0.2 + 0.05 * k,
-                             "sensitivity_pct": np.nan if failed else s_here,
-                             "status": "failed" if failed else "ok",
-                             "change_50pct_pct": -s_here, "change_200pct_pct": s_here})
-    return pd.DataFrame(rows)
-
-
-def sweep_readings() -> pd.DataFrame:
-    """Readings like the aperture sweep's engine output (curves as lists)."""
-    rows = []
-    p = [1.33, 3.33, 6.65, 13.3]
-    for a, b in ((4.0, 4.0), (21.75, 14.0), (43.5, 28.0)):
-        base = {"aperture": f"aperture-{a:g}x{b:g}", "major_mm": a, "minor_mm": b}
-        rise = lambda f, ex: [0.02 * b * q ** 0.8 * f ** ex for q in p]  # noqa: E731
-        rows.append(base | {"variant": "reference", "parameter": "", "factor": 1.0,
-                            "status": "ok", "curve_pressure_kPa": p,
-                            "curve_rise_mm": rise(1.0, 0.0)})
-        for param, ex in zip(PARAMS, (-0.4 * 4 / b, -0.1 * b / 28, -0.05)):
-            for f in (0.5, 2.0):
-                rows.append(base | {"variant": "perturbed", "parameter": param, "factor": f,
-                                    "status": "ok", "curve_pressure_kPa": p,
-                                    "curve_rise_mm": rise(f, ex)})
-    return pd.DataFrame(rows)
-
+from tests.dashboard_fixture import (
+    NOMINAL_S, SCENARIOS, demo_bundle, grid_sensitivities, sweep_readings,
+)
 
 @pytest.fixture(scope="module")
 def sweep() -> tuple[pd.DataFrame, pd.DataFrame]:
