@@ -85,7 +85,9 @@ def front_figure(points: pd.DataFrame, meta: dict[str, Any], x: dict[str, Any],
                                        "dash": "dot"}))
     fig.add_trace(go.Scatter(**_selected_xyz(points, cols, selected), mode="markers",
                              name=SELECTED_NAME, marker=SELECTED_STYLE, hoverinfo="skip"))
-    three = len(meta["objectives"]) == 3  # small panels beside the 3D view: no legend
+    three = len(meta["objectives"]) == 3
+    if not three:
+        _name_extremes(fig, par, x, y)  # small panels beside the 3D view: no legend
     title = "" if three else f"{y['label']} against {x['label']}"
     fig.update_layout(**base_layout(title, height=380 if three else 490, clickmode="event",
                                     hovermode="closest", showlegend=not three,
@@ -94,6 +96,27 @@ def front_figure(points: pd.DataFrame, meta: dict[str, Any], x: dict[str, Any],
     if three:
         fig.update_layout(margin={"t": 20})
     return fig
+
+
+def _name_extremes(fig: go.Figure, pareto: pd.DataFrame, x: dict[str, Any],
+                   y: dict[str, Any]) -> None:
+    """Name the Pareto design best in each objective, so the ends of the front say which
+    geometry sits there; the label points inwards from the edge it sits at."""
+    if pareto.empty:
+        return
+    named: set[int] = set()
+    for obj, axis in ((x, "x"), (y, "y")):
+        col, up = obj["column"], obj["direction"] == "maximize"
+        best = pareto.loc[pareto[col].idxmax() if up else pareto[col].idxmin()]
+        if int(best.trial) in named:
+            continue
+        named.add(int(best.trial))
+        inward = -1 if up else 1  # towards the middle from the best edge
+        ax, ay = (70 * inward, -30) if axis == "x" else (60, -35 * inward)
+        fig.add_annotation(x=float(best[x["column"]]), y=float(best[y["column"]]), ax=ax, ay=ay,
+                           text=f"best {obj['label'].lower()}:<br>{best.design_label}",
+                           showarrow=True, arrowhead=0, arrowwidth=1, arrowcolor="#555",
+                           font={"size": 11}, bgcolor="rgba(255,255,255,0.8)", align="left")
 
 
 def front3d_figure(points: pd.DataFrame, meta: dict[str, Any],

@@ -44,7 +44,7 @@ main { padding: 0 22px 30px; }
 table { border-collapse: collapse; width: 100%; font-size: 13px; }
 th, td { text-align: left; padding: 2px 6px; border-bottom: 1px solid var(--line);
          vertical-align: top; }
-td.num { text-align: right; font-variant-numeric: tabular-nums; white-space: nowrap; }
+td.num, th.num { text-align: right; font-variant-numeric: tabular-nums; white-space: nowrap; }
 .ok { color: #009E73; font-weight: 700; } .bad { color: var(--accent); font-weight: 700; }
 .badge { display: inline-block; padding: 1px 8px; border-radius: 9px; font-size: 12px;
          background: #fff; border: 1px solid var(--ink); }

@@ -56,7 +56,7 @@ def _figures(table: pd.DataFrame, kind: str) -> dict[str, Any]:
         ref = reference_condition(long, kind)
         figs["fig-sens-heatmap"] = heatmap_figure(
             sensitivity_matrix(long), f"Skin sensitivity S_{TARGET} per "
-            f"{row_title.lower()} and {cond_title.lower()} (blank: reading failed)",
+            f"{row_title.lower()} and {cond_title.lower()}",
             "S_E_skin (%)", x_title=cond_title, y_title=row_title)
         figs["fig-bars"] = grouped_bars_figure(
             parameter_bars(long, ref), f"Sensitivity to each tissue parameter, {ref}",
@@ -69,7 +69,7 @@ def _figures(table: pd.DataFrame, kind: str) -> dict[str, Any]:
         readings.columns = [f"{p:g} kPa" for p in readings.columns]
     figs["fig-reading-heatmap"] = heatmap_figure(
         readings, f"{label} per {row_title.lower()} and {cond_title.lower()}",
-        f"{label} ({unit})", x_title=cond_title, y_title=row_title)
+        f"Reading ({unit})", x_title=cond_title, y_title=row_title)
     if aperture:
         figs["fig-rise"] = curve_figure(rise_curves(table), "pressure_kPa", "rise_mm",
                                         "Suction pressure (kPa)", "Skin rise (mm)",
@@ -85,13 +85,13 @@ def _html_table(table: pd.DataFrame, kind: str) -> str:
     m = parameter_bars(long, ref)
     reading = long[long.condition == ref].drop_duplicates("design").set_index("design").reading
     col, label, unit = READING[kind]
-    head = "".join(f"<th>S_{esc(c)} (%)</th>" for c in m.columns)
+    head = "".join(f"<th class='num'>S_{esc(c)} (%)</th>" for c in m.columns)
     rows = "".join(
         f"<tr><td>{esc(d)}</td><td class='num'>{esc(fmt_value(reading.get(d)))}</td>"
         + "".join(f"<td class='num'>{esc(fmt_value(v))}</td>" for v in m.loc[d]) + "</tr>"
         for d in m.index)
     return (f"<h2>Numbers at {esc(ref)}</h2><table id='numbers'><tr><th>design</th>"
-            f"<th>{esc(label)} ({esc(unit)})</th>{head}</tr>{rows}</table>")
+            f"<th class='num'>{esc(label)} ({esc(unit)})</th>{head}</tr>{rows}</table>")
 
 
 def render_table_html(table: pd.DataFrame | str | Path, out_path: str | Path,

@@ -6,6 +6,7 @@ the real one."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import re
 from pathlib import Path
@@ -14,7 +15,9 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from dashboards import detect_kind, render_study_html, render_table_html
+from dashboards import (
+    StudyBundle, detect_kind, load_bundle, render_study_html, render_table_html, save_bundle,
+)
 from dashboards.tables import (
     long_form, parameter_bars, parameter_label, reference_condition, rise_curves,
     selectivity_points, sensitivity_matrix,
@@ -139,3 +142,19 @@ def test_render_study_html_file(tmp_path: Path) -> None:
     assert set(p["fronts"]) == {"front3d", "front-0", "front-1", "front-2"}
     for d in p["designs"].values():
         assert set(d) == {"tornado", "heatmap", "curve"}
+
+
+def test_study_without_importances_round_trips_and_renders(tmp_path: Path) -> None:
+    bundle = demo_bundle(n_trials=16, device="suction")
+    bare = StudyBundle(meta=bundle.meta, trials=bundle.trials, tornado=bundle.tornado,
+                       robustness=bundle.robustness, curves=bundle.curves,
+                       dimensions=bundle.dimensions, drawings=bundle.drawings)
+    back = load_bundle(save_bundle(bare, tmp_path / "b"))
+    assert back.importances.empty
+    out = render_study_html(back, tmp_path / "r.html")
+    fig = _payload(out)["figures"]["fig-importance"]
+    assert fig["data"] == []
+    assert "No parameter importances" in fig["layout"]["annotations"][0]["text"]
+    none = dataclasses.replace(bundle, trials=bundle.trials.assign(pareto=False))
+    with pytest.raises(ValueError, match="no Pareto design"):
+        render_study_html(none, tmp_path / "none.html")
