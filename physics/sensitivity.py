@@ -62,7 +62,7 @@ def check_parameter(tissue: TissueStack, name: str) -> float:
     if name not in TISSUE_PARAMETERS:
         raise ValueError(f"parameter = {name!r}; allowed: {', '.join(TISSUE_PARAMETERS)}")
     value = tissue.get(name)
-    if value is None:
+    if value is None or name not in applicable_parameters(tissue):
         raise ValueError(f"parameter {name!r} is not set in this tissue (skin without fibres); "
                          f"allowed here: {', '.join(applicable_parameters(tissue))}")
     if not float(value) > 0:
@@ -72,10 +72,14 @@ def check_parameter(tissue: TissueStack, name: str) -> float:
 
 
 def applicable_parameters(tissue: TissueStack) -> tuple[str, ...]:
-    """The tissue parameters that are set and positive in ``tissue``."""
+    """The tissue parameters that are set and positive in ``tissue`` and act on it:
+    ``E_f`` only where the skin has fibres (``eps0`` set), since a skin without fibres
+    keeps a default ``E_f`` that no stress depends on."""
     out = []
     for name in TISSUE_PARAMETERS:
         value = tissue.get(name)
+        if name.endswith(".E_f_MPa") and tissue.get(name.replace("E_f_MPa", "eps0")) is None:
+            continue
         if value is not None and float(value) > 0:
             out.append(name)
     return tuple(out)

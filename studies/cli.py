@@ -630,4 +630,8 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())
+    # Through the importable module, so that the exceptions the subcommand modules raise
+    # (studies.cli.UsageError) are the ones main() catches, not __main__'s copies.
+    from studies.cli import main as _main
+
+    sys.exit(_main())

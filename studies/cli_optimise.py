@@ -23,7 +23,10 @@ QUICK_STUDY: dict[str, Any] = {
     "trials": 10,
     "startup_trials": 6,
     "workers": 2,
-    "bounds": {"pin_diameter_mm": [1.0, 3.0], "pin_length_mm": [0.5, 2.0]},
+    # Pins thinner than 1.5 mm and longer than 1.5 mm strain the skin so far that the
+    # coarse-mesh solve often fails before 3.93 N (the trial is recorded as failed);
+    # the quick study keeps to the part of the space that reads.
+    "bounds": {"pin_diameter_mm": [1.5, 3.0], "pin_length_mm": [0.8, 1.5]},
 }
 """The embedded default: a small but real study (10 trials, 3 scenarios, coarse mesh)."""
 

@@ -50,6 +50,9 @@ def test_poisson_ratio_is_perturbed_towards_and_away_from_incompressibility() ->
 
 def test_parameters_that_do_not_apply_are_refused_by_name() -> None:
     assert "skin.eps0" not in applicable_parameters(NO_FIBRES)
+    assert "skin.E_f_MPa" not in applicable_parameters(NO_FIBRES)  # no fibres: E_f acts on nothing
+    with pytest.raises(ValueError, match="skin.E_f_MPa"):
+        check_parameter(NO_FIBRES, "skin.E_f_MPa")
     assert set(applicable_parameters(FIBRES)) == set(TISSUE_PARAMETERS)
     with pytest.raises(ValueError, match="skin.eps0"):
         check_parameter(NO_FIBRES, "skin.eps0")
