@@ -29,6 +29,7 @@ from physics.suction import (
     SUCTION_PRESSURE_MPA, SuctionBody, SuctionModel, SuctionResult, SuctionSettings, block_body,
     cap_profile, forearm_body, suck, suction_model,
 )
+from physics.suction_calibration import MeasuredRise, calibrate_suction
 from physics.surface_probe import SurfaceProbe
 from physics.linsolve import SingularTangent, SymmetricSolver
 from physics.sensitivity import (
@@ -77,6 +78,8 @@ __all__ = [
     "forearm_body",
     "suck",
     "suction_model",
+    "MeasuredRise",
+    "calibrate_suction",
     "SingularTangent",
     "SymmetricSolver",
     "FiniteSensitivity",

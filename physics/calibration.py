@@ -17,7 +17,7 @@ on analytic models without FE. Solves are cached by parameter vector.
 - One parameter, one data point: a root of ``f(ln p) = F_model - F_data``, monotone in
   practice. A probe at 1.22 p and overshooting secant steps bracket it, then Brent
   (``scipy.optimize.brentq``) converges superlinearly inside the bracket, which it never
-  loses; it stops when the residual is below ``ftol_N``. Measured, skin.E_MPa on the rest
+  loses; it stops when the residual is below ``ftol``. Measured, skin.E_MPa on the rest
   endpoint 0.33 N: 5 solves on the coarse mesh, 4 on the default mesh.
 - Otherwise: bounded least squares in ``ln p`` (``scipy.optimize.least_squares``, ``trf``)
   with a forward-difference Jacobian at a fixed step of 1 % in ``p``. The FE reading is
@@ -41,6 +41,11 @@ max_condition`` (1e6) and ``min_effect`` (1e-3) times the norm of the data, i.e.
 the parameters by a factor e along ``v`` moves the fit by more than 0.1 % of the reading.
 Otherwise :class:`NotIdentifiable` is raised with the combinations the data do fix; no
 arbitrary point along the free direction is returned.
+
+The core (:func:`fit`, the identifiability checks, :class:`CalibrationResult`) knows the
+data only as :class:`Measured`: a reading against a load in named curve columns, with the
+reading's unit. :class:`MeasuredCurve` is the indenter's; ``physics.suction_calibration``
+fits the suction head's rise against pressure with the same core.
 """
 
 from __future__ import annotations
@@ -51,7 +56,7 @@ import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar, Protocol
 
 import numpy as np
 import pandas as pd
@@ -60,6 +65,7 @@ from scipy.optimize import brentq, least_squares
 
 from designspace.errors import DesignError, check_range
 from designspace.tissue import TISSUE_BOUNDS, TissueStack
+from physics.errors import SolverDivergence
 
 PROTOCOL_TOTAL_FORCE_N = 3.93
 """The protocol's total force (as ``physics.indentation.TARGET_TOTAL_FORCE_N``), N."""
@@ -83,6 +89,29 @@ CurveModel = Callable[[Mapping[str, float]], Curve]
 """Parameters by name (internal units) -> model curve."""
 
 
+class Measured(Protocol):
+    """Measured points of a reading against a load: the data :func:`fit` takes.
+
+    ``load_column`` and ``reading_column`` name the model curve's columns (internal units,
+    suffixed), ``unit`` is the reading's unit and ``load_name`` says in words what the
+    loads are (messages).
+    """
+
+    load_column: ClassVar[str]
+    reading_column: ClassVar[str]
+    unit: ClassVar[str]
+    load_name: ClassVar[str]
+
+    @property
+    def source(self) -> str: ...
+    @property
+    def loads(self) -> tuple[float, ...]: ...
+    @property
+    def readings(self) -> tuple[float, ...]: ...
+    @property
+    def n_independent(self) -> int: ...
+
+
 class CalibrationError(RuntimeError):
     """The calibration cannot answer the question as posed (data out of reach, budget)."""
 
@@ -95,9 +124,11 @@ class NotIdentifiable(CalibrationError):
         fixed: rows are unit vectors in ``ln p`` of the combinations the data fix
             (empty if refused before any solve).
         free: rows are the directions the data do not fix.
-        singular_values: of the residual Jacobian w.r.t. ``ln p``, N (empty if refused
-            up front).
+        singular_values: of the residual Jacobian w.r.t. ``ln p`` (empty if refused up
+            front).
         fixed_values: ``fixed @ ln p`` at the best fit (the fixed combinations' values).
+
+    Singular values are in the unit of the reading (N for the indenter).
     """
 
     def __init__(self, message: str, parameters: Sequence[str],
@@ -111,6 +142,36 @@ class NotIdentifiable(CalibrationError):
         self.singular_values = np.zeros(0) if singular_values is None else singular_values
         self.fixed_values = np.zeros(0) if fixed_values is None else fixed_values
         super().__init__(message)
+
+
+def pair_columns(data: Measured) -> None:
+    """Store the load and reading columns of a frozen ``data`` as float tuples; raise
+    unless they have the same length, at least one."""
+    load, reading = data.load_column, data.reading_column
+    loads = tuple(float(v) for v in getattr(data, load))
+    readings = tuple(float(v) for v in getattr(data, reading))
+    object.__setattr__(data, load, loads)
+    object.__setattr__(data, reading, readings)
+    if len(loads) != len(readings) or not loads:
+        raise DesignError("data", f"{len(loads)} {load} / {len(readings)} {reading} values",
+                          "at least one row, both columns the same length")
+
+
+def read_columns(path: str | Path, columns: Sequence[str]) -> pd.DataFrame:
+    """The named columns of a CSV file as numbers (NaN where a cell is not a number, so
+    that the data's validation names the cell); other columns are ignored."""
+    p = Path(path)
+    if not p.is_file():
+        raise DesignError("data file", str(p), "an existing CSV file")
+    try:
+        df = pd.read_csv(p)
+    except (ValueError, pd.errors.ParserError) as exc:
+        raise DesignError("data file", str(p), f"a readable CSV ({exc})") from None
+    missing = [c for c in columns if c not in df.columns]
+    if missing:
+        raise DesignError("data file", str(p), "a CSV with columns " + ", ".join(columns),
+                          "missing " + ", ".join(missing))
+    return df[list(columns)].apply(pd.to_numeric, errors="coerce")
 
 
 @dataclass(frozen=True)
@@ -127,14 +188,13 @@ class MeasuredCurve:
     indenter_force_N: tuple[float, ...]
     source: str = ""
 
+    load_column: ClassVar[str] = "total_force_N"
+    reading_column: ClassVar[str] = "indenter_force_N"
+    unit: ClassVar[str] = "N"
+    load_name: ClassVar[str] = "total forces"
+
     def __post_init__(self) -> None:
-        object.__setattr__(self, "total_force_N", tuple(float(v) for v in self.total_force_N))
-        object.__setattr__(self, "indenter_force_N",
-                           tuple(float(v) for v in self.indenter_force_N))
-        if len(self.total_force_N) != len(self.indenter_force_N) or not self.total_force_N:
-            raise DesignError("data", f"{len(self.total_force_N)} total / "
-                              f"{len(self.indenter_force_N)} indenter values",
-                              "at least one row, both columns the same length")
+        pair_columns(self)
         for i, (t, f) in enumerate(zip(self.total_force_N, self.indenter_force_N)):
             check_range(f"data.total_force_N[{i}]", t, 0.0, 100.0, "N", low_open=True)
             # before the plate lands the pin carries everything: indenter = total, to rounding
@@ -154,21 +214,9 @@ class MeasuredCurve:
         Rows at zero total force carry no information (every model passes through the
         origin) and are dropped, so a ``curve.csv`` of ``tissuebench indent`` reads as data.
         """
-        p = Path(path)
-        if not p.is_file():
-            raise DesignError("data file", str(p), "an existing CSV file")
-        try:
-            df = pd.read_csv(p)
-        except (ValueError, pd.errors.ParserError) as exc:
-            raise DesignError("data file", str(p), f"a readable CSV ({exc})") from None
-        need = ["total_force_N", "indenter_force_N"]
-        missing = [c for c in need if c not in df.columns]
-        if missing:
-            raise DesignError("data file", str(p), "a CSV with columns " + ", ".join(need),
-                              "missing " + ", ".join(missing))
-        df = df[need].apply(pd.to_numeric, errors="coerce")
+        df = read_columns(path, ["total_force_N", "indenter_force_N"])
         df = df[~((df["total_force_N"] == 0) & (df["indenter_force_N"] == 0))]
-        return cls(tuple(df["total_force_N"]), tuple(df["indenter_force_N"]), source=str(p))
+        return cls(tuple(df["total_force_N"]), tuple(df["indenter_force_N"]), source=str(path))
 
     @property
     def n_independent(self) -> int:
@@ -178,6 +226,14 @@ class MeasuredCurve:
     @property
     def max_total_force_N(self) -> float:
         return max(self.total_force_N)
+
+    @property
+    def loads(self) -> tuple[float, ...]:
+        return self.total_force_N
+
+    @property
+    def readings(self) -> tuple[float, ...]:
+        return self.indenter_force_N
 
 
 @dataclass(frozen=True)
@@ -189,14 +245,14 @@ class CalibrationResult:
         start: start values, internal units.
         fitted: fitted values, internal units.
         bounds: (low, high) of each parameter, internal units.
-        residuals_N: model - data at each data point, N.
-        model_indenter_force_N: the model at each data point at the fit, N.
-        rms_N: root mean square of the residuals, N.
+        residuals: model - data at each data point, in ``unit`` (the reading's).
+        model_reading: the model at each data point at the fit, ``unit``.
+        rms: root mean square of the residuals, ``unit``.
         solves: model evaluations actually run (cache misses).
         evaluations: residual evaluations requested (cache hits included).
         method: ``"brent"`` or ``"least_squares"``.
-        jacobian: d residual / d ln p at the fit, N (rows data, columns parameters).
-        singular_values: of ``jacobian``, N.
+        jacobian: d residual / d ln p at the fit, ``unit`` (rows data, columns parameters).
+        singular_values: of ``jacobian``, ``unit``.
         condition: ratio of the largest to the smallest singular value.
         wall_s: wall time of the fit, s.
     """
@@ -205,9 +261,9 @@ class CalibrationResult:
     start: dict[str, float]
     fitted: dict[str, float]
     bounds: dict[str, tuple[float, float]]
-    residuals_N: tuple[float, ...]
-    model_indenter_force_N: tuple[float, ...]
-    rms_N: float
+    residuals: tuple[float, ...]
+    model_reading: tuple[float, ...]
+    rms: float
     solves: int
     evaluations: int
     method: str
@@ -215,7 +271,12 @@ class CalibrationResult:
     singular_values: tuple[float, ...]
     condition: float
     wall_s: float
-    data: MeasuredCurve = field(repr=False)
+    data: Measured = field(repr=False)
+
+    @property
+    def unit(self) -> str:
+        """Unit of the reading, the residuals and the singular values."""
+        return self.data.unit
 
     def at_bound(self, name: str, rtol: float = 1e-6) -> bool:
         """Whether the fitted value sits on (within ``rtol`` in ln p of) a bound."""
@@ -235,7 +296,8 @@ class CalibrationResult:
         return pd.DataFrame(rows)
 
     def summary(self) -> dict[str, Any]:
-        """JSON-able summary (calibration.json)."""
+        """JSON-able summary (calibration.json); keys carry the reading's unit."""
+        u, d = self.unit, self.data
         return {
             "parameters": list(self.parameters), "method": self.method,
             "fitted": self.fitted, "start": self.start,
@@ -243,46 +305,50 @@ class CalibrationResult:
                                * DISPLAY.get(n, (n, 1.0))[1] for n in self.parameters},
             "bounds": {n: list(b) for n, b in self.bounds.items()},
             "at_bound": {n: self.at_bound(n) for n in self.parameters},
-            "rms_N": self.rms_N, "solves": self.solves, "evaluations": self.evaluations,
+            f"rms_{u}": self.rms, "solves": self.solves, "evaluations": self.evaluations,
             "wall_s": self.wall_s,
-            "data": {"source": self.data.source, "total_force_N": list(self.data.total_force_N),
-                     "indenter_force_N": list(self.data.indenter_force_N)},
-            "model_indenter_force_N": list(self.model_indenter_force_N),
-            "residuals_N": list(self.residuals_N),
-            "jacobian_N_per_log": [list(r) for r in self.jacobian],
-            "singular_values_N": list(self.singular_values), "condition": self.condition,
+            "data": {"source": d.source, d.load_column: list(d.loads),
+                     d.reading_column: list(d.readings)},
+            f"model_{d.reading_column}": list(self.model_reading),
+            f"residuals_{u}": list(self.residuals),
+            f"jacobian_{u}_per_log": [list(r) for r in self.jacobian],
+            f"singular_values_{u}": list(self.singular_values), "condition": self.condition,
         }
 
 
-def model_at(curve: Curve, total_force_N: np.ndarray, rtol: float = 1e-4) -> np.ndarray:
-    """The model's indenter force at the given total forces (PCHIP on the curve), N.
+def model_at(curve: Curve, loads: np.ndarray, rtol: float = 1e-4,
+             load_column: str = "total_force_N",
+             reading_column: str = "indenter_force_N") -> np.ndarray:
+    """The model's reading at the given loads (PCHIP on the curve); by default the
+    indenter force (N) at total forces (N).
 
-    A curve ending within ``rtol`` below a requested total force (the solver's end-point
+    A curve ending within ``rtol`` below a requested load (the solver's end-point
     tolerance) is extrapolated; farther is an error, never a clamped value.
     """
-    t = np.asarray(curve["total_force_N"], dtype=float)
-    f = np.asarray(curve["indenter_force_N"], dtype=float)
+    t = np.asarray(curve[load_column], dtype=float)
+    f = np.asarray(curve[reading_column], dtype=float)
     if t.ndim != 1 or t.shape != f.shape or len(t) < 2 or not np.all(np.isfinite(t + f)):
         raise CalibrationError("model curve must be two finite 1-d columns of >= 2 points")
     keep = np.concatenate([[True], np.diff(np.maximum.accumulate(t)) > 0])
-    t, f = t[keep], f[keep]  # a non-increasing blip in total force carries no new point
+    t, f = t[keep], f[keep]  # a non-increasing blip in the load carries no new point
     if len(t) < 2:
-        raise CalibrationError("model curve has fewer than 2 increasing total forces")
-    top = float(np.max(total_force_N))
-    if top > t[-1] * (1 + rtol) or float(np.min(total_force_N)) < t[0] * (1 - rtol) - 1e-12:
-        raise CalibrationError(f"model curve covers total forces {t[0]:.6g}-{t[-1]:.6g} N, "
-                               f"data need {float(np.min(total_force_N)):.6g}-{top:.6g} N")
-    return np.asarray(PchipInterpolator(t, f, extrapolate=True)(total_force_N))
+        raise CalibrationError(f"model curve has fewer than 2 increasing {load_column}")
+    top = float(np.max(loads))
+    if top > t[-1] * (1 + rtol) or float(np.min(loads)) < t[0] * (1 - rtol) - 1e-12:
+        raise CalibrationError(f"model curve covers {load_column} {t[0]:.6g}-{t[-1]:.6g}, "
+                               f"data need {float(np.min(loads)):.6g}-{top:.6g}")
+    return np.asarray(PchipInterpolator(t, f, extrapolate=True)(loads))
 
 
 class _Residuals:
     """Residuals in ln p, cached by parameter vector, counting solves."""
 
-    def __init__(self, model: CurveModel, data: MeasuredCurve, names: tuple[str, ...],
+    def __init__(self, model: CurveModel, data: Measured, names: tuple[str, ...],
                  max_solves: int, progress: Callable[[dict[str, Any]], None] | None) -> None:
         self.model, self.names, self.max_solves, self.progress = model, names, max_solves, progress
-        self.total = np.asarray(data.total_force_N)
-        self.measured = np.asarray(data.indenter_force_N)
+        self.data, self.unit = data, data.unit
+        self.loads = np.asarray(data.loads)
+        self.measured = np.asarray(data.readings)
         self.cache: dict[tuple[float, ...], np.ndarray] = {}
         self.solves = 0
         self.evaluations = 0
@@ -299,13 +365,14 @@ class _Residuals:
             raise CalibrationError(f"no convergence within max_solves = {self.max_solves}")
         params = self.params(np.asarray(key))
         t0 = time.perf_counter()
-        r = model_at(self.model(params), self.total) - self.measured
+        r = model_at(self.model(params), self.loads, load_column=self.data.load_column,
+                     reading_column=self.data.reading_column) - self.measured
         self.solves += 1
         self.cache[key] = r
         if self.progress is not None:
             self.progress({"solve": self.solves, "params": params,
-                           "rms_N": float(np.sqrt(np.mean(r ** 2))),
-                           "model_indenter_force_N": (r + self.measured).tolist(),
+                           "rms": float(np.sqrt(np.mean(r ** 2))), "unit": self.unit,
+                           "model_reading": (r + self.measured).tolist(),
                            "wall_s": time.perf_counter() - t0})
         return r.copy()
 
@@ -357,16 +424,18 @@ def _describe(v: np.ndarray, names: tuple[str, ...]) -> str:
 
 
 def check_identifiable(J: np.ndarray, x: np.ndarray, names: tuple[str, ...], data_norm: float,
-                       max_condition: float = 1e6, min_effect: float = 1e-3) -> None:
+                       max_condition: float = 1e6, min_effect: float = 1e-3,
+                       unit: str = "N") -> None:
     """Raise :class:`NotIdentifiable` unless every direction in ln p moves the fit.
 
     Args:
-        J: residual Jacobian w.r.t. ln p, N (rows data, columns parameters).
+        J: residual Jacobian w.r.t. ln p, in ``unit`` (rows data, columns parameters).
         x: ln p at the fit.
         names: parameter names.
-        data_norm: 2-norm of the measured forces, N.
+        data_norm: 2-norm of the measured readings, ``unit``.
         max_condition: largest accepted sigma_max / sigma.
         min_effect: smallest accepted sigma / data_norm.
+        unit: the reading's unit (messages).
     """
     _, s, vt_all = np.linalg.svd(J, full_matrices=True)
     s_all = np.zeros(len(names))  # a wide J has zero singular values beyond its rows
@@ -385,12 +454,12 @@ def check_identifiable(J: np.ndarray, x: np.ndarray, names: tuple[str, ...], dat
     free = "; ".join(_describe(v, names) for v in fr)
     raise NotIdentifiable(
         f"not identifiable: {what}; along {free} a factor-e change moves the fit by "
-        f"{s_all[~fixed].max():.2g} N (threshold {floor:.2g} N; singular values "
-        + ", ".join(f"{v:.3g}" for v in s_all) + f" N; condition {cond:.3g})",
+        f"{s_all[~fixed].max():.2g} {unit} (threshold {floor:.2g} {unit}; singular values "
+        + ", ".join(f"{v:.3g}" for v in s_all) + f" {unit}; condition {cond:.3g})",
         names, fx, fr, s_all, fx @ x)
 
 
-def check_problem(data: MeasuredCurve, start: Mapping[str, float],
+def check_problem(data: Measured, start: Mapping[str, float],
                   bounds: Mapping[str, tuple[float, float]] | None = None
                   ) -> dict[str, tuple[float, float]]:
     """The checks that need no solve; returns the bounds of each parameter.
@@ -406,7 +475,7 @@ def check_problem(data: MeasuredCurve, start: Mapping[str, float],
         k = data.n_independent
         raise NotIdentifiable(
             f"not identifiable: {k} independent data point{'s' if k != 1 else ''} (distinct "
-            f"total forces) for {len(names)} parameters ({', '.join(names)}): the data fix "
+            f"{data.load_name}) for {len(names)} parameters ({', '.join(names)}): the data fix "
             f"only {k} combination{'s' if k != 1 else ''} of them; fit fewer parameters or "
             "give a curve", names)
     box = _log_bounds(names, bounds)
@@ -415,16 +484,17 @@ def check_problem(data: MeasuredCurve, start: Mapping[str, float],
     return box
 
 
-def fit(model: CurveModel, data: MeasuredCurve, start: Mapping[str, float],
+def fit(model: CurveModel, data: Measured, start: Mapping[str, float],
         bounds: Mapping[str, tuple[float, float]] | None = None, *, method: str = "auto",
-        log_step: float = 1e-2, xtol: float = 1e-4, ftol_N: float = 1e-6, max_solves: int = 60,
+        log_step: float = 1e-2, xtol: float = 1e-4, ftol: float = 1e-6, max_solves: int = 60,
         max_condition: float = 1e6, min_effect: float = 1e-3,
         progress: Callable[[dict[str, Any]], None] | None = None) -> CalibrationResult:
     """Fit the parameters named in ``start`` so that ``model`` matches ``data``.
 
     Args:
-        model: parameters by name (internal units) -> curve with ``total_force_N`` and
-            ``indenter_force_N`` columns covering the data's total forces.
+        model: parameters by name (internal units) -> curve with the data's
+            ``load_column`` and ``reading_column`` (``total_force_N`` and
+            ``indenter_force_N`` for :class:`MeasuredCurve`) covering the data's loads.
         data: the measured points.
         start: start value of each fitted parameter (its order is the parameter order).
         bounds: (low, high) per parameter; default :data:`TISSUE_BOUNDS` (a zero lower
@@ -434,14 +504,15 @@ def fit(model: CurveModel, data: MeasuredCurve, start: Mapping[str, float],
         log_step: finite-difference step in ln p (relative step in p).
         xtol: convergence tolerance on ln p, i.e. relative on p (1e-4: far below the FE
             discretisation error and the measurements' spread).
-        ftol_N: Brent stops early when the residual is within this, N (1e-6: the FE
-            reading repeats to about 1e-10 N, a load cell resolves about 1e-3 N).
+        ftol: Brent stops early when the residual is within this, in the reading's unit
+            (1e-6 N for the indenter: the FE reading repeats to about 1e-10 N, a load cell
+            resolves about 1e-3 N).
         max_solves: budget of model evaluations.
         max_condition: identifiability: largest accepted condition number.
         min_effect: identifiability: a factor-e change along every direction must move the
             fit by at least this fraction of the data norm.
-        progress: called after each new solve with ``solve, params, rms_N,
-            model_indenter_force_N, wall_s``.
+        progress: called after each new solve with ``solve, params, rms, unit,
+            model_reading, wall_s``.
 
     Raises:
         NotIdentifiable: fewer independent data points than parameters (before any
@@ -452,31 +523,31 @@ def fit(model: CurveModel, data: MeasuredCurve, start: Mapping[str, float],
     names = tuple(start)
     box = check_problem(data, start, bounds)
     if method == "auto":
-        method = "brent" if len(names) == 1 and len(data.total_force_N) == 1 else "least_squares"
+        method = "brent" if len(names) == 1 and len(data.loads) == 1 else "least_squares"
     if method not in ("brent", "least_squares"):
         raise DesignError("method", method, "'auto', 'brent' or 'least_squares'")
-    if method == "brent" and (len(names) != 1 or len(data.total_force_N) != 1):
+    if method == "brent" and (len(names) != 1 or len(data.loads) != 1):
         raise DesignError("method", method, "'least_squares' (Brent fits 1 parameter to 1 point)")
     lo = np.log([box[n][0] for n in names])
     hi = np.log([box[n][1] for n in names])
     x0 = np.log([float(start[n]) for n in names])
     res = _Residuals(model, data, names, max_solves, progress)
-    data_norm = float(np.linalg.norm(data.indenter_force_N))
+    data_norm = float(np.linalg.norm(data.readings))
     if method == "brent":
-        x = np.array([_brent(res, float(x0[0]), float(lo[0]), float(hi[0]), xtol, ftol_N,
+        x = np.array([_brent(res, float(x0[0]), float(lo[0]), float(hi[0]), xtol, ftol,
                              min_effect * data_norm)])
         J = _secant_jacobian(res, x, lo, hi, log_step)
     else:
         x = _least_squares(res, x0, lo, hi, log_step, xtol, max_solves)
         J = res.jacobian(x, lo, hi, log_step)
-    check_identifiable(J, x, names, data_norm, max_condition, min_effect)
+    check_identifiable(J, x, names, data_norm, max_condition, min_effect, data.unit)
     r = res(x)
     s = np.linalg.svd(J, compute_uv=False)
     return CalibrationResult(
         parameters=names, start={n: float(start[n]) for n in names}, fitted=res.params(x),
-        bounds=box, residuals_N=tuple(r.tolist()),
-        model_indenter_force_N=tuple((r + res.measured).tolist()),
-        rms_N=float(np.sqrt(np.mean(r ** 2))), solves=res.solves, evaluations=res.evaluations,
+        bounds=box, residuals=tuple(r.tolist()),
+        model_reading=tuple((r + res.measured).tolist()),
+        rms=float(np.sqrt(np.mean(r ** 2))), solves=res.solves, evaluations=res.evaluations,
         method=method, jacobian=tuple(tuple(row) for row in J.tolist()),
         singular_values=tuple(s.tolist()),
         condition=float(s[0] / s[-1]) if s[-1] > 0 else math.inf,
@@ -519,27 +590,27 @@ class _Root(Exception):
         self.x = x
 
 
-def _brent(res: _Residuals, x0: float, lo: float, hi: float, xtol: float, ftol_N: float,
-           min_change_N: float) -> float:
+def _brent(res: _Residuals, x0: float, lo: float, hi: float, xtol: float, ftol: float,
+           min_change: float) -> float:
     """Bracket the root of the single residual by overshooting secant steps, then Brent."""
     def f(x: float) -> float:
         return float(res(np.array([x]))[0])
 
     pts = [(x0, f(x0))]
-    if abs(pts[0][1]) <= ftol_N:
+    if abs(pts[0][1]) <= ftol:
         return x0
     first = 0.2 if x0 + 0.2 <= hi else -0.2  # a factor 1.22 probes the slope
     pts.append((x0 + first, f(x0 + first)))
     for _ in range(30):
         (xa, fa), (xb, fb) = pts[-2], pts[-1]
-        if abs(fb) <= ftol_N:
+        if abs(fb) <= ftol:
             return xb
         if fa * fb < 0:
             break
-        if abs(fb - fa) < min_change_N * abs(xb - xa):
+        if abs(fb - fa) < min_change * abs(xb - xa):
             raise NotIdentifiable(
                 f"not identifiable: {res.names[0]} has no measurable effect on the fit here "
-                f"(changing ln {res.names[0]} by {xb - xa:.3g} moved it by {fb - fa:.2g} N)",
+                f"(changing ln {res.names[0]} by {xb - xa:.3g} moved it by {fb - fa:.2g} {res.unit})",
                 res.names, np.zeros((0, 1)), np.ones((1, 1)), np.zeros(1))
         step = float(np.clip(-1.3 * fb * (xb - xa) / (fb - fa), -2.0, 2.0))
         x_new = float(np.clip(xb + step, lo, hi))
@@ -547,7 +618,7 @@ def _brent(res: _Residuals, x0: float, lo: float, hi: float, xtol: float, ftol_N
             bound = "upper" if step > 0 else "lower"
             raise CalibrationError(
                 f"the data are out of the model's reach within the bounds: at the {bound} "
-                f"bound {res.names[0]} = {math.exp(xb):.6g} the residual is still {fb:+.4g} N")
+                f"bound {res.names[0]} = {math.exp(xb):.6g} the residual is still {fb:+.4g} {res.unit}")
         pts.append((x_new, f(x_new)))
     else:
         raise CalibrationError("could not bracket the root")
@@ -558,7 +629,7 @@ def _brent(res: _Residuals, x0: float, lo: float, hi: float, xtol: float, ftol_N
 
     def g(x: float) -> float:
         v = f(x)
-        if abs(v) <= ftol_N:
+        if abs(v) <= ftol:
             raise _Root(x)
         return v
 
@@ -611,22 +682,31 @@ def check_fit_names(names: Sequence[str]) -> tuple[str, ...]:
     return out
 
 
-class IndentationCurveModel:
-    """One :class:`~physics.indentation.AxisymIndentationModel` (one mesh) as a CurveModel.
+class TissueCurveModel:
+    """One FE model (one mesh) as a CurveModel: the indentation or the suction model.
 
-    Each call swaps the materials (``with_tissue``) and solves; ``results`` keeps every
-    :class:`~physics.indentation.IndentationResult` by solve order.
+    Each call swaps the materials (``model.with_tissue``) and solves; ``curve`` turns the
+    result into the curve (default its ``curve``); ``results`` keeps every result by solve
+    order. A failed solve raises :class:`~physics.errors.SolverDivergence` with the last
+    converged load and the parameters it was solved at.
     """
 
-    def __init__(self, model: Any, base: TissueStack) -> None:
+    def __init__(self, model: Any, base: TissueStack,
+                 curve: Callable[[Any], Curve] | None = None) -> None:
         self.model = model
         self.base = base
+        self.curve = curve or (lambda result: result.curve)
         self.results: list[Any] = []
 
-    def __call__(self, params: Mapping[str, float]) -> pd.DataFrame:
-        result = self.model.with_tissue(apply_parameters(self.base, params)).solve()
+    def __call__(self, params: Mapping[str, float]) -> Curve:
+        try:
+            result = self.model.with_tissue(apply_parameters(self.base, params)).solve()
+        except SolverDivergence as exc:
+            at = ", ".join(f"{n}={v:.6g}" for n, v in params.items())
+            raise SolverDivergence(f"{exc.reason} (solving at {at})", exc.last_converged_load,
+                                   exc.last_converged_displacement_mm, exc.load_unit) from exc
         self.results.append(result)
-        return result.curve  # type: ignore[no-any-return]
+        return self.curve(result)
 
 
 def calibrate_indentation(design: Any, tissue: TissueStack, data: MeasuredCurve,
@@ -650,5 +730,5 @@ def calibrate_indentation(design: Any, tissue: TissueStack, data: MeasuredCurve,
     base = apply_parameters(tissue, start)
     settings = dataclasses.replace(settings or IndentationSettings(),
                                    total_force_N=data.max_total_force_N)
-    curve_model = IndentationCurveModel(AxisymIndentationModel(design, base, settings), base)
+    curve_model = TissueCurveModel(AxisymIndentationModel(design, base, settings), base)
     return fit(curve_model, data, start, progress=progress, **options)

@@ -248,18 +248,93 @@ def cmd_indent(args: argparse.Namespace) -> int:
     return 0
 
 
+SUCTION_ONLY_FLAGS = ("rise_mm", "pressure_kPa", "forearm", "rim")
+"""``calibrate`` flags that apply to a suction head only."""
+INDENTER_ONLY_FLAGS = ("endpoint", "total_force_N")
+"""``calibrate`` flags that apply to an indenter only."""
+
+
+def _refuse_flags(args: argparse.Namespace, dests: Sequence[str], kind: str) -> None:
+    for dest in dests:
+        if getattr(args, dest) is not None:
+            raise UsageError(f"--{dest.replace('_', '-')} does not apply to {kind}")
+
+
 def cmd_calibrate(args: argparse.Namespace) -> int:
-    from physics.calibration import (
-        CalibrationError, MeasuredCurve, calibrate_indentation, check_fit_names, check_problem,
-        start_values,
-    )
-    from physics.errors import SolverDivergence
+    from designspace.suction import SuctionHeadDesign
 
     if not args.preset and not args.design:
         args.preset = "stiffness-meter"
-    design = _indenter_from_args(args)
+    design = _device_from_args(args)
+    what = f"--preset {args.preset}" if args.preset else f"--design {args.design}"
+    if isinstance(design, SuctionHeadDesign):
+        _refuse_flags(args, INDENTER_ONLY_FLAGS, f"a suction head ({what}); its reading is "
+                      "--rise-mm at --pressure-kPa")
+        return _calibrate_suction(args, design)
+    _refuse_flags(args, SUCTION_ONLY_FLAGS, f"an indenter ({what}); its reading is "
+                  "--endpoint at --total-force-N")
+    return _calibrate_indentation(args, design)
+
+
+def _fit_names(args: argparse.Namespace) -> list[str]:
+    return [n.strip() for n in args.fit.split(",")]
+
+
+def _run_calibration(args: argparse.Namespace, tissue: TissueStack, data: Any,
+                     names: Sequence[str], label: str, reading: str,
+                     run: Callable[[Callable[[Mapping[str, Any]], None]], Any],
+                     record: Mapping[str, Any]) -> int:
+    """Refuse what the data cannot fix (before meshing), fit with progress lines, print the
+    fit and the residual, write calibration.json."""
+    from physics.calibration import (
+        CalibrationError, apply_parameters, check_problem, start_values,
+    )
+    from physics.errors import SolverDivergence
+
+    out = _out_from_args(args)
+    try:
+        check_problem(data, start_values(tissue, names))
+    except CalibrationError as exc:
+        raise UsageError(str(exc)) from None
+    progress = Progress(sys.stderr, args.quiet)
+    t0 = time.perf_counter()
+
+    def on_solve(info: Mapping[str, Any]) -> None:
+        values = ", ".join(f"{_shown(n, v)}" for n, v in info["params"].items())
+        progress(f"solve {info['solve']}: {values}: rms {info['rms']:.3g} {info['unit']} "
+                 f"({info['wall_s']:.0f} s, {time.perf_counter() - t0:.0f} s in all)")
+
+    n = len(data.loads)
+    progress(f"calibrating {', '.join(names)} on {label} ({n} data point(s), {args.mesh} mesh)")
+    try:
+        result = run(on_solve)
+    except SolverDivergence as exc:
+        raise _diverged(exc) from exc
+    except CalibrationError as exc:
+        raise UsageError(str(exc)) from None
+    finally:
+        progress.close()
+    print(result.table().to_string(index=False, float_format=lambda v: f"{v:.6g}"))
+    u = result.unit
+    print(f"residual {result.rms:.3g} {u} RMS over {n} data point{'s' if n != 1 else ''}; "
+          f"{result.solves} solves ({result.method}), {result.wall_s:.0f} s; singular values "
+          f"of d{reading}/d ln p " + ", ".join(f"{v:.3g}" for v in result.singular_values)
+          + f" {u} (condition {result.condition:.3g})")
+    if out is not None:
+        payload = {"command": "calibrate", **result.summary(), **record,
+                   "tissue_start": _json_value(tissue),
+                   "tissue_fitted": _json_value(apply_parameters(tissue, result.fitted))}
+        for path in write_files(out, {"calibration.json": json_text(payload)}).values():
+            print(f"wrote {path}")
+    return 0
+
+
+def _calibrate_indentation(args: argparse.Namespace, design: IndenterDesign) -> int:
+    from physics.calibration import MeasuredCurve, calibrate_indentation, check_fit_names
+
+    args.tissue = args.tissue or DEFAULT_INDENT_TISSUE
     tissue = _tissue_from_args(args)
-    names = check_fit_names([n.strip() for n in args.fit.split(",")])
+    names = check_fit_names(_fit_names(args))
     if (args.data is None) == (args.endpoint is None):
         raise UsageError("give exactly one of --data FILE.csv or --endpoint INDENTER_FORCE_N")
     if args.data is not None:
@@ -271,46 +346,42 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
         total = 3.93 if args.total_force_N is None else args.total_force_N
         data = MeasuredCurve.endpoint(args.endpoint, total)
     settings = _settings_from_args(args, data.max_total_force_N)
-    out = _out_from_args(args)
-    try:
-        check_problem(data, start_values(tissue, names))
-    except CalibrationError as exc:
-        raise UsageError(str(exc)) from None
-    progress = Progress(sys.stderr, args.quiet)
-    t0 = time.perf_counter()
+    record = {"design": _json_value(design), "settings": _settings_record(settings, args.mesh)}
+    return _run_calibration(
+        args, tissue, data, names, f"{design.name or design.label} / {tissue.name}", "F",
+        lambda on_solve: calibrate_indentation(design, tissue, data, names, settings,
+                                               progress=on_solve), record)
 
-    def on_solve(info: Mapping[str, Any]) -> None:
-        values = ", ".join(f"{_shown(n, v)}" for n, v in info["params"].items())
-        progress(f"solve {info['solve']}: {values}: rms {info['rms_N']:.3g} N "
-                 f"({info['wall_s']:.0f} s, {time.perf_counter() - t0:.0f} s in all)")
 
-    progress(f"calibrating {', '.join(names)} on {design.name or design.label} / {tissue.name} "
-             f"({len(data.total_force_N)} data point(s), {args.mesh} mesh)")
-    try:
-        result = calibrate_indentation(design, tissue, data, names, settings, progress=on_solve)
-    except SolverDivergence as exc:
-        raise _diverged(exc) from exc
-    except CalibrationError as exc:
-        raise UsageError(str(exc)) from None
-    finally:
-        progress.close()
-    print(result.table().to_string(index=False, float_format=lambda v: f"{v:.6g}"))
-    n = len(data.total_force_N)
-    print(f"residual {result.rms_N:.3g} N RMS over {n} data point{'s' if n != 1 else ''}; "
-          f"{result.solves} solves ({result.method}), {result.wall_s:.0f} s; singular values "
-          "of dF/d ln p " + ", ".join(f"{v:.3g}" for v in result.singular_values)
-          + f" N (condition {result.condition:.3g})")
-    if out is not None:
-        from physics.calibration import apply_parameters
+def _calibrate_suction(args: argparse.Namespace, design: Any) -> int:
+    from physics.suction_calibration import MeasuredRise, calibrate_suction, check_suction_fit
 
-        record = _settings_record(settings, args.mesh)
-        payload = {"command": "calibrate", **result.summary(), "design": _json_value(design),
-                   "tissue_start": _json_value(tissue),
-                   "tissue_fitted": _json_value(apply_parameters(tissue, result.fitted)),
-                   "settings": record}
-        for path in write_files(out, {"calibration.json": json_text(payload)}).values():
-            print(f"wrote {path}")
-    return 0
+    args.tissue = args.tissue or DEFAULT_SUCTION_TISSUE
+    tissue = _tissue_from_args(args)
+    forearm = presets.forearm(args.forearm or DEFAULT_FOREARM)
+    names = check_suction_fit(tissue, _fit_names(args))
+    if (args.data is None) == (args.rise_mm is None):
+        raise UsageError("give exactly one of --data FILE.csv (columns pressure_kPa, rise_mm) "
+                         "or --rise-mm RISE_MM")
+    settings = _suction_settings_from_args(args)  # validates --pressure-kPa
+    if args.data is not None:
+        if args.pressure_kPa is not None:
+            raise UsageError("--pressure-kPa goes with --rise-mm; with --data the pressure is "
+                             "raised to the data's largest")
+        data = MeasuredRise.from_csv(args.data)
+    else:
+        pressure = design.pressure_MPa if settings.pressure_MPa is None else settings.pressure_MPa
+        data = MeasuredRise.endpoint(args.rise_mm, pressure)
+    settings = dataclasses.replace(settings, pressure_MPa=data.max_pressure_MPa)
+    record = {"design": _json_value(design), "forearm": _json_value(forearm),
+              "settings": {"pressure_kPa": data.max_pressure_MPa / KPA, "mesh_level": args.mesh,
+                           "rim": settings.rim, "mesh": dataclasses.asdict(settings.mesh)}}
+    label = (f"{design.name or design.label} / {tissue.name} / {forearm.name}, up to "
+             f"{data.max_pressure_MPa / KPA:g} kPa, {settings.rim} rim")
+    return _run_calibration(
+        args, tissue, data, names, label, "rise",
+        lambda on_solve: calibrate_suction(design, tissue, forearm, data, names, settings,
+                                           progress=on_solve), record)
 
 
 def _shown(name: str, value: float) -> str:
@@ -534,26 +605,41 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_indent)
 
     p = sub.add_parser(
-        "calibrate", help="fit tissue parameters to measured indenter forces",
+        "calibrate", help="fit tissue parameters to a measured indenter force or skin rise",
         description="Fit 1-3 of skin.E_MPa, adipose.E_MPa, skin.eps0 (the others fixed at "
-        "the tissue's values) so that the axisymmetric model's indenter force matches the "
-        "data in the least-squares sense, within the calibration bounds. Refuses (exit 2) "
-        "when the data cannot fix that many parameters.")
+        "the tissue's values) so that the model's reading matches the data in the "
+        "least-squares sense, within the calibration bounds. An indenter is fitted on the "
+        "axisymmetric model (indenter force vs total force: --endpoint or --data); a suction "
+        "head on the 3D forearm model (skin rise vs pressure: --rise-mm or --data). Refuses "
+        "(exit 2) when the data cannot fix that many parameters.")
     _add_device_args(p)
-    p.add_argument("--tissue", default=DEFAULT_INDENT_TISSUE,
+    p.add_argument("--tissue", default=None,
                    help=f"tissue preset giving the start and fixed values (default "
-                   f"{DEFAULT_INDENT_TISSUE})")
+                   f"{DEFAULT_INDENT_TISSUE} for an indenter, {DEFAULT_SUCTION_TISSUE} for a "
+                   "suction head)")
     p.add_argument("--set", action="append", metavar="LAYER.NAME=VALUE", help=set_help)
     p.add_argument("--fit", required=True,
                    help="comma-separated parameters to fit, from skin.E_MPa, adipose.E_MPa, "
-                   "skin.eps0")
-    p.add_argument("--data", help="CSV with columns total_force_N, indenter_force_N (a curve "
-                   "or one row)")
+                   "skin.eps0 (suction: only if the skin has fibres)")
+    p.add_argument("--data", help="CSV, a curve or one row: columns total_force_N, "
+                   "indenter_force_N (indenter) or pressure_kPa, rise_mm (suction head)")
     p.add_argument("--endpoint", type=float, metavar="INDENTER_FORCE_N",
-                   help="one reading: indenter force in N at --total-force-N")
+                   help="indenter: one reading, indenter force in N at --total-force-N")
     p.add_argument("--total-force-N", type=float, default=None,
-                   help="total force of --endpoint, N (default 3.93)")
-    p.add_argument("--mesh", choices=list(MESH_LEVELS), default="default", help=mesh_help)
+                   help="indenter: total force of --endpoint, N (default 3.93)")
+    p.add_argument("--rise-mm", type=float, default=None,
+                   help="suction head: one reading, skin rise in mm at --pressure-kPa")
+    p.add_argument("--pressure-kPa", type=float, default=None,
+                   help="suction head: pressure of --rise-mm, kPa (default: the design's, "
+                   "13.3 as built)")
+    p.add_argument("--forearm", default=None,
+                   help=f"suction head: forearm preset (default {DEFAULT_FOREARM})")
+    p.add_argument("--rim", choices=["contact", "slide", "bonded"], default=None,
+                   help="suction head: rim condition, as for `tissuebench suction` (default "
+                   "contact)")
+    p.add_argument("--mesh", choices=list(MESH_LEVELS), default="default",
+                   help="mesh level, as for `tissuebench indent` (indenter) or `tissuebench "
+                   "suction` (suction head): coarse, default, fine")
     p.add_argument("--out", help="write calibration.json into this directory")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress lines on stderr")
     p.set_defaults(func=cmd_calibrate)

@@ -126,12 +126,12 @@ def test_brent_round_trip_one_endpoint() -> None:
     truth = 0.4
     data = MeasuredCurve.endpoint(float(model_at(analytic({"skin.E_MPa": truth}), [3.93])[0]))
     model = Counting(analytic)
-    r = fit(model, data, {"skin.E_MPa": 0.21}, xtol=1e-10, ftol_N=1e-14)
+    r = fit(model, data, {"skin.E_MPa": 0.21}, xtol=1e-10, ftol=1e-14)
     assert r.method == "brent"
     assert r.fitted["skin.E_MPa"] == pytest.approx(truth, rel=1e-6)
     assert r.solves == model.calls <= 9  # ~6 expected; cached evaluations are not re-solved
     assert r.evaluations > r.solves
-    assert r.rms_N < 1e-10
+    assert r.rms < 1e-10
 
 
 @pytest.mark.parametrize("names", [("skin.E_MPa",), ("skin.E_MPa", "adipose.E_MPa"),
@@ -259,7 +259,7 @@ def test_fe_calibration_recovers_skin_modulus() -> None:
     reading = AxisymIndentationModel(
         design, base.with_parameter("skin.E_MPa", truth), settings).solve().indenter_force_N
     r = calibrate_indentation(design, base, MeasuredCurve.endpoint(reading), ["skin.E_MPa"],
-                              settings, xtol=1e-3, ftol_N=1e-4)
+                              settings, xtol=1e-3, ftol=1e-4)
     assert r.fitted["skin.E_MPa"] == pytest.approx(truth, rel=0.01)
     assert r.solves <= 4  # the secant from the bracket [210, 256] kPa lands within ftol
     assert r.singular_values[0] > 0.05  # dF/d ln E_skin ~ 0.18 N: skin is what it reads

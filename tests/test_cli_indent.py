@@ -85,7 +85,7 @@ BAD_CALIBRATE = [
     (["--fit", "skin.E_MPa"], ["exactly one of --data"]),
     (["--data", "nope.csv", "--fit", "skin.E_MPa"], ["data file", "existing CSV"]),
     (["--preset", "lymphatouch-head", "--endpoint", "0.33", "--fit", "skin.E_MPa"],
-     ["tissuebench suction"]),
+     ["--endpoint does not apply to a suction head", "--rise-mm"]),
 ]
 
 
