@@ -469,7 +469,20 @@ def cmd_study(args: argparse.Namespace) -> int:
         modules[args.name].main(cfg)
     except ValueError as exc:
         raise UsageError(str(exc)) from exc
+    figures = STUDY_FIGURES.get(args.name)
+    if figures:
+        from dashboards import render_table_html
+
+        module = modules[args.name]
+        out = Path(cfg.get("output_dir") or module.DEFAULT_CONFIG["output_dir"])
+        page = render_table_html(out / figures, out / "dashboard.html")
+        if cfg.get("verbose", True):
+            print(f"figures: {page}", flush=True)
     return 0
+
+
+STUDY_FIGURES = {"design-grid": "summary.parquet", "aperture-sweep": "sweep.parquet"}
+"""The table of each study that its figure page (``dashboard.html``) is drawn from."""
 
 
 SUCTION_MESH_LEVELS: dict[str, dict[str, Any]] = {

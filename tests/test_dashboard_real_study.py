@@ -69,6 +69,12 @@ def test_dashboard_and_export_commands_on_the_study(tiny_study, tmp_path):  # ty
     assert readings.loc["selectivity_ratio", "value"] == pytest.approx(row.selectivity_ratio,
                                                                         rel=1e-5)
     assert readings.loc["reading_N", "value"] == pytest.approx(row.reading_N, rel=1e-5)
+    out = subprocess.run(cli + ["export", "--study", tiny_study.name, "--storage",
+                                tiny_study.url, "--pareto", "--out", str(tmp_path / "all")],
+                         cwd=REPO, capture_output=True, text=True, timeout=600)
+    assert out.returncode == 0, out.stderr
+    assert sorted(p.name for p in (tmp_path / "all").iterdir()) == sorted(
+        f"trial-{t}" for t in pareto.trial)
     # A trial that does not exist is refused, naming what does.
     bad = subprocess.run(cli + ["export", "--study", tiny_study.name, "--storage",
                                 tiny_study.url, "--trial", "999", "--out", str(tmp_path / "y")],

@@ -131,3 +131,49 @@ def test_resume_after_kill_loses_nothing_and_computes_nothing_twice(tmp_path):
     assert int(retry[0].user_attrs["readings_cached"]) == partial
     # No finished trial was lost: the first trial is untouched.
     assert by_number[0].state.is_finished() and 0 != victim
+
+
+def test_journal_launcher_requeues_the_trial_of_a_killed_worker(tmp_path):
+    """Several local workers share optuna's journal file (no heartbeat): the launcher sees
+    its worker die, fails that trial, re-queues its parameters and starts a new worker."""
+    cfg = {**TINY, "name": "journal", "trials": 4, "workers": 2, "report": False,
+           "output_dir": str(tmp_path / "study"), "cache_dir": str(tmp_path / "cache")}
+    path = tmp_path / "study.toml"
+    path.write_text(toml(cfg), encoding="utf-8")
+    url = f"journal:{tmp_path / 'study' / 'study.journal'}"
+    proc = subprocess.Popen([sys.executable, "-m", "studies.cli", "optimise", "--config",
+                             str(path)], cwd=REPO, stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, start_new_session=True)
+    victim = None
+    try:
+        deadline = time.monotonic() + 600
+        while time.monotonic() < deadline and victim is None and proc.poll() is None:
+            time.sleep(0.2)
+            if not (tmp_path / "study" / "study.journal").exists():
+                continue
+            try:
+                trials = _load(url, "journal").get_trials(deepcopy=False)
+            except KeyError:  # the study is being created
+                continue
+            running = [t for t in trials if t.state == TrialState.RUNNING
+                       and st.WORKER_ATTR in t.user_attrs]
+            if running:
+                pid = int(str(running[0].user_attrs[st.WORKER_ATTR]).rpartition(":")[2])
+                os.kill(pid, signal.SIGKILL)
+                victim = running[0].number
+        out, _ = proc.communicate(timeout=900)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+    assert victim is not None, "no trial was seen running"
+    assert proc.returncode == 0, out.decode(errors="replace")
+    trials = _load(url, "journal").get_trials(deepcopy=False)
+    assert st.budget_used(trials) == 4 and len(trials) == 5
+    assert all(t.state.is_finished() for t in trials)
+    failed = next(t for t in trials if t.number == victim)
+    assert failed.state == TrialState.FAIL and "died" in failed.user_attrs[st.FAIL_ATTR]
+    retry = [t for t in trials if t.system_attrs.get("failed_trial") == victim]
+    assert len(retry) == 1 and retry[0].params == failed.params
+    # The replacement ran under another worker process.
+    assert retry[0].user_attrs[st.WORKER_ATTR] != failed.user_attrs[st.WORKER_ATTR]

@@ -103,6 +103,14 @@ def test_tiny_design_grid_reads_sensitivities_and_resumes_from_cache(tmp_path: P
     again = design_grid.main(cfg)
     assert again.S_E_skin_pct.iloc[0] == row.S_E_skin_pct
     assert pd.read_csv(tmp_path / "out" / "readings.csv").cached.all()
+    # The command line draws the study's figure page from the same (cached) readings.
+    from studies.cli import main
+    from tests.study_fixture import toml
+
+    (tmp_path / "grid.toml").write_text(toml({k: v for k, v in cfg.items() if k != "verbose"}))
+    assert main(["study", "design-grid", "--config", str(tmp_path / "grid.toml"), "-q"]) == 0
+    page = (tmp_path / "out" / "dashboard.html").read_text(encoding="utf-8")
+    assert "grid-d2.0-L1.0-corner0.2" in page and page.count("<script") <= 4
 
 
 def test_study_cli_refuses_bad_input_and_writes_nothing(tmp_path: Path) -> None:
