@@ -36,6 +36,7 @@ from physics.sensitivity import (
     FiniteSensitivity, LocalSensitivity, finite_sensitivity, indentation_local_sensitivities,
     perturbed_value,
 )
+from physics.suction_sensitivity import suction_local_sensitivities
 
 __all__ = [
     "AXISYM_SKIN_FIBRES",
@@ -87,4 +88,5 @@ __all__ = [
     "finite_sensitivity",
     "indentation_local_sensitivities",
     "perturbed_value",
+    "suction_local_sensitivities",
 ]

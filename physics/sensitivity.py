@@ -23,13 +23,16 @@ Two measures.
   ``nu``, ``eps0`` and ``E_f``). The contact is linearised with its active set and
   pressures at the converged state and a penalty :data:`HARD_CONTACT_FACTOR` times the
   solve's, i.e. in the limit of hard contact (the penalty is a numerical device, not part
-  of the tissue; its own compliance would bias the derivative).
+  of the tissue; its own compliance would bias the derivative). The suction head's, at a
+  fixed pressure, is :func:`physics.suction_sensitivity.suction_local_sensitivities`; the
+  two share :func:`residual_derivative` and :func:`hard_contact`.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass
 from typing import Any
 
@@ -177,20 +180,50 @@ def finite_sensitivity(reading: Callable[[TissueStack], float], tissue: TissueSt
     return finite_from_readings(name, ref_value, base, values, readings, factors)
 
 
-# ------------------------------------------------------------------- local (indentation)
+# ------------------------------------------------------------------- local derivatives
 @dataclass(frozen=True)
 class LocalSensitivity:
-    """``d ln R / d ln p`` of the indentation reading at fixed total force.
+    """``d ln R / d ln p`` of a device reading at its protocol's held load.
 
     Attributes:
         parameter: dotted tissue parameter.
         elasticity: ``d ln R / d ln p`` (-).
-        descent_elasticity: ``d d / d ln p`` of the rigid descent holding the total force, mm.
+        descent_elasticity_mm: ``d d / d ln p`` of the rigid descent, mm: holding the total
+            force (indentation); 0 where the descent is held (the suction rim).
     """
 
     parameter: str
     elasticity: float
     descent_elasticity_mm: float
+
+
+def residual_derivative(model: Any, tissue: TissueStack, name: str, value: float,
+                        u: np.ndarray, rel_step: float) -> np.ndarray:
+    """``dR/d ln p`` at fixed ``u`` (N): a central difference of the internal-force vector
+    of ``model.material_kernel`` over ``ln p +- rel_step`` (no solve). The internal force
+    is linear in the moduli, so this is exact for ``E`` and ``E_f``; it is smooth in
+    ``nu`` and ``eps0`` (the fibre toe is C1)."""
+    hi = model.material_kernel(tissue.with_parameter(name, value * math.exp(rel_step)))
+    lo = model.material_kernel(tissue.with_parameter(name, value * math.exp(-rel_step)))
+    return np.asarray((hi.residual(u) - lo.residual(u)) / (2.0 * rel_step))
+
+
+@contextmanager
+def hard_contact(contact: Any, lam: np.ndarray, gap: np.ndarray,
+                 factor: float) -> Iterator[None]:
+    """Inside: ``contact`` at the converged multipliers ``lam`` (MPa) with its penalty
+    ``factor`` times stiffer and the multipliers shifted so that the pressures at the
+    converged gaps ``gap`` (mm) are unchanged (``lam' - eps' g = lam - eps g``): the
+    linearisation of the contact in the limit of hard contact with the converged active
+    set. The contact's own multipliers and penalty are restored on exit."""
+    saved = contact.lam, contact.eps
+    stiff = contact.eps * factor
+    contact.lam = lam + (stiff - contact.eps) * gap
+    contact.eps = stiff
+    try:
+        yield
+    finally:
+        contact.lam, contact.eps = saved
 
 
 def indentation_local_sensitivities(model: Any, names: Sequence[str],
@@ -210,16 +243,9 @@ def indentation_local_sensitivities(model: Any, names: Sequence[str],
     refs = {name: check_parameter(tissue, name) for name in names}
     u, d, free = model.u, model.descent_mm, model.free
     contact = model.contact
-    saved = contact.lam, contact.eps
     gap_fn = model._gap_fn(d)
-    contact.lam = model.converged_lam
-    gap = contact.evaluate(u, gap_fn, False).gap
-    # The hard-contact limit: a stiffer penalty with the multipliers shifted so that the
-    # converged pressures are unchanged (lam' - eps' g = lam - eps g).
-    stiff = contact.eps * HARD_CONTACT_FACTOR
-    contact.lam = model.converged_lam + (stiff - contact.eps) * gap
-    contact.eps = stiff
-    try:
+    gap = gap_fn(contact.positions(u))[0]
+    with hard_contact(contact, model.converged_lam, gap, HARD_CONTACT_FACTOR):
         K, _ = model.kernel.tangent(u)
         state = contact.evaluate(u, gap_fn, True)
         assert state.tangent is not None
@@ -237,15 +263,10 @@ def indentation_local_sensitivities(model: Any, names: Sequence[str],
         total_d, ind_d = forces(u_d, 1.0)
         out = []
         for name in names:
-            p = refs[name]
-            r_hi = model.material_kernel(tissue.with_parameter(name, p * math.exp(rel_step)))
-            r_lo = model.material_kernel(tissue.with_parameter(name, p * math.exp(-rel_step)))
-            dR = (r_hi.residual(u) - r_lo.residual(u)) / (2.0 * rel_step)
+            dR = residual_derivative(model, tissue, name, refs[name], u, rel_step)
             u_p = np.zeros_like(u)
             u_p[free] = -solve(dR[free])
             total_p, ind_p = forces(u_p, 0.0)
             dd = -total_p / total_d
             out.append(LocalSensitivity(name, (ind_p + ind_d * dd) / reading, dd))
         return out
-    finally:
-        contact.lam, contact.eps = saved

@@ -204,6 +204,11 @@ def forearm_fibres(x: np.ndarray) -> np.ndarray:
     return np.stack([axial, hoop], axis=-2)
 
 
+def tissue_materials(tissue: TissueStack) -> dict[str, Layer]:
+    """Subdomain name -> layer of a tissue stack on the forearm mesh."""
+    return {SKIN: tissue.skin, ADIPOSE: tissue.adipose, MUSCLE: tissue.muscle}
+
+
 def forearm_body(forearm: ForearmGeometry, tissue: TissueStack, mesh: TaggedMesh) -> SuctionBody:
     """Supports and materials of the forearm mesh (the tissue stack's thicknesses are
     ignored: the forearm's radii set them)."""
@@ -220,9 +225,8 @@ def forearm_body(forearm: ForearmGeometry, tissue: TissueStack, mesh: TaggedMesh
     if SYM_Y in mesh.boundaries:
         supports.append((mesh.boundaries[SYM_Y], (1,)))
     factor = {"quarter": 4.0, "half": 2.0, "full": 1.0}[mesh.info["symmetry"]]
-    materials = {SKIN: tissue.skin, ADIPOSE: tissue.adipose, MUSCLE: tissue.muscle}
-    return SuctionBody(mesh, materials, tuple(supports), forearm.skin_radius_mm, True,
-                       forearm_fibres if tissue.skin.has_fibres else None, factor)
+    return SuctionBody(mesh, tissue_materials(tissue), tuple(supports), forearm.skin_radius_mm,
+                       True, forearm_fibres if tissue.skin.has_fibres else None, factor)
 
 
 def block_body(mesh: TaggedMesh, layer: Layer) -> SuctionBody:
@@ -343,10 +347,21 @@ class SuctionModel:
                         np.column_stack([self._profile_s["minor"], zero])])
         self.probe = SurfaceProbe(self.basis, surface[top], xy, N0)
         self.with_materials(body.materials)
+        # The converged state of the last solve (physics.suction_sensitivity): displacement
+        # (mm), rim descent (mm), the contact multipliers it converged with (MPa) and the
+        # materials it was solved for.
+        self.u: np.ndarray | None = None
+        self.descent_mm = 0.0
+        self.converged_lam: np.ndarray | None = None
+        self.solved_materials: dict[str, Layer] | None = None
 
     # ------------------------------------------------------------------------------------
-    def with_materials(self, materials: Mapping[str, Layer]) -> "SuctionModel":
-        """Set the materials per subdomain (same mesh and sparsity pattern). Returns self."""
+    def material_kernel(self, tissue: TissueStack) -> HyperelasticKernel:
+        """The kernel of this mesh with the materials of ``tissue`` (thicknesses unused;
+        same basis and sparsity pattern); the model itself is not changed."""
+        return self._kernel_for(tissue_materials(tissue))
+
+    def _kernel_for(self, materials: Mapping[str, Layer]) -> HyperelasticKernel:
         mesh = self.body.mesh
         nel = mesh.mesh.t.shape[1]
         E, nu, eps0, E_f = (np.zeros(nel) for _ in range(4))
@@ -362,13 +377,20 @@ class SuctionModel:
         if dirs is None and np.any(E_f > 0):
             raise DesignError("fibre_directions", None, "a callable for a body with fibres")
         if hasattr(self, "kernel"):
-            self.kernel: HyperelasticKernel = self.kernel.with_materials(
-                E, nu, eps0=eps0, E_f=E_f, fibre_directions=dirs)
-        else:
-            self.kernel = HyperelasticKernel(self.basis, E, nu, eps0=eps0, E_f=E_f,
-                                             fibre_directions=dirs,
-                                             smoothing=self.settings.fibre_smoothing)
+            return self.kernel.with_materials(E, nu, eps0=eps0, E_f=E_f, fibre_directions=dirs)
+        return HyperelasticKernel(self.basis, E, nu, eps0=eps0, E_f=E_f, fibre_directions=dirs,
+                                  smoothing=self.settings.fibre_smoothing)
+
+    def with_materials(self, materials: Mapping[str, Layer]) -> "SuctionModel":
+        """Set the materials per subdomain (same mesh and sparsity pattern). Returns self.
+
+        ``tissue`` becomes the stack of the skin, adipose and muscle layers where the body
+        has exactly those subdomains (the forearm), else None (a block)."""
+        self.kernel: HyperelasticKernel = self._kernel_for(materials)
         self.materials = dict(materials)
+        self.tissue: TissueStack | None = (
+            TissueStack(materials[SKIN], materials[ADIPOSE], materials[MUSCLE])
+            if set(materials) == set(LAYERS) else None)
         if self.settings.rim == "contact":
             surface_E = max(layer.E_MPa for layer in materials.values())
             if SKIN in materials:
@@ -380,8 +402,7 @@ class SuctionModel:
 
     def with_tissue(self, tissue: TissueStack) -> "SuctionModel":
         """Swap the forearm's tissue materials (same mesh). Returns self."""
-        return self.with_materials({SKIN: tissue.skin, ADIPOSE: tissue.adipose,
-                                    MUSCLE: tissue.muscle})
+        return self.with_materials(tissue_materials(tissue))
 
     def _load_vector(self, fb: FacetBasis) -> np.ndarray:
         a, b = self.design.semi_major_mm, self.design.semi_minor_mm
@@ -458,9 +479,11 @@ class SuctionModel:
                 u = newton(u, self.free, evaluate, self._admissible, scale,
                            self.settings.newton, stats)
                 state = contact.evaluate(u, gap_fn, False)
-                contact.update_multipliers(state.gap)
                 if state.max_penetration_mm <= gap_tol:
+                    self.converged_lam = contact.lam.copy()  # the state's multipliers
+                    contact.update_multipliers(state.gap)  # carry the pressures forward
                     return u, float(-(state.force @ N0).sum()), state.max_penetration_mm
+                contact.update_multipliers(state.gap)
         except NewtonFailure:
             contact.lam = lam0
             raise
@@ -507,6 +530,7 @@ class SuctionModel:
         s = self.settings
         t_start = time.perf_counter()
         stats = NewtonStats(linear=self._linear)
+        self.u = self.converged_lam = self.solved_materials = None
         if self.contact is not None:
             self.contact.lam = np.zeros(self.contact.n_points)
         u = np.zeros(self.ndofs)
@@ -585,7 +609,7 @@ class SuctionModel:
             u, lam_p = u_try, lam_p + step
             record("pressure", u, descent, lam_p * target_p, force, pen, iters)
             step = min(step * (1.5 if iters <= 6 else 1.0), s.max_step)
-        self.u = u
+        self.u, self.descent_mm, self.solved_materials = u, descent, dict(self.materials)
         layers = layer_peaks(self.kernel.fields(u), self.body.mesh.subdomains,
                              [n for n in LAYERS if n in self.body.mesh.subdomains]
                              or list(self.body.mesh.subdomains))

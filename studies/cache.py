@@ -31,6 +31,7 @@ SOURCES: dict[str, tuple[str, ...]] = {
                                      "meshing/axisym.py", "meshing/profile.py",
                                      "designspace/indenter.py"),
     "suction-3d": _COMMON + ("physics/suction.py", "physics/rim.py", "physics/surface_probe.py",
+                             "physics/suction_sensitivity.py", "physics/sensitivity.py",
                              "meshing/forearm3d.py", "designspace/suction.py",
                              "designspace/forearm.py"),
 }

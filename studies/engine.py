@@ -80,7 +80,8 @@ class MeshGroup:
         labels: columns copied into every row of the group.
         model: model kind (:data:`MODEL_KINDS`).
         local: parameters whose local sensitivity ``d ln R / d ln p`` is wanted at the
-            reference (one back-substitution each on the reference's tangent; indentation).
+            reference (one back-substitution each on the reference's tangent): at a fixed
+            total force (indentation) or a fixed pressure (suction).
         forearm: the forearm geometry of a 3D (suction) group, thicknesses applied; the
             tissue stack's thicknesses are then not used.
     """
@@ -105,8 +106,6 @@ class MeshGroup:
                                  f"{type(self.design).__name__}")
             if self.forearm is None:
                 raise ValueError(f"model {self.model!r} needs a forearm geometry")
-            if self.local:
-                raise ValueError("local sensitivities are available for indentation only")
         ref_t = [layer.thickness_mm for _, layer in self.reference.layers()]
         for v in self.variants:
             if [layer.thickness_mm for _, layer in v.tissue.layers()] != ref_t:
@@ -140,33 +139,67 @@ def _suction_entry(result: Any) -> dict[str, Any]:
 
 def run_suction_group(group: MeshGroup, settings: Any, cache_root: str | None
                       ) -> list[dict[str, Any]]:
-    """Every tissue of a suction group on one 3D mesh (cold solves; cached ones skipped)."""
+    """Every tissue of a suction group on one 3D mesh (cold solves; cached ones skipped),
+    then one row per local sensitivity at the reference's fixed pressure if asked for."""
     from meshing.session import MeshingError
     from physics.errors import SolverDivergence
     from physics.newton import NewtonFailure
-    from physics.suction import suction_model
+    from physics.suction import SuctionModel, suction_model
+    from physics.suction_sensitivity import suction_local_sensitivities
 
+    failures = (SolverDivergence, NewtonFailure, MeshingError, ValueError)
     cache = ResultCache(cache_root)
     rows: list[dict[str, Any]] = []
-    model = None
+    model: SuctionModel | None = None
+    ref_state: tuple[Any, ...] | None = None
+    ref_failed = False
+
+    def model_for(tissue: TissueStack) -> SuctionModel:
+        nonlocal model
+        if model is None:
+            assert group.forearm is not None  # checked in MeshGroup
+            model = suction_model(group.design, tissue, group.forearm, settings)
+        return model.with_tissue(tissue)
+
+    def reference_model() -> SuctionModel:
+        """The model at the reference's converged state (solving it if only cached)."""
+        nonlocal ref_state
+        m = model_for(group.reference)
+        if ref_state is None:
+            m.solve()
+            ref_state = _suction_state(m)
+        m.u, m.descent_mm, m.converged_lam, m.solved_materials = ref_state
+        return m
+
     keys, _ = _keys(group, settings)
-    for (tissue, labels), key in zip(group.tissues(), keys):
+    for k, ((tissue, labels), key) in enumerate(zip(group.tissues(), keys)):
         entry = cache.get(key)
         cached = entry is not None
         if entry is None:
             t0 = time.perf_counter()
             try:
-                if model is None:
-                    assert group.forearm is not None  # checked in MeshGroup
-                    model = suction_model(group.design, tissue, group.forearm, settings)
-                entry = _suction_entry(model.with_tissue(tissue).solve())
-            except (SolverDivergence, NewtonFailure, MeshingError, ValueError) as exc:
+                m = model_for(tissue)
+                entry = _suction_entry(m.solve())
+                if k == 0:
+                    ref_state = _suction_state(m)
+            except failures as exc:
                 entry = {"status": "failed", "reason": f"{type(exc).__name__}: {exc}",
                          "reading": float("nan"), "rise_mm": float("nan"),
                          "wall_s": time.perf_counter() - t0}
+                ref_failed = ref_failed or k == 0
             cache.put(key, entry)
+        elif k == 0 and entry.get("status") != "ok":
+            ref_failed = True
         rows.append({**labels, **entry, "cached": cached, "key": key})
+    if group.local:
+        rows += _local_rows(group, settings, cache, ref_failed, reference_model,
+                            suction_local_sensitivities, failures)
     return rows
+
+
+def _suction_state(model: Any) -> tuple[Any, ...]:
+    """What a suction model's local sensitivities read of its last solve."""
+    return model.u, model.descent_mm, model.converged_lam, model.solved_materials
 
 
 def _entry_from_result(result: Any) -> dict[str, Any]:
@@ -252,7 +285,7 @@ def _keys(group: MeshGroup, settings: Any) -> tuple[list[str], str | None]:
     keys = [reading_key(group.model, group.design, t, settings, *more)
             for t, _ in group.tissues()]
     local = (reading_key(f"{group.model}:local:{','.join(group.local)}", group.design,
-                         group.reference, settings) if group.local else None)
+                         group.reference, settings, *more) if group.local else None)
     return keys, local
 
 

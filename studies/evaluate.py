@@ -69,7 +69,8 @@ def _group(spec: StudySpec, design: Any, sc: ThicknessScenario, names: tuple[str
                          local=names if local else ())
     forearm = sc.apply_forearm(presets.forearm("forearm-nominal"))
     variants = perturbations(base, names, FINITE_FACTORS) if finite else ()
-    return MeshGroup(design, base, variants, labels, model=SUCTION, forearm=forearm)
+    return MeshGroup(design, base, variants, labels, model=SUCTION, forearm=forearm,
+                     local=names if local else ())
 
 
 def _check(rows: pd.DataFrame, counts: dict[str, int]) -> None:

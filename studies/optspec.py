@@ -229,9 +229,6 @@ def spec(config: dict[str, Any] | None = None) -> StudySpec:
             or any(o not in OBJECTIVES for o in objs)):
         raise _fail("objectives", objs, "1 to 3 distinct of " + ", ".join(OBJECTIVES))
     _check_number("quantile", data["quantile"], 0.0, 0.5)
-    if data["device"] == "suction" and data["sensitivity"] == "local":
-        raise _fail("sensitivity", "local", "'finite' for the suction head (the local "
-                    "derivative is implemented for indentation only)")
     tissue = presets.tissue(data["tissue"])  # DesignError names an unknown preset
     presets.apply_state(tissue, data["state"])
     base = StudySpec(data).base()

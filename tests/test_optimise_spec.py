@@ -37,7 +37,6 @@ from studies.searchspace import seal_half_angle_deg, suggest
     ({"constraints": {"speed": 1}}, "constraints.speed"),
     ({"name": "a b"}, "name"),
     ({"colour": "red"}, "colour"),
-    ({"device": "suction", "sensitivity": "local"}, "sensitivity"),
     ({"tip_families": ["square"]}, "tip_families"),
 ])
 def test_bad_spec_names_the_field(config, field):
