@@ -3,7 +3,8 @@
 For each device, its reading at the reference tissue and at 50 % and 200 % of each tissue
 parameter that applies (E and nu of each layer, skin eps0 and E_f; nu perturbed towards
 and away from incompressibility, see ``physics.sensitivity``), on one mesh per device.
-Indentation also gets the local elasticity d ln R / d ln p at the reference.
+Each device also gets the local elasticity d ln R / d ln p at the reference (at the
+indenter's fixed total force, at the suction head's fixed pressure).
 
 Devices (defaults): the stiffness meter on the axisymmetric block with the 3D
 indentation fit (``indent-3d``), and the suction head on the nominal 3D forearm with the
@@ -43,7 +44,7 @@ DEFAULT_CONFIG: dict[str, Any] = {
     "forearm": "forearm-nominal",
     "parameters": None,  # None: every parameter that applies to each tissue
     "factors": list(FINITE_FACTORS),
-    "local": True,  # indentation: also d ln R / d ln p
+    "local": True,  # also d ln R / d ln p (one back-substitution per parameter)
     "mesh": {},  # AxisymMeshSizes overrides for the indentation model
     "workers": None,
     "cache_dir": "tissuebench-out/cache",
@@ -82,7 +83,7 @@ def build_groups(cfg: dict[str, Any]) -> list[MeshGroup]:
         ref = presets.tissue(cfg[tissue_key])
         names = list(cfg["parameters"] or applicable_parameters(ref))
         variants = perturbations(ref, names, cfg["factors"])
-        local = tuple(names) if (cfg["local"] and kind == INDENTATION) else ()
+        local = tuple(names) if cfg["local"] else ()
         forearm = presets.forearm(cfg["forearm"]) if kind == SUCTION else None
         groups.append(MeshGroup(presets.device(cfg[device_key]), ref, variants,
                                 {"device": cfg[device_key], "tissue": cfg[tissue_key],

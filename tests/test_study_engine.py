@@ -137,7 +137,7 @@ def test_parameter_table_config_and_groups() -> None:
     assert kinds == ["indentation-axisym", "suction-3d"]
     # every applicable parameter at 50 % and 200 %: 8 parameters of the fibre sets
     assert [len(g.variants) for g in groups] == [16, 16]
-    assert groups[0].local and not groups[1].local
+    assert groups[0].local and groups[0].local == groups[1].local  # both devices: local too
 
 
 @pytest.mark.fe

@@ -1,11 +1,12 @@
 """The suction head's local sensitivity d ln R / d ln p at a fixed pressure against central
 finite differences of full solves, for every rim condition, and its study-engine rows.
 
-The model is small and fast: a quarter forearm (symmetric bones, 120 mm long, one element
-through the skin, 4 mm under the aperture; 10.2k DOFs), a 24 x 16 mm aperture with the
-3 mm rim, the suction-3d tissue, 1 kPa in one increment (a full solve takes 1-7 s
-depending on the rim), Newton rtol 1e-9 and an AL gap tolerance of 1e-4 mm so that the
-finite differences are not solver noise. Measured on it (``ln p +- 0.01``; local /
+The model is the small one of ``physics.bench_suction_sensitivity``: a quarter forearm
+(symmetric bones, 120 mm long, one element through the skin, 4 mm under the aperture;
+10.2k DOFs), a 24 x 16 mm aperture with the 3 mm rim, the suction-3d tissue, 1 kPa in one
+increment (a full solve takes 1-8 s depending on the rim), Newton rtol 1e-9 and an AL gap
+tolerance of 1e-4 mm so that the finite differences are not solver noise. Measured on it
+(``python -m physics.bench_suction_sensitivity --rim R``, ``ln p +- 0.01``; local /
 finite difference):
 
 =========  ===================  ===================  ===================
@@ -17,47 +18,40 @@ bonded     -0.85873 / -0.85873  -0.08296 / -0.08296  -0.33425 / -0.33442
 none       -0.46483 / -0.46483  -0.41526 / -0.41526  -0.11918 / -0.11923
 =========  ===================  ===================  ===================
 
-The largest difference is 0.08 % (contact, adipose); for ``nu`` the finite difference's
-own truncation is about 0.05 %. With the contact solve's own penalty instead of the
-hard-contact limit the local values are -1.70046, -0.15289, -0.76125 (adipose 3.9 % off).
+The largest difference is 0.08 % (contact, adipose). For ``nu`` it is the finite
+difference's own truncation: bonded, steps 0.02 / 0.01 / 0.005 give -0.33492 / -0.33442 /
+-0.33429 (errors falling 4x per halving, h^2), whose Richardson limit is -0.33425, the
+local value. With the contact solve's own penalty instead of the hard-contact limit the
+local values are -1.70046, -0.15289, -0.76125 (adipose 3.9 % off).
+
+Why not tighter than 1e-4 mm: at a gap tolerance of 1e-5 mm the solve stopped in a state
+whose four pressed rim points were open by up to 1.5e-3 mm (multipliers carried from the
+previous increment push the skin away, and the AL test only bounds penetration), reading
+0.6 % lower; finite differences of such solves are not derivatives of the model.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import math
 from pathlib import Path
 
 import pytest
 
 from designspace import presets
-from designspace.forearm import ForearmGeometry
-from designspace.suction import SuctionHeadDesign
 from designspace.tissue import Layer
 from meshing.block3d import BlockMeshSizes, build_block_mesh
 from meshing.forearm3d import build_forearm_mesh
 from meshing.tagged import TaggedMesh
-from physics.contact import ContactSettings
-from physics.newton import NewtonSettings
-from physics.suction import SuctionModel, SuctionSettings, block_body, suction_model
+from physics.bench_suction_sensitivity import (
+    SMALL_DESIGN as DESIGN, SMALL_FOREARM as FOREARM, small_settings,
+)
+from physics.bench_suction_sensitivity import finite_difference as _finite_difference
+from physics.suction import SuctionModel, block_body, suction_model
 from physics.suction_sensitivity import suction_local_sensitivities
 
-DESIGN = SuctionHeadDesign(major_axis_mm=24.0, minor_axis_mm=16.0)
-FOREARM = ForearmGeometry(radius_bone_radius_mm=7.0, ulna_radius_mm=7.0, length_mm=120.0)
 TISSUE = presets.tissue("suction-3d")
 NAMES = ("skin.E_MPa", "adipose.E_MPa", "skin.nu")
 FD_STEP = 0.01
-
-
-def small_settings(rim: str, pressure_kPa: float = 1.0) -> SuctionSettings:
-    """The fast model's settings (module docstring)."""
-    base = SuctionSettings()
-    mesh = dataclasses.replace(base.mesh, h_fine_mm=4.0, h_far_mm=24.0, far_shell_min_mm=24.0,
-                               skin_elements=1)
-    return dataclasses.replace(base, mesh=mesh, rim=rim, pressure_MPa=pressure_kPa * 1e-3,
-                               first_step=1.0, max_step=1.0, precompression_steps=1,
-                               contact=ContactSettings(gap_tol_mm=1e-4),
-                               newton=NewtonSettings(rtol=1e-9))
 
 
 @pytest.fixture(scope="module")
@@ -69,13 +63,7 @@ def forearm_mesh() -> TaggedMesh:
 
 def finite_difference(model: SuctionModel, name: str) -> float:
     """Central difference of ln(rise) over ln p +- FD_STEP by two full solves."""
-    tissue = model.tissue
-    assert tissue is not None
-    p = tissue.get(name)
-    rises = [model.with_tissue(tissue.with_parameter(name, p * math.exp(s * FD_STEP))).solve()
-             .rise_mm for s in (1, -1)]
-    model.with_tissue(tissue)
-    return (math.log(rises[0]) - math.log(rises[1])) / (2 * FD_STEP)
+    return _finite_difference(model, name, FD_STEP)
 
 
 def test_refusals_name_what_is_missing(forearm_mesh: TaggedMesh) -> None:
