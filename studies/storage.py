@@ -179,13 +179,15 @@ def requeue_dead(study: optuna.Study, dead: Iterable[str] = (), stale_after_s: f
     """Fail and re-queue RUNNING trials whose worker is gone; returns their numbers.
 
     A worker is gone when it is named in ``dead``, when it ran on this host and its
-    process no longer exists, or when its trial started more than ``stale_after_s`` ago.
-    On RDB storage this complements the heartbeat (which catches workers on other hosts);
-    on the journal file it is the only guard. The re-queued trial keeps the parameters.
+    process no longer exists, or, on storage without heartbeats (the journal file), when
+    its trial started more than ``stale_after_s`` ago. On RDB storage the heartbeat is the
+    judge of workers on other hosts (a long trial there is not failed by age). The
+    re-queued trial keeps the parameters.
     """
     dead = set(dead)
     host = socket.gethostname()
     storage = study._storage  # noqa: SLF001
+    beating = has_heartbeat(storage)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
         retry = RetryHeartbeatStaleTrialCallback(max_retry=MAX_RETRY)
@@ -196,7 +198,7 @@ def requeue_dead(study: optuna.Study, dead: Iterable[str] = (), stale_after_s: f
         started = float(t.user_attrs.get(STARTED_ATTR, now))
         w_host, _, w_pid = wid.rpartition(":")
         gone = (wid in dead or (w_host == host and w_pid.isdigit() and not _alive(int(w_pid)))
-                or now - started > stale_after_s)
+                or (not beating and now - started > stale_after_s))
         if not gone:
             continue
         try:

@@ -169,3 +169,19 @@ def test_ticket_queue_is_exact_and_requeues_dead_workers(tmp_path):
     with pytest.raises(ValueError, match="target"):
         st.create_or_load(spec({"name": "queue", "objectives": ["selectivity"],
                                 "target": "adipose"}), st.open_storage(url))
+
+
+@pytest.mark.parametrize("kind", ["sqlite", "journal"])
+def test_age_fails_a_trial_only_where_there_is_no_heartbeat(tmp_path, kind):
+    s = spec({"name": "aged", "objectives": ["selectivity"]})
+    url = (f"sqlite:///{tmp_path / 'a.db'}" if kind == "sqlite"
+           else f"journal:{tmp_path / 'a.journal'}")
+    study = st.create_or_load(s, st.open_storage(url))
+    st.top_up(study, 1)
+    t = st.take_ticket(study)
+    assert t is not None
+    # A live worker on another host, whose trial started two hours ago.
+    study._storage.set_trial_user_attr(t._trial_id, st.WORKER_ATTR, "elsewhere:1")
+    study._storage.set_trial_user_attr(t._trial_id, st.STARTED_ATTR, 0.0)
+    got = st.requeue_dead(study, stale_after_s=3600.0)
+    assert got == ([] if kind == "sqlite" else [t.number])
