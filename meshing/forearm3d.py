@@ -21,6 +21,7 @@ zone sizes, each growing by ``grading - 1`` mm per mm of distance from its zone,
 by ``h_far_mm``:
 
 - the footprint (semi-axes plus margin, in the ``(x, y)`` plane) at ``h_fine_mm``;
+- optionally a finer ``core_zone`` disc at the top (an indenter pin inside its plate);
 - the muscle surface at ``layer_aspect`` times the thinnest shell layer, but not below
   ``far_shell_min_mm`` (bounded flatness of the far-field prisms, at bounded cost when the
   skin is very thin);
@@ -124,7 +125,8 @@ MAX_ESTIMATED_NODES = 400_000
 def build_forearm_mesh(forearm: ForearmGeometry,
                        footprint_semi_axes_mm: tuple[float, float] = SUCTION_FOOTPRINT_MM,
                        sizes: ForearmMeshSizes = DEFAULT_FOREARM_SIZES,
-                       symmetry: Symmetry = "auto") -> TaggedMesh:
+                       symmetry: Symmetry = "auto",
+                       core_zone: tuple[float, float] | None = None) -> TaggedMesh:
     """Mesh the forearm segment, refined under an elliptical device footprint.
 
     Args:
@@ -135,6 +137,10 @@ def build_forearm_mesh(forearm: ForearmGeometry,
         symmetry: ``"auto"``: quarter model (``x, y >= 0``) if the bones are symmetric,
             else half (``y >= 0``); ``"half"``: half model always; ``"full"``: no symmetry
             (``|y| <= L/2``, both sides).
+        core_zone: ``(radius_mm, h_mm)``: a second, finer zone, a disc of that plan
+            radius centred at the top (through skin and adipose), meshed at ``h_mm`` and
+            graded out like the footprint (an indenter pin inside a plate footprint).
+            None (default): no such zone; the mesh is then exactly as without it.
 
     Returns:
         Linear tetrahedra with subdomains SKIN/ADIPOSE/MUSCLE and boundaries SURFACE,
@@ -160,8 +166,14 @@ def build_forearm_mesh(forearm: ForearmGeometry,
     A, B = a + sizes.margin_mm, b + sizes.margin_mm
     share = {"full": 1.0, "half": 0.5, "quarter": 0.25}[kind]
     estimate = share * math.pi * A * B / (0.866 * sizes.h_fine_mm ** 2) * (1 + n_skin + n_adipose)
+    h_min = sizes.h_fine_mm
+    if core_zone is not None:
+        rc = check_range("core_zone[0]", core_zone[0], 0.0, min(A, B), "mm", low_open=True)
+        h_min = check_range("core_zone[1]", core_zone[1], 0.01, sizes.h_fine_mm, "mm")
+        estimate += share * math.pi * rc * rc / (0.866 * h_min ** 2) * (1 + n_skin + n_adipose)
     if estimate > MAX_ESTIMATED_NODES:
-        raise DesignError("h_fine_mm", sizes.h_fine_mm, "a coarser size",
+        raise DesignError("h_fine_mm" if core_zone is None else "core_zone[1]", h_min,
+                          "a coarser size",
                           f"the refined zone would need about {estimate:.3g} vertices")
 
     half_length = forearm.length_mm / 2
@@ -183,10 +195,13 @@ def build_forearm_mesh(forearm: ForearmGeometry,
         *(_bone(width, xg, zg, 0.0, slope) for xg, zg, width in _gap_lines(forearm, bones, kind)
           if width < 2 * math.pi * min(rb for _, _, rb in bones) / sizes.circle_elements),
     ]
+    if core_zone is not None:
+        terms.append(_footprint(h_min, core_zone[0], core_zone[0], rs, ts + ta, slope))
     radii = [rm + (ra - rm) * k / n_adipose for k in range(1, n_adipose)] + [ra] + \
             [ra + (rs - ra) * k / n_skin for k in range(1, n_skin)] + [rs]
     info: dict[str, Any] = {"sizes": dataclasses.asdict(sizes), "symmetry": kind,
                             "footprint_semi_axes_mm": (a, b),
+                            **({} if core_zone is None else {"core_zone": tuple(core_zone)}),
                             "layers": {SKIN: n_skin, ADIPOSE: n_adipose},
                             "far_shell_mm": far_shell,
                             "y_range_mm": (y0, half_length),
@@ -198,7 +213,7 @@ def build_forearm_mesh(forearm: ForearmGeometry,
     options: dict[str, float | str] = {
         "Mesh.MeshSizeExtendFromBoundary": 0, "Mesh.MeshSizeFromPoints": 0,
         "Mesh.MeshSizeFromCurvature": 0, "Mesh.Algorithm": 6, "Mesh.Algorithm3D": 1,
-        "Mesh.MeshSizeMax": sizes.h_far_mm, "Mesh.MeshSizeMin": min(sizes.h_fine_mm, thinnest)}
+        "Mesh.MeshSizeMax": sizes.h_far_mm, "Mesh.MeshSizeMin": min(h_min, thinnest)}
     with gmsh_model("forearm", options) as model:
         occ = model.occ
         length = half_length - y0

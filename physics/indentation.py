@@ -148,6 +148,10 @@ class AxisymIndentationModel:
 
     Build once per (design, thickness scenario); :meth:`with_tissue` swaps materials on
     the same mesh (material perturbations keep the mesh and its factorisation pattern).
+    The load stepping and the end-point search serve the 3D forearm model too
+    (``physics.forearm_indentation`` subclasses this with its own mesh, kernel and gap):
+    they see the geometry only through the class attributes below, ``_gap_fn``,
+    ``_device_radius`` and ``_skin_fibres``.
 
     Args:
         design: the indenter.
@@ -155,6 +159,13 @@ class AxisymIndentationModel:
         settings: solver settings.
         mesh: a prebuilt mesh of this stack's thicknesses, to skip meshing.
     """
+
+    _axis = 1
+    """Mesh coordinate along the device axis (the device descends along ``-axis``)."""
+    _axisymmetric = True
+    """Axisymmetric kernel; the contact area carries the ``2 pi r`` weight."""
+    _force_factor = 1.0
+    """Device forces = model forces times this (symmetry of a 3D model)."""
 
     def __init__(self, design: IndenterDesign | None, tissue: TissueStack,
                  settings: IndentationSettings | None = None, mesh: TaggedMesh | None = None,
@@ -215,11 +226,16 @@ class AxisymIndentationModel:
             E[idx], nu[idx] = layer.E_MPa, layer.nu
             if layer.eps0 is not None:
                 eps0[idx], E_f[idx] = layer.eps0, layer.E_f_MPa
-        dirs = AXISYM_SKIN_FIBRES if np.any(E_f > 0) else None
+        dirs = self._skin_fibres() if np.any(E_f > 0) else None
         if hasattr(self, "kernel"):  # same mesh: keep the sparsity pattern
             return self.kernel.with_materials(E, nu, eps0=eps0, E_f=E_f, fibre_directions=dirs)
-        return HyperelasticKernel(self.basis, E, nu, axisymmetric=True, eps0=eps0, E_f=E_f,
-                                  fibre_directions=dirs, smoothing=self.settings.fibre_smoothing)
+        return HyperelasticKernel(self.basis, E, nu, axisymmetric=self._axisymmetric, eps0=eps0,
+                                  E_f=E_f, fibre_directions=dirs,
+                                  smoothing=self.settings.fibre_smoothing)
+
+    def _skin_fibres(self) -> Any:
+        """The skin's fibre directions (``physics.kernel``): radial and hoop."""
+        return AXISYM_SKIN_FIBRES
 
     def with_tissue(self, tissue: TissueStack) -> "AxisymIndentationModel":
         """Set the materials (same thicknesses; the mesh is kept). Returns self."""
@@ -234,7 +250,8 @@ class AxisymIndentationModel:
         # element it acts on: stiff at the pin edge (fine facets), soft under the plate
         # (coarse facets), so that Newton does not chatter where the plate lands.
         eps = self.settings.contact.penalty_factor * tissue.skin.E_MPa / self._facet_h
-        self.contact = RigidContact(self.facet_basis, True, eps, self.settings.contact.smoothing_MPa)
+        self.contact = RigidContact(self.facet_basis, self._axisymmetric, eps,
+                                    self.settings.contact.smoothing_MPa)
         return self
 
     # ------------------------------------------------------------------------------------
@@ -258,12 +275,16 @@ class AxisymIndentationModel:
 
         return evaluate
 
+    def _device_radius(self, x: np.ndarray) -> np.ndarray:
+        """Distance of current points (N, dim) from the device axis, mm."""
+        return np.asarray(x[:, 0])
+
     def _admissible(self, u: np.ndarray) -> bool:
         return bool(self.kernel.min_jacobian(u) > 0.0)
 
     def forces(self, state: ContactState) -> tuple[float, float, float]:
         """(total, plate, indenter) force on the device, N, upward positive."""
-        fz = -state.force[:, 1]
+        fz = -state.force[:, self._axis] * self._force_factor
         ind = self.profile.label_mask(state.segment, self._sensing)
         plate = self.profile.label_mask(state.segment, self._plate)
         return float(fz.sum()), float(fz[plate].sum()), float(fz[ind].sum())
@@ -302,7 +323,7 @@ class AxisymIndentationModel:
     def _record(self, u: np.ndarray, descent: float, state: ContactState, iters: int
                 ) -> dict[str, float]:
         total, plate, ind = self.forces(state)
-        x = self.contact.positions(u)
+        r = self._device_radius(self.contact.positions(u))
         touching = state.pressure > 0
         on_pin = touching & self.profile.label_mask(state.segment, PIN_LABELS)
         return {
@@ -310,8 +331,8 @@ class AxisymIndentationModel:
             "total_force_N": total,
             "plate_force_N": plate,
             "indenter_force_N": ind,
-            "contact_radius_mm": float(x[touching, 0].max()) if touching.any() else 0.0,
-            "pin_contact_radius_mm": float(x[on_pin, 0].max()) if on_pin.any() else 0.0,
+            "contact_radius_mm": float(r[touching].max()) if touching.any() else 0.0,
+            "pin_contact_radius_mm": float(r[on_pin].max()) if on_pin.any() else 0.0,
             "newton_iterations": iters,
         }
 
@@ -354,8 +375,9 @@ class AxisymIndentationModel:
         step = s.first_step_mm
         if start is not None:  # continuing from an equilibrium: predict from its rates
             rate = self.rates(u, d, stats)
-            dfz = -self.contact.force_variation(u, rate[0], 1.0, self._gap_fn(d), axis=1)[:, 1]
-            slope = float(dfz.sum())
+            dfz = -self.contact.force_variation(u, rate[0], 1.0, self._gap_fn(d),
+                                                axis=self._axis)[:, self._axis]
+            slope = float(dfz.sum()) * self._force_factor
             step = s.max_step_mm
             if slope > 0 and descent_mm is None:  # aim just past the target
                 step = min(step, max(1.05 * (target - f_total) / slope, 2 * s.min_step_mm))
@@ -516,8 +538,9 @@ class AxisymIndentationModel:
             if miss > 0:  # softer: continue loading with the adaptive steps from here
                 return self._load(u, self.converged_lam, rec, stats, t_start, warm=True)
             du, _, _, _ = self.rates(u, d, stats)
-            dfz = -self.contact.force_variation(u, du, 1.0, self._gap_fn(d), axis=1)[:, 1]
-            slope = float(dfz.sum())
+            dfz = -self.contact.force_variation(u, du, 1.0, self._gap_fn(d),
+                                                axis=self._axis)[:, self._axis]
+            slope = float(dfz.sum()) * self._force_factor
             if not slope > 0:
                 return None
             step = float(np.clip(miss / slope, -s.max_step_mm, s.max_step_mm))
@@ -539,7 +562,7 @@ class AxisymIndentationModel:
             dg/dd (mm/mm)).
         """
         gap_fn = self._gap_fn(descent)
-        dR, _ = self.contact.descent_derivative(u, gap_fn, axis=1)
+        dR, _ = self.contact.descent_derivative(u, gap_fn, axis=self._axis)
         solve = stats.last_solve if reuse else None
         if solve is None:
             t0 = time.perf_counter()
@@ -553,7 +576,7 @@ class AxisymIndentationModel:
             stats.solve_s += time.perf_counter() - t0
         du = np.zeros(self.ndofs)
         du[self.free] = -solve(dR[self.free])
-        g, dg, dp = self.contact.rates(u, du, gap_fn, axis=1)
+        g, dg, dp = self.contact.rates(u, du, gap_fn, axis=self._axis)
         return du, dp, g, dg
 
     def _event_step(self, gap: np.ndarray, gap_rate: np.ndarray) -> float:

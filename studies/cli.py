@@ -210,18 +210,48 @@ def reading_line(result: Any) -> str:
             f"{int(st['newton_iterations'])} Newton iterations, {st['wall_s']:.0f} s")
 
 
+INDENT_MODELS = ("axisym", "forearm3d")
+"""``indent --model``: the axisymmetric flat block (fast) or the 3D forearm (high fidelity)."""
+
+
+def _indent_settings_from_args(args: argparse.Namespace) -> tuple[Any, dict[str, Any], Any]:
+    """(settings, settings record, forearm or None) of ``indent --model``; validates all."""
+    if args.model != "forearm3d":
+        if args.forearm is not None:
+            raise UsageError("--forearm applies only to --model forearm3d")
+        settings = _settings_from_args(args, args.total_force_N)
+        return settings, _settings_record(settings, args.mesh), None
+    forearm = presets.forearm(args.forearm or DEFAULT_FOREARM)
+    from physics import forearm_indentation as fi
+
+    settings = dataclasses.replace(fi.FOREARM_INDENT_SETTINGS, total_force_N=args.total_force_N)
+    record = {"total_force_N": args.total_force_N, "mesh_level": args.mesh,
+              "model": "forearm3d", "forearm": _json_value(forearm),
+              "mesh": dataclasses.asdict(fi.FOREARM_INDENT_MESHES[args.mesh])}
+    return settings, record, forearm
+
+
 def cmd_indent(args: argparse.Namespace) -> int:
     from physics.errors import SolverDivergence
-    from physics.indentation import AxisymIndentationModel
 
     design = _indenter_from_args(args)
     tissue = _tissue_from_args(args)
-    settings = _settings_from_args(args, args.total_force_N)
+    settings, record, forearm = _indent_settings_from_args(args)
     out = _out_from_args(args)
     progress = Progress(sys.stderr, args.quiet)
     t0 = time.perf_counter()
-    progress(f"meshing {design.name or design.label} on {tissue.name} ({args.mesh} mesh)")
-    model = AxisymIndentationModel(design, tissue, settings)
+    progress(f"meshing {design.name or design.label} on {tissue.name} ({args.model}, "
+             f"{args.mesh} mesh)")
+    model: Any
+    if forearm is None:
+        from physics.indentation import AxisymIndentationModel
+
+        model = AxisymIndentationModel(design, tissue, settings)
+    else:
+        from physics import forearm_indentation as fi
+
+        model = fi.ForearmIndentationModel(design, tissue, forearm, settings,
+                                           fi.FOREARM_INDENT_MESHES[args.mesh])
     progress(f"solving: {model.ndofs} DOFs, to a total force of {settings.total_force_N:g} N")
     line = _step_line(t0)
     try:
@@ -235,7 +265,6 @@ def cmd_indent(args: argparse.Namespace) -> int:
         summary = result.summary()
         for key in ("dofs", "steps", "newton_iterations", "factorisations"):
             summary[key] = int(summary[key])
-        record = _settings_record(settings, args.mesh)
         payload = {"command": "indent", **summary, "design": _json_value(design),
                    "tissue": _json_value(tissue), "settings": record,
                    "content_hash": content_hash(design, tissue, record)}
@@ -613,6 +642,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--total-force-N", type=float, default=3.93,
                    help="total force of the reading, N (default 3.93)")
     p.add_argument("--mesh", choices=list(MESH_LEVELS), default="default", help=mesh_help)
+    p.add_argument("--model", choices=INDENT_MODELS, default="axisym",
+                   help="axisym (default: the flat layered block, fast) or forearm3d (the "
+                   "device pressed radially onto the 3D forearm cylinder; --mesh coarse / "
+                   "default / fine: about 29k / 55k / 134k DOFs, minutes to hours)")
+    p.add_argument("--forearm", default=None,
+                   help=f"--model forearm3d: forearm preset (default {DEFAULT_FOREARM})")
     p.add_argument("--out", help="write result.json and curve.csv into this directory")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress lines on stderr")
     p.set_defaults(func=cmd_indent)
