@@ -70,7 +70,9 @@ def test_two_workers_share_a_study_and_a_killed_trial_is_retried(tmp_path):
         assert by_number[victim].state == TrialState.FAIL
         retry = [t for t in trials if t.system_attrs.get("failed_trial") == victim]
         assert len(retry) == 1 and retry[0].state.is_finished()
-        assert retry[0].params == by_number[victim].params
+        # The retry keeps every parameter the killed trial had drawn (it may have died
+        # before drawing them all; the retry draws the rest).
+        assert retry[0].params.items() >= by_number[victim].params.items()
         assert retry[0].user_attrs[st.WORKER_ATTR] == st.worker_id(b.pid)
         # Both workers did real trials.
         workers = {t.user_attrs.get(st.WORKER_ATTR) for t in trials

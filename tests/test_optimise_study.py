@@ -124,6 +124,8 @@ def test_resume_after_kill_loses_nothing_and_computes_nothing_twice(tmp_path):
         t.state == TrialState.FAIL and t.number != victim for t in trials) == 3
     assert by_number[victim].state == TrialState.FAIL
     retry = [t for t in trials if t.system_attrs.get("failed_trial") == victim]
+    # The retry keeps every parameter the killed trial had drawn (all of them here: it
+    # was killed after it had cached readings).
     assert len(retry) == 1 and retry[0].params == by_number[victim].params
     # Nothing computed twice: every cache entry was computed exactly once, and the retry
     # read from the cache what its killed original had finished.
@@ -174,6 +176,7 @@ def test_journal_launcher_requeues_the_trial_of_a_killed_worker(tmp_path):
     failed = next(t for t in trials if t.number == victim)
     assert failed.state == TrialState.FAIL and "died" in failed.user_attrs[st.FAIL_ATTR]
     retry = [t for t in trials if t.system_attrs.get("failed_trial") == victim]
-    assert len(retry) == 1 and retry[0].params == failed.params
+    # The worker may have died before drawing every parameter: the retry keeps those drawn.
+    assert len(retry) == 1 and retry[0].params.items() >= failed.params.items()
     # The replacement ran under another worker process.
     assert retry[0].user_attrs[st.WORKER_ATTR] != failed.user_attrs[st.WORKER_ATTR]
