@@ -78,8 +78,9 @@ def test_two_workers_share_a_study_and_a_killed_trial_is_retried(tmp_path):
         workers = {t.user_attrs.get(st.WORKER_ATTR) for t in trials
                    if t.state == TrialState.COMPLETE}
         assert workers == {victim_id, st.worker_id(b.pid)}
-        # Every ticket ran exactly once: no duplicate design among the non-retried trials.
-        params = [tuple(sorted(t.params.items())) for t in trials if t.number != victim]
-        assert len(params) == len(set(params))
+        # Every ticket ran exactly once: each finished under one worker, and only the killed
+        # one has a retry.
+        assert all(st.WORKER_ATTR in t.user_attrs for t in trials)
+        assert sum("failed_trial" in t.system_attrs for t in trials) == 1
         reloaded = optuna.load_study(study_name="shared", storage=st.open_storage(url))
         assert len(reloaded.get_trials(deepcopy=False)) == BUDGET + 1
