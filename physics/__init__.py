@@ -6,6 +6,10 @@ from physics.calibration import (
 )
 from physics.contact import ContactSettings, RigidContact
 from physics.errors import SolverDivergence
+from physics.forearm_indentation import (
+    FOREARM_INDENT_MESHES, FOREARM_INDENT_SETTINGS, ForearmIndentationMesh,
+    ForearmIndentationModel, RevolvedProfileGap, forearm_indent,
+)
 from physics.indentation import (
     TARGET_TOTAL_FORCE_N, AxisymIndentationModel, IndentationResult, IndentationSettings, indent,
     replace_settings,
@@ -43,6 +47,12 @@ __all__ = [
     "AxisymIndentationModel",
     "CalibrationError",
     "ContactSettings",
+    "FOREARM_INDENT_MESHES",
+    "FOREARM_INDENT_SETTINGS",
+    "ForearmIndentationMesh",
+    "ForearmIndentationModel",
+    "RevolvedProfileGap",
+    "forearm_indent",
     "IndentationResult",
     "IndentationSettings",
     "MeasuredCurve",

@@ -16,7 +16,15 @@ which this model subclasses: adaptive descent steps, Illinois regula falsi on th
 step to the target total force (3.93 N), the reading is the force on the pin-labelled
 profile segments there. Forces are for the whole device (model forces times the symmetry
 factor). The tissue stack gives the materials only: the forearm's radii set the
-thicknesses (nominal forearm: skin 1.6 mm, adipose 3.1 mm, muscle 36.2 mm radius).
+thicknesses (nominal forearm: skin 1.6 mm, adipose 3.1 mm, muscle 36.2 mm radius). The
+nominal forearm's bones differ (radius 6.8, ulna 7.1 mm), so only the mid-length plane
+is a symmetry plane there (half model, forces x 2); equal bones give the quarter model.
+
+Measured (as-built meter, nominal forearm, default meshes of both models, 2 busy cores):
+with ``indent-axisym`` the 3D reading is 0.3381 N against the flat block's 0.3271 N
+(+3.4 %), at a descent of 4.32 mm against 2.65 mm (the plate first lands on a line along
+the arm and wraps the curved skin); 55,284 DOFs, 23 steps, 284 Newton iterations, 1376 s
+against 5,316 DOFs, 70 iterations, 5 s.
 """
 
 from __future__ import annotations
