@@ -24,7 +24,12 @@ Measured (as-built meter, nominal forearm, default meshes of both models, 2 busy
 with ``indent-axisym`` the 3D reading is 0.3381 N against the flat block's 0.3271 N
 (+3.4 %), at a descent of 4.32 mm against 2.65 mm (the plate first lands on a line along
 the arm and wraps the curved skin); 55,284 DOFs, 23 steps, 284 Newton iterations, 1376 s
-against 5,316 DOFs, 70 iterations, 5 s.
+against 5,316 DOFs, 70 iterations, 5 s. With ``indent-3d`` (skin fibres) the 3D solve
+does not yet reach 3.93 N: on the default mesh it stopped at 1.350 N, 2.695 mm (27 steps,
+1735 s; the load step fell below 1e-4 mm, the line search finding no admissible descent at
+|R| = 5e-5 N), its pin force there 0.1927 N against the flat block's 0.1808 N at the same
+total force (+6.6 %); the coarse mesh's steps shrank to 0.04 mm near 2 mm descent. The
+flat block reads 0.3011 N.
 """
 
 from __future__ import annotations
