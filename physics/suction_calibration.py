@@ -21,10 +21,22 @@ rest, as :meth:`SuctionModel.solve` always does. A failed solve raises
 :class:`~physics.errors.SolverDivergence` with the last converged pressure and the
 parameters it was solved at; no value reaches the fit in its place.
 
-Tolerance of the rise: Brent stops within :data:`FTOL_MM` of the data. The reading is a
-smooth function of the moduli (coarse forearm, 2 kPa, bonded rim: a 1e-6 relative change
-of E_skin moved the rise by -6.17e-7 mm, the slope -0.615 mm per unit ln E times 1e-6 to
-0.3 %), so the solver's tolerance adds far less than that.
+Tolerance of the rise: Brent stops within :data:`FTOL_MM` of the data. With the bonded
+rim the reading is smooth in the moduli to far below that (coarse forearm, 2 kPa: a 1e-6
+relative change of E_skin moved the rise by -6.17e-7 mm, the slope -0.615 mm per unit
+ln E times 1e-6 to 0.3 %). With the contact rim the final state is accepted at a
+penetration up to ``gap_tol_mm`` (2e-3 mm) under the rim, so the rise is not defined more
+finely than a fraction of that; resolving it further costs solves, and each is a chance
+for the contact solve to stall (measured below).
+
+Measured, the as-built head on suction-3d and the nominal forearm, 4.55 mm at 13.3 kPa,
+coarse forearm mesh (50.9k DOFs), contact rim, 2 cores shared with other jobs: solves at
+1130, 1380.19 (the 1.22 probe), 1152.56 and 1148.78 kPa read 4.5738, 4.333, 4.5453 and
+4.54966 mm; the fit stops there (|r| 3.4e-4 mm < 1e-3 mm): E_skin = 1148.8 kPa, d rise /
+d ln E_skin = -1.46 mm. With ``ftol`` 1e-4 mm Brent asked for a fifth solve, at 1148.49
+kPa, which stalled at 13.279 kPa (increment below 1e-3 of the target) and the fit ended
+with that :class:`~physics.errors.SolverDivergence`. The default mesh (84.0k DOFs) had not
+finished its first solve after 43 min.
 """
 
 from __future__ import annotations
@@ -54,9 +66,10 @@ MAX_PRESSURE_MPA = 0.101325
 ``SuctionSettings.pressure_MPa``), MPa."""
 MAX_RISE_MM = 100.0
 """Largest accepted measured rise, mm (far above any aperture's reach)."""
-FTOL_MM = 1e-4
-"""Default rise tolerance of the one-reading fit, mm: 2.5e-5 in ln E_skin at the as-built
-slope of about -4 mm per unit ln E (a suction meter resolves about 0.01 mm)."""
+FTOL_MM = 1e-3
+"""Default rise tolerance of the one-reading fit, mm: half the contact rim's accepted
+penetration (``ContactSettings.gap_tol_mm`` 2e-3 mm), 7e-4 in ln E_skin at the as-built
+slope of -1.46 mm per unit ln E; a suction meter resolves about 0.01 mm."""
 
 
 @dataclass(frozen=True)

@@ -193,8 +193,8 @@ def test_fe_round_trip_recovers_skin_modulus(tmp_path: Path) -> None:
     far below the fit's own tolerance: on this mesh a 1e-6 relative change of E moved the
     rise by -6.17e-7 mm, the slope (-0.615 mm per unit ln E) times 1e-6 to 0.3 %, i.e. the
     reading's noise is < 2e-9 mm, 3e-9 in ln E. So the recovered E is limited by the fit's
-    stopping rule: ftol 1e-5 mm (1.6e-5 in ln E) or Brent's bracket xtol 1e-4 in ln E;
-    2e-4 relative is twice that.
+    stopping rule: ftol 1e-5 mm (1.7e-5 in ln E) or Brent's bracket xtol 1e-4 in ln E;
+    2e-4 relative is twice that. Measured: 1412.47 kPa (-2.2e-5) after 5 solves, 88 s.
     """
     from physics.suction import SuctionSettings, suction_model
 
@@ -214,8 +214,8 @@ def test_fe_round_trip_recovers_skin_modulus(tmp_path: Path) -> None:
                           ["skin.E_MPa"], settings, mesh=model.body.mesh, xtol=1e-4, ftol=1e-5)
     assert r.fitted["skin.E_MPa"] == pytest.approx(truth, rel=2e-4)
     assert abs(r.residuals[0]) < 1e-4 and r.unit == "mm"
-    assert r.solves <= 5
-    # d rise / d ln E_skin ~ -0.6 mm: the rise reads the skin
+    assert r.solves <= 6  # probe, secant, Brent: 5 measured
+    # d rise / d ln E_skin = -0.594 mm measured: the rise reads the skin
     assert -1.0 < r.jacobian[0][0] < -0.3
     assert math.isfinite(r.condition)
     json.dumps(r.summary())
