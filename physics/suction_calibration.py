@@ -33,10 +33,10 @@ Measured, the as-built head on suction-3d and the nominal forearm, 4.55 mm at 13
 coarse forearm mesh (50.9k DOFs), contact rim, 2 cores shared with other jobs: solves at
 1130, 1380.19 (the 1.22 probe), 1152.56 and 1148.78 kPa read 4.5738, 4.333, 4.5453 and
 4.54966 mm; the fit stops there (|r| 3.4e-4 mm < 1e-3 mm): E_skin = 1148.8 kPa after 4
-solves, 2045 s; d rise / d ln E_skin = -1.46 mm. With ``ftol`` 1e-4 mm Brent asked for a fifth solve, at 1148.49
-kPa, which stalled at 13.279 kPa (increment below 1e-3 of the target) and the fit ended
-with that :class:`~physics.errors.SolverDivergence`. The default mesh (84.0k DOFs) had not
-finished its first solve after 43 min.
+solves, 2045 s; d rise / d ln E_skin = -1.46 mm. With ``ftol`` 1e-4 mm Brent asked for a
+fifth solve, at 1148.49 kPa, which stalled at 13.279 kPa (increment below 1e-3 of the
+target) and the fit ended with that :class:`~physics.errors.SolverDivergence`. The
+default mesh (84.0k DOFs) had not finished its first solve after 43 min.
 """
 
 from __future__ import annotations
