@@ -6,12 +6,12 @@ protocol's 4.55 mm at 13.3 kPa) or a recorded rise-pressure curve. One solve rai
 pressure to the largest measured one; the model curve is the sealed state (0 kPa, after
 the rim's pre-compression) followed by every converged pressure increment
 (``SuctionResult.curve`` rows of phase ``pressure``), interpolated at the measured
-pressures by the indentation calibration's PCHIP (:func:`physics.calibration.model_at`).
+pressures by the calibrations' PCHIP (:func:`physics.fitting.model_at`).
 At the top pressure, the solve's last increment, the interpolation is exact. The rise is
 the model's reading as ``tissuebench suction`` prints it: the centre's displacement from
 the unloaded skin (the rim's pre-compression moves it by -0.03 mm as built).
 
-Method: the indentation calibration's core, unchanged (:func:`physics.calibration.fit`:
+Method: the calibrations' core, unchanged (:func:`physics.fitting.fit`:
 ``ln p`` inside :data:`designspace.tissue.TISSUE_BOUNDS`, Brent for one parameter on one
 reading, bounded least squares otherwise, the identifiability checks, and the refusal
 before meshing when the data have fewer distinct pressures than there are parameters).
@@ -56,8 +56,10 @@ from designspace.suction import SuctionHeadDesign
 from designspace.tissue import TissueStack
 from designspace.units import KPA
 from physics.calibration import (
-    CalibrationError, CalibrationResult, TissueCurveModel, apply_parameters, check_fit_names,
-    check_problem, fit, pair_columns, read_columns, start_values,
+    TissueCurveModel, apply_parameters, check_fit_names, start_values,
+)
+from physics.fitting import (
+    CalibrationError, CalibrationResult, Measured, check_problem, fit, read_columns,
 )
 from physics.suction import SUCTION_PRESSURE_MPA
 
@@ -73,7 +75,7 @@ slope of -1.46 mm per unit ln E; a suction meter resolves about 0.01 mm."""
 
 
 @dataclass(frozen=True)
-class MeasuredRise:
+class MeasuredRise(Measured):
     """Measured points: the skin rise at given suction pressures.
 
     Attributes:
@@ -91,12 +93,10 @@ class MeasuredRise:
     unit: ClassVar[str] = "mm"
     load_name: ClassVar[str] = "pressures"
 
-    def __post_init__(self) -> None:
-        pair_columns(self)
-        for i, (p, r) in enumerate(zip(self.pressure_MPa, self.rise_mm)):
-            check_range(f"data.pressure_MPa[{i}]", p, 0.0, MAX_PRESSURE_MPA, "MPa",
-                        low_open=True)
-            check_range(f"data.rise_mm[{i}]", r, 0.0, MAX_RISE_MM, "mm", low_open=True)
+    def check_point(self, i: int, load: float, reading: float) -> None:
+        check_range(f"data.pressure_MPa[{i}]", load, 0.0, MAX_PRESSURE_MPA, "MPa",
+                    low_open=True)
+        check_range(f"data.rise_mm[{i}]", reading, 0.0, MAX_RISE_MM, "mm", low_open=True)
 
     @classmethod
     def endpoint(cls, rise_mm: float,
@@ -116,21 +116,8 @@ class MeasuredRise:
         return cls(tuple(df["pressure_kPa"] * KPA), tuple(df["rise_mm"]), source=str(path))
 
     @property
-    def loads(self) -> tuple[float, ...]:
-        return self.pressure_MPa
-
-    @property
-    def readings(self) -> tuple[float, ...]:
-        return self.rise_mm
-
-    @property
-    def n_independent(self) -> int:
-        """Distinct pressures: repeated readings at one pressure fix one number."""
-        return len(set(self.pressure_MPa))
-
-    @property
     def max_pressure_MPa(self) -> float:
-        return max(self.pressure_MPa)
+        return self.max_load
 
 
 def loading_curve(curve: pd.DataFrame) -> pd.DataFrame:
@@ -164,7 +151,7 @@ def calibrate_suction(design: SuctionHeadDesign, tissue: TissueStack, forearm: F
 
     The pressure is raised to the data's largest (``settings.pressure_MPa`` is replaced);
     one mesh (``mesh``, or one built from ``settings.mesh``) serves every solve.
-    ``options`` go to :func:`physics.calibration.fit` (``ftol`` defaults to
+    ``options`` go to :func:`physics.fitting.fit` (``ftol`` defaults to
     :data:`FTOL_MM`).
 
     Raises:
