@@ -309,12 +309,41 @@ def _fit_names(args: argparse.Namespace) -> list[str]:
     return [n.strip() for n in args.fit.split(",")]
 
 
-def _run_calibration(args: argparse.Namespace, tissue: TissueStack, data: Any,
+def _measured_from_args(args: argparse.Namespace, measured: Any, reading_flag: str,
+                        reading_metavar: str, data_columns: str, load_flag: str,
+                        load: Callable[[], float | None], default_load: float,
+                        with_data: str) -> Any:
+    """The measured points of ``calibrate``: ``--data FILE.csv`` or one reading (value of
+    ``reading_flag``) at the load of ``load_flag``, exactly one of the two.
+
+    Args:
+        measured: the device's measured-points class (``from_csv``, ``endpoint``).
+        data_columns: the CSV's columns, for the message.
+        load: the value of ``load_flag`` in the data's unit, or None if not given (it may
+            validate the flag; it is called after the exactly-one check, in every case).
+        default_load: the load of a single reading without ``load_flag``.
+        with_data: what sets the model's load with ``--data`` (message).
+    """
+    reading = getattr(args, reading_flag[2:].replace("-", "_"))
+    if (args.data is None) == (reading is None):
+        raise UsageError(f"give exactly one of --data FILE.csv (columns {data_columns}) or "
+                         f"{reading_flag} {reading_metavar}")
+    given = load()
+    if args.data is not None:
+        if given is not None:
+            raise UsageError(f"{load_flag} goes with {reading_flag}; with --data {with_data}")
+        return measured.from_csv(args.data)
+    return measured.endpoint(reading, default_load if given is None else given)
+
+
+def _run_calibration(args: argparse.Namespace, design: Any, tissue: TissueStack, data: Any,
                      names: Sequence[str], label: str, reading: str,
                      run: Callable[[Callable[[Mapping[str, Any]], None]], Any],
                      record: Mapping[str, Any]) -> int:
     """Refuse what the data cannot fix (before meshing), fit with progress lines, print the
-    fit and the residual, write calibration.json."""
+    fit and the residual, write calibration.json (the fit's summary, the design, ``record``
+    and the tissue at the start and fitted). ``label`` follows ``design / tissue`` in the
+    first progress line."""
     from physics.calibration import (
         CalibrationError, apply_parameters, check_problem, start_values,
     )
@@ -334,7 +363,8 @@ def _run_calibration(args: argparse.Namespace, tissue: TissueStack, data: Any,
                  f"({info['wall_s']:.0f} s, {time.perf_counter() - t0:.0f} s in all)")
 
     n = len(data.loads)
-    progress(f"calibrating {', '.join(names)} on {label} ({n} data point(s), {args.mesh} mesh)")
+    progress(f"calibrating {', '.join(names)} on {design.name or design.label} / "
+             f"{tissue.name}{label} ({n} data point(s), {args.mesh} mesh)")
     try:
         result = run(on_solve)
     except SolverDivergence as exc:
@@ -350,8 +380,8 @@ def _run_calibration(args: argparse.Namespace, tissue: TissueStack, data: Any,
           f"of d{reading}/d ln p " + ", ".join(f"{v:.3g}" for v in result.singular_values)
           + f" {u} (condition {result.condition:.3g})")
     if out is not None:
-        payload = {"command": "calibrate", **result.summary(), **record,
-                   "tissue_start": _json_value(tissue),
+        payload = {"command": "calibrate", **result.summary(), "design": _json_value(design),
+                   **record, "tissue_start": _json_value(tissue),
                    "tissue_fitted": _json_value(apply_parameters(tissue, result.fitted))}
         for path in write_files(out, {"calibration.json": json_text(payload)}).values():
             print(f"wrote {path}")
@@ -359,27 +389,23 @@ def _run_calibration(args: argparse.Namespace, tissue: TissueStack, data: Any,
 
 
 def _calibrate_indentation(args: argparse.Namespace, design: IndenterDesign) -> int:
-    from physics.calibration import MeasuredCurve, calibrate_indentation, check_fit_names
+    from physics.calibration import (
+        PROTOCOL_TOTAL_FORCE_N, MeasuredCurve, calibrate_indentation, check_fit_names,
+    )
 
     args.tissue = args.tissue or DEFAULT_INDENT_TISSUE
     tissue = _tissue_from_args(args)
     names = check_fit_names(_fit_names(args))
-    if (args.data is None) == (args.endpoint is None):
-        raise UsageError("give exactly one of --data FILE.csv or --endpoint INDENTER_FORCE_N")
-    if args.data is not None:
-        if args.total_force_N is not None:
-            raise UsageError("--total-force-N goes with --endpoint; with --data the model is "
-                             "loaded to the data's largest total force")
-        data = MeasuredCurve.from_csv(args.data)
-    else:
-        total = 3.93 if args.total_force_N is None else args.total_force_N
-        data = MeasuredCurve.endpoint(args.endpoint, total)
+    data = _measured_from_args(
+        args, MeasuredCurve, "--endpoint", "INDENTER_FORCE_N", "total_force_N, indenter_force_N",
+        "--total-force-N", lambda: args.total_force_N, PROTOCOL_TOTAL_FORCE_N,
+        "the model is loaded to the data's largest total force")
     settings = _settings_from_args(args, data.max_total_force_N)
-    record = {"design": _json_value(design), "settings": _settings_record(settings, args.mesh)}
     return _run_calibration(
-        args, tissue, data, names, f"{design.name or design.label} / {tissue.name}", "F",
+        args, design, tissue, data, names, "", "F",
         lambda on_solve: calibrate_indentation(design, tissue, data, names, settings,
-                                               progress=on_solve), record)
+                                               progress=on_solve),
+        {"settings": _settings_record(settings, args.mesh)})
 
 
 def _calibrate_suction(args: argparse.Namespace, design: Any) -> int:
@@ -389,26 +415,19 @@ def _calibrate_suction(args: argparse.Namespace, design: Any) -> int:
     tissue = _tissue_from_args(args)
     forearm = presets.forearm(args.forearm or DEFAULT_FOREARM)
     names = check_suction_fit(tissue, _fit_names(args))
-    if (args.data is None) == (args.rise_mm is None):
-        raise UsageError("give exactly one of --data FILE.csv (columns pressure_kPa, rise_mm) "
-                         "or --rise-mm RISE_MM")
-    settings = _suction_settings_from_args(args)  # validates --pressure-kPa
-    if args.data is not None:
-        if args.pressure_kPa is not None:
-            raise UsageError("--pressure-kPa goes with --rise-mm; with --data the pressure is "
-                             "raised to the data's largest")
-        data = MeasuredRise.from_csv(args.data)
-    else:
-        pressure = design.pressure_MPa if settings.pressure_MPa is None else settings.pressure_MPa
-        data = MeasuredRise.endpoint(args.rise_mm, pressure)
-    settings = dataclasses.replace(settings, pressure_MPa=data.max_pressure_MPa)
-    record = {"design": _json_value(design), "forearm": _json_value(forearm),
+    data = _measured_from_args(
+        args, MeasuredRise, "--rise-mm", "RISE_MM", "pressure_kPa, rise_mm", "--pressure-kPa",
+        lambda: _suction_settings_from_args(args).pressure_MPa,  # validates --pressure-kPa
+        design.pressure_MPa, "the pressure is raised to the data's largest")
+    settings = dataclasses.replace(_suction_settings_from_args(args),
+                                   pressure_MPa=data.max_pressure_MPa)
+    record = {"forearm": _json_value(forearm),
               "settings": {"pressure_kPa": data.max_pressure_MPa / KPA, "mesh_level": args.mesh,
                            "rim": settings.rim, "mesh": dataclasses.asdict(settings.mesh)}}
-    label = (f"{design.name or design.label} / {tissue.name} / {forearm.name}, up to "
-             f"{data.max_pressure_MPa / KPA:g} kPa, {settings.rim} rim")
+    label = (f" / {forearm.name}, up to {data.max_pressure_MPa / KPA:g} kPa, "
+             f"{settings.rim} rim")
     return _run_calibration(
-        args, tissue, data, names, label, "rise",
+        args, design, tissue, data, names, label, "rise",
         lambda on_solve: calibrate_suction(design, tissue, forearm, data, names, settings,
                                            progress=on_solve), record)
 
