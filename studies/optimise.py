@@ -156,8 +156,7 @@ def run_worker(study_name: str, url: str, offset: int = 0,
     worker takes it. On the journal file the launcher re-queues, and starts workers.
     """
     study, s = load(study_name, url, offset)
-    storage = study._storage  # noqa: SLF001
-    beating = st.has_heartbeat(storage)
+    beating = st.has_heartbeat(st.study_storage(study))
     done = 0
     while True:
         with warnings.catch_warnings():
@@ -169,7 +168,7 @@ def run_worker(study_name: str, url: str, offset: int = 0,
                 time.sleep(float(s["heartbeat_s"]))
                 continue
             return done
-        with _Heartbeat(study._storage, trial._trial_id, float(s["heartbeat_s"])):  # noqa: SLF001
+        with _Heartbeat(trial.storage, st.trial_id(trial), float(s["heartbeat_s"])):
             state = run_trial(study, trial, s)
         done += 1
         if say is not None:

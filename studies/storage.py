@@ -47,6 +47,27 @@ MAX_RETRY = 3
 """Times a trial whose worker died is re-run before it is left failed."""
 
 
+# ------------------------------------------------------------------- optuna's private API
+# The queue sets a trial's state and attributes by trial id through the study's storage,
+# atomically, before there is a Trial object. optuna (5.x) has no public way to reach
+# either: a Study's storage is ``Study._storage`` (``Trial.storage`` is public, but only
+# once a Trial exists) and a trial's id is ``FrozenTrial._trial_id`` / ``Trial._trial_id``.
+# ``Study.ask`` pops a WAITING trial with these same private calls, but creates a new trial
+# when the queue is empty, which would overrun the exact budget. These two functions are
+# the package's only uses of optuna's private attributes; pyproject.toml pins optuna to
+# the major version they are tested on.
+
+def study_storage(study: optuna.Study) -> optuna.storages.BaseStorage:
+    """The storage a study reads and writes through (optuna's private ``Study._storage``)."""
+    storage: optuna.storages.BaseStorage = study._storage  # noqa: SLF001 - see above
+    return storage
+
+
+def trial_id(trial: FrozenTrial | optuna.Trial) -> int:
+    """The storage's id of a trial (optuna's private ``_trial_id``; not its ``number``)."""
+    return int(trial._trial_id)  # noqa: SLF001 - see above
+
+
 def is_journal(url: str) -> bool:
     return url.startswith("journal:") or url.endswith(".journal")
 
@@ -145,14 +166,14 @@ def top_up(study: optuna.Study, n_trials: int) -> int:
 
 def take_ticket(study: optuna.Study) -> optuna.Trial | None:
     """Take a WAITING trial atomically (RUNNING now), or None when the queue is empty."""
-    storage = study._storage  # noqa: SLF001 - optuna's documented pattern (Study.ask)
+    storage = study_storage(study)
     for t in study.get_trials(deepcopy=False, states=(TrialState.WAITING,)):
         try:
-            if not storage.set_trial_state_values(t._trial_id, state=TrialState.RUNNING):
+            if not storage.set_trial_state_values(trial_id(t), state=TrialState.RUNNING):
                 continue
         except optuna.exceptions.UpdateFinishedTrialError:
             continue
-        trial = optuna.Trial(study, t._trial_id)
+        trial = optuna.Trial(study, trial_id(t))  # as Study.ask does with a popped trial
         trial.set_user_attr(WORKER_ATTR, worker_id())
         trial.set_user_attr(STARTED_ATTR, time.time())
         trial.set_user_attr(FAIL_ATTR, "")  # a retry inherits its original's attributes
@@ -186,7 +207,7 @@ def requeue_dead(study: optuna.Study, dead: Iterable[str] = (), stale_after_s: f
     """
     dead = set(dead)
     host = socket.gethostname()
-    storage = study._storage  # noqa: SLF001
+    storage = study_storage(study)
     beating = has_heartbeat(storage)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
@@ -202,13 +223,13 @@ def requeue_dead(study: optuna.Study, dead: Iterable[str] = (), stale_after_s: f
         if not gone:
             continue
         try:
-            storage.set_trial_user_attr(t._trial_id, FAIL_ATTR, f"worker {wid} died; re-queued")
-            if not storage.set_trial_state_values(t._trial_id, state=TrialState.FAIL):
+            storage.set_trial_user_attr(trial_id(t), FAIL_ATTR, f"worker {wid} died; re-queued")
+            if not storage.set_trial_state_values(trial_id(t), state=TrialState.FAIL):
                 continue
         except optuna.exceptions.UpdateFinishedTrialError:
             continue
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
-            retry(study, storage.get_trial(t._trial_id))
+            retry(study, storage.get_trial(trial_id(t)))
         out.append(t.number)
     return out

@@ -156,8 +156,7 @@ def test_ticket_queue_is_exact_and_requeues_dead_workers(tmp_path):
     study.tell(a, [1.0])
     # b's worker dies: it is failed and its parameters re-queued, not a new ticket.
     b.suggest_float("x", 0.0, 1.0)
-    storage = study._storage
-    storage.set_trial_user_attr(b._trial_id, st.WORKER_ATTR, "elsewhere:1")
+    b.set_user_attr(st.WORKER_ATTR, "elsewhere:1")
     assert st.requeue_dead(study, dead=["elsewhere:1"]) == [b.number]
     trials = study.get_trials(deepcopy=False)
     assert st.budget_used(trials) == 3
@@ -181,7 +180,7 @@ def test_age_fails_a_trial_only_where_there_is_no_heartbeat(tmp_path, kind):
     t = st.take_ticket(study)
     assert t is not None
     # A live worker on another host, whose trial started two hours ago.
-    study._storage.set_trial_user_attr(t._trial_id, st.WORKER_ATTR, "elsewhere:1")
-    study._storage.set_trial_user_attr(t._trial_id, st.STARTED_ATTR, 0.0)
+    t.set_user_attr(st.WORKER_ATTR, "elsewhere:1")
+    t.set_user_attr(st.STARTED_ATTR, 0.0)
     got = st.requeue_dead(study, stale_after_s=3600.0)
     assert got == ([] if kind == "sqlite" else [t.number])
