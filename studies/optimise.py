@@ -135,15 +135,15 @@ def run_trial(study: optuna.Study, trial: optuna.Trial, spec: StudySpec) -> Tria
 
 
 def load(study_name: str, url: str, offset: int = 0) -> tuple[optuna.Study, StudySpec]:
-    """The stored study with its spec and a sampler for worker ``offset``."""
+    """The stored study with its spec and a sampler for worker ``offset``; the storage is
+    opened once and then given the heartbeat the spec asks for."""
     storage = st.open_storage(url)
-    probe = optuna.load_study(study_name=study_name, storage=storage)
-    s = spec(st.spec_of(probe))
-    storage = st.open_storage(url, int(s["heartbeat_s"]))
-    used = st.budget_used(probe.get_trials(deepcopy=False))
+    study = optuna.load_study(study_name=study_name, storage=storage)
+    s = spec(st.spec_of(study))
+    st.set_heartbeat(storage, int(s["heartbeat_s"]))
+    used = st.budget_used(study.get_trials(deepcopy=False))
     # Offset by the trials already spent: a resumed sampler does not redraw its first points.
-    study = optuna.load_study(study_name=study_name, storage=storage,
-                              sampler=make_sampler(s, 1000 * offset + 7919 * used))
+    study.sampler = make_sampler(s, 1000 * offset + 7919 * used)
     return study, s
 
 

@@ -45,6 +45,8 @@ STARTED_ATTR = "started_unix_s"
 FAIL_ATTR = "fail_reason"
 MAX_RETRY = 3
 """Times a trial whose worker died is re-run before it is left failed."""
+GRACE_BEATS = 3
+"""Heartbeats a trial may miss before it is stale (RDB storage)."""
 
 
 # ------------------------------------------------------------------- optuna's private API
@@ -53,9 +55,10 @@ MAX_RETRY = 3
 # either: a Study's storage is ``Study._storage`` (``Trial.storage`` is public, but only
 # once a Trial exists) and a trial's id is ``FrozenTrial._trial_id`` / ``Trial._trial_id``.
 # ``Study.ask`` pops a WAITING trial with these same private calls, but creates a new trial
-# when the queue is empty, which would overrun the exact budget. These two functions are
-# the package's only uses of optuna's private attributes; pyproject.toml pins optuna to
-# the major version they are tested on.
+# when the queue is empty, which would overrun the exact budget. These three functions
+# (set_heartbeat says why it is one) are the package's only uses of optuna's private or
+# undocumented attributes; pyproject.toml pins optuna to the major version they are tested
+# on.
 
 def study_storage(study: optuna.Study) -> optuna.storages.BaseStorage:
     """The storage a study reads and writes through (optuna's private ``Study._storage``)."""
@@ -66,6 +69,21 @@ def study_storage(study: optuna.Study) -> optuna.storages.BaseStorage:
 def trial_id(trial: FrozenTrial | optuna.Trial) -> int:
     """The storage's id of a trial (optuna's private ``_trial_id``; not its ``number``)."""
     return int(trial._trial_id)  # noqa: SLF001 - see above
+
+
+def set_heartbeat(storage: optuna.storages.BaseStorage, heartbeat_s: int) -> None:
+    """Give an RDB storage from :func:`open_storage` the heartbeat ``heartbeat_s`` and the
+    grace of :data:`GRACE_BEATS` beats, as if it had been opened with them; other storages
+    have no heartbeat.
+
+    A worker learns its study's heartbeat from the spec stored in the study, so it opens
+    the storage before it knows the heartbeat. optuna has no setter: ``RDBStorage``
+    keeps the two in the attributes ``heartbeat_interval`` and ``grace_period`` it sets in
+    its constructor and reads on every stale-trial check.
+    """
+    if isinstance(storage, optuna.storages.RDBStorage):
+        storage.heartbeat_interval = heartbeat_s
+        storage.grace_period = GRACE_BEATS * heartbeat_s
 
 
 def is_journal(url: str) -> bool:
@@ -79,7 +97,9 @@ def default_url(output_dir: str | Path, workers: int) -> str:
 
 
 def open_storage(url: str, heartbeat_s: int = 10) -> optuna.storages.BaseStorage:
-    """The storage behind ``url`` (module docstring)."""
+    """The storage behind ``url`` (module docstring); on RDB storage with heartbeats every
+    ``heartbeat_s`` seconds, stale after :data:`GRACE_BEATS` missed (:func:`set_heartbeat`
+    changes the interval)."""
     if is_journal(url):
         from optuna.storages.journal import JournalFileBackend, JournalStorage
 
@@ -97,7 +117,7 @@ def open_storage(url: str, heartbeat_s: int = 10) -> optuna.storages.BaseStorage
         warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
         return optuna.storages.RDBStorage(
             url, engine_kwargs=engine, heartbeat_interval=heartbeat_s,
-            grace_period=3 * heartbeat_s,
+            grace_period=GRACE_BEATS * heartbeat_s,
             heartbeat_stale_trial_callback=RetryHeartbeatStaleTrialCallback(max_retry=MAX_RETRY))
 
 
