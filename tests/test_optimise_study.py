@@ -60,9 +60,19 @@ def test_tiny_study_budget_pareto_and_constraints(tiny_study):
         assert (d / "dimensions.csv").is_file() and (d / "indenter.step").is_file()
         readings = pd.read_csv(d / "trial.csv")
         assert set(cols) <= set(readings.name)
-    # The physics: at these loads every reading is well inside the 1000 g cell.
-    assert (ok.reading_N > 0.05).all() and (ok.reading_N < 2.0).all()
-    assert (ok.robust_sensitivity_dlnR_dlnE > 0.2).all()
+    # The physics: at these loads every reading is well inside the 1000 g cell. Measured
+    # (evaluate_design on TINY's spec, coarse mesh, nominal scenario) at the corners of its
+    # design box: the reading grows with pin length, diameter and tip sharpness, from
+    # 0.179 N (sphere, 1.8 x 0.8 mm) to 0.524 N (corner, fillet ratio 0.05, 2.4 x 1.4 mm);
+    # the robust sensitivity runs from 0.475 (full fillet, 1.8 x 0.8 mm) down to 0.322
+    # (that sharp 2.4 x 1.4 mm corner). Seven designs inside the box fell between
+    # (0.235-0.476 N, 0.349-0.459), as did this study's (0.218-0.313 N, 0.424-0.471). The
+    # bounds sit 10-16 % outside the corners' range, so they hold for any design the sampler
+    # may draw in the box, not only for seed 7's; the coarse-mesh reading itself repeats to
+    # about 1e-10 N, so the margin is for the trend between corners, not for noise.
+    assert (ok.reading_N > 0.15).all() and (ok.reading_N < 0.6).all()
+    assert (ok.robust_sensitivity_dlnR_dlnE > 0.28).all()
+    assert (ok.robust_sensitivity_dlnR_dlnE < 0.52).all()
 
 
 def _cache_files(root) -> int:
