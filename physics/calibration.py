@@ -156,7 +156,8 @@ def calibrate_indentation(design: Any, tissue: TissueStack, data: MeasuredCurve,
     """Fit ``fit_names`` of ``tissue`` on the axisymmetric indentation model of ``design``.
 
     The model is loaded to the data's largest total force (``settings.total_force_N`` is
-    replaced); one mesh serves every solve. ``options`` go to :func:`fit`.
+    replaced, and ``path_rtol`` set to ``newton.rtol``); one mesh serves every solve.
+    ``options`` go to :func:`fit`.
 
     Raises:
         NotIdentifiable: before meshing if the data have too few independent points.
@@ -168,7 +169,10 @@ def calibrate_indentation(design: Any, tissue: TissueStack, data: MeasuredCurve,
     start = start_values(tissue, names)
     check_problem(data, start, options.get("bounds"))  # refuse before meshing
     base = apply_parameters(tissue, start)
-    settings = dataclasses.replace(settings or IndentationSettings(),
-                                   total_force_N=data.max_total_force_N)
+    settings = settings or IndentationSettings()
+    # Every curve row is data here, so intermediate load steps are converged as tightly
+    # as the end point (path_rtol; loosely converged rows carry up to 0.2 % force error).
+    settings = dataclasses.replace(settings, total_force_N=data.max_total_force_N,
+                                   path_rtol=settings.newton.rtol)
     curve_model = TissueCurveModel(AxisymIndentationModel(design, base, settings), base)
     return fit(curve_model, data, start, progress=progress, **options)

@@ -118,6 +118,7 @@ class RigidContact:
         if np.any(eps <= 0):
             raise ValueError("penalty_MPa_per_mm must be > 0")
         self.eps = np.broadcast_to(eps, (self.n_points,)).copy()
+        self._eps0 = self.eps.copy()
         self.delta = float(smoothing_MPa)
         self.lam = np.zeros(self.n_points)  # augmented-Lagrangian pressures, MPa
 
@@ -204,6 +205,22 @@ class RigidContact:
         dn = np.einsum("nij,nj->ni", hess, dx)
         dp = -self.eps * slope * dg
         return self.weight[:, None] * (dp[:, None] * n + p[:, None] * dn)
+
+    def stiffen(self, gap: np.ndarray, tol_mm: float, factor: float = 4.0,
+                limit: float = 1e4) -> int:
+        """Raise the penalty ``factor``-fold at the points penetrating by more than
+        ``tol_mm`` (at most ``limit`` times the initial penalty); returns their number.
+
+        For the multiplier loop when Uzawa updates stall: measured at a pin corner, two
+        neighbouring points traded the largest penetration (2.6e-3 / 2.3e-3 mm, rising
+        to 4.2e-3 mm over 12 updates) because each one's pressure pushed the other in.
+        A stiffer penalty there damps the exchange; the augmented Lagrangian converges
+        to the same contact state for any penalty, so the reading is unchanged.
+        """
+        hit = -gap > tol_mm
+        cap = self._eps0 * limit
+        self.eps = np.where(hit, np.minimum(self.eps * factor, cap), self.eps)
+        return int(hit.sum())
 
     def update_multipliers(self, gap: np.ndarray) -> None:
         """Uzawa update ``lam <- ramp(lam - eps g)`` (the current pressure)."""

@@ -35,6 +35,7 @@ from meshing.profile import PIN_LABELS, PLATE_LABELS, ROD_LABELS, Profile, inden
 from meshing.tagged import AXIS, BOTTOM, LAYERS, SURFACE, TaggedMesh
 from physics.contact import ContactSettings, ContactState, RigidContact
 from physics.errors import SolverDivergence
+from physics.force_control import force_equilibrium
 from physics.kernel import AXISYM_SKIN_FIBRES, HyperelasticKernel
 from physics.linsolve import SymmetricSolver
 from physics.materials import DEFAULT_SMOOTHING
@@ -75,6 +76,15 @@ class IndentationSettings:
             contact points at a pin corner).
         fibre_smoothing: width of the C1 band that rounds the fibre toe, a strain (see
             ``physics.materials``); the effective toe shifts by half of it.
+        path_rtol: Newton tolerance (relative, as ``newton.rtol``) on the intermediate
+            load steps and material stages. The problem is path-independent, so only the
+            end point needs ``newton.rtol``; intermediate states seed the next
+            predictor and are the curve's inner rows. Measured on the as-built reading,
+            default mesh: 1e-3 cut Newton iterations 184 -> 142 (indent-3d) and 70 -> 40
+            (indent-axisym) and moved the reading by 2e-6 and 1.8e-4 relative; the inner
+            curve rows' forces are within 0.2 % of a tight re-solve at the same descent
+            (1e-2: 0.5 %). Set it to ``newton.rtol`` where inner rows are data
+            (calibration to a curve).
         contact_margin_mm: skin beyond plate radius + margin is not a contact candidate.
         max_descent_mm: stop (and raise) if the target is not reached by this descent.
     """
@@ -91,6 +101,7 @@ class IndentationSettings:
     intorder: int = 4
     contact_intorder: int = 7
     fibre_smoothing: float = DEFAULT_SMOOTHING
+    path_rtol: float = 1e-3
     contact_margin_mm: float = 3.0
     max_descent_mm: float = 12.0
 
@@ -101,6 +112,7 @@ class IndentationSettings:
         check_range("min_step_mm", self.min_step_mm, 1e-9, self.first_step_mm, "mm")
         check_range("force_rtol", self.force_rtol, 1e-10, 1e-2)
         check_range("intorder", self.intorder, 2, 10)
+        check_range("path_rtol", self.path_rtol, self.newton.rtol, 0.1)
         check_range("max_descent_mm", self.max_descent_mm, 0.1, 100.0, "mm")
 
 
@@ -289,9 +301,12 @@ class AxisymIndentationModel:
         plate = self.profile.label_mask(state.segment, self._plate)
         return float(fz.sum()), float(fz[plate].sum()), float(fz[ind].sum())
 
-    def equilibrium(self, u0: np.ndarray, descent: float, stats: NewtonStats
-                    ) -> tuple[np.ndarray, ContactState]:
+    def equilibrium(self, u0: np.ndarray, descent: float, stats: NewtonStats,
+                    intermediate: bool = False) -> tuple[np.ndarray, ContactState]:
         """Converged displacement and contact state at one descent (AL loop around Newton).
+
+        ``intermediate`` states (load steps and material stages on the way to the end
+        point) are converged to ``settings.path_rtol`` instead of ``newton.rtol``.
 
         Raises:
             NewtonFailure: Newton or the multiplier updates did not converge.
@@ -299,20 +314,28 @@ class AxisymIndentationModel:
         evaluate = self._evaluate(descent)
         gap_fn = self._gap_fn(descent)
         lam0 = self.contact.lam.copy()
+        newton_settings = (dataclasses.replace(self.settings.newton, rtol=self.settings.path_rtol)
+                           if intermediate else self.settings.newton)
         u = u0
+        tol = self.settings.contact.gap_tol_mm
+        pen_prev = np.inf
         try:
             for _ in range(self.settings.contact.max_updates):
                 def scale(v: np.ndarray) -> float:
                     st = self.contact.evaluate(v, gap_fn, False)
                     return float(np.abs(st.force).sum()) + 1e-3 * self.settings.total_force_N
                 u = newton(u, self.free, evaluate, self._admissible, scale,
-                           self.settings.newton, stats)
+                           newton_settings, stats)
                 state = self.contact.evaluate(u, gap_fn, False)
-                if state.max_penetration_mm <= self.settings.contact.gap_tol_mm:
+                pen = state.max_penetration_mm
+                if pen <= tol:
                     self.converged_lam = self.contact.lam.copy()  # the state's multipliers
                     self.contact.update_multipliers(state.gap)  # carry pressures forward
                     return u, state
                 self.contact.update_multipliers(state.gap)
+                if pen > 0.5 * pen_prev:  # Uzawa stalls: stiffen where it penetrates
+                    self.contact.stiffen(state.gap, tol)
+                pen_prev = pen
         except NewtonFailure:
             self.contact.lam = lam0
             raise
@@ -392,9 +415,10 @@ class AxisymIndentationModel:
             d_try = d + step
             u0, lam0 = self._predict(u, rate, lam, step)
             it0 = stats.iterations
+            final = descent_mm is not None and d_try >= descent_mm - 1e-12
             try:
                 self.contact.lam = lam0
-                u_try, state = self.equilibrium(u0, d_try, stats)
+                u_try, state = self.equilibrium(u0, d_try, stats, intermediate=not final)
             except NewtonFailure as exc:
                 step *= 0.5
                 if step < s.min_step_mm:
@@ -403,7 +427,7 @@ class AxisymIndentationModel:
                 continue
             iters = stats.iterations - it0
             rec = self._record(u_try, d_try, state, iters)
-            if descent_mm is not None and d_try >= descent_mm - 1e-12:
+            if final:
                 u_end = u_try
                 rows.append(rec)
                 if progress:
@@ -475,17 +499,42 @@ class AxisymIndentationModel:
         stats = NewtonStats(linear=self._linear)
         target_tissue = self.tissue
         u, lam, d = self.u, self.converged_lam.copy(), self.descent_mm
+        result = None
+        try:  # straight to the target force under the new materials
+            result = self._at_force(u, lam, d, stats, t_start, [])
+        except NewtonFailure:
+            pass
         try:
-            if start is not None and start != target_tissue:
+            if result is None and start is not None and start != target_tissue:
                 u, lam = self._material_path(start, target_tissue, u, lam, d, stats,
                                              max_depth)
-            result = self._warm_to_target(u, lam, d, stats, t_start, max_updates)
+                result = self._at_force(u, lam, d, stats, t_start, [])
+        except NewtonFailure:
+            pass
+        try:
+            if result is None:
+                result = self._warm_to_target(u, lam, d, stats, t_start, max_updates)
         except NewtonFailure:
             result = None
         finally:
             if self.tissue is not target_tissue:
                 self.with_tissue(target_tissue)
         return result if result is not None else self.solve()
+
+    def _at_force(self, u: np.ndarray, lam: np.ndarray, d: float, stats: NewtonStats,
+                  t_start: float, rows: list[dict[str, float]]) -> IndentationResult:
+        """The reading by one force-controlled equilibrium (:mod:`physics.force_control`)
+        from displacement ``u`` at descent ``d`` with multipliers ``lam``; ``rows`` are
+        the curve rows before it.
+
+        Raises:
+            NewtonFailure: the force-controlled Newton did not converge.
+        """
+        it0 = stats.iterations
+        self.contact.lam = lam.copy()
+        u_end, d_end, state = force_equilibrium(self, u, d, stats)
+        rec = self._record(u_end, d_end, state, stats.iterations - it0)
+        return self._result(u_end, rows + [rec], rec, stats, t_start, warm=True)
 
     def _material_path(self, start: TissueStack, end: TissueStack, u: np.ndarray,
                        lam: np.ndarray, d: float, stats: NewtonStats, max_depth: int
@@ -509,7 +558,7 @@ class AxisymIndentationModel:
             self.with_tissue(at(frac) if frac < 1.0 else end)
             self.contact.lam = lam.copy()
             try:
-                u, _ = self.equilibrium(u, d, stats)
+                u, _ = self.equilibrium(u, d, stats, intermediate=True)
             except NewtonFailure:
                 depth += 1
                 if depth > max_depth:
@@ -601,10 +650,27 @@ class AxisymIndentationModel:
     def _root(self, u_lo: np.ndarray, lam_lo: np.ndarray, d_lo: float, f_lo: float,
               u_hi: np.ndarray, d_hi: float, rec_hi: dict[str, float], stats: NewtonStats
               ) -> tuple[np.ndarray, ContactState, dict[str, float]]:
-        """Illinois regula falsi for the descent at which the total force hits the target."""
+        """The end point between a converged step below the target force and one above:
+        one force-controlled equilibrium (:mod:`physics.force_control`) from the end
+        nearer in force, else (if it fails) Illinois regula falsi on the descent."""
         s = self.settings
         target = s.total_force_N
         f_hi = rec_hi["total_force_N"]
+        lam_now = self.contact.lam.copy()
+        hi_nearer = abs(f_hi - target) <= abs(f_lo - target)
+        u0, lam0, d0 = (u_hi, lam_now, d_hi) if hi_nearer else (u_lo, lam_lo, d_lo)
+        it0 = stats.iterations
+        try:
+            self.contact.lam = lam0.copy()
+            u_f, d_f, state_f = force_equilibrium(self, u0, d0, stats)
+            return u_f, state_f, self._record(u_f, d_f, state_f, stats.iterations - it0)
+        except NewtonFailure:
+            self.contact.lam = lam_now
+        if abs(f_hi - target) <= s.force_rtol * target:
+            # The load step was converged only to path_rtol: polish it as the end point.
+            u_hi, state_hi = self.equilibrium(u_hi, d_hi, stats)
+            rec_hi = self._record(u_hi, d_hi, state_hi, int(rec_hi["newton_iterations"]))
+            f_hi = rec_hi["total_force_N"]
         lam_hi = self.contact.lam.copy()
         side = 0
         it0 = stats.iterations

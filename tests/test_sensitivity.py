@@ -8,13 +8,13 @@ import math
 import pytest
 
 from designspace import presets
-from designspace.indenter import IndenterDesign
 from designspace.tissue import TISSUE_PARAMETERS
-from physics.indentation import AxisymIndentationModel, IndentationSettings, replace_settings
+from physics.indentation import AxisymIndentationModel, IndentationSettings
 from physics.sensitivity import (
     applicable_parameters, check_parameter, finite_from_readings, finite_sensitivity,
     indentation_local_sensitivities, perturbed_value,
 )
+from tests.fe_models import solved_stiffness_meter
 
 FIBRES = presets.tissue("indent-3d")
 NO_FIBRES = presets.tissue("indent-axisym")
@@ -64,12 +64,11 @@ def test_parameters_that_do_not_apply_are_refused_by_name() -> None:
 
 @pytest.fixture(scope="module")
 def solved() -> AxisymIndentationModel:
-    settings = replace_settings(IndentationSettings(), mesh__h_fine_mm=0.4, mesh__h_contact_mm=4.0)
-    design = presets.device("stiffness-meter")
-    assert isinstance(design, IndenterDesign)
-    model = AxisymIndentationModel(design, NO_FIBRES, settings)
-    model.solve()
-    return model
+    # Intermediate load steps converged as tightly as the end point (path_rtol): the
+    # finite difference below divides reading changes of 0.4-1 % by 0.04, and loosely
+    # converged steps move the end point by up to ~2e-4 relative (measured; the pin-edge
+    # contact state is not unique at that level), which is 2-5 % of a difference here.
+    return solved_stiffness_meter(NO_FIBRES, path_rtol=IndentationSettings().newton.rtol)
 
 
 @pytest.mark.fe
@@ -78,9 +77,10 @@ def test_local_sensitivity_matches_finite_differences_of_full_solves(
     """d ln R / d ln E at fixed total force against a central difference of two full
     solves at E * exp(+-0.02) (coarse mesh, h_fine 0.4 mm).
 
-    Measured for skin.E_MPa: local 0.5312; finite differences 0.5306 with tight solver
-    tolerances (gap 1e-4 mm, force 1e-6) and 0.5270 at the defaults used here, where the
-    AL gap tolerance adds about 1 % of noise to a difference over 4 % in E. The tolerance,
+    Measured for skin.E_MPa: local 0.5312; finite differences 0.5313 with tight solver
+    tolerances (gap 1e-4 mm) and 0.5255 at the default gap used here (adipose.E_MPa:
+    local -0.1061, finite differences -0.1067), where the AL gap tolerance adds about
+    1 % of noise to a difference over 4 % in E. The tolerance,
     3 %, covers that; the solve's own penalty (0.5102, 3.8 % low) or a sign or factor
     error fails it.
     """

@@ -1,0 +1,178 @@
+"""Force-controlled equilibrium of the indentation models: the device's descent as an unknown.
+
+The protocol reads the device at a total force (3.93 N). Searching for the descent whose
+equilibrium carries that force costs several full equilibria (a root search), and each
+equilibrium of the fibre-reinforced skin costs 10-25 Newton iterations while a few fibre
+quadrature points at the pin edge engage. Here the rigid device instead gets one degree
+of freedom, its descent ``d``, loaded by the dead force ``F_t``. The total potential is
+
+    Pi(u, d) = W(u) + E_c(u, d) - (F_t / f) d,
+
+with ``W`` the strain energy, ``E_c`` the augmented-Lagrangian contact potential and ``f``
+the model's force factor (2 for a half model, whose forces are doubled). Stationarity in
+``d`` is ``F_total(u, d) = F_t``, because ``dE_c/dd = F_total / f``. The Hessian is the
+bordered matrix
+
+    [ K_uu   k    ]    k    = d R / d d       (RigidContact.descent_derivative)
+    [ k^T    k_dd ]    k_dd = d^2 E_c / d d^2 (from RigidContact.force_variation)
+
+which is symmetric, and positive definite wherever the force-loaded state is stable
+(the stiffness ``k_dd - k^T K_uu^-1 k = dF/dd / f`` is positive on a stiffening
+indentation curve). So the same Newton with its energy line search and the same sparse
+solver apply unchanged to the augmented unknown ``(u, d)``, and one solve replaces the
+end-point search. The augmented-Lagrangian multiplier updates wrap it as they wrap the
+descent-controlled equilibrium. The shortcut: none. The equilibrium is the same as the
+descent-controlled one at the descent it converges to (tests compare the two).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+
+import numpy as np
+import scipy.sparse as sp
+
+from physics.contact import ContactState
+from physics.linsolve import SymmetricSolver
+from physics.newton import NewtonFailure, NewtonStats, newton
+
+
+FORCE_MAX_ITERATIONS = 40
+"""Newton iterations allowed per multiplier update of a force-controlled equilibrium."""
+
+FORCE_MIN_UPDATES = 1
+"""Multiplier updates a force-controlled end point always takes (see force_equilibrium)."""
+
+
+def _solver(model: Any) -> SymmetricSolver:
+    """The model's solver of the augmented system (its own symbolic analysis)."""
+    solver = getattr(model, "_linear_force", None)
+    if solver is None:
+        solver = model._linear_force = SymmetricSolver()
+    return solver
+
+
+def augmented_evaluate(model: Any, force_N: float):  # type: ignore[no-untyped-def]
+    """Potential, residual and bordered tangent of ``model`` over ``z = (u, d)``.
+
+    Args:
+        model: an ``AxisymIndentationModel`` (or subclass) with its current materials and
+            contact multipliers.
+        force_N: the dead total force ``F_t`` on the device, N.
+
+    Returns:
+        ``evaluate(z, want_tangent) -> (Pi (N mm), residual (N), tangent or None)`` with
+        ``z`` of length ``model.ndofs + 1`` (the last entry the descent, mm), the
+        residual's last entry ``(F_total - F_t) / f`` (N).
+    """
+    axis, ff = model._axis, model._force_factor
+    n = model.ndofs
+
+    def evaluate(z: np.ndarray, want_tangent: bool):  # type: ignore[no-untyped-def]
+        u, d = z[:n], float(z[n])
+        gap_fn = model._gap_fn(d)
+        c = model.contact.evaluate(u, gap_fn, want_tangent)
+        if want_tangent:
+            K, r = model.kernel.tangent(u)
+        else:
+            K, r = None, model.kernel.residual(u)  # before energy(): it recalls the sum
+        energy = model.kernel.energy(u) + c.energy - force_N / ff * d
+        dE_dd = -float(c.force[:, axis].sum())  # = F_total / f
+        res = np.concatenate([r + c.residual, [dE_dd - force_N / ff]])
+        if not want_tangent:
+            return energy, res, None
+        assert c.tangent is not None
+        k, _ = model.contact.descent_derivative(u, gap_fn, axis=axis)
+        dforce = model.contact.force_variation(u, np.zeros(n), 1.0, gap_fn, axis=axis)
+        k_dd = -float(dforce[:, axis].sum())
+        nz = np.flatnonzero(k)
+        col = sp.csr_matrix((k[nz], (nz, np.zeros(nz.size, dtype=int))), shape=(n, 1))
+        Kz = sp.bmat([[K + c.tangent, col], [col.T, sp.csr_matrix([[k_dd]])]], format="csr")
+        return energy, res, Kz
+
+    return evaluate
+
+
+def force_equilibrium(model: Any, u0: np.ndarray, d0: float, stats: NewtonStats,
+                      force_N: float | None = None
+                      ) -> tuple[np.ndarray, float, ContactState]:
+    """Equilibrium of ``model`` at the total force ``force_N`` (default the settings'),
+    from the displacement ``u0`` (mm) at descent ``d0`` (mm) and the model's current
+    contact multipliers; converged to ``newton.rtol`` and the contact gap tolerance.
+
+    On success the model's multipliers are carried forward (as in
+    ``AxisymIndentationModel.equilibrium``) and ``model.converged_lam`` is the state's.
+    The end point takes at least ``FORCE_MIN_UPDATES`` multiplier updates; if the
+    Newton after such an update fails, the earlier state, already within the gap
+    tolerance, is returned.
+
+    Returns:
+        (displacement mm, descent mm, contact state).
+
+    Raises:
+        NewtonFailure: Newton or the multiplier updates did not converge, or the
+            converged descent is not positive; the multipliers are restored.
+    """
+    s = model.settings
+    target = s.total_force_N if force_N is None else float(force_N)
+    evaluate = augmented_evaluate(model, target)
+    n = model.ndofs
+    free = np.concatenate([model.free, [n]])
+    lam0 = model.contact.lam.copy()
+    z = np.concatenate([u0, [d0]])
+
+    def admissible(v: np.ndarray) -> bool:
+        return bool(model._admissible(v[:n]))
+
+    def scale(v: np.ndarray) -> float:
+        st = model.contact.evaluate(v[:n], model._gap_fn(float(v[n])), False)
+        return float(np.abs(st.force).sum()) + 1e-3 * target
+
+    # The jump to a new force or new materials is larger than a load step: allow more
+    # iterations than one descent-controlled equilibrium (measured: halving E_skin from
+    # the reference state needed 26-30).
+    settings = dataclasses.replace(s.newton, max_iterations=max(s.newton.max_iterations,
+                                                                FORCE_MAX_ITERATIONS))
+    sub = dataclasses.replace(stats, linear=_solver(model), history=[], last_solve=None)
+    tol, pen_prev = s.contact.gap_tol_mm, np.inf
+    within: tuple[np.ndarray, float, ContactState, np.ndarray, np.ndarray] | None = None
+    try:
+        for update in range(s.contact.max_updates):
+            try:
+                z = newton(z, free, evaluate, admissible, scale, settings, sub)
+            except NewtonFailure:
+                if within is None:
+                    raise
+                # The refinement after an update failed: the state before it was within
+                # the gap tolerance, so it is a converged end point.
+                u, d, state, model.converged_lam, model.contact.lam = within
+                return u, d, state
+            u, d = z[:n].copy(), float(z[n])
+            if not d > 0.0:
+                raise NewtonFailure(f"force control converged to descent {d:.3e} mm <= 0")
+            state = model.contact.evaluate(u, model._gap_fn(d), False)
+            pen = state.max_penetration_mm
+            lam_state = model.contact.lam.copy()
+            model.contact.update_multipliers(state.gap)  # carry the pressures forward
+            # One multiplier update at least: the first Newton starts from the previous
+            # state's pressures, and its end point alone is a plain penalty solution
+            # (the local sensitivity test caught a 3.8 % bias in a finite difference).
+            if pen <= tol:
+                if update >= FORCE_MIN_UPDATES:
+                    model.converged_lam = lam_state
+                    return u, d, state
+                within = (u, d, state, lam_state, model.contact.lam.copy())
+            elif pen > 0.5 * pen_prev:  # as in the descent-controlled equilibrium
+                model.contact.stiffen(state.gap, tol)
+            pen_prev = pen
+        raise NewtonFailure(f"penetration {state.max_penetration_mm:.2e} mm above gap_tol_mm "
+                            f"after {s.contact.max_updates} multiplier updates")
+    except NewtonFailure:
+        model.contact.lam = lam0
+        raise
+    finally:
+        stats.iterations, stats.factorisations = sub.iterations, sub.factorisations
+        stats.assembly_s, stats.solve_s = sub.assembly_s, sub.solve_s
+        stats.history.extend(sub.history)
+        stats.last_solve = None  # the augmented factor does not fit the free dofs

@@ -1,0 +1,106 @@
+"""Force-controlled equilibrium (descent as an unknown): the bordered tangent against
+finite differences, the end point against the descent-controlled equilibrium, warm
+starts against cold solves, and the contact penalty stiffening that unstalls Uzawa."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from designspace import presets
+from physics.contact import RigidContact
+from physics.force_control import augmented_evaluate, force_equilibrium
+from physics.indentation import AxisymIndentationModel
+from physics.newton import NewtonStats
+from tests.fe_models import coarse_settings, solved_stiffness_meter
+
+FIBRES = presets.tissue("indent-3d")
+COARSE = coarse_settings()
+
+
+@pytest.fixture(scope="module")
+def loaded() -> AxisymIndentationModel:
+    return solved_stiffness_meter(FIBRES)
+
+
+@pytest.mark.fe
+def test_bordered_tangent_and_residual_match_finite_differences(
+        loaded: AxisymIndentationModel) -> None:
+    """Directional derivatives of the augmented potential and residual at the loaded
+    state, in a random direction that moves the descent too (central differences, step
+    1e-4: truncation ~1e-8 relative). Measured: residual 3e-9, gradient 1e-8 relative."""
+    m = loaded
+    m.contact.lam = m.converged_lam.copy()
+    ev = augmented_evaluate(m, 3.93)
+    z = np.concatenate([m.u, [m.descent_mm]])
+    _, res, K = ev(z, True)
+    v = np.random.default_rng(7).standard_normal(z.size) * 1e-3
+    v[-1] = 1e-2
+    h = 1e-4
+    e1, r1, _ = ev(z + h * v, False)
+    e2, r2, _ = ev(z - h * v, False)
+    assert (e1 - e2) / (2 * h) == pytest.approx(res @ v, rel=1e-5)
+    Kv = K @ v
+    assert np.linalg.norm((r1 - r2) / (2 * h) - Kv) <= 1e-6 * np.linalg.norm(Kv)
+    # The border really is the total force: its residual entry is F_total - F_t.
+    assert res[-1] == pytest.approx(m.forces(m.contact.evaluate(
+        m.u, m._gap_fn(m.descent_mm), False))[0] - 3.93, abs=1e-12)
+
+
+@pytest.mark.fe
+def test_force_controlled_end_point_is_the_descent_controlled_equilibrium(
+        loaded: AxisymIndentationModel) -> None:
+    """From the loaded state at 3.93 N, ask for 3.5 N by force control; the
+    descent-controlled equilibrium at the descent it found must not move (Newton
+    tolerance) and must carry 3.5 N."""
+    m = loaded
+    m.contact.lam = m.converged_lam.copy()
+    stats = NewtonStats(linear=m._linear)
+    u, d, state = force_equilibrium(m, m.u, m.descent_mm, stats, force_N=3.5)
+    total, _, reading = m.forces(state)
+    assert total == pytest.approx(3.5, rel=1e-6)
+    assert 0 < d < m.descent_mm
+    m.contact.lam = m.converged_lam.copy()
+    u2, state2 = m.equilibrium(u, d, NewtonStats(linear=m._linear))
+    total2, _, reading2 = m.forces(state2)
+    assert total2 == pytest.approx(3.5, rel=1e-5)
+    assert reading2 == pytest.approx(reading, rel=1e-5)
+
+
+@pytest.mark.fe
+@pytest.mark.parametrize("name,factor", [("adipose.E_MPa", 2.0), ("skin.E_MPa", 0.5)])
+def test_warm_reading_matches_a_cold_solve(loaded: AxisymIndentationModel, name: str,
+                                           factor: float) -> None:
+    """A material variant read by force control from the reference state against a cold
+    solve on the same mesh. Measured on this coarse mesh, for the 7 variants whose warm
+    start succeeds (E_skin, E_adipose, E_muscle, eps0 at 50/200 %): warm/cold - 1 between
+    -0.28 % and +0.52 % (skin x0.5); on the default mesh adipose x2 gives +0.21 %, and six
+    force-controlled starts from states along the reference path give 0.2964-0.2972 N.
+    The few fibre points at the pin edge have more than one converged state, and the end
+    point depends on the path at that level. 1 % covers it; a wrong force, descent or
+    material would be off by the variant's effect (5-25 %)."""
+    m = loaded
+    ref = (m.u, m.converged_lam, m.descent_mm)
+    variant = FIBRES.with_parameter(name, FIBRES.get(name) * factor)
+    try:
+        warm = m.with_tissue(variant).solve_warm(start=FIBRES)
+        assert warm.stats["warm_start"] == 1.0
+        cold = AxisymIndentationModel(m.design, variant, COARSE).solve()
+    finally:
+        m.with_tissue(FIBRES)
+        m.u, m.converged_lam, m.descent_mm = ref
+    assert warm.total_force_N == pytest.approx(3.93, rel=1e-6)
+    assert warm.indenter_force_N == pytest.approx(cold.indenter_force_N, rel=1e-2)
+    assert warm.descent_mm == pytest.approx(cold.descent_mm, rel=1e-2)
+
+
+def test_stiffen_raises_the_penalty_only_where_it_penetrates() -> None:
+    c = RigidContact.__new__(RigidContact)
+    c.eps = np.array([1.0, 2.0, 3.0])
+    c._eps0 = c.eps.copy()
+    gap = np.array([-3e-3, -1e-3, 0.5])
+    assert c.stiffen(gap, 2e-3) == 1
+    assert c.eps.tolist() == [4.0, 2.0, 3.0]
+    for _ in range(10):
+        c.stiffen(gap, 2e-3)
+    assert c.eps[0] == pytest.approx(1e4)  # capped at limit x the initial penalty
