@@ -156,7 +156,8 @@ def calibrate_indentation(design: Any, tissue: TissueStack, data: MeasuredCurve,
     """Fit ``fit_names`` of ``tissue`` on the axisymmetric indentation model of ``design``.
 
     The model is loaded to the data's largest total force (``settings.total_force_N`` is
-    replaced, and ``path_rtol`` set to ``newton.rtol``); one mesh serves every solve.
+    replaced, ``path_rtol`` set to ``newton.rtol`` and the force jump turned off, so every
+    curve row is a tight load step); one mesh serves every solve.
     ``options`` go to :func:`fit`.
 
     Raises:
@@ -173,6 +174,6 @@ def calibrate_indentation(design: Any, tissue: TissueStack, data: MeasuredCurve,
     # Every curve row is data here, so intermediate load steps are converged as tightly
     # as the end point (path_rtol; loosely converged rows carry up to 0.2 % force error).
     settings = dataclasses.replace(settings, total_force_N=data.max_total_force_N,
-                                   path_rtol=settings.newton.rtol)
+                                   path_rtol=settings.newton.rtol, force_jump_fraction=None)
     curve_model = TissueCurveModel(AxisymIndentationModel(design, base, settings), base)
     return fit(curve_model, data, start, progress=progress, **options)

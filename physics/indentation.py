@@ -85,6 +85,17 @@ class IndentationSettings:
             curve rows' forces are within 0.2 % of a tight re-solve at the same descent
             (1e-2: 0.5 %). Set it to ``newton.rtol`` where inner rows are data
             (calibration to a curve).
+        force_jump_fraction: once a load step carries this fraction of the target
+            force, go to the target in one force-controlled equilibrium
+            (:mod:`physics.force_control`) instead of further descent steps; the curve
+            then has no rows in between. On failure the steps go on, and the jump is
+            tried again at 4 times the force. None: descent steps to the end (a full
+            curve: calibration, ``tissuebench indent``, the dashboards' loading
+            curves). Measured on the fibre set (default mesh): 1 % cut the reference
+            solve's Newton iterations 192 -> 131, 142 -> 85 and 292 -> 66 (scenarios
+            skin/adipose 50/50, 100/100, 200/200 %) and moved the reading by +0.09 %,
+            -0.02 % and +0.01 %, the spread of end points from different paths (see
+            ``tests/test_force_control.py``); from 0.5-0.8 % the jump failed.
         contact_margin_mm: skin beyond plate radius + margin is not a contact candidate.
         max_descent_mm: stop (and raise) if the target is not reached by this descent.
     """
@@ -102,6 +113,7 @@ class IndentationSettings:
     contact_intorder: int = 7
     fibre_smoothing: float = DEFAULT_SMOOTHING
     path_rtol: float = 1e-3
+    force_jump_fraction: float | None = 0.01
     contact_margin_mm: float = 3.0
     max_descent_mm: float = 12.0
 
@@ -113,6 +125,9 @@ class IndentationSettings:
         check_range("force_rtol", self.force_rtol, 1e-10, 1e-2)
         check_range("intorder", self.intorder, 2, 10)
         check_range("path_rtol", self.path_rtol, self.newton.rtol, 0.1)
+        if self.force_jump_fraction is not None:
+            check_range("force_jump_fraction", self.force_jump_fraction, 0.0, 1.0,
+                        low_open=True)
         check_range("max_descent_mm", self.max_descent_mm, 0.1, 100.0, "mm")
 
 
@@ -395,6 +410,8 @@ class AxisymIndentationModel:
                           "pin_contact_radius_mm": 0.0, "newton_iterations": 0}]
         d = d_prev = float(rows[0]["descent_mm"])
         f_total = float(rows[0]["total_force_N"])
+        jump = s.force_jump_fraction
+        jump_at = None if jump is None else max(jump * target, f_total * (1 + 1e-9))
         step = s.first_step_mm
         if start is not None:  # continuing from an equilibrium: predict from its rates
             rate = self.rates(u, d, stats)
@@ -443,6 +460,16 @@ class AxisymIndentationModel:
             rows.append(rec)
             if progress:
                 progress(rec)
+            if jump_at is not None and descent_mm is None and rec["total_force_N"] >= jump_at:
+                try:
+                    jumped = self._at_force(u_try, self.contact.lam, d_try, stats, t_start,
+                                            rows, warm=warm)
+                except NewtonFailure:
+                    jump_at *= 4.0
+                else:
+                    if progress:
+                        progress(jumped.curve.iloc[-1].to_dict())
+                    return jumped
             d_prev = d
             u, d, f_total = u_try, d_try, rec["total_force_N"]
             lam = state.pressure.copy()
@@ -522,7 +549,8 @@ class AxisymIndentationModel:
         return result if result is not None else self.solve()
 
     def _at_force(self, u: np.ndarray, lam: np.ndarray, d: float, stats: NewtonStats,
-                  t_start: float, rows: list[dict[str, float]]) -> IndentationResult:
+                  t_start: float, rows: list[dict[str, float]], warm: bool = True
+                  ) -> IndentationResult:
         """The reading by one force-controlled equilibrium (:mod:`physics.force_control`)
         from displacement ``u`` at descent ``d`` with multipliers ``lam``; ``rows`` are
         the curve rows before it.
@@ -532,9 +560,13 @@ class AxisymIndentationModel:
         """
         it0 = stats.iterations
         self.contact.lam = lam.copy()
-        u_end, d_end, state = force_equilibrium(self, u, d, stats)
+        try:
+            u_end, d_end, state = force_equilibrium(self, u, d, stats)
+        except NewtonFailure:
+            self.contact.lam = lam.copy()
+            raise
         rec = self._record(u_end, d_end, state, stats.iterations - it0)
-        return self._result(u_end, rows + [rec], rec, stats, t_start, warm=True)
+        return self._result(u_end, rows + [rec], rec, stats, t_start, warm=warm)
 
     def _material_path(self, start: TissueStack, end: TissueStack, u: np.ndarray,
                        lam: np.ndarray, d: float, stats: NewtonStats, max_depth: int

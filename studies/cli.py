@@ -126,7 +126,9 @@ def _settings_from_args(args: argparse.Namespace, total_force_N: float) -> Any:
     from physics.indentation import IndentationSettings, replace_settings
 
     changes = {f"mesh__{k}": v for k, v in MESH_LEVELS[args.mesh].items()}
-    return replace_settings(IndentationSettings(total_force_N=total_force_N), **changes)
+    # The command writes the loading curve: descent steps all the way (no force jump).
+    return replace_settings(IndentationSettings(total_force_N=total_force_N),
+                            force_jump_fraction=None, **changes)
 
 
 def _out_from_args(args: argparse.Namespace) -> Path | None:

@@ -145,6 +145,15 @@ def design_details(spec: StudySpec, design: Any) -> dict[str, pd.DataFrame]:
     rows = evaluate_groups([group], solver_settings(spec), spec["cache_dir"], workers=1,
                            say=lambda _: None)
     ref = rows[rows.variant == "reference"].iloc[0]
+    if spec["device"] == "indenter":
+        # The study's readings jump to the target force once loaded; the plotted curve
+        # needs every load step, so the reference is read once more without the jump.
+        settings = dataclasses.replace(solver_settings(spec), force_jump_fraction=None)
+        curve_rows = evaluate_groups([MeshGroup(design, group.reference, (), group.labels,
+                                                model=INDENTATION)],
+                                     settings, spec["cache_dir"], workers=1,
+                                     say=lambda _: None)
+        ref = curve_rows[curve_rows.variant == "reference"].iloc[0]
     tornado = []
     for p in names:
         gp = rows[(rows.variant == "perturbed") & (rows.parameter == p)]
