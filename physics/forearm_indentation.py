@@ -12,9 +12,10 @@ The mesh is refined under the plate footprint (``plate`` sizes) and finer still 
 about the pin (``pin_zone``, the mesher's ``core_zone``).
 
 Loading and reading. Exactly those of :class:`physics.indentation.AxisymIndentationModel`,
-which this model subclasses: adaptive descent steps, Illinois regula falsi on the last
-step to the target total force (3.93 N), the reading is the force on the pin-labelled
-profile segments there. Forces are for the whole device (model forces times the symmetry
+which this model subclasses: adaptive descent steps, then one force-controlled
+equilibrium to the target total force (3.93 N; ``physics.force_control``, with the
+regula falsi on the descent as the fallback); the reading is the force on the
+pin-labelled profile segments there. Forces are for the whole device (model forces times the symmetry
 factor). The tissue stack gives the materials only: the forearm's radii set the
 thicknesses (nominal forearm: skin 1.6 mm, adipose 3.1 mm, muscle 36.2 mm radius). The
 nominal forearm's bones differ (radius 6.8, ulna 7.1 mm), so only the mid-length plane
@@ -152,6 +153,21 @@ multiplier updates then converge in few passes. Measured on a 60 mm forearm (pla
 pin zone 0.8 mm, grading 1.5: 25.6k DOFs), as-built meter, indent-3d, to 1.2 mm descent:
 penalty factor 10 / 100 / 1000 took 229 / 103 / 205 Newton iterations (1000: Newton
 itself struggles), pin force 0.08337 / 0.08341 / 0.08342 N."""
+
+
+@dataclass(frozen=True)
+class ForearmIndentationSettings:
+    """The 3D stiffness meter's solver settings and mesh sizes as one value: what the
+    study engine passes to each mesh group and hashes into its cache keys.
+
+    Attributes:
+        solver: load stepping, contact and Newton settings (its ``mesh`` is unused).
+        mesh: forearm mesh sizes under the device (``FOREARM_INDENT_MESHES`` levels).
+    """
+
+    solver: IndentationSettings = FOREARM_INDENT_SETTINGS
+    mesh: ForearmIndentationMesh = dataclasses.field(
+        default_factory=lambda: FOREARM_INDENT_MESHES["default"])
 
 
 class ForearmIndentationModel(AxisymIndentationModel):

@@ -251,13 +251,14 @@ def indentation_local_sensitivities(model: Any, names: Sequence[str],
         assert state.tangent is not None
         solve = model._linear.factorise((K + state.tangent)[free][:, free])
         sensing = model.profile.label_mask(state.segment, model._sensing)
-        reading = float(-state.force[sensing, 1].sum())
+        axis = model._axis  # the device's axis: z of (r, z), or z of the 3D forearm
+        reading = float(-state.force[sensing, axis].sum())
 
         def forces(du: np.ndarray, dd: float) -> tuple[float, float]:
-            dfz = -contact.force_variation(u, du, dd, gap_fn, axis=1)[:, 1]
+            dfz = -contact.force_variation(u, du, dd, gap_fn, axis=axis)[:, axis]
             return float(dfz.sum()), float(dfz[sensing].sum())
 
-        dR_dd, _ = contact.descent_derivative(u, gap_fn, axis=1)
+        dR_dd, _ = contact.descent_derivative(u, gap_fn, axis=axis)
         u_d = np.zeros_like(u)
         u_d[free] = -solve(dR_dd[free])
         total_d, ind_d = forces(u_d, 1.0)

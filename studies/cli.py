@@ -497,11 +497,18 @@ def study_config(args: argparse.Namespace) -> dict[str, Any]:
         cfg["designs"] = "grid" if args.designs == "grid" else args.designs.split(",")
     if args.states:
         cfg["states"] = args.states.split(",")
+    if args.model:
+        if args.name != "design-grid":
+            raise UsageError(f"--model does not apply to {args.name}")
+        cfg["model"] = args.model
     if args.mesh:
         if args.name == "aperture-sweep":
             raise UsageError("--mesh (axisymmetric levels) does not apply to aperture-sweep; "
                              "set mesh = {h_fine_mm = ...} in --config")
-        cfg["mesh"] = dict(MESH_LEVELS[args.mesh])
+        if cfg.get("model") == "forearm3d":
+            cfg["forearm_mesh"] = args.mesh  # the 3D forearm's own levels
+        else:
+            cfg["mesh"] = dict(MESH_LEVELS[args.mesh])
     if args.name != "design-grid" and (args.designs or args.states):
         raise UsageError(f"--designs and --states do not apply to {args.name}")
     if args.quiet:
@@ -730,6 +737,9 @@ def build_parser() -> argparse.ArgumentParser:
                    "extensor, occlusion; default rest)")
     p.add_argument("--mode", choices=["finite", "local", "both"],
                    help="finite 50 %%/200 %% metric, local d ln R / d ln p, or both")
+    p.add_argument("--model", choices=["axisym", "forearm3d"],
+                   help="design-grid: the flat layered block (default, fast) or the 3D "
+                   "curved forearm (minutes per reading; --mesh then picks its levels)")
     p.add_argument("--mesh", choices=list(MESH_LEVELS), help=mesh_help)
     p.add_argument("-q", "--quiet", action="store_true", help="no progress lines")
     p.set_defaults(func=cmd_study)

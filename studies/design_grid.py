@@ -14,12 +14,15 @@ Run ``tissuebench study design-grid [--config FILE.toml] [--out DIR] [--workers 
 call :func:`main` with a config dict. Writes ``readings.csv`` (one row per solve),
 ``sensitivities.csv`` and ``.parquet`` (one row per design, scenario and parameter),
 ``summary.csv`` / ``.parquet`` (one row per design and scenario, wide) and ``summary.md``.
-The curved-forearm model is not available yet in this study (``model`` accepts only
-``axisym``).
+``model = "forearm3d"`` reads every design on the 3D curved forearm instead
+(``physics.forearm_indentation``; ``forearm`` preset, ``forearm_mesh`` level), its layer
+thicknesses scaled by the same scenarios (radii moved, ``ThicknessScenario.apply_forearm``):
+the high-fidelity check of the flat block, at minutes per reading.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import math
 import time
@@ -28,11 +31,14 @@ from typing import Any
 import pandas as pd
 
 from designspace import presets
+from designspace.forearm import ForearmGeometry
 from designspace.indenter import IndenterDesign
 from designspace.scenario import NOMINAL, ThicknessScenario
 from physics.indentation import IndentationSettings, replace_settings
 from physics.sensitivity import FINITE_FACTORS, check_parameter, finite_metric_pct
-from studies.engine import MeshGroup, default_workers, evaluate_groups, perturbations
+from studies.engine import (
+    FOREARM_INDENTATION, MeshGroup, default_workers, evaluate_groups, perturbations,
+)
 from studies.outputs import check_out_dir, merge_config, progress_printer, write_study
 
 PARAMETER_LABELS = {"skin.E_MPa": "E_skin", "adipose.E_MPa": "E_adipose",
@@ -47,7 +53,10 @@ DEFAULT_CONFIG: dict[str, Any] = {
     "parameters": ["skin.E_MPa", "adipose.E_MPa", "muscle.E_MPa", "skin.eps0"],
     "factors": list(FINITE_FACTORS),
     "thickness": [["skin", 0.5], ["skin", 2.0], ["adipose", 0.5], ["adipose", 2.0]],
-    "model": "axisym",
+    "model": "axisym",  # "axisym" (flat layered block, fast) or "forearm3d" (3D curved arm)
+    "forearm": "forearm-nominal",  # forearm3d: forearm preset
+    "forearm_mesh": "default",  # forearm3d: "coarse", "default" or "fine"
+    "forearm_length_mm": None,  # forearm3d: segment length override, mm (None: the preset's)
     "mode": "finite",  # "finite" (50 %/200 %), "local" (d ln R / d ln p) or "both"
     "mesh": {},  # AxisymMeshSizes overrides, e.g. {"h_fine_mm": 0.4}
     "workers": None,  # None: one per core
@@ -90,13 +99,50 @@ def validate_config(config: dict[str, Any] | None) -> dict[str, Any]:
         thickness_scenario(layer, float(scale))  # validates the range
     if cfg["mode"] not in ("finite", "local", "both"):
         raise ValueError(f"mode = {cfg['mode']!r}; allowed: 'finite', 'local', 'both'")
-    if cfg["model"] != "axisym":
-        raise ValueError(f"model = {cfg['model']!r}; allowed: 'axisym' (the curved-forearm "
-                         f"indentation model is not in this study yet)")
+    if cfg["model"] not in MODELS:
+        raise ValueError(f"model = {cfg['model']!r}; allowed: {', '.join(map(repr, MODELS))}")
+    if cfg["model"] == "forearm3d":
+        from physics.forearm_indentation import FOREARM_INDENT_MESHES
+
+        if cfg["forearm_mesh"] not in FOREARM_INDENT_MESHES:
+            raise ValueError(f"forearm_mesh = {cfg['forearm_mesh']!r}; allowed: "
+                             f"{', '.join(map(repr, FOREARM_INDENT_MESHES))}")
+        if cfg["mesh"]:
+            raise ValueError(f"mesh = {cfg['mesh']!r} sizes the flat block; with model = "
+                             f"'forearm3d' set forearm_mesh instead")
+        base_forearm(cfg)  # DesignError naming the preset or the length
+        if any(layer == "muscle" for layer, _ in cfg["thickness"]):
+            raise ValueError("thickness: muscle scenarios do not apply to model = 'forearm3d' "
+                             "(the bones fix the muscle radius); allowed layers: skin, adipose")
     replace_settings(IndentationSettings(), **{f"mesh__{k}": v for k, v in cfg["mesh"].items()})
     if cfg["workers"] is not None and not (isinstance(cfg["workers"], int) and cfg["workers"] >= 1):
         raise ValueError(f"workers = {cfg['workers']!r}; allowed: an integer >= 1 or None")
     return cfg
+
+
+MODELS = ("axisym", "forearm3d")
+"""``model``: the flat layered block (axisymmetric) or the 3D curved forearm."""
+
+
+def base_forearm(cfg: dict[str, Any]) -> ForearmGeometry:
+    """The config's forearm (preset, with ``forearm_length_mm`` if given); validated."""
+    forearm = presets.forearm(cfg["forearm"])
+    length = cfg["forearm_length_mm"]
+    if length is not None:
+        if isinstance(length, bool) or not isinstance(length, (int, float)):
+            raise ValueError(f"forearm_length_mm = {length!r}; allowed: a number of mm or None")
+        forearm = dataclasses.replace(forearm, length_mm=float(length))
+    return forearm
+
+
+def study_settings(cfg: dict[str, Any]) -> Any:
+    """The solver settings of the config's model (what the engine hashes with each key)."""
+    if cfg["model"] == "forearm3d":
+        from physics.forearm_indentation import FOREARM_INDENT_MESHES, ForearmIndentationSettings
+
+        return ForearmIndentationSettings(mesh=FOREARM_INDENT_MESHES[cfg["forearm_mesh"]])
+    return replace_settings(IndentationSettings(),
+                            **{f"mesh__{k}": v for k, v in cfg["mesh"].items()})
 
 
 def thickness_scenario(layer: str, scale: float) -> ThicknessScenario:
@@ -123,9 +169,12 @@ def build_groups(cfg: dict[str, Any]) -> list[MeshGroup]:
         finite = cfg["mode"] in ("finite", "both")
         variants = perturbations(ref, cfg["parameters"] if finite else [], cfg["factors"])
         local = tuple(cfg["parameters"]) if cfg["mode"] in ("local", "both") else ()
-        groups.append(MeshGroup(design, ref, variants,
-                                {"design": name, "state": state, "scenario": sc.name},
-                                local=local))
+        labels = {"design": name, "state": state, "scenario": sc.name}
+        if cfg["model"] == "forearm3d":
+            groups.append(MeshGroup(design, ref, variants, labels, model=FOREARM_INDENTATION,
+                                    local=local, forearm=sc.apply_forearm(base_forearm(cfg))))
+        else:
+            groups.append(MeshGroup(design, ref, variants, labels, local=local))
     return groups
 
 
@@ -141,7 +190,11 @@ def sensitivity_table(readings: pd.DataFrame) -> pd.DataFrame:
         params = list(dict.fromkeys(g[g.variant != "reference"].parameter))
         for p in params:
             gp = g[(g.variant == "perturbed") & (g.parameter == p)]
-            changes, metric = finite_metric_pct(r0, gp.indenter_force_N.to_numpy())
+            # mode "local" reads no perturbations: no finite metric then
+            changes: Any = []
+            metric = math.nan
+            if len(gp):
+                changes, metric = finite_metric_pct(r0, gp.indenter_force_N.to_numpy())
             ok = bool((gp.status == "ok").all()) and math.isfinite(r0)
             row: dict[str, Any] = {
                 "design": design, "state": state, "scenario": scenario, "parameter": p,
@@ -150,7 +203,7 @@ def sensitivity_table(readings: pd.DataFrame) -> pd.DataFrame:
                 "sensitivity_pct": metric if ok else math.nan,
                 "status": "ok" if ok else "failed",
             }
-            for f, c in zip(gp.factor, changes):
+            for f, c in zip(gp.factor if len(gp) else [], changes):
                 row[f"change_{100 * f:.0f}pct_pct"] = float(c)
             if local is not None and p in local.index:
                 row["dlnR_dlnp"] = float(local.loc[p, "elasticity"])
@@ -181,7 +234,9 @@ def summary_table(sens: pd.DataFrame) -> pd.DataFrame:
 
 def markdown_summary(summary: pd.DataFrame, cfg: dict[str, Any]) -> str:
     """A short account of what the numbers say."""
-    lines = [f"# Design grid on `{cfg['tissue']}`", "",
+    where = ("the flat layered block (axisymmetric)" if cfg["model"] == "axisym" else
+             f"the 3D curved forearm `{cfg['forearm']}` ({cfg['forearm_mesh']} mesh)")
+    lines = [f"# Design grid on `{cfg['tissue']}`", "", f"Model: {where}.", "",
              f"{summary.design.nunique()} designs x {summary.scenario.nunique()} thickness "
              f"scenarios; finite sensitivity = mean |relative change| of the reading at "
              f"{', '.join(f'{100 * f:.0f} %' for f in cfg['factors'])} of each parameter.", ""]
@@ -216,8 +271,7 @@ def main(config: dict[str, Any] | None = None) -> pd.DataFrame:
     cfg = validate_config(config)
     out_dir = check_out_dir(cfg["output_dir"])
     say = progress_printer(cfg["verbose"])
-    settings = replace_settings(IndentationSettings(),
-                                **{f"mesh__{k}": v for k, v in cfg["mesh"].items()})
+    settings = study_settings(cfg)
     groups = build_groups(cfg)
     workers = cfg["workers"] or default_workers()
     say(f"design grid: {len(groups)} mesh groups x {1 + len(groups[0].variants)} readings, "

@@ -34,10 +34,16 @@ from designspace.tissue import TissueStack
 from studies.cache import ResultCache, reading_key, settings_dict
 
 INDENTATION = "indentation-axisym"
+FOREARM_INDENTATION = "indentation-forearm3d"
 SUCTION = "suction-3d"
-MODEL_KINDS = (INDENTATION, SUCTION)
-READING_UNITS = {INDENTATION: "N", SUCTION: "mm"}
+MODEL_KINDS = (INDENTATION, FOREARM_INDENTATION, SUCTION)
+READING_UNITS = {INDENTATION: "N", FOREARM_INDENTATION: "N", SUCTION: "mm"}
 """The reading of each model kind: indenter force at 3.93 N total (N), skin rise (mm)."""
+INDENTATION_KINDS = (INDENTATION, FOREARM_INDENTATION)
+"""The stiffness meter on the flat block (fast) and on the 3D forearm (high fidelity;
+settings are a ``physics.forearm_indentation.ForearmIndentationSettings``)."""
+FOREARM_KINDS = (FOREARM_INDENTATION, SUCTION)
+"""Model kinds on the 3D forearm: their groups carry the forearm geometry."""
 
 
 @dataclass(frozen=True)
@@ -97,15 +103,14 @@ class MeshGroup:
     def __post_init__(self) -> None:
         if self.model not in MODEL_KINDS:
             raise ValueError(f"model = {self.model!r}; allowed: {', '.join(MODEL_KINDS)}")
-        if self.model == INDENTATION and not isinstance(self.design, IndenterDesign):
+        if self.model in INDENTATION_KINDS and not isinstance(self.design, IndenterDesign):
             raise ValueError(f"model {self.model!r} needs an indenter design, got "
                              f"{type(self.design).__name__}")
-        if self.model == SUCTION:
-            if not isinstance(self.design, SuctionHeadDesign):
-                raise ValueError(f"model {self.model!r} needs a suction head design, got "
-                                 f"{type(self.design).__name__}")
-            if self.forearm is None:
-                raise ValueError(f"model {self.model!r} needs a forearm geometry")
+        if self.model == SUCTION and not isinstance(self.design, SuctionHeadDesign):
+            raise ValueError(f"model {self.model!r} needs a suction head design, got "
+                             f"{type(self.design).__name__}")
+        if self.model in FOREARM_KINDS and self.forearm is None:
+            raise ValueError(f"model {self.model!r} needs a forearm geometry")
         ref_t = [layer.thickness_mm for _, layer in self.reference.layers()]
         for v in self.variants:
             if [layer.thickness_mm for _, layer in v.tissue.layers()] != ref_t:
@@ -234,11 +239,20 @@ def run_group(group: MeshGroup, settings: Any, cache_root: str | None) -> list[d
     ref_state: tuple[Any, Any, float] | None = None
     ref_failed = False
 
+    def new_model(tissue: TissueStack) -> AxisymIndentationModel:
+        if group.model == FOREARM_INDENTATION:
+            from physics.forearm_indentation import ForearmIndentationModel
+
+            assert group.forearm is not None  # checked in MeshGroup
+            return ForearmIndentationModel(group.design, tissue, group.forearm,
+                                           settings.solver, settings.mesh)
+        return AxisymIndentationModel(group.design, tissue, settings)
+
     def reference_model() -> AxisymIndentationModel:
         """The model at the reference's converged state (solving it if only cached)."""
         nonlocal model, ref_state
         if model is None:
-            model = AxisymIndentationModel(group.design, group.reference, settings)
+            model = new_model(group.reference)
         model.with_tissue(group.reference)
         if ref_state is None:
             model.solve()
@@ -255,7 +269,7 @@ def run_group(group: MeshGroup, settings: Any, cache_root: str | None) -> list[d
             try:
                 if k == 0 or ref_failed:
                     if model is None:
-                        model = AxisymIndentationModel(group.design, group.reference, settings)
+                        model = new_model(group.reference)
                     result = model.with_tissue(tissue).solve()
                     if k == 0:
                         ref_state = (model.u, model.converged_lam, model.descent_mm)
@@ -281,7 +295,7 @@ def run_group(group: MeshGroup, settings: Any, cache_root: str | None) -> list[d
 
 def _keys(group: MeshGroup, settings: Any) -> tuple[list[str], str | None]:
     """Cache keys of the group's readings (reference first) and of its local entry."""
-    more = (group.forearm,) if group.model == SUCTION else ()
+    more = (group.forearm,) if group.model in FOREARM_KINDS else ()
     keys = [reading_key(group.model, group.design, t, settings, *more)
             for t, _ in group.tissues()]
     local = (reading_key(f"{group.model}:local:{','.join(group.local)}", group.design,

@@ -150,7 +150,7 @@ def design_details(spec: StudySpec, design: Any) -> dict[str, pd.DataFrame]:
         # needs every load step, so the reference is read once more without the jump.
         settings = dataclasses.replace(solver_settings(spec), force_jump_fraction=None)
         curve_rows = evaluate_groups([MeshGroup(design, group.reference, (), group.labels,
-                                                model=INDENTATION)],
+                                                model=group.model)],
                                      settings, spec["cache_dir"], workers=1,
                                      say=lambda _: None)
         ref = curve_rows[curve_rows.variant == "reference"].iloc[0]

@@ -73,6 +73,25 @@ def test_design_grid_config_is_checked_before_any_solve() -> None:
     assert [g.labels["state"] for g in design_grid.build_groups(cfg)[:2]] == ["rest", "flexor"]
     with pytest.raises(Exception, match="state"):
         design_grid.validate_config({"states": ["sleepy"]})
+    # the curved-forearm model: its own mesh levels, no muscle scenarios, a real forearm
+    with pytest.raises(ValueError, match="model"):
+        design_grid.validate_config({"model": "forearm2d"})
+    with pytest.raises(ValueError, match="forearm_mesh"):
+        design_grid.validate_config({"model": "forearm3d", "forearm_mesh": "huge"})
+    with pytest.raises(ValueError, match="forearm_mesh instead"):
+        design_grid.validate_config({"model": "forearm3d", "mesh": {"h_fine_mm": 0.4}})
+    with pytest.raises(ValueError, match="muscle"):
+        design_grid.validate_config({"model": "forearm3d", "thickness": [["muscle", 2.0]]})
+    with pytest.raises(Exception, match="forearm"):
+        design_grid.validate_config({"model": "forearm3d", "forearm": "leg"})
+    with pytest.raises(Exception, match="length_mm"):
+        design_grid.validate_config({"model": "forearm3d", "forearm_length_mm": -5.0})
+    cfg = design_grid.validate_config({"model": "forearm3d", "designs": ["stiffness-meter"]})
+    groups = design_grid.build_groups(cfg)
+    assert [g.model for g in groups] == ["indentation-forearm3d"] * 5
+    skins = [g.forearm.skin_radius_mm - g.forearm.adipose_radius_mm for g in groups]
+    assert skins[1] == pytest.approx(0.5 * skins[0]) and skins[2] == pytest.approx(2 * skins[0])
+    assert groups[0].forearm.muscle_radius_mm == groups[3].forearm.muscle_radius_mm
 
 
 @pytest.mark.fe
@@ -174,6 +193,39 @@ def test_aperture_sweep_config_groups_and_interpolation() -> None:
     assert sw.rise_at(row, 7.5) == pytest.approx(2.0)
     assert sw.rise_at(row, 2.5) == pytest.approx(0.5)  # from the unloaded state
     assert math.isnan(sw.rise_at(row, 12.0))  # beyond the curve: not extrapolated
+
+
+@pytest.mark.fe
+def test_design_grid_on_the_curved_forearm(tmp_path: Path) -> None:
+    """The as-built meter on a 60 mm segment of the nominal 3D forearm (coarse mesh,
+    17,145 DOFs; indent-axisym materials), local mode: the reading and d ln R / d ln E_skin
+    through the engine, cached.
+
+    Measured: 0.34419 N (the flat block on its coarse mesh: 0.3264 N; the plate wraps the
+    curved arm) and d ln R / d ln E_skin = 0.5116 (flat block 0.5311), 236 Newton
+    iterations, 80 s. Central differences of two warm solves at E x exp(+-0.02) on this
+    model (5-6 Newton iterations, 1.5 s each) give 0.4998 for E_skin (local 0.5116, 2.4 %
+    apart) and -0.1978 for E_adipose (local -0.1960), as close as on the flat block at the
+    default gap tolerance (``tests/test_sensitivity.py``). The 2 % bounds are a regression
+    of those numbers
+    (path noise is 0.1-0.5 %); a reading on the flat block, or a derivative taken along
+    the wrong axis (the 3D device descends along z, not y), fails them.
+    """
+    cfg = {"designs": ["stiffness-meter"], "tissue": "indent-axisym",
+           "parameters": ["skin.E_MPa"], "thickness": [], "model": "forearm3d",
+           "forearm_mesh": "coarse", "forearm_length_mm": 60.0, "mode": "local",
+           "workers": 1, "cache_dir": str(tmp_path / "cache"),
+           "output_dir": str(tmp_path / "out"), "verbose": False}
+    summary = design_grid.main(cfg)
+    row = summary.iloc[0]
+    assert row.reading_N == pytest.approx(0.34419, rel=0.02)
+    assert row.dlnR_dln_E_skin == pytest.approx(0.5116, rel=0.02)
+    readings = pd.read_csv(tmp_path / "out" / "readings.csv")
+    assert list(readings.variant) == ["reference", "local"]
+    assert (readings.status == "ok").all() and readings.total_force_N.iloc[0] == pytest.approx(3.93)
+    assert "3D curved forearm" in (tmp_path / "out" / "summary.md").read_text(encoding="utf-8")
+    assert design_grid.main(cfg).reading_N.iloc[0] == row.reading_N  # from the cache
+    assert pd.read_csv(tmp_path / "out" / "readings.csv").cached.all()
 
 
 def test_each_model_kind_has_its_own_source_fingerprint() -> None:
