@@ -206,13 +206,21 @@ def worker_id(pid: int | None = None) -> str:
 
 
 def _alive(pid: int) -> bool:
+    """Whether process ``pid`` runs on this host. A zombie is dead: a worker whose launcher
+    was killed is re-parented, and a parent that does not reap (PID 1 in a container)
+    leaves it a zombie that ``kill(pid, 0)`` still finds."""
     try:
         os.kill(pid, 0)
     except ProcessLookupError:
         return False
     except PermissionError:
         return True
-    return True
+    try:
+        with open(f"/proc/{pid}/stat", encoding="ascii", errors="replace") as fh:
+            state = fh.read().rpartition(")")[2].split()[0]
+    except (OSError, IndexError):
+        return True  # no /proc: trust kill(pid, 0)
+    return state not in ("Z", "X")
 
 
 def requeue_dead(study: optuna.Study, dead: Iterable[str] = (), stale_after_s: float = 3600.0
