@@ -222,6 +222,15 @@ class RigidContact:
         self.eps = np.where(hit, np.minimum(self.eps * factor, cap), self.eps)
         return int(hit.sum())
 
+    def uzawa_update(self, gap: np.ndarray, pen: float, pen_prev: float, tol_mm: float
+                     ) -> None:
+        """One multiplier update of an augmented-Lagrangian loop; where the largest
+        penetration ``pen`` (mm) is above ``tol_mm`` and has not halved since the last
+        update's ``pen_prev`` (mm), the penalty is then raised there (:meth:`stiffen`)."""
+        self.update_multipliers(gap)
+        if pen > tol_mm and pen > 0.5 * pen_prev:
+            self.stiffen(gap, tol_mm)
+
     def update_multipliers(self, gap: np.ndarray) -> None:
         """Uzawa update ``lam <- ramp(lam - eps g)`` (the current pressure)."""
         self.lam = self._ramp(self.lam - self.eps * gap)[1]

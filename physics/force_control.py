@@ -154,7 +154,8 @@ def force_equilibrium(model: Any, u0: np.ndarray, d0: float, stats: NewtonStats,
             state = model.contact.evaluate(u, model._gap_fn(d), False)
             pen = state.max_penetration_mm
             lam_state = model.contact.lam.copy()
-            model.contact.update_multipliers(state.gap)  # carry the pressures forward
+            # carry the pressures forward (stiffening where Uzawa stalls, as at a descent)
+            model.contact.uzawa_update(state.gap, pen, pen_prev, tol)
             # One multiplier update at least: the first Newton starts from the previous
             # state's pressures, and its end point alone is a plain penalty solution
             # (the local sensitivity test caught a 3.8 % bias in a finite difference).
@@ -163,8 +164,6 @@ def force_equilibrium(model: Any, u0: np.ndarray, d0: float, stats: NewtonStats,
                     model.converged_lam = lam_state
                     return u, d, state
                 within = (u, d, state, lam_state, model.contact.lam.copy())
-            elif pen > 0.5 * pen_prev:  # as in the descent-controlled equilibrium
-                model.contact.stiffen(state.gap, tol)
             pen_prev = pen
         raise NewtonFailure(f"penetration {state.max_penetration_mm:.2e} mm above gap_tol_mm "
                             f"after {s.contact.max_updates} multiplier updates")

@@ -347,9 +347,7 @@ class AxisymIndentationModel:
                     self.converged_lam = self.contact.lam.copy()  # the state's multipliers
                     self.contact.update_multipliers(state.gap)  # carry pressures forward
                     return u, state
-                self.contact.update_multipliers(state.gap)
-                if pen > 0.5 * pen_prev:  # Uzawa stalls: stiffen where it penetrates
-                    self.contact.stiffen(state.gap, tol)
+                self.contact.uzawa_update(state.gap, pen, pen_prev, tol)
                 pen_prev = pen
         except NewtonFailure:
             self.contact.lam = lam0
@@ -507,18 +505,25 @@ class AxisymIndentationModel:
                    max_depth: int = 3) -> IndentationResult:
         """The reading of the current materials, started from the last converged reading.
 
-        For material perturbations on one mesh (sensitivities, calibration): Newton
-        re-equilibrates the last reading's displacement and contact pressures at its
-        descent under the new materials, then Newton on the descent (the slope
-        ``dF/dd`` from the rate problem on the factorised tangent) brings the total force
-        back to the target. When the jump in materials is too large for Newton (halving
-        a modulus at the same descent can leave no admissible step), and ``start`` (the
-        materials of the last reading) is given, the materials are moved there in
-        stages, each parameter geometrically (``p0^(1-s) p1^s``), bisecting a failed
-        stage up to ``max_depth`` times. The problem is path-independent, so this reaches
-        the state :meth:`solve` reaches from zero (the tests check it). The curve holds
-        only the final Newton-on-descent points. Falls back to :meth:`solve` when there is
-        no earlier reading or the warm path fails.
+        For material perturbations on one mesh (sensitivities, calibration). Three
+        attempts, each from the last reading's displacement, descent and contact
+        pressures, the first that converges wins:
+
+        1. one force-controlled equilibrium at the target force under the new materials
+           (:mod:`physics.force_control`);
+        2. if ``start`` (the materials of the last reading) is given: the materials moved
+           there in stages at the fixed descent, each parameter geometrically
+           (``p0^(1-s) p1^s``, a failed stage bisected up to ``max_depth`` times), then
+           the force-controlled equilibrium from the end of that path;
+        3. Newton on the descent (the slope ``dF/dd`` from the rate problem) from the
+           last state reached, continuing the adaptive loading if the new tissue is
+           softer.
+
+        Each attempt starts with the target materials (a failed material path leaves an
+        intermediate stage behind). The end points agree with :meth:`solve`'s within
+        the fibre set's path spread (``tests/test_force_control.py``). The curve holds
+        only the final points. Falls back to :meth:`solve` when there is no earlier
+        reading or every attempt fails.
         """
         if getattr(self, "u", None) is None or getattr(self, "converged_lam", None) is None:
             return self.solve()
@@ -526,23 +531,31 @@ class AxisymIndentationModel:
         stats = NewtonStats(linear=self._linear)
         target_tissue = self.tissue
         u, lam, d = self.u, self.converged_lam.copy(), self.descent_mm
+
+        def straight() -> IndentationResult:
+            return self._at_force(u, lam, d, stats, t_start, [])
+
+        def staged() -> IndentationResult | None:
+            nonlocal u, lam
+            if start is None or start == target_tissue:
+                return None
+            u, lam = self._material_path(start, target_tissue, u, lam, d, stats, max_depth)
+            return self._at_force(u, lam, d, stats, t_start, [])
+
+        def on_descent() -> IndentationResult | None:
+            return self._warm_to_target(u, lam, d, stats, t_start, max_updates)
+
         result = None
-        try:  # straight to the target force under the new materials
-            result = self._at_force(u, lam, d, stats, t_start, [])
-        except NewtonFailure:
-            pass
         try:
-            if result is None and start is not None and start != target_tissue:
-                u, lam = self._material_path(start, target_tissue, u, lam, d, stats,
-                                             max_depth)
-                result = self._at_force(u, lam, d, stats, t_start, [])
-        except NewtonFailure:
-            pass
-        try:
-            if result is None:
-                result = self._warm_to_target(u, lam, d, stats, t_start, max_updates)
-        except NewtonFailure:
-            result = None
+            for attempt in (straight, staged, on_descent):
+                if self.tissue is not target_tissue:
+                    self.with_tissue(target_tissue)
+                try:
+                    result = attempt()
+                except NewtonFailure:
+                    result = None
+                if result is not None:
+                    break
         finally:
             if self.tissue is not target_tissue:
                 self.with_tissue(target_tissue)
@@ -560,11 +573,7 @@ class AxisymIndentationModel:
         """
         it0 = stats.iterations
         self.contact.lam = lam.copy()
-        try:
-            u_end, d_end, state = force_equilibrium(self, u, d, stats)
-        except NewtonFailure:
-            self.contact.lam = lam.copy()
-            raise
+        u_end, d_end, state = force_equilibrium(self, u, d, stats)  # restores lam on failure
         rec = self._record(u_end, d_end, state, stats.iterations - it0)
         return self._result(u_end, rows + [rec], rec, stats, t_start, warm=warm)
 

@@ -104,3 +104,11 @@ def test_stiffen_raises_the_penalty_only_where_it_penetrates() -> None:
     for _ in range(10):
         c.stiffen(gap, 2e-3)
     assert c.eps[0] == pytest.approx(1e4)  # capped at limit x the initial penalty
+    # In the multiplier loop it acts only when the penetration is above tolerance and
+    # has not halved since the last update.
+    c.eps, c.lam, c.delta = c._eps0.copy(), np.zeros(3), 0.0
+    c.uzawa_update(gap, 3e-3, 4e-3, 2e-3)  # halving fails: stiffened
+    assert c.eps.tolist() == [4.0, 2.0, 3.0] and c.lam[0] == pytest.approx(3e-3)
+    c.uzawa_update(gap, 3e-3, 1e-2, 2e-3)  # it more than halved: penalty kept
+    c.uzawa_update(gap, 1.5e-3, 1.6e-3, 2e-3)  # within tolerance: penalty kept
+    assert c.eps.tolist() == [4.0, 2.0, 3.0]
