@@ -34,7 +34,6 @@ import numpy as np
 import scipy.sparse as sp
 
 from physics.contact import ContactState
-from physics.linsolve import SymmetricSolver
 from physics.newton import NewtonFailure, NewtonStats, newton
 
 
@@ -43,14 +42,6 @@ FORCE_MAX_ITERATIONS = 40
 
 FORCE_MIN_UPDATES = 1
 """Multiplier updates a force-controlled end point always takes (see force_equilibrium)."""
-
-
-def _solver(model: Any) -> SymmetricSolver:
-    """The model's solver of the augmented system (its own symbolic analysis)."""
-    solver = getattr(model, "_linear_force", None)
-    if solver is None:
-        solver = model._linear_force = SymmetricSolver()
-    return solver
 
 
 def augmented_evaluate(model: Any, force_N: float):  # type: ignore[no-untyped-def]
@@ -134,7 +125,7 @@ def force_equilibrium(model: Any, u0: np.ndarray, d0: float, stats: NewtonStats,
     # the reference state needed 26-30).
     settings = dataclasses.replace(s.newton, max_iterations=max(s.newton.max_iterations,
                                                                 FORCE_MAX_ITERATIONS))
-    sub = dataclasses.replace(stats, linear=_solver(model), history=[], last_solve=None)
+    sub = dataclasses.replace(stats, linear=model._linear_force, history=[], last_solve=None)
     tol, pen_prev = s.contact.gap_tol_mm, np.inf
     within: tuple[np.ndarray, float, ContactState, np.ndarray, np.ndarray] | None = None
     try:

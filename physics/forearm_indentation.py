@@ -15,14 +15,15 @@ Loading and reading. Exactly those of :class:`physics.indentation.AxisymIndentat
 which this model subclasses: adaptive descent steps, then one force-controlled
 equilibrium to the target total force (3.93 N; ``physics.force_control``, with the
 regula falsi on the descent as the fallback); the reading is the force on the
-pin-labelled profile segments there. Forces are for the whole device (model forces times the symmetry
-factor). The tissue stack gives the materials only: the forearm's radii set the
+pin-labelled profile segments there. Forces are for the whole device (model forces
+times the symmetry factor). The tissue stack gives the materials only: the forearm's radii set the
 thicknesses (nominal forearm: skin 1.6 mm, adipose 3.1 mm, muscle 36.2 mm radius). The
 nominal forearm's bones differ (radius 6.8, ulna 7.1 mm), so only the mid-length plane
 is a symmetry plane there (half model, forces x 2); equal bones give the quarter model.
 
-Measured (as-built meter, nominal forearm, default meshes of both models, 2 busy cores):
-with ``indent-axisym`` the 3D reading is 0.3381 N against the flat block's 0.3271 N
+Measured (as-built meter, nominal forearm, default meshes of both models, 2 busy cores,
+with the previous release's descent-controlled end-point search): with ``indent-axisym``
+the 3D reading is 0.3381 N against the flat block's 0.3271 N
 (+3.4 %), at a descent of 4.32 mm against 2.65 mm (the plate first lands on a line along
 the arm and wraps the curved skin); 55,284 DOFs, 23 steps, 284 Newton iterations, 1376 s
 against 5,316 DOFs, 70 iterations, 5 s. With ``indent-3d`` (skin fibres) the 3D solve
@@ -31,6 +32,12 @@ does not yet reach 3.93 N: on the default mesh it stopped at 1.350 N, 2.695 mm (
 |R| = 5e-5 N), its pin force there 0.1927 N against the flat block's 0.1808 N at the same
 total force (+6.6 %); the coarse mesh's steps shrank to 0.04 mm near 2 mm descent. The
 flat block reads 0.3011 N.
+
+With the force-controlled jump (``IndentationSettings.force_jump_fraction``) the fibre set
+reaches 3.93 N on a 60 mm segment, coarse sizes: 0.32844 N at 4.106 mm, 153 Newton
+iterations, 63 s (``tests/test_forearm_indentation.py``). On the full 300 mm forearm,
+coarse sizes (28,665 DOFs), it still stalls: the jumps from 0.045 N and 0.22 N fail and
+the descent steps stop at 1.24 N, 2.60 mm.
 """
 
 from __future__ import annotations
@@ -222,6 +229,7 @@ class ForearmIndentationModel(AxisymIndentationModel):
         self.fixed = np.unique(np.concatenate(fixed))
         self.free = np.setdiff1d(np.arange(self.ndofs), self.fixed)
         self._linear = SymmetricSolver()
+        self._linear_force = SymmetricSolver()  # the bordered system of physics.force_control
         rod = design.sensing_face == "pin+rod"
         self._sensing = PIN_LABELS + (ROD_LABELS if rod else ())
         self._plate = PLATE_LABELS + (() if rod else ROD_LABELS)

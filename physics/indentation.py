@@ -233,6 +233,7 @@ class AxisymIndentationModel:
         self.fixed = np.unique(np.concatenate([axis, fixed_bottom]))
         self.free = np.setdiff1d(np.arange(self.ndofs), self.fixed)
         self._linear = SymmetricSolver()  # one per mesh: its symbolic analysis is reused
+        self._linear_force = SymmetricSolver()  # the bordered system of physics.force_control
         self._sensing = PIN_LABELS + (ROD_LABELS if rod else ())
         self._plate = PLATE_LABELS + (() if rod else ROD_LABELS)
         self._h_ref = float(self.mesh.info.get("sizes", {}).get("h_fine_mm",
