@@ -28,7 +28,10 @@ def test_bordered_tangent_and_residual_match_finite_differences(
         loaded: AxisymIndentationModel) -> None:
     """Directional derivatives of the augmented potential and residual at the loaded
     state, in a random direction that moves the descent too (central differences, step
-    1e-4: truncation ~1e-8 relative). Measured: residual 3e-9, gradient 1e-8 relative."""
+    1e-4). Measured relative errors at steps 1e-3 / 1e-4 / 1e-5: residual 3.4e-4 / 3.4e-9 /
+    3.2e-9, gradient 1.8e-4 / 9.6e-7 / 4.5e-6 (the energy difference's round-off floor).
+    The tolerances, 1e-6 and 1e-5, sit 10-300x above those at 1e-4; a wrong border term
+    (k or k_dd) is off by order 1."""
     m = loaded
     m.contact.lam = m.converged_lam.copy()
     ev = augmented_evaluate(m, 3.93)
