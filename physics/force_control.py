@@ -77,12 +77,26 @@ def augmented_evaluate(model: Any, force_N: float):  # type: ignore[no-untyped-d
         k, _ = model.contact.descent_derivative(u, gap_fn, axis=axis)
         dforce = model.contact.force_variation(u, np.zeros(n), 1.0, gap_fn, axis=axis)
         k_dd = -float(dforce[:, axis].sum())
-        nz = np.flatnonzero(k)
-        col = sp.csr_matrix((k[nz], (nz, np.zeros(nz.size, dtype=int))), shape=(n, 1))
-        Kz = sp.bmat([[K + c.tangent, col], [col.T, sp.csr_matrix([[k_dd]])]], format="csr")
-        return energy, res, Kz
+        return energy, res, bordered(sp.csr_matrix(K + c.tangent), k, k_dd)
 
     return evaluate
+
+
+def bordered(A: sp.csr_matrix, k: np.ndarray, k_dd: float) -> sp.csr_matrix:
+    """The symmetric bordered matrix ``[[A, k], [k^T, k_dd]]`` in CSR, built by inserting
+    the border column at the end of each row of ``A`` (one copy of its arrays; ``sp.bmat``
+    through COO took a tenth of a Newton iteration on the default axisymmetric mesh).
+    Only the non-zeros of ``k`` are stored."""
+    n = A.shape[0]
+    nz = np.flatnonzero(k)
+    at = A.indptr[nz + 1]  # the border entry goes after the last entry of its row
+    data = np.concatenate([np.insert(A.data, at, k[nz]), k[nz], [k_dd]])
+    indices = np.concatenate([np.insert(A.indices, at, n), nz, [n]]).astype(A.indices.dtype)
+    extra = np.zeros(n + 1, dtype=A.indptr.dtype)
+    extra[nz + 1] = 1
+    indptr = np.concatenate([A.indptr + np.cumsum(extra), [0]])
+    indptr[-1] = data.size
+    return sp.csr_matrix((data, indices, indptr), shape=(n + 1, n + 1))
 
 
 def force_equilibrium(model: Any, u0: np.ndarray, d0: float, stats: NewtonStats,

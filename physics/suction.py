@@ -37,6 +37,7 @@ are reported for the whole device (times 2 or 4).
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
@@ -123,6 +124,16 @@ class SuctionSettings:
             the study's h_fine 4 mm mesh (far sizes 16 mm) the same solve stalled at
             13.05 kPa, 4.635 mm (Newton: no convergence in 25 iterations, increments
             cut below 1e-3) after 1016 s.
+        path_rtol: Newton tolerance (relative, as ``newton.rtol``) on the intermediate
+            increments (pre-compression and pressures below the target); the final
+            increment uses ``newton.rtol``. Measured on the coarse forearm (h_fine 4 mm,
+            50.9k DOFs, as built): 176 -> 151 Newton iterations, the rise 4.57376 ->
+            4.57343 mm (-0.007 %). Polishing a loose state at the target instead of a tight
+            last increment saved nothing (149 iterations: the multiplier updates of the
+            tight state cost 22). As in indentation
+            (``physics.indentation.IndentationSettings.path_rtol``): the problem is
+            path-independent (hyperelastic, frictionless rim, dead pressure), so the
+            intermediate states only seed the next increment.
     """
 
     pressure_MPa: float | None = None
@@ -144,6 +155,7 @@ class SuctionSettings:
     contact_margin_mm: float = 2.0
     profile_points: int = 11
     increment_gap_factor: float = 10.0
+    path_rtol: float = 1e-3
 
     def __post_init__(self) -> None:
         if self.pressure_MPa is not None:
@@ -161,6 +173,7 @@ class SuctionSettings:
         check_range("contact_margin_mm", self.contact_margin_mm, 0.0, 50.0, "mm")
         check_range("profile_points", self.profile_points, 2, 200)
         check_range("increment_gap_factor", self.increment_gap_factor, 1.0, 1e3)
+        check_range("path_rtol", self.path_rtol, self.newton.rtol, 0.1)
 
 
 def cap_profile(rho: np.ndarray, height: float = 1.0) -> np.ndarray:
@@ -456,12 +469,16 @@ class SuctionModel:
         """
         evaluate = self._evaluate(descent, pressure)
         floor = 1e-3 * self._load_scale + 1e-12
+        newton_settings = (self.settings.newton if final else
+                           dataclasses.replace(self.settings.newton,
+                                               rtol=self.settings.path_rtol))
         if self.slide is not None:
-            return self._slide_equilibrium(u0, descent, pressure, stats, floor)
+            return self._slide_equilibrium(u0, descent, pressure, stats, floor,
+                                           newton_settings)
         if self.contact is None:
             u = newton(u0, self.free, evaluate, self._admissible,
                        lambda v: pressure * float(np.abs(self.load_unit).sum()) + floor,
-                       self.settings.newton, stats)
+                       newton_settings, stats)
             return u, 0.0, 0.0
         contact, gap_fn = self.contact, self._gap_fn(descent)
         lam0 = contact.lam.copy()
@@ -477,7 +494,7 @@ class SuctionModel:
         try:
             for _ in range(self.settings.contact.max_updates):
                 u = newton(u, self.free, evaluate, self._admissible, scale,
-                           self.settings.newton, stats)
+                           newton_settings, stats)
                 state = contact.evaluate(u, gap_fn, False)
                 if state.max_penetration_mm <= gap_tol:
                     self.converged_lam = contact.lam.copy()  # the state's multipliers
@@ -492,7 +509,8 @@ class SuctionModel:
                             f"after {self.settings.contact.max_updates} multiplier updates")
 
     def _slide_equilibrium(self, u0: np.ndarray, descent: float, pressure: float,
-                           stats: NewtonStats, floor: float) -> tuple[np.ndarray, float, float]:
+                           stats: NewtonStats, floor: float, newton_settings: NewtonSettings
+                           ) -> tuple[np.ndarray, float, float]:
         """Newton in the slide rim's reduced coordinates ``q`` (:class:`SlideRim`)."""
         slide = self.slide
         assert slide is not None
@@ -509,7 +527,7 @@ class SuctionModel:
             return load + float(np.abs(slide.normal_reactions(r)).sum()) + floor
 
         q = newton(slide.reduce(u0, up), self._free_q, evaluate_q,
-                   lambda q: self._admissible(T @ q + up), scale, self.settings.newton, stats)
+                   lambda q: self._admissible(T @ q + up), scale, newton_settings, stats)
         u = T @ q + up
         _, r, _ = evaluate(u, False)
         # The rim pushes the skin with -(n . r) n per node; its force on the head along n0.
