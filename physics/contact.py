@@ -27,6 +27,7 @@ area carries the ``2 pi r`` weight of the reference configuration.
 from __future__ import annotations
 
 from collections.abc import Callable
+from typing import Any
 from dataclasses import dataclass
 
 import numpy as np
@@ -37,6 +38,27 @@ from designspace.errors import check_range
 GapFunction = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]]
 """Maps current points (N, dim) to (gap (N,), normal (N, dim), hessian (N, dim, dim),
 segment id (N,))."""
+
+
+def remember_last(gap_fn: GapFunction) -> GapFunction:
+    """``gap_fn`` answering a repeated query at the same points from its last result.
+
+    One Newton evaluation of the force-controlled indentation asks the gap of the same
+    positions three times (energy and tangent, ``dR/dd``, ``d^2 E/dd^2``); the profile
+    projection took about 1 ms a call on the default axisymmetric mesh. The returned
+    arrays are shared between such calls and must not be modified.
+    """
+    last: list[Any] = [None, None]
+
+    def fn(x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        if last[0] is not None and last[0].shape == x.shape and np.array_equal(last[0], x):
+            return last[1]  # type: ignore[no-any-return]
+        out = gap_fn(x)
+        last[0], last[1] = np.array(x, copy=True), out
+        return out
+
+    return fn
+
 
 
 @dataclass(frozen=True)

@@ -34,7 +34,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from physics.contact import ContactState
-from physics.newton import NewtonFailure, NewtonStats, newton
+from physics.newton import NewtonFailure, NewtonStats, factorise, newton
 
 
 FORCE_MAX_ITERATIONS = 40
@@ -44,13 +44,16 @@ FORCE_MIN_UPDATES = 1
 """Multiplier updates a force-controlled end point always takes (see force_equilibrium)."""
 
 
-def augmented_evaluate(model: Any, force_N: float):  # type: ignore[no-untyped-def]
+def augmented_evaluate(model: Any, force_N: float,  # type: ignore[no-untyped-def]
+                       kernel: Any = None):
     """Potential, residual and bordered tangent of ``model`` over ``z = (u, d)``.
 
     Args:
         model: an ``AxisymIndentationModel`` (or subclass) with its current materials and
             contact multipliers.
         force_N: the dead total force ``F_t`` on the device, N.
+        kernel: the hyperelastic kernel to use instead of ``model.kernel`` (other
+            materials on the same mesh).
 
     Returns:
         ``evaluate(z, want_tangent) -> (Pi (N mm), residual (N), tangent or None)`` with
@@ -59,16 +62,17 @@ def augmented_evaluate(model: Any, force_N: float):  # type: ignore[no-untyped-d
     """
     axis, ff = model._axis, model._force_factor
     n = model.ndofs
+    kern = model.kernel if kernel is None else kernel
 
     def evaluate(z: np.ndarray, want_tangent: bool):  # type: ignore[no-untyped-def]
         u, d = z[:n], float(z[n])
         gap_fn = model._gap_fn(d)
         c = model.contact.evaluate(u, gap_fn, want_tangent)
         if want_tangent:
-            K, r = model.kernel.tangent(u)
+            K, r = kern.tangent(u)
         else:
-            K, r = None, model.kernel.residual(u)  # before energy(): it recalls the sum
-        energy = model.kernel.energy(u) + c.energy - force_N / ff * d
+            K, r = None, kern.residual(u)  # before energy(): it recalls the sum
+        energy = kern.energy(u) + c.energy - force_N / ff * d
         dE_dd = -float(c.force[:, axis].sum())  # = F_total / f
         res = np.concatenate([r + c.residual, [dE_dd - force_N / ff]])
         if not want_tangent:
@@ -180,3 +184,35 @@ def force_equilibrium(model: Any, u0: np.ndarray, d0: float, stats: NewtonStats,
         stats.assembly_s, stats.solve_s = sub.assembly_s, sub.solve_s
         stats.history.extend(sub.history)
         stats.last_solve = None  # the augmented factor does not fit the free dofs
+
+
+def material_predictor(model: Any, start_kernel: Any, path_derivative: np.ndarray,
+                       u0: np.ndarray, d0: float, force_N: float | None = None
+                       ) -> tuple[np.ndarray, float]:
+    """First-order change of a force-controlled equilibrium along a material path.
+
+    At the converged state ``(u0, d0)`` (mm) of the path's start (``start_kernel``, with
+    the model's current contact multipliers), the rate of the state along a path
+    parameter ``s`` at the fixed total force is ``dz/ds = -H^-1 [dR/ds; 0]`` with ``H``
+    the bordered tangent of :func:`augmented_evaluate` and ``dR/ds`` (N) the change of
+    the internal force at fixed ``u`` (``path_derivative``). One factorisation and one
+    back-substitution.
+
+    Returns:
+        ``(du/ds (mm), dd/ds (mm))``.
+
+    Raises:
+        NewtonFailure: the tangent is singular.
+    """
+    s = model.settings
+    target = s.total_force_N if force_N is None else float(force_N)
+    n = model.ndofs
+    evaluate = augmented_evaluate(model, target, kernel=start_kernel)
+    _, _, H = evaluate(np.concatenate([u0, [d0]]), True)
+    free = np.concatenate([model.free, [n]])
+    stats = NewtonStats(linear=model._linear_force)
+    solve = factorise(H[free][:, free], stats)
+    rhs = np.concatenate([path_derivative, [0.0]])
+    dz = np.zeros(n + 1)
+    dz[free] = -solve(rhs[free])
+    return dz[:n], float(dz[n])

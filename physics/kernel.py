@@ -424,8 +424,21 @@ class HyperelasticKernel:
         return total
 
     def min_jacobian(self, u: ArrayLike) -> float:
-        """Smallest ``J = det F`` (-) over all quadrature points at displacement ``u`` (mm)."""
-        return float(np.linalg.det(self.deformation_gradient(u)).min())
+        """Smallest ``J = det F`` (-) over all quadrature points at displacement ``u`` (mm).
+
+        Explicit determinants (the line search calls this before every trial step; the
+        batched LAPACK ``det`` took 1.6 ms of a 36 ms axisymmetric Newton iteration).
+        """
+        ul = self._local(u)
+        if self.axisymmetric:
+            Fc = (ul[:, None, None, :] @ self._B)[:, :, 0, :] + _AXI_ID  # rr, rz, zr, zz, tt
+            J = (Fc[..., 0] * Fc[..., 3] - Fc[..., 1] * Fc[..., 2]) * Fc[..., 4]
+            return float(J.min())
+        F = self._F(ul, 0, self._nel)
+        J = (F[..., 0, 0] * (F[..., 1, 1] * F[..., 2, 2] - F[..., 1, 2] * F[..., 2, 1])
+             - F[..., 0, 1] * (F[..., 1, 0] * F[..., 2, 2] - F[..., 1, 2] * F[..., 2, 0])
+             + F[..., 0, 2] * (F[..., 1, 0] * F[..., 2, 1] - F[..., 1, 1] * F[..., 2, 0]))
+        return float(J.min())
 
     def fields(self, u: ArrayLike) -> dict[str, Array]:
         """Per-quadrature-point fields at displacement ``u`` (mm), each ``(nelems, nqp)``.
