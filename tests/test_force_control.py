@@ -115,3 +115,31 @@ def test_stiffen_raises_the_penalty_only_where_it_penetrates() -> None:
     c.uzawa_update(gap, 3e-3, 1e-2, 2e-3)  # it more than halved: penalty kept
     c.uzawa_update(gap, 1.5e-3, 1.6e-3, 2e-3)  # within tolerance: penalty kept
     assert c.eps.tolist() == [4.0, 2.0, 3.0]
+
+
+@pytest.mark.fe
+def test_material_predictor_is_first_order() -> None:
+    """The predicted state of a perturbed material against the converged one, on the
+    fibre-free set (unique end points). Measured, adipose E x 1.05 / 1.1 / 1.2: descent
+    error 0.68 / 1.40 / 2.50 % of the descent's change (second order: the relative error
+    halves with the step), displacement 2.2 / 2.5 / 3.6 % (the prediction keeps the
+    contact multipliers, which the end point updates). A wrong sign or a missing descent
+    correction is off by 100 % or more."""
+    base = presets.tissue("indent-axisym")
+    m = solved_stiffness_meter(base)
+    u0, lam0, d0 = m.u.copy(), m.converged_lam.copy(), m.descent_mm
+    errors = []
+    for factor in (1.05, 1.1):
+        t = base.with_parameter("adipose.E_MPa", base.adipose.E_MPa * factor)
+        m.with_tissue(t)
+        guess = m._predict_material(base, t, u0, lam0, d0)
+        assert guess is not None
+        m.u, m.converged_lam, m.descent_mm = u0, lam0, d0
+        m.solve_warm(start=base)
+        e_d = abs(guess[1] - m.descent_mm) / abs(m.descent_mm - d0)
+        e_u = np.linalg.norm(guess[0] - m.u) / np.linalg.norm(m.u - u0)
+        assert e_d < 0.05 and e_u < 0.1
+        errors.append(e_d)
+        m.with_tissue(base)
+        m.u, m.converged_lam, m.descent_mm = u0, lam0, d0
+    assert errors[0] < 0.75 * errors[1]
