@@ -1,6 +1,7 @@
 """Force-controlled equilibrium (descent as an unknown): the bordered tangent against
 finite differences, the end point against the descent-controlled equilibrium, warm
-starts against cold solves, and the contact penalty stiffening that unstalls Uzawa."""
+starts against cold solves, the warm starts' material predictor, and the contact penalty
+stiffening that unstalls Uzawa."""
 
 from __future__ import annotations
 
