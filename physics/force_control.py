@@ -37,8 +37,14 @@ from physics.contact import ContactState
 from physics.newton import NewtonFailure, NewtonStats, factorise, newton
 
 
-FORCE_MAX_ITERATIONS = 40
-"""Newton iterations allowed per multiplier update of a force-controlled equilibrium."""
+FORCE_MAX_ITERATIONS = 80
+"""Newton iterations allowed per multiplier update of a force-controlled equilibrium.
+
+Measured (default mesh, as-built meter, ``indent-3d``, skin 200 % / adipose 50 %): with
+eps0 doubled the fibres re-engage over some 45 line-searched iterations at |R| of 2-6 N
+before Newton converges. At 40 every warm attempt failed just short (|R| 3e-2 N) and the
+cold fallback ran: 40 s for one reading, against 82 iterations from the prediction at 80.
+"""
 
 FORCE_MIN_UPDATES = 1
 """Multiplier updates a force-controlled end point always takes (see force_equilibrium)."""
@@ -182,6 +188,7 @@ def force_equilibrium(model: Any, u0: np.ndarray, d0: float, stats: NewtonStats,
     finally:
         stats.iterations, stats.factorisations = sub.iterations, sub.factorisations
         stats.assembly_s, stats.solve_s = sub.assembly_s, sub.solve_s
+        stats.shifted_steps = sub.shifted_steps
         stats.history.extend(sub.history)
         stats.last_solve = None  # the augmented factor does not fit the free dofs
 

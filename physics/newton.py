@@ -60,10 +60,42 @@ class NewtonStats:
     """Factorised tangent of the last Newton iteration (valid until the next factorisation)."""
     linear: SymmetricSolver = field(default_factory=SymmetricSolver)
     """The sparse solver; share one per mesh so its symbolic analysis is reused."""
+    shifted_steps: int = 0
+    """Levenberg-Marquardt steps tried after a failed line search (``LM_SHIFTS``)."""
 
 
 Evaluate = Callable[[np.ndarray, bool], tuple[float, np.ndarray, "sp.csr_matrix | None"]]
 """u, want_tangent -> (potential N mm, residual N, tangent N/mm or None)."""
+
+LM_SHIFTS = (1e-4, 1e-3, 1e-2, 1e-1, 1.0)
+"""Shifts ``mu / mean |K_ii|`` of the Levenberg-Marquardt steps tried, in order, when
+the line search finds no admissible descent along the Newton step."""
+
+
+def _line_search(u: np.ndarray, free: np.ndarray, du_free: np.ndarray, r_free: np.ndarray,
+                 energy: float, rnorm: float, evaluate: Evaluate,
+                 admissible: Callable[[np.ndarray], bool], settings: NewtonSettings,
+                 stats: NewtonStats
+                 ) -> tuple[np.ndarray, float, np.ndarray, "sp.csr_matrix | None"] | None:
+    """Backtracking along ``du_free``: the first admissible step (halving from 1) that
+    decreases the potential (Armijo) or the free residual norm; None if none does."""
+    slope = float(r_free @ du_free)
+    alpha = 1.0
+    for _ in range(settings.max_backtracks + 1):
+        trial = u.copy()
+        trial[free] += alpha * du_free
+        if admissible(trial):
+            t0 = time.perf_counter()
+            # The full step is usually taken: assemble its tangent at once; backtracks
+            # only need the potential and residual.
+            e_trial, res_trial, K_trial = evaluate(trial, alpha == 1.0)
+            stats.assembly_s += time.perf_counter() - t0
+            armijo = slope < 0 and e_trial <= energy + 1e-4 * alpha * slope
+            smaller = float(np.linalg.norm(res_trial[free])) < rnorm
+            if armijo or smaller:
+                return trial, e_trial, res_trial, K_trial
+        alpha *= 0.5
+    return None
 
 
 def factorise(K: sp.spmatrix, stats: NewtonStats) -> Callable[[np.ndarray], np.ndarray]:
@@ -126,27 +158,35 @@ def newton(
         if rnorm <= tol:  # converged on entry; the extra step only polished
             u[free] += du_free
             return u
-        slope = float(r_free @ du_free)
-        alpha = 1.0
-        accepted = False
-        for _ in range(settings.max_backtracks + 1):
-            trial = u.copy()
-            trial[free] += alpha * du_free
-            if admissible(trial):
+        found = _line_search(u, free, du_free, r_free, energy, rnorm, evaluate, admissible,
+                             settings, stats)
+        if found is None:
+            # Levenberg-Marquardt fallback: shift the tangent by mu I, which shortens the
+            # step and turns it towards steepest descent (for a large enough shift the
+            # direction decreases the potential even where K is indefinite). Only ever
+            # runs where the plain Newton step has failed, so converging solves are
+            # unchanged.
+            Kf = K[free][:, free]
+            scale = float(np.abs(Kf.diagonal()).mean())
+            for tau in LM_SHIFTS:
                 t0 = time.perf_counter()
-                # The full step is usually taken: assemble its tangent at once; backtracks
-                # only need the potential and residual.
-                e_trial, res_trial, K_trial = evaluate(trial, alpha == 1.0)
-                stats.assembly_s += time.perf_counter() - t0
-                armijo = slope < 0 and e_trial <= energy + 1e-4 * alpha * slope
-                smaller = float(np.linalg.norm(res_trial[free])) < rnorm
-                if armijo or smaller:
-                    accepted = True
+                shifted = Kf + sp.identity(Kf.shape[0], format="csr") * (tau * scale)
+                try:
+                    du_lm = -factorise(shifted, stats)(r_free)
+                except NewtonFailure:
+                    continue
+                finally:
+                    stats.solve_s += time.perf_counter() - t0
+                stats.last_solve = None  # the shifted factor is not the tangent's
+                stats.shifted_steps += 1
+                found = _line_search(u, free, du_lm, r_free, energy, rnorm, evaluate,
+                                     admissible, settings, stats)
+                if found is not None:
                     break
-            alpha *= 0.5
         stats.iterations += 1
-        if not accepted:
+        if found is None:
             raise NewtonFailure(f"line search found no admissible descent (|R| = {rnorm:.3e} N)")
+        trial, e_trial, res_trial, K_trial = found
         if K_trial is None:
             t0 = time.perf_counter()
             e_trial, res_trial, K_trial = evaluate(trial, True)

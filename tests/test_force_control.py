@@ -32,7 +32,10 @@ def test_bordered_tangent_and_residual_match_finite_differences(
     1e-4). Measured relative errors at steps 1e-3 / 1e-4 / 1e-5: residual 3.4e-4 / 3.4e-9 /
     3.2e-9, gradient 1.8e-4 / 9.6e-7 / 4.5e-6 (the energy difference's round-off floor).
     The tolerances, 1e-6 and 1e-5, sit 10-300x above those at 1e-4; a wrong border term
-    (k or k_dd) is off by order 1."""
+    (k or k_dd) is off by order 1. The residual is checked at steps 1e-4 and 1e-5 and the
+    smaller error counts: the load path can end with a fibre or contact point within
+    1e-4 of its C1 kink, and a step across it errs by O(step): measured 8.0e-6 at 1e-4
+    against 2.2e-9 at 1e-5 on the path that a Levenberg-Marquardt step takes."""
     m = loaded
     m.contact.lam = m.converged_lam.copy()
     ev = augmented_evaluate(m, 3.93)
@@ -45,7 +48,11 @@ def test_bordered_tangent_and_residual_match_finite_differences(
     e2, r2, _ = ev(z - h * v, False)
     assert (e1 - e2) / (2 * h) == pytest.approx(res @ v, rel=1e-5)
     Kv = K @ v
-    assert np.linalg.norm((r1 - r2) / (2 * h) - Kv) <= 1e-6 * np.linalg.norm(Kv)
+    errors = []
+    for step in (1e-4, 1e-5):
+        r1, r2 = ev(z + step * v, False)[1], ev(z - step * v, False)[1]
+        errors.append(np.linalg.norm((r1 - r2) / (2 * step) - Kv))
+    assert min(errors) <= 1e-6 * np.linalg.norm(Kv)
     # The border really is the total force: its residual entry is F_total - F_t.
     assert res[-1] == pytest.approx(m.forces(m.contact.evaluate(
         m.u, m._gap_fn(m.descent_mm), False))[0] - 3.93, abs=1e-12)

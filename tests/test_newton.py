@@ -1,0 +1,57 @@
+"""Newton's method of physics.newton: quadratic convergence on a smooth problem, and the
+Levenberg-Marquardt fallback that rescues a step the line search cannot take."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import scipy.sparse as sp
+
+from physics.newton import NewtonFailure, NewtonSettings, NewtonStats, newton
+
+
+def _double_well(stiff: float = 100.0):  # type: ignore[no-untyped-def]
+    """W(x, y) = (x^2 - 1)^2 / 4 + stiff / 2 y^2: minima at (+-1, 0); W''(x) = 3x^2 - 1
+    vanishes at x = 1/sqrt(3), where the Newton step in x is huge."""
+
+    def evaluate(z: np.ndarray, want_tangent: bool):  # type: ignore[no-untyped-def]
+        x, y = z
+        energy = (x * x - 1.0) ** 2 / 4.0 + 0.5 * stiff * y * y
+        res = np.array([x ** 3 - x, stiff * y])
+        K = sp.csr_matrix(np.diag([3.0 * x * x - 1.0, stiff])) if want_tangent else None
+        return energy, res, K
+
+    return evaluate
+
+
+def _inside(limit: float):  # type: ignore[no-untyped-def]
+    return lambda z: bool(np.all(np.abs(z) < limit))
+
+
+def test_newton_converges_quadratically_without_shifted_steps() -> None:
+    stats = NewtonStats()
+    z = newton(np.array([1.5, 0.3]), np.arange(2), _double_well(), _inside(10.0),
+               lambda z: 1.0, NewtonSettings(rtol=1e-12, atol_N=0.0), stats)
+    assert z == pytest.approx([1.0, 0.0], abs=1e-12)
+    assert stats.shifted_steps == 0
+    h = np.array(stats.history)
+    tail = h[(h > 1e-13) & (h < 1e-2)]
+    # each residual at most a constant times the square of the previous one
+    assert np.all(tail[1:] <= 10.0 * tail[:-1] ** 2)
+
+
+def test_a_step_the_line_search_cannot_take_is_rescued_by_a_shifted_tangent() -> None:
+    """From x = 0.58 (W'' = 0.009) the Newton step in x is 42; with 2 backtracks and
+    |x| < 3 every trial (42, 21, 10.5) is inadmissible. The shifted tangents give
+    x-steps of 27 and 6.5 (rejected: potential and residual grow) and 0.76, whose half
+    step is taken; Newton then converges to the minimum (1, 0)."""
+    settings = NewtonSettings(rtol=1e-10, atol_N=0.0, max_backtracks=2)
+    stats = NewtonStats()
+    z = newton(np.array([0.58, 0.0]), np.arange(2), _double_well(), _inside(3.0),
+               lambda z: 1.0, settings, stats)
+    assert z == pytest.approx([1.0, 0.0], abs=1e-9)
+    assert stats.shifted_steps == 3
+    # with nowhere admissible to go, the failure is still typed
+    with pytest.raises(NewtonFailure, match="no admissible descent"):
+        newton(np.array([0.58, 0.0]), np.arange(2), _double_well(), _inside(0.581),
+               lambda z: 1.0, settings, NewtonStats())
