@@ -36,8 +36,11 @@ flat block reads 0.3011 N.
 With the force-controlled jump (``IndentationSettings.force_jump_fraction``) the fibre set
 reaches 3.93 N on a 60 mm segment, coarse sizes: 0.32844 N at 4.106 mm, 153 Newton
 iterations, 63 s (``tests/test_forearm_indentation.py``). On the full 300 mm forearm,
-coarse sizes (28,665 DOFs), it still stalls: the jumps from 0.045 N and 0.22 N fail and
-the descent steps stop at 1.24 N, 2.60 mm.
+coarse sizes (28,665 DOFs), it stalled at 1.24 N, 2.60 mm (line search with no admissible
+descent) until Newton got its Levenberg-Marquardt fallback (``physics.newton``) and
+force control 80 iterations: it now reads 0.3324 N at 4.158 mm (plate 3.598 N), 14
+steps, 710 Newton iterations, 520 s on one core (``tissuebench indent --model forearm3d
+--tissue indent-3d --mesh coarse``), against the flat block's 0.3011 N (default mesh).
 """
 
 from __future__ import annotations

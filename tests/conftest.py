@@ -25,3 +25,14 @@ def tiny_study(tmp_path_factory):  # type: ignore[no-untyped-def]
     from tests.study_fixture import run_tiny_study
 
     return run_tiny_study(tmp_path_factory.mktemp("tiny-study"), report=os.environ.get("TB_NO_REPORT") is None)
+
+
+def pytest_collection_modifyitems(config, items):  # type: ignore[no-untyped-def]
+    """``slow`` tests (long studies and solves) run only when asked for by ``-m`` (e.g.
+    ``-m slow``); the default suite skips them with the reason."""
+    if "slow" in (config.getoption("markexpr") or ""):
+        return
+    skip = pytest.mark.skip(reason="slow: run with -m slow")
+    for item in items:
+        if "slow" in item.keywords:
+            item.add_marker(skip)

@@ -184,3 +184,23 @@ def test_forearm_meter_with_skin_fibres_reaches_the_protocol_force() -> None:
     assert result.indenter_force_N == pytest.approx(0.32844, rel=0.02)
     assert result.descent_mm == pytest.approx(4.106, rel=0.02)
     assert result.plate_force_N > 0.8 * result.total_force_N  # the plate carries most
+
+
+@pytest.mark.slow
+@pytest.mark.fe
+def test_full_forearm_meter_with_skin_fibres_reaches_the_protocol_force() -> None:
+    """The fibre set on the whole 300 mm nominal forearm, coarse sizes (28,665 DOFs): the
+    jumps from 0.045 N fail and the descent steps carry the load past 2 mm, where a
+    line search found no admissible descent before Newton's Levenberg-Marquardt fallback.
+    Measured: 0.3324 N at 4.158 mm, 14 steps, 710 Newton iterations, 520 s on one core
+    (slow: run with ``-m slow``). The tolerance is the 60 mm test's (2 %, the path
+    spread of the fibre set's end points)."""
+    from physics.forearm_indentation import FOREARM_INDENT_MESHES, ForearmIndentationModel
+
+    model = ForearmIndentationModel(presets.device("stiffness-meter"), presets.tissue("indent-3d"),
+                                    presets.forearm("forearm-nominal"),
+                                    mesh_sizes=FOREARM_INDENT_MESHES["coarse"])
+    result = model.solve()
+    assert result.total_force_N == pytest.approx(3.93, rel=1e-6)
+    assert result.indenter_force_N == pytest.approx(0.3324, rel=0.02)
+    assert result.descent_mm == pytest.approx(4.158, rel=0.02)
