@@ -41,6 +41,10 @@ descent) until Newton got its Levenberg-Marquardt fallback (``physics.newton``) 
 force control 80 iterations: it now reads 0.3324 N at 4.158 mm (plate 3.598 N), 14
 steps, 710 Newton iterations, 520 s on one core (``tissuebench indent --model forearm3d
 --tissue indent-3d --mesh coarse``), against the flat block's 0.3011 N (default mesh).
+On the default 3D mesh (55,284 DOFs) the jump from 0.040 N goes straight through: 0.3302 N
+at 4.162 mm (plate 3.600 N), 7 steps, 193 Newton iterations, 437 s; so with both models
+on their default meshes the curved arm reads 9.7 % above the flat block with fibres, and
+3.4 % above it without (``indent-axisym``, above).
 """
 
 from __future__ import annotations
