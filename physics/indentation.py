@@ -617,7 +617,7 @@ class AxisymIndentationModel:
         halvings do not give an admissible state.
 
         Measured on the default mesh, as-built meter, ``indent-3d``, nominal scenario: the
-        8 perturbations of the finite metric took 198 Newton iterations from the
+        8 perturbations of the finite metric took 203 Newton iterations from the
         prediction against 237 from the last state (the end points agree to 1e-11 N).
         """
         at, names = _material_path_fn(start, end)
