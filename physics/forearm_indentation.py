@@ -44,7 +44,10 @@ steps, 710 Newton iterations, 520 s on one core (``tissuebench indent --model fo
 On the default 3D mesh (55,284 DOFs) the jump from 0.040 N goes straight through: 0.3302 N
 at 4.162 mm (plate 3.600 N), 7 steps, 193 Newton iterations, 437 s; so with both models
 on their default meshes the curved arm reads 9.7 % above the flat block with fibres, and
-3.4 % above it without (``indent-axisym``, above).
+3.4 % above it without (``indent-axisym``, above). Mesh convergence of that fibre-set
+reading (``--mesh coarse / default / fine``): 0.3324 / 0.3302 / 0.3314 N at 28,665 /
+55,284 / 133,635 DOFs (710 / 193 / 227 Newton iterations, 520 / 437 / 2010 s), the default
+0.36 % from the fine mesh, within the 0.5 % path spread of the fibre set's end points.
 """
 
 from __future__ import annotations
