@@ -526,7 +526,7 @@ def cmd_study(args: argparse.Namespace) -> int:
         modules[args.name].main(cfg)
     except ValueError as exc:
         raise UsageError(str(exc)) from exc
-    figures = STUDY_FIGURES.get(args.name)
+    figures = study_figures(args.name, cfg)
     if figures:
         from dashboards import render_table_html
 
@@ -535,7 +535,22 @@ def cmd_study(args: argparse.Namespace) -> int:
         page = render_table_html(out / figures, out / "dashboard.html")
         if cfg.get("verbose", True):
             print(f"figures: {page}", flush=True)
+    elif args.name in STUDY_FIGURES and cfg.get("verbose", True):
+        print("figures: none (the figure page draws the finite metric's S_<parameter>_pct; "
+              "mode = \"local\" writes the tables only)", flush=True)
     return 0
+
+
+def study_figures(name: str, cfg: dict[str, Any]) -> str | None:
+    """The table a study's figure page is drawn from, or None when there is none to draw:
+    a design grid in local mode has elasticities only, and the page shows the finite
+    metric."""
+    if name == "design-grid":
+        from studies import design_grid
+
+        if cfg.get("mode", design_grid.DEFAULT_CONFIG["mode"]) == "local":
+            return None
+    return STUDY_FIGURES.get(name)
 
 
 STUDY_FIGURES = {"design-grid": "summary.parquet", "aperture-sweep": "sweep.parquet"}

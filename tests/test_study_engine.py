@@ -226,6 +226,14 @@ def test_design_grid_on_the_curved_forearm(tmp_path: Path) -> None:
     assert "3D curved forearm" in (tmp_path / "out" / "summary.md").read_text(encoding="utf-8")
     assert design_grid.main(cfg).reading_N.iloc[0] == row.reading_N  # from the cache
     assert pd.read_csv(tmp_path / "out" / "readings.csv").cached.all()
+    # The command line, from the cache: local mode has no finite metric for the figure
+    # page, so it writes the tables and says so (it used to crash drawing the page).
+    from studies.cli import main
+    from tests.study_fixture import toml
+
+    (tmp_path / "grid.toml").write_text(toml({k: v for k, v in cfg.items() if k != "verbose"}))
+    assert main(["study", "design-grid", "--config", str(tmp_path / "grid.toml")]) == 0
+    assert not (tmp_path / "out" / "dashboard.html").exists()
 
 
 def test_each_model_kind_has_its_own_source_fingerprint() -> None:
