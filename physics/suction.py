@@ -88,10 +88,7 @@ class SuctionSettings:
         mesh: forearm mesh sizes.
         symmetry: forearm symmetry (``meshing.forearm3d``).
         contact: rim contact penalty and gap tolerance.
-        newton: Newton tolerances; 60 iterations per solve. On the convergence study's
-            4 mm mesh the increments at 99.5 % of 13.3 kPa failed at 25 ("no convergence",
-            |R| 2.7e-2 N, the fibre-reinforced skin converging linearly) and were halved
-            below ``min_step``.
+        newton: Newton tolerances.
         profile: ``cap`` (spherical cap, the source's) or ``uniform`` pressure.
         cap_height: normalised height of the spherical cap, (0, 1]; 1 is a hemisphere.
         rim: ``contact`` (rigid frictionless rim with pre-compression, penalty /
@@ -143,7 +140,7 @@ class SuctionSettings:
     mesh: ForearmMeshSizes = SUCTION_FOREARM_SIZES
     symmetry: Symmetry = "auto"
     contact: ContactSettings = field(default_factory=ContactSettings)
-    newton: NewtonSettings = field(default_factory=lambda: NewtonSettings(max_iterations=60))
+    newton: NewtonSettings = field(default_factory=NewtonSettings)
     profile: str = "cap"
     cap_height: float = 1.0
     rim: str = "contact"
