@@ -236,11 +236,23 @@ def markdown_summary(summary: pd.DataFrame, cfg: dict[str, Any]) -> str:
     """A short account of what the numbers say."""
     where = ("the flat layered block (axisymmetric)" if cfg["model"] == "axisym" else
              f"the 3D curved forearm `{cfg['forearm']}` ({cfg['forearm_mesh']} mesh)")
+    metrics = []
+    if cfg["mode"] in ("finite", "both"):
+        metrics.append("finite sensitivity = mean |relative change| of the reading at "
+                       f"{', '.join(f'{100 * f:.0f} %' for f in cfg['factors'])} of each "
+                       "parameter")
+    if cfg["mode"] in ("local", "both"):
+        metrics.append("local sensitivity = d ln R / d ln p at the fixed total force "
+                       "(direct differentiation, columns `dlnR_dln_*`)")
     lines = [f"# Design grid on `{cfg['tissue']}`", "", f"Model: {where}.", "",
              f"{summary.design.nunique()} designs x {summary.scenario.nunique()} thickness "
-             f"scenarios; finite sensitivity = mean |relative change| of the reading at "
-             f"{', '.join(f'{100 * f:.0f} %' for f in cfg['factors'])} of each parameter.", ""]
+             f"scenarios; {'; '.join(metrics)}.", ""]
     nom = summary[(summary.scenario == "nominal") & (summary.state == cfg["states"][0])]
+    if len(nom) and "S_E_skin_pct" not in nom and "dlnR_dln_E_skin" in nom:
+        best = nom.sort_values("dlnR_dln_E_skin", ascending=False).iloc[0]
+        lines.append(f"- Most skin-sensitive at nominal thickness: **{best.design}** "
+                     f"(d ln R / d ln E_skin {best.dlnR_dln_E_skin:.3f}, reading "
+                     f"{best.reading_N:.3f} N).")
     if len(nom) and "S_E_skin_pct" in nom:
         best = nom.sort_values("S_E_skin_pct", ascending=False).iloc[0]
         lines.append(f"- Most skin-sensitive at nominal thickness: **{best.design}** "

@@ -223,7 +223,8 @@ def test_design_grid_on_the_curved_forearm(tmp_path: Path) -> None:
     readings = pd.read_csv(tmp_path / "out" / "readings.csv")
     assert list(readings.variant) == ["reference", "local"]
     assert (readings.status == "ok").all() and readings.total_force_N.iloc[0] == pytest.approx(3.93)
-    assert "3D curved forearm" in (tmp_path / "out" / "summary.md").read_text(encoding="utf-8")
+    md = (tmp_path / "out" / "summary.md").read_text(encoding="utf-8")
+    assert "3D curved forearm" in md and "local sensitivity" in md and "finite" not in md
     assert design_grid.main(cfg).reading_N.iloc[0] == row.reading_N  # from the cache
     assert pd.read_csv(tmp_path / "out" / "readings.csv").cached.all()
     # The command line, from the cache: local mode has no finite metric for the figure
