@@ -27,8 +27,8 @@ area carries the ``2 pi r`` weight of the reference configuration.
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import Any
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import scipy.sparse as sp
@@ -58,7 +58,6 @@ def remember_last(gap_fn: GapFunction) -> GapFunction:
         return out
 
     return fn
-
 
 
 @dataclass(frozen=True)

@@ -104,8 +104,7 @@ def bordered(A: sp.csr_matrix, k: np.ndarray, k_dd: float) -> sp.csr_matrix:
     indices = np.concatenate([np.insert(A.indices, at, n), nz, [n]]).astype(A.indices.dtype)
     extra = np.zeros(n + 1, dtype=A.indptr.dtype)
     extra[nz + 1] = 1
-    indptr = np.concatenate([A.indptr + np.cumsum(extra), [0]])
-    indptr[-1] = data.size
+    indptr = np.append(A.indptr + np.cumsum(extra), data.size)
     return sp.csr_matrix((data, indices, indptr), shape=(n + 1, n + 1))
 
 

@@ -18,6 +18,7 @@ indenter force at that descent.
 from __future__ import annotations
 
 import dataclasses
+import math
 import time
 from dataclasses import dataclass, field
 from collections.abc import Callable
@@ -40,6 +41,7 @@ from physics.kernel import AXISYM_SKIN_FIBRES, HyperelasticKernel
 from physics.linsolve import SymmetricSolver
 from physics.materials import DEFAULT_SMOOTHING
 from physics.newton import NewtonFailure, NewtonSettings, NewtonStats, factorise, newton
+from physics.sensitivity import residual_derivative
 
 TARGET_TOTAL_FORCE_N = 3.93
 
@@ -620,16 +622,17 @@ class AxisymIndentationModel:
         8 perturbations of the finite metric took 203 Newton iterations from the
         prediction against 237 from the last state (the end points agree to 1e-11 N).
         """
-        at, names = _material_path_fn(start, end)
+        _, names = _material_path_fn(start, end)
         if not names:
             return None
-        h = 1e-4  # the internal force is linear in the moduli: exact for E, E_f
-        hi = self.material_kernel(at(h)).residual(u)
-        lo = self.material_kernel(at(-h)).residual(u)
+        # dR/ds along p0^(1-s) p1^s: sum over the parameters of ln(p1/p0) dR/d ln p
+        dR_ds = sum(math.log(float(end.get(n)) / float(start.get(n)))
+                    * residual_derivative(self, start, n, float(start.get(n)), u, 1e-4)
+                    for n in names)
         self.contact.lam = lam.copy()
         try:
             du, dd = material_predictor(self, self.material_kernel(start),
-                                        (hi - lo) / (2.0 * h), u, d)
+                                        np.asarray(dR_ds), u, d)
         except NewtonFailure:
             return None
         for step in (1.0, 0.5, 0.25, 0.125):

@@ -149,7 +149,8 @@ def newton(
             return u
         assert K is not None
         t0 = time.perf_counter()
-        solve = factorise(K[free][:, free], stats)
+        Kf = K[free][:, free]
+        solve = factorise(Kf, stats)
         stats.last_solve = solve
         du_free = -solve(r_free)
         stats.solve_s += time.perf_counter() - t0
@@ -166,7 +167,6 @@ def newton(
             # direction decreases the potential even where K is indefinite). Only ever
             # runs where the plain Newton step has failed, so converging solves are
             # unchanged.
-            Kf = K[free][:, free]
             scale = float(np.abs(Kf.diagonal()).mean())
             for tau in LM_SHIFTS:
                 t0 = time.perf_counter()
