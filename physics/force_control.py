@@ -148,13 +148,24 @@ def force_equilibrium(model: Any, u0: np.ndarray, d0: float, stats: NewtonStats,
     # the reference state needed 26-30).
     settings = dataclasses.replace(s.newton, max_iterations=max(s.newton.max_iterations,
                                                                 FORCE_MAX_ITERATIONS))
+    # Inexact Uzawa: while the penetration is above the gap tolerance the multipliers are
+    # still to be updated, so those Newton solves stop at path_rtol; once a state is
+    # within the tolerance it is polished to newton.rtol at the same multipliers, and
+    # every later solve is tight.
+    loose = dataclasses.replace(settings, rtol=max(s.path_rtol, settings.rtol))
+    tight = False
     sub = dataclasses.replace(stats, linear=model._linear_force, history=[], last_solve=None)
     tol, pen_prev = s.contact.gap_tol_mm, np.inf
     within: tuple[np.ndarray, float, ContactState, np.ndarray, np.ndarray] | None = None
     try:
         for update in range(s.contact.max_updates):
             try:
-                z = newton(z, free, evaluate, admissible, scale, settings, sub)
+                z = newton(z, free, evaluate, admissible, scale,
+                           settings if tight else loose, sub)
+                pen = _penetration(model, z, n)
+                if not tight and pen <= tol:
+                    tight = True
+                    z = newton(z, free, evaluate, admissible, scale, settings, sub)
             except NewtonFailure:
                 if within is None:
                     raise
@@ -190,6 +201,11 @@ def force_equilibrium(model: Any, u0: np.ndarray, d0: float, stats: NewtonStats,
         stats.shifted_steps = sub.shifted_steps
         stats.history.extend(sub.history)
         stats.last_solve = None  # the augmented factor does not fit the free dofs
+
+
+def _penetration(model: Any, z: np.ndarray, n: int) -> float:
+    """Largest penetration (mm) of the augmented state ``z = (u, d)``."""
+    return model.contact.evaluate(z[:n], model._gap_fn(float(z[n])), False).max_penetration_mm
 
 
 def material_predictor(model: Any, start_kernel: Any, path_derivative: np.ndarray,

@@ -353,18 +353,31 @@ class AxisymIndentationModel:
         lam0 = self.contact.lam.copy()
         newton_settings = (dataclasses.replace(self.settings.newton, rtol=self.settings.path_rtol)
                            if intermediate else self.settings.newton)
+        # Inexact Uzawa (as in physics.force_control): solves whose multipliers are still
+        # to be updated stop at path_rtol; a state within the gap tolerance is polished.
+        loose = dataclasses.replace(newton_settings,
+                                    rtol=max(self.settings.path_rtol, newton_settings.rtol))
+        tight = intermediate
         u = u0
         tol = self.settings.contact.gap_tol_mm
         pen_prev = np.inf
+
+        def scale(v: np.ndarray) -> float:
+            st = self.contact.evaluate(v, gap_fn, False)
+            return float(np.abs(st.force).sum()) + 1e-3 * self.settings.total_force_N
+
         try:
             for _ in range(self.settings.contact.max_updates):
-                def scale(v: np.ndarray) -> float:
-                    st = self.contact.evaluate(v, gap_fn, False)
-                    return float(np.abs(st.force).sum()) + 1e-3 * self.settings.total_force_N
                 u = newton(u, self.free, evaluate, self._admissible, scale,
-                           newton_settings, stats)
+                           newton_settings if tight else loose, stats)
                 state = self.contact.evaluate(u, gap_fn, False)
                 pen = state.max_penetration_mm
+                if not tight and pen <= tol:
+                    tight = True
+                    u = newton(u, self.free, evaluate, self._admissible, scale,
+                               newton_settings, stats)
+                    state = self.contact.evaluate(u, gap_fn, False)
+                    pen = state.max_penetration_mm
                 if pen <= tol:
                     self.converged_lam = self.contact.lam.copy()  # the state's multipliers
                     self.contact.update_multipliers(state.gap)  # carry pressures forward

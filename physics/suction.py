@@ -58,7 +58,7 @@ from meshing.tagged import (
     SYM_Y, TaggedMesh,
 )
 from physics.contact import ContactSettings, RigidContact
-from physics.errors import SolverDivergence
+from physics.errors import SolverDivergence, UnstableEquilibrium
 from physics.kernel import HyperelasticKernel
 from physics.linsolve import SymmetricSolver
 from physics.materials import DEFAULT_SMOOTHING
@@ -134,6 +134,15 @@ class SuctionSettings:
             (``physics.indentation.IndentationSettings.path_rtol``): the problem is
             path-independent (hyperelastic, frictionless rim, dead pressure), so the
             intermediate states only seed the next increment.
+        stability_check: count the negative eigenvalues of the tangent at every converged
+            increment (the inertia of one LDL^T factorisation, ``physics.linsolve``; 1.2-2.2
+            s at 50k DOFs) and raise :class:`physics.errors.UnstableEquilibrium` if the
+            final state has any. Found on the study's h_fine 4 mm mesh (far sizes 16 mm),
+            as built on ``suction-3d``: the converged states at 12.55 and 13.3 kPa have one
+            negative eigenvalue (lowest -3.6e-4 N/mm against a mean diagonal of 69 N/mm,
+            the mode in the adipose under the aperture centre), where the coarse CLI mesh's
+            state at 13.3 kPa has none (lowest +1.6e-4 N/mm). A Newton with an energy line
+            search then wanders near such a saddle, and no reading there is physical.
     """
 
     pressure_MPa: float | None = None
@@ -156,6 +165,7 @@ class SuctionSettings:
     profile_points: int = 11
     increment_gap_factor: float = 10.0
     path_rtol: float = 1e-3
+    stability_check: bool = True
 
     def __post_init__(self) -> None:
         if self.pressure_MPa is not None:
@@ -265,7 +275,9 @@ class SuctionResult:
         pressure_MPa: the pressure reached (the target), MPa.
         curve: one row per converged increment: ``phase`` (precompression or pressure),
             ``pressure_kPa, rise_mm, rim_descent_mm, rim_force_N`` (whole device),
-            ``max_penetration_mm, newton_iterations``.
+            ``max_penetration_mm, newton_iterations, negative_eigenvalues`` (of the
+            tangent at that state, NaN where not checked; see
+            ``SuctionSettings.stability_check``).
         profiles: the dome per increment: ``pressure_kPa, axis`` (major along the arm,
             minor across), ``s_mm`` (distance from the centre along that axis),
             ``rise_mm``.
@@ -490,12 +502,22 @@ class SuctionModel:
             return (float(np.abs(st.force).sum()) + pressure * float(np.abs(self.load_unit).sum())
                     + floor)
 
+        # Inexact Uzawa (as in physics.force_control): solves whose multipliers are still
+        # to be updated stop at path_rtol; a state within the gap tolerance is polished.
+        loose = dataclasses.replace(newton_settings,
+                                    rtol=max(self.settings.path_rtol, newton_settings.rtol))
+        tight = not final
         u = u0
         try:
             for _ in range(self.settings.contact.max_updates):
                 u = newton(u, self.free, evaluate, self._admissible, scale,
-                           newton_settings, stats)
+                           newton_settings if tight else loose, stats)
                 state = contact.evaluate(u, gap_fn, False)
+                if not tight and state.max_penetration_mm <= gap_tol:
+                    tight = True
+                    u = newton(u, self.free, evaluate, self._admissible, scale,
+                               newton_settings, stats)
+                    state = contact.evaluate(u, gap_fn, False)
                 if state.max_penetration_mm <= gap_tol:
                     self.converged_lam = contact.lam.copy()  # the state's multipliers
                     contact.update_multipliers(state.gap)  # carry the pressures forward
@@ -534,6 +556,23 @@ class SuctionModel:
         force = -float(slide.normal_reactions(r) @ (slide.normals @ N0))
         return u, force, 0.0
 
+    def negative_eigenvalues(self, u: np.ndarray, descent: float, pressure: float) -> int:
+        """Number of negative eigenvalues of the free-dof tangent at a converged state
+        (``u`` mm, rim descent mm, pressure MPa; the contact multipliers it converged
+        with): 0 where the state is a minimum of the potential (stable)."""
+        lam = None
+        if self.contact is not None and self.converged_lam is not None:
+            lam, self.contact.lam = self.contact.lam, self.converged_lam
+        try:
+            _, _, K = self._evaluate(descent, pressure)(u, True)
+        finally:
+            if lam is not None and self.contact is not None:
+                self.contact.lam = lam
+        free = self.free
+        if self.slide is not None:
+            K, free = (self.slide.T.T @ K @ self.slide.T).tocsr(), self._free_q
+        return self._linear.inertia(K[free][:, free])[1]
+
     # ------------------------------------------------------------------------------------
     def solve(self, progress: Callable[[dict[str, float]], None] | None = None) -> SuctionResult:
         """Pre-compress the rim, then raise the pressure to the target (module docstring).
@@ -558,9 +597,12 @@ class SuctionModel:
         def record(phase: str, uu: np.ndarray, descent: float, pressure: float, force: float,
                    pen: float, iters: int) -> None:
             values = self.probe(uu)
+            unstable = (float(self.negative_eigenvalues(uu, descent, pressure))
+                        if s.stability_check and phase != "start" else float("nan"))
             row = {"phase": phase, "pressure_kPa": pressure / KPA, "rise_mm": float(values[0]),
                    "rim_descent_mm": descent, "rim_force_N": force * self.body.symmetry_factor,
-                   "max_penetration_mm": pen, "newton_iterations": iters}
+                   "max_penetration_mm": pen, "newton_iterations": iters,
+                   "negative_eigenvalues": unstable}
             rows.append(row)  # type: ignore[arg-type]
             n = s.profile_points
             for k, (axis, s_) in enumerate(self._profile_s.items()):
@@ -627,6 +669,13 @@ class SuctionModel:
             u, lam_p = u_try, lam_p + step
             record("pressure", u, descent, lam_p * target_p, force, pen, iters)
             step = min(step * (1.5 if iters <= 6 else 1.0), s.max_step)
+        if rows[-1]["negative_eigenvalues"] > 0:
+            stable = [r for r in rows if not r["negative_eigenvalues"] > 0]
+            raise UnstableEquilibrium(
+                f"the state at {target_p / KPA:.4g} kPa is unstable "
+                f"({rows[-1]['negative_eigenvalues']:.0f} negative tangent eigenvalues)",
+                int(rows[-1]["negative_eigenvalues"]), stable[-1]["pressure_kPa"] * KPA,
+                stable[-1]["rise_mm"], load_unit="MPa")
         self.u, self.descent_mm, self.solved_materials = u, descent, dict(self.materials)
         layers = layer_peaks(self.kernel.fields(u), self.body.mesh.subdomains,
                              [n for n in LAYERS if n in self.body.mesh.subdomains]
