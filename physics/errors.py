@@ -23,3 +23,16 @@ class SolverDivergence(RuntimeError):
             f"{reason}; last converged load {self.last_converged_load:.6g} {load_unit} "
             f"at {self.last_converged_displacement_mm:.6g} mm"
         )
+
+
+class UnstableEquilibrium(SolverDivergence):
+    """The solve converged, but to a state that is not a minimum of the potential: its
+    tangent has ``negative_eigenvalues`` negative eigenvalues (a saddle). A loaded tissue
+    would not stay there, so the state gives no reading. The last converged load is that
+    of the last stable state."""
+
+    def __init__(self, reason: str, negative_eigenvalues: int, last_converged_load: float,
+                 last_converged_displacement_mm: float = 0.0, load_unit: str = "N") -> None:
+        self.negative_eigenvalues = int(negative_eigenvalues)
+        super().__init__(reason, last_converged_load, last_converged_displacement_mm,
+                         load_unit)

@@ -262,6 +262,33 @@ class SymmetricSolver:
         self._skip_spd = SKIP_SPD_AFTER_FAILURE
         return self._ldlt(pos, values)
 
+    def inertia(self, K: sp.spmatrix) -> tuple[int, int]:
+        """Numbers of positive and negative eigenvalues of the symmetric matrix ``K``
+        (Sylvester's law of inertia on PARDISO's LDL^T pivots; a zero pivot perturbed by
+        PARDISO counts by the sign it got).
+
+        A tangent with a negative eigenvalue at a converged state is not a minimum of the
+        potential: the state is unstable (a saddle), so the equilibrium there is not the
+        one a loaded tissue would stay in.
+
+        Raises:
+            SingularTangent: the factorisation failed.
+            NotImplementedError: without MKL (SuperLU's LU does not give the inertia).
+        """
+        if _MKL is None:
+            raise NotImplementedError("the inertia needs MKL PARDISO (physics.linsolve)")
+        K = sp.csr_matrix(K)
+        K.sum_duplicates()
+        K.sort_indices()
+        if K.shape[0] != self._n or (found := self._positions(K)) is None:
+            self._analyse(K)
+            found = self._positions(K)
+            assert found is not None
+        mask, pos = found
+        self._ldlt(pos, K.data[mask])
+        h = self._handles[-2]
+        return int(h.iparm[21]), int(h.iparm[22])
+
     def _ldlt(self, pos: np.ndarray, values: np.ndarray) -> Solve:
         h = self._handle(-2)
         h.data[:] = 0.0

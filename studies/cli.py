@@ -598,6 +598,15 @@ def suction_line(result: Any) -> str:
             f"{int(st['newton_iterations'])} Newton iterations, {st['wall_s']:.0f} s")
 
 
+def _stability_text(negative_eigenvalues: float) -> str:
+    """``stable, `` / ``UNSTABLE (n negative eigenvalues), `` / nothing if not checked."""
+    if not negative_eigenvalues >= 0:  # NaN: not checked
+        return ""
+    if negative_eigenvalues == 0:
+        return "stable, "
+    return f"UNSTABLE ({negative_eigenvalues:.0f} negative tangent eigenvalues), "
+
+
 def cmd_suction(args: argparse.Namespace) -> int:
     from physics.errors import SolverDivergence
     from physics.suction import suction_model
@@ -619,7 +628,7 @@ def cmd_suction(args: argparse.Namespace) -> int:
         progress(f"step {count[0]} ({row['phase']}): pressure {row['pressure_kPa']:.3f} kPa, "
                  f"rise {row['rise_mm']:.4f} mm, rim {row['rim_force_N']:.4f} N, "
                  f"{int(row['newton_iterations'])} Newton iterations, "
-                 f"{time.perf_counter() - t0:.0f} s")
+                 f"{_stability_text(row['negative_eigenvalues'])}{time.perf_counter() - t0:.0f} s")
 
     try:
         result = model.solve(progress=on_row)

@@ -91,12 +91,14 @@ def solve_level(cfg: dict[str, Any], h_fine_mm: float) -> dict[str, Any]:
                               presets.forearm(cfg["forearm"]), settings)
         result = model.solve()
     except (SolverDivergence, MeshingError) as exc:
+        unstable = getattr(exc, "negative_eigenvalues", float("nan"))
         return {**row, "status": "failed", "reason": str(exc), "rise_mm": float("nan"),
-                "wall_s": time.perf_counter() - t0}
+                "negative_eigenvalues": unstable, "wall_s": time.perf_counter() - t0}
     st = result.stats
     return {**row, "status": "ok", "reason": "", "dofs": int(st["dofs"]),
             "rise_mm": result.rise_mm, "increments": int(st["increments"]),
             "newton_iterations": int(st["newton_iterations"]),
+            "negative_eigenvalues": float(result.curve.negative_eigenvalues.iloc[-1]),
             "wall_s": time.perf_counter() - t0}
 
 
@@ -126,7 +128,8 @@ def main(config: dict[str, Any] | None = None) -> pd.DataFrame:
     cfg = validate_config(config)
     rows: list[dict[str, Any]] = []
     columns = ["h_fine_mm", "status", "dofs", "rise_mm", "rel_change_vs_finest_pct",
-               "observed_order", "increments", "newton_iterations", "wall_s"]
+               "observed_order", "increments", "newton_iterations", "negative_eigenvalues",
+               "wall_s"]
     table = pd.DataFrame()
     for h in cfg["h_fine_mm"]:
         rows.append(solve_level(cfg, h))

@@ -53,3 +53,18 @@ def test_pardiso_agrees_with_superlu() -> None:
     x2 = superlu(A)(b)
     assert np.allclose(x1, x2, rtol=1e-10, atol=1e-12)
 
+
+
+@pytest.mark.skipif(linsolve.backend() != "pardiso", reason="the inertia needs MKL PARDISO")
+def test_inertia_counts_the_negative_eigenvalues() -> None:
+    """Q diag(lam) Q^T with a random orthogonal Q (stored as a full sparse matrix) and a
+    spectrum with 3 negative eigenvalues, one of them tiny against the rest."""
+    n = 300
+    lam = np.linspace(1.0, 50.0, n)
+    lam[[5, 100, 299]] = [-2.0, -1e-4, -30.0]
+    Q, _ = np.linalg.qr(np.random.default_rng(3).normal(size=(n, n)))
+    A = (Q * lam) @ Q.T
+    solver = SymmetricSolver()
+    assert solver.inertia(sp.csr_matrix(0.5 * (A + A.T))) == (n - 3, 3)
+    shifted = A + np.eye(n) * 31.0  # every eigenvalue now >= 1
+    assert solver.inertia(sp.csr_matrix(0.5 * (shifted + shifted.T))) == (n, 0)

@@ -27,6 +27,8 @@ from designspace.errors import DesignError
 from designspace.suction import SuctionHeadDesign
 from designspace.tissue import Layer
 from meshing.block3d import BlockMeshSizes, build_block_mesh
+from physics import linsolve
+from physics.errors import UnstableEquilibrium
 from physics.rim import SEGMENT_FACE, SEGMENT_INNER_EDGE, SEGMENT_WALL, RimGap
 from physics.suction import (
     SuctionModel, SuctionSettings, block_body, cap_profile, forearm_fibres,
@@ -128,7 +130,30 @@ def _block_rise(semi_major: float, semi_minor: float, half_width: float, h: floa
     body = block_body(build_block_mesh(sizes), Layer(half_width, E_BLOCK, nu))
     result = SuctionModel(design, body, settings).solve()
     assert result.curve.rise_mm.is_monotonic_increasing
+    if linsolve.backend() == "pardiso":  # a small pressure on a block: every state stable
+        assert (result.curve.negative_eigenvalues.iloc[1:] == 0).all()
     return result.rise_mm
+
+
+def test_an_unstable_final_state_is_a_typed_failure_with_the_last_stable_load(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    """The plumbing of SuctionSettings.stability_check, with the inertia replaced: states
+    above 60 % of the target count one negative eigenvalue (the real count is tested in
+    tests/test_linsolve.py)."""
+    sizes = BlockMeshSizes(half_width_mm=30.0, depth_mm=30.0, h_fine_mm=3.0,
+                           fine_radius_mm=10.0, h_far_mm=10.0)
+    design = SuctionHeadDesign(major_axis_mm=10.0, minor_axis_mm=10.0, rim_width_mm=3.0,
+                               rim_precompression_mm=0.0, pressure_MPa=P_SMALL)
+    settings = SuctionSettings(profile="uniform", rim="none", first_step=0.2, max_step=0.2)
+    model = SuctionModel(design, block_body(build_block_mesh(sizes), Layer(30.0, E_BLOCK, 0.4)),
+                         settings)
+    monkeypatch.setattr(model, "negative_eigenvalues",
+                        lambda u, d, p: int(p > 0.6 * P_SMALL + 1e-15))
+    with pytest.raises(UnstableEquilibrium) as info:
+        model.solve()
+    assert info.value.negative_eigenvalues == 1
+    assert info.value.last_converged_load == pytest.approx(0.6 * P_SMALL)
+    assert info.value.load_unit == "MPa"
 
 
 @pytest.mark.fe
