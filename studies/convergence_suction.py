@@ -11,6 +11,19 @@ The recommended mesh is the coarsest level whose reading, and every finer one's,
 Run ``python -m studies.convergence_suction`` (the full study: about an hour on one core)
 or call :func:`main` with a small config. The table goes to ``output_dir`` as CSV with
 ``summary.json``.
+
+Status (measured, as built on ``suction-3d``): no level of the default sequence has reached
+13.3 kPa yet. Each row carries ``negative_eigenvalues``, the count of negative tangent
+eigenvalues at its last state (``SuctionSettings.stability_check``). On h_fine 4 mm (far
+sizes 16 mm, 52,560 DOFs) every state up to 9.31 kPa is stable and every one from 10.31
+kPa on has one negative eigenvalue: the symmetric dome has become a saddle (lowest
+eigenvalue -3.6e-4 N/mm at 12.55 kPa; the Uzawa updates of the final solve then move the
+largest rim penetration back and forth between the mirror points x = -15 / +15 mm), so
+the final solve fails. With far sizes of 24 mm (the CLI's coarse mesh, 50,886 DOFs) the
+same head reaches 13.3 kPa on stable states only (4.5734 mm; lowest eigenvalue +1.6e-4
+N/mm at the end). The as-built reading thus sits close to a loss of stability whose
+onset depends on the mesh; a converged table needs a path-following solver that can
+cross it (branch switching along the unstable mode).
 """
 
 from __future__ import annotations
