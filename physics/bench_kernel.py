@@ -1,74 +1,82 @@
-"""Timing of the batched tangent assembly: ``python -m physics.bench_kernel``.
+"""Timing of the kernel's assembly on both backends: ``python -m physics.bench_kernel``.
 
 Axisymmetric P2 triangles at about 20k DOFs and P2 tetrahedra (``intorder=2``) at about 50k
 DOFs, skin-like fibres on half of the points, a random displacement of 1 % of the mesh size.
-Prints the median of five assemblies, the DOFs and the non-zeros.
+Prints, per mesh and backend, the DOFs, the non-zeros, the set-up, the first tangent (with
+numba: loading or compiling the passes) and the medians of ``repeats`` tangents and
+residuals. A benchmark, not a test: nothing here asserts a time.
 """
 
 from __future__ import annotations
 
 import time
+from typing import Callable
 
 import numpy as np
 from skfem import CellBasis, ElementTetP2, ElementTriP2, ElementVector, MeshTet, MeshTri
 
-from physics.kernel import AXISYM_SKIN_FIBRES, HyperelasticKernel
+from physics.kernel import AXISYM_SKIN_FIBRES, BACKENDS, HyperelasticKernel
 
 
-def _median_time(kernel: HyperelasticKernel, u: np.ndarray, repeats: int) -> float:
+def _median_time(call: Callable[[], object], repeats: int) -> float:
     times = []
     for _ in range(repeats):
         t0 = time.perf_counter()
-        kernel.tangent(u)
+        call()
         times.append(time.perf_counter() - t0)
     return float(np.median(times))
 
 
-def _report(name: str, kernel: HyperelasticKernel, setup_s: float, repeats: int) -> float:
-    rng = np.random.default_rng(0)
-    h = 1.0 / np.sqrt(kernel.ndofs)
-    u = 0.01 * h * rng.standard_normal(kernel.ndofs)
-    t_res = time.perf_counter()
-    kernel.residual(u)
-    t_res = time.perf_counter() - t_res
-    t_tan = _median_time(kernel, u, repeats)
-    print(
-        f"{name}: {kernel.ndofs} DOFs, nnz {kernel.nnz}, {kernel.nelems} elements x "
-        f"{kernel.nqp} qp; set-up {setup_s:.2f} s, residual {t_res:.3f} s, "
-        f"tangent median of {repeats} {t_tan:.3f} s"
-    )
-    return t_tan
+def _report(name: str, build: Callable[[str], HyperelasticKernel], repeats: int
+            ) -> dict[str, float]:
+    out = {}
+    for backend in BACKENDS:
+        t0 = time.perf_counter()
+        kernel = build(backend)
+        setup_s = time.perf_counter() - t0
+        rng = np.random.default_rng(0)
+        u = 0.01 / np.sqrt(kernel.ndofs) * rng.standard_normal(kernel.ndofs)
+        t0 = time.perf_counter()
+        kernel.tangent(u)
+        first_s = time.perf_counter() - t0
+        t_tan = _median_time(lambda: kernel.tangent(u), repeats)
+        t_res = _median_time(lambda: kernel.residual(u), repeats)
+        print(
+            f"{name} [{backend}]: {kernel.ndofs} DOFs, nnz {kernel.nnz}, {kernel.nelems} "
+            f"elements x {kernel.nqp} qp; set-up {setup_s:.2f} s, first tangent "
+            f"{first_s:.3f} s; median of {repeats}: tangent {t_tan * 1e3:.1f} ms, residual "
+            f"{t_res * 1e3:.1f} ms",
+            flush=True,
+        )
+        out[f"tangent_{backend}"], out[f"residual_{backend}"] = t_tan, t_res
+    print(f"{name}: numba speed-up tangent {out['tangent_numpy'] / out['tangent_numba']:.1f}x, "
+          f"residual {out['residual_numpy'] / out['residual_numba']:.1f}x")
+    return out
 
 
-def main(n_axisym: int = 51, n_tet: int = 13, repeats: int = 5) -> dict[str, float]:
-    """Time tangent assemblies; returns the medians (s) keyed ``axisym``, ``tet``.
+def main(n_axisym: int = 51, n_tet: int = 13, repeats: int = 7) -> dict[str, dict[str, float]]:
+    """Time assemblies; returns medians (s) keyed ``axisym``/``tet``, then
+    ``tangent_<backend>``/``residual_<backend>``.
 
     Args:
         n_axisym: vertices per side of the axisymmetric rectangle (51 gives 20402 DOFs).
         n_tet: vertices per side of the cube (13 gives 46875 DOFs).
-        repeats: assemblies timed per mesh.
+        repeats: assemblies timed per mesh, backend and kind.
     """
-    out = {}
     mesh2 = MeshTri.init_tensor(np.linspace(0.0, 20.0, n_axisym), np.linspace(-14.5, 0.0, n_axisym))
-    t0 = time.perf_counter()
     basis2 = CellBasis(mesh2, ElementVector(ElementTriP2()))
     skin2 = (np.array(basis2.global_coordinates())[1] > -2.1).astype(float)
-    kernel2 = HyperelasticKernel(
-        basis2, 0.21, 0.4, axisymmetric=True, E_f=4400.0 * skin2, eps0=0.03,
-        fibre_directions=AXISYM_SKIN_FIBRES,
-    )
-    out["axisym"] = _report("axisym P2 tri", kernel2, time.perf_counter() - t0, repeats)
-
     mesh3 = MeshTet.init_tensor(*(np.linspace(0.0, 10.0, n_tet),) * 3)
-    t0 = time.perf_counter()
     basis3 = CellBasis(mesh3, ElementVector(ElementTetP2()), intorder=2)
     skin3 = (np.array(basis3.global_coordinates())[2] > 5.0).astype(float)
-    kernel3 = HyperelasticKernel(
-        basis3, 0.21, 0.4, E_f=4400.0 * skin3, eps0=0.03,
-        fibre_directions=((1.0, 0.0, 0.0), (0.0, 1.0, 0.0)),
-    )
-    out["tet"] = _report("3D P2 tet intorder=2", kernel3, time.perf_counter() - t0, repeats)
-    return out
+    return {
+        "axisym": _report("axisym P2 tri", lambda backend: HyperelasticKernel(
+            basis2, 0.21, 0.4, axisymmetric=True, E_f=4400.0 * skin2, eps0=0.03,
+            fibre_directions=AXISYM_SKIN_FIBRES, backend=backend), repeats),
+        "tet": _report("3D P2 tet intorder=2", lambda backend: HyperelasticKernel(
+            basis3, 0.21, 0.4, E_f=4400.0 * skin3, eps0=0.03,
+            fibre_directions=((1.0, 0.0, 0.0), (0.0, 1.0, 0.0)), backend=backend), repeats),
+    }
 
 
 if __name__ == "__main__":

@@ -17,6 +17,11 @@ Two kinematic models:
 
 Materials: compressible neo-Hookean everywhere plus tension-only fibres at the quadrature
 points where ``E_f > 0`` (see :mod:`physics.materials`).
+
+Two backends compute the same law and the same sums: ``"numba"`` (default) runs the
+compiled fused passes of :mod:`physics.fused`, one loop over elements and points that adds
+straight into the CSR data; ``"numpy"`` runs the batched array code below, which calls
+:mod:`physics.materials` itself and stays the readable reference the tests compare with.
 """
 
 from __future__ import annotations
@@ -29,6 +34,7 @@ import scipy.sparse as sp
 from numpy.typing import ArrayLike, NDArray
 from skfem import CellBasis, ElementVector, Mesh
 
+from physics import fused
 from physics.materials import (
     DEFAULT_SMOOTHING,
     c10_d1,
@@ -50,6 +56,11 @@ AXISYM_SKIN_FIBRES = ((1.0, 0.0, 0.0), (0.0, 0.0, 1.0))
 _AXI = np.array([0, 1, 3, 4, 8])  # flat 3x3 positions of rr, rz, zr, zz, tt
 _AXI_ID = np.array([1.0, 0.0, 0.0, 1.0, 1.0])
 
+BACKENDS = ("numba", "numpy")
+"""Kernel backends: the compiled fused passes and the batched numpy reference."""
+
+_NOTHING = np.zeros(0)  # the output a fused pass of a lower mode does not write
+
 
 class HyperelasticKernel:
     """Residual, consistent tangent and energy of a hyperelastic body on a fixed basis.
@@ -68,7 +79,11 @@ class HyperelasticKernel:
             reference quadrature coordinates ``x`` (mm, shape ``(dim, nelems, nqp)``)
             returning such an array. Required when any ``E_f > 0``.
         smoothing: width of the fibre ramp smoothing band (-, a strain).
-        chunk_elements: elements per batch; bounds the temporary memory.
+        chunk_elements: elements per batch of the numpy backend; bounds its temporary
+            memory (the numba backend has no per-point temporaries).
+        backend: ``"numba"`` (compiled fused passes) or ``"numpy"`` (batched reference);
+            see the module docstring. ``fields`` and ``deformation_gradient`` use numpy
+            on both.
     """
 
     def __init__(
@@ -83,6 +98,7 @@ class HyperelasticKernel:
         fibre_directions: Directions | None = None,
         smoothing: float = DEFAULT_SMOOTHING,
         chunk_elements: int = 2048,
+        backend: str = "numba",
     ) -> None:
         dim = basis.mesh.dim()
         if not isinstance(basis.elem, ElementVector) or basis.elem.dim != dim:
@@ -94,6 +110,9 @@ class HyperelasticKernel:
             )
         if not smoothing > 0.0:
             raise ValueError(f"`smoothing > 0` must hold, but got {smoothing=}")
+        if backend not in BACKENDS:
+            raise ValueError(f"`backend` must be one of {BACKENDS}, but got {backend=}")
+        self.backend = backend
         self.basis = basis
         self.axisymmetric = bool(axisymmetric)
         self.smoothing = float(smoothing)
@@ -109,17 +128,18 @@ class HyperelasticKernel:
         node_fields = [basis.basis[a * dim][0] for a in range(self._nnode)]
         G = np.stack([f.grad[0] for f in node_fields])  # (a, J, e, q)
         self._G: Array = np.ascontiguousarray(G.transpose(2, 3, 0, 1))  # (e, q, a, J)
-        self._w: Array = np.array(basis.dx, dtype=float)
+        self._w: Array = np.array(basis.dx, dtype=float, order="C")
         if self.axisymmetric:
             r = self._x[0]
             if np.any(r <= 0.0):
                 raise ValueError("axisymmetric quadrature points need r > 0 (mesh in r >= 0)")
             self._w *= 2.0 * np.pi * r
             Nv = np.stack([np.array(f)[0] for f in node_fields]).transpose(1, 2, 0)  # (e, q, a)
+            self._Nr: Array = np.ascontiguousarray(Nv / r[..., None])  # hoop: N_a / r
             B = np.zeros((nel, nq, 2 * self._nnode, 5))
             B[:, :, 0::2, 0] = self._G[..., 0]  # u_r -> F_rr
             B[:, :, 0::2, 1] = self._G[..., 1]  # u_r -> F_rz
-            B[:, :, 0::2, 4] = Nv / r[..., None]  # u_r -> F_tt
+            B[:, :, 0::2, 4] = self._Nr  # u_r -> F_tt
             B[:, :, 1::2, 2] = self._G[..., 0]  # u_z -> F_zr
             B[:, :, 1::2, 3] = self._G[..., 1]  # u_z -> F_zz
             self._B: Array = B
@@ -269,20 +289,42 @@ class HyperelasticKernel:
         self._indptr = np.concatenate(
             ([0], np.cumsum(np.bincount(rows, minlength=self.ndofs)))
         ).astype(np.int32)
-        slot = inverse.astype(np.int64)
-        if not self.axisymmetric:  # 3D element matrices come in (a, i, j, b) order
-            na = self._nnode
-            slot = slot.reshape(-1, na, 3, na, 3).transpose(0, 1, 2, 4, 3)
-        self._slot = np.ascontiguousarray(slot).reshape(-1)
+        if self.backend == "numba":
+            # The fused passes read the slots of every element once per tangent: int32 halves
+            # that traffic (3D bench tangent 60 -> 54 ms) and the memory.
+            if uniq.size > np.iinfo(np.int32).max:
+                raise ValueError(f"the numba backend needs nnz < 2**31, but got {uniq.size}")
+            slot = inverse.astype(np.int32)
+        else:
+            slot = inverse.astype(np.int64)
+            if not self.axisymmetric:  # numpy's 3D element matrices are in (a, i, j, b) order
+                na = self._nnode
+                slot = slot.reshape(-1, na, 3, na, 3).transpose(0, 1, 2, 4, 3)
+        self._slot = np.ascontiguousarray(slot).reshape(self._nel, nd, nd)
         self.nnz = int(uniq.size)
         self._nd = nd
 
     # ------------------------------------------------------------- kinematics
-    def _local(self, u: ArrayLike) -> Array:
-        u = np.asarray(u, dtype=float)
+    def _displacement(self, u: ArrayLike) -> Array:
+        u = np.ascontiguousarray(u, dtype=float)
         if u.shape != (self.ndofs,):
             raise ValueError(f"`u` must have shape ({self.ndofs},), but got {u.shape}")
-        return u[self._edofs]  # (e, k)
+        return u
+
+    def _local(self, u: ArrayLike) -> Array:
+        return self._displacement(u)[self._edofs]  # (e, k)
+
+    def _fused(self, mode: int, u: ArrayLike, R: Array, data: Array) -> tuple[float, float]:
+        """One compiled pass (:mod:`physics.fused`): (energy N mm, min det F); adds the
+        residual into ``R`` and the tangent into ``data`` as ``mode`` asks."""
+        fibres = (self._fib_idx, self._fib_dirs, self._fib_eps0, self._fib_Ef, self.smoothing)
+        args = (self._w, self._C10, self._D1, fibres, self._slot, R, data)
+        u = self._displacement(u)
+        if self.axisymmetric:
+            energy, min_J = fused.axisym_pass(mode, u, self._edofs, self._G, self._Nr, *args)
+        else:
+            energy, min_J = fused.solid_pass(mode, u, self._edofs, self._G, *args)
+        return float(energy), float(min_J)
 
     def _F(self, ul: Array, e0: int, e1: int) -> Array:
         """Deformation gradients (m, q, 3, 3) of elements e0:e1 from local DOFs ul (m, k)."""
@@ -367,6 +409,11 @@ class HyperelasticKernel:
     # ------------------------------------------------------------------ public
     def residual(self, u: ArrayLike) -> Array:
         """Internal force vector (N) at displacement ``u`` (mm), shape ``(ndofs,)``."""
+        if self.backend == "numba":
+            R = np.zeros(self.ndofs)
+            energy, _ = self._fused(fused.RESIDUAL, u, R, _NOTHING)
+            self._remember(u, energy)
+            return R
         ul = self._local(u)
         Rloc = np.empty((self._nel, self._nd))
         energy = 0.0
@@ -386,6 +433,21 @@ class HyperelasticKernel:
         Args:
             u: global displacement vector (mm), shape ``(ndofs,)``.
         """
+        if self.backend == "numba":
+            R, data = np.zeros(self.ndofs), np.zeros(self.nnz)
+            energy, _ = self._fused(fused.TANGENT, u, R, data)
+        else:
+            energy, R, data = self._tangent_numpy(u)
+        self._remember(u, energy)
+        # Fresh index arrays: a caller's in-place edit (eliminate_zeros, ...) must not
+        # corrupt the pattern shared by later calls.
+        K = sp.csr_matrix(
+            (data, self._indices.copy(), self._indptr.copy()), shape=(self.ndofs, self.ndofs)
+        )
+        return K, R
+
+    def _tangent_numpy(self, u: ArrayLike) -> tuple[float, Array, Array]:
+        """(energy N mm, residual N, CSR data N/mm) by the batched numpy path."""
         ul = self._local(u)
         Rloc = np.empty((self._nel, self._nd))
         Kloc = np.empty((self._nel, self._nd * self._nd))
@@ -401,20 +463,16 @@ class HyperelasticKernel:
             Aw = A.reshape((m, self._nq) + A.shape[1:]) * w[:, :, None, None]
             Rloc[e0:e1] = self._element_vectors(e0, e1, Pw)
             Kloc[e0:e1] = self._element_matrices(e0, e1, Aw).reshape(m, -1)
-        self._remember(u, energy)
-        data = cast(Array, np.bincount(self._slot, weights=Kloc.ravel(), minlength=self.nnz))
-        # Fresh index arrays: a caller's in-place edit (eliminate_zeros, ...) must not
-        # corrupt the pattern shared by later calls.
-        K = sp.csr_matrix(
-            (data, self._indices.copy(), self._indptr.copy()), shape=(self.ndofs, self.ndofs)
-        )
-        return K, self._assemble_vector(Rloc)
+        data = np.bincount(self._slot.ravel(), weights=Kloc.ravel(), minlength=self.nnz)
+        return energy, self._assemble_vector(Rloc), cast(Array, data)
 
     def energy(self, u: ArrayLike) -> float:
         """Stored strain energy (N mm) at displacement ``u`` (mm)."""
         recalled = self._recalled(u)
         if recalled is not None:  # assembled at this very u a moment ago
             return recalled
+        if self.backend == "numba":
+            return self._fused(fused.ENERGY, u, _NOTHING, _NOTHING)[0]
         ul = self._local(u)
         total = 0.0
         for e0, e1 in self._chunks():
@@ -428,7 +486,10 @@ class HyperelasticKernel:
 
         Explicit determinants (the line search calls this before every trial step; the
         batched LAPACK ``det`` took 1.6 ms of a 36 ms axisymmetric Newton iteration).
+        NaN if any ``F`` is NaN.
         """
+        if self.backend == "numba":
+            return self._fused(fused.JACOBIAN, u, _NOTHING, _NOTHING)[1]
         ul = self._local(u)
         if self.axisymmetric:
             Fc = (ul[:, None, None, :] @ self._B)[:, :, 0, :] + _AXI_ID  # rr, rz, zr, zz, tt

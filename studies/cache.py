@@ -23,7 +23,7 @@ from typing import Any
 
 from designspace.serial import content_hash
 
-_COMMON = ("physics/kernel.py", "physics/materials.py", "physics/contact.py",
+_COMMON = ("physics/kernel.py", "physics/fused.py", "physics/materials.py", "physics/contact.py",
            "physics/newton.py", "physics/linsolve.py", "physics/errors.py",
            "meshing/tagged.py", "meshing/session.py", "designspace/tissue.py")
 SOURCES: dict[str, tuple[str, ...]] = {

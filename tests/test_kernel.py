@@ -334,14 +334,76 @@ def test_element_chunks_do_not_change_results(model: Model) -> None:
     k = model.kernel
     chunked = HyperelasticKernel(
         model.basis, model.E, NU, axisymmetric=model.axisymmetric, eps0=model.eps0,
-        E_f=model.E_f, fibre_directions=model.dirs, chunk_elements=5,
+        E_f=model.E_f, fibre_directions=model.dirs, chunk_elements=5, backend="numpy",
     )
     K, R = k.tangent(u)
     Kc, Rc = chunked.tangent(u)
-    # Per-element arithmetic is identical; only matmul blocking may differ: round-off.
+    # Per-element arithmetic is identical; only matmul blocking (and, against the default
+    # numba backend, the summation order) differs: round-off.
     assert np.abs(Rc - R).max() < 1e-13 * np.abs(R).max()
     assert abs(Kc - K).max() < 1e-13 * abs(K).max()
     assert chunked.energy(u) == pytest.approx(k.energy(u), rel=1e-13)
+
+
+# -- the numba backend against the numpy reference ---------------------------------------
+def _both_backends(m: Model, u: np.ndarray, placed: int = 0
+                   ) -> tuple[HyperelasticKernel, HyperelasticKernel, np.ndarray]:
+    """Kernels of ``m`` on the numba and numpy backends, and their toe strains (-) per
+    point, chosen so that at ``u`` each point's fibre ``placed`` is slack, in the ramp's
+    band or above it in turn."""
+    F = HyperelasticKernel(m.basis, m.E, NU, axisymmetric=m.axisymmetric,
+                           backend="numpy").deformation_gradient(u)
+    lam = np.linalg.norm(np.einsum("...ij,...j->...i", F, m.dirs[..., placed, :]), axis=-1)
+    d = DEFAULT_SMOOTHING
+    target = np.array([-0.5 * d, 0.5 * d, 2.0 * d])[np.arange(lam.size) % 3].reshape(lam.shape)
+    eps0 = lam - 1.0 - target
+    fast, ref = (HyperelasticKernel(m.basis, m.E, NU, axisymmetric=m.axisymmetric, eps0=eps0,
+                                    E_f=m.E_f, fibre_directions=m.dirs, backend=backend)
+                 for backend in ("numba", "numpy"))
+    return fast, ref, eps0
+
+
+def _fibre_strains(k: HyperelasticKernel, m: Model, eps0: np.ndarray, u: np.ndarray
+                   ) -> np.ndarray:
+    """Strain past the toe ``|F a| - 1 - eps0`` (-) of every fibre of the fibred points."""
+    fibred = m.E_f > 0
+    Fa = np.einsum("nij,nfj->nfi", k.deformation_gradient(u)[fibred], m.dirs[fibred])
+    return np.linalg.norm(Fa, axis=-1) - 1.0 - eps0[fibred][:, None]
+
+
+@pytest.mark.parametrize("placed", [0, 1])
+def test_numba_backend_matches_numpy_backend(model: Model, placed: int) -> None:
+    u = model.random_u(_amplitude(model), seed=7)
+    fast, ref, eps0 = _both_backends(model, u, placed)
+    x = _fibre_strains(ref, model, eps0, u)[:, placed]
+    d = DEFAULT_SMOOTHING
+    assert (x < 0).any() and ((x > 0) & (x < d)).any() and (x > d).any()
+    K, R = fast.tangent(u)
+    K_ref, R_ref = ref.tangent(u)
+    # Same formulas, different summation order (and 1/J multiplied, not divided): round-off,
+    # measured up to 1.2e-13 of the largest entry (3D tangent); 1e-12 is the brief's bar.
+    assert np.abs(R - R_ref).max() < 1e-12 * np.abs(R_ref).max()
+    np.testing.assert_array_equal(K.indices, K_ref.indices)
+    assert np.abs(K.data - K_ref.data).max() < 1e-12 * np.abs(K_ref.data).max()
+    np.testing.assert_array_equal(fast.residual(u), R)  # same arithmetic as in tangent()
+    v = u * (1.0 + 1e-9)  # not the state just assembled: no recalled energy
+    assert fast.energy(v) == pytest.approx(ref.energy(v), rel=1e-12)
+    assert fast.min_jacobian(v) == pytest.approx(ref.min_jacobian(v), rel=1e-13)
+
+
+def test_numba_backend_makes_inverted_states_inadmissible(model: Model) -> None:
+    """Where det F <= 0 the numpy law gives NaN; the fused passes give NaN at the same DOFs."""
+    bad = model.random_u(_amplitude(model), seed=8)
+    bad[model.basis.element_dofs[0, 0]] += 5.0  # mm: one node through its elements (~0.6 mm)
+    fast, ref, _ = _both_backends(model, np.zeros(model.kernel.ndofs))
+    assert fast.min_jacobian(bad) == pytest.approx(ref.min_jacobian(bad), rel=1e-13)
+    assert fast.min_jacobian(bad) < 0
+    assert np.isnan(fast.energy(bad)) and np.isnan(ref.energy(bad))
+    R, R_ref = fast.residual(bad), ref.residual(bad)
+    assert np.isnan(R).any() and not np.isnan(R).all()
+    np.testing.assert_array_equal(np.isnan(R), np.isnan(R_ref))
+    np.testing.assert_array_equal(np.isnan(fast.tangent(bad)[0].data),
+                                  np.isnan(ref.tangent(bad)[0].data))
 
 
 def test_invalid_inputs_are_rejected() -> None:
@@ -360,6 +422,8 @@ def test_invalid_inputs_are_rejected() -> None:
     with pytest.raises(ValueError, match="unit"):
         HyperelasticKernel(basis, 0.21, NU, axisymmetric=True, E_f=10.0,
                            fibre_directions=((1.0, 1.0, 0.0),))
+    with pytest.raises(ValueError, match="backend"):
+        HyperelasticKernel(basis, 0.21, NU, axisymmetric=True, backend="cuda")
     k = HyperelasticKernel(basis, 0.21, NU, axisymmetric=True)
     with pytest.raises(ValueError, match="shape"):
         k.residual(np.zeros(3))
