@@ -162,6 +162,7 @@ def run_worker(study_name: str, url: str, offset: int = 0,
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
             optuna.storages.fail_stale_trials(study)  # RDB: dead workers' trials re-queued
+        st.requeue_dead(study, (), float(s["stale_after_s"]))  # this host's dead, orphans
         trial = st.take_ticket(study)
         if trial is None:
             if beating and study.get_trials(deepcopy=False, states=(TrialState.RUNNING,)):

@@ -193,6 +193,10 @@ def take_ticket(study: optuna.Study) -> optuna.Trial | None:
                 continue
         except optuna.exceptions.UpdateFinishedTrialError:
             continue
+        if has_heartbeat(storage):
+            # At once: a worker killed before its first beat leaves a RUNNING trial that
+            # optuna's stale check never sees (it only looks at trials that have beaten).
+            storage.record_heartbeat(trial_id(t))
         trial = optuna.Trial(study, trial_id(t))  # as Study.ask does with a popped trial
         trial.set_user_attr(WORKER_ATTR, worker_id())
         trial.set_user_attr(STARTED_ATTR, time.time())
@@ -223,15 +227,22 @@ def _alive(pid: int) -> bool:
     return state not in ("Z", "X")
 
 
+ORPHAN_AFTER_S = 60.0
+"""A RUNNING trial with no worker id this long after it started is orphaned: its worker
+died between taking the ticket and writing its id (:func:`take_ticket` writes it within
+milliseconds)."""
+
+
 def requeue_dead(study: optuna.Study, dead: Iterable[str] = (), stale_after_s: float = 3600.0
                  ) -> list[int]:
     """Fail and re-queue RUNNING trials whose worker is gone; returns their numbers.
 
     A worker is gone when it is named in ``dead``, when it ran on this host and its
-    process no longer exists, or, on storage without heartbeats (the journal file), when
-    its trial started more than ``stale_after_s`` ago. On RDB storage the heartbeat is the
-    judge of workers on other hosts (a long trial there is not failed by age). The
-    re-queued trial keeps the parameters.
+    process no longer exists, when its trial has had no worker id for ``ORPHAN_AFTER_S``,
+    or, on storage without heartbeats (the journal file), when its trial started more
+    than ``stale_after_s`` ago. On RDB storage the heartbeat is the judge of workers on
+    other hosts (a long trial there is not failed by age). The re-queued trial keeps the
+    parameters.
     """
     dead = set(dead)
     host = socket.gethostname()
@@ -246,7 +257,9 @@ def requeue_dead(study: optuna.Study, dead: Iterable[str] = (), stale_after_s: f
         wid = str(t.user_attrs.get(WORKER_ATTR, ""))
         started = float(t.user_attrs.get(STARTED_ATTR, now))
         w_host, _, w_pid = wid.rpartition(":")
+        start = t.datetime_start.timestamp() if t.datetime_start is not None else now
         gone = (wid in dead or (w_host == host and w_pid.isdigit() and not _alive(int(w_pid)))
+                or (not wid and now - start > ORPHAN_AFTER_S)
                 or (not beating and now - started > stale_after_s))
         if not gone:
             continue

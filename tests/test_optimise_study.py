@@ -99,26 +99,36 @@ def test_resume_after_kill_loses_nothing_and_computes_nothing_twice(tmp_path):
     cache = tmp_path / "cache"
     killed_at = None
     try:
+        # Wait (reading the database) until the first trial has finished, then poll only the
+        # cache directory, which is cheap, and kill at the first reading the next trial
+        # writes: a reading takes ~0.1-0.5 s, so the kill lands inside that trial however
+        # fast the solver gets (the database poll alone can take longer than a reading).
         deadline = time.monotonic() + 600
-        while time.monotonic() < deadline and proc.poll() is None:
+        computed = None
+        while time.monotonic() < deadline and proc.poll() is None and computed is None:
             time.sleep(0.05)
             if not (tmp_path / "study" / "study.db").exists():
                 continue
             try:
-                computed, trials = _counts(url, "killed")
+                done, trials = _counts(url, "killed")
             except (KeyError, sqlite3.OperationalError, Exception):  # noqa: BLE001 - db being made
                 continue
-            finished = sum(t.state.is_finished() for t in trials)
-            running = [t for t in trials if t.state == TrialState.RUNNING]
-            # Kill once the second trial is running and has cached part of its readings.
-            if finished >= 1 and running and _cache_files(cache) > computed:
+            if sum(t.state.is_finished() for t in trials) >= 1:
+                computed = done
+        while computed is not None and time.monotonic() < deadline and proc.poll() is None:
+            if _cache_files(cache) > computed:
                 os.killpg(proc.pid, signal.SIGKILL)
-                killed_at = (computed, _cache_files(cache), running[0].number)
                 break
+            time.sleep(0.005)
     finally:
         if proc.poll() is None:
             os.killpg(proc.pid, signal.SIGKILL)
         proc.wait()
+    if computed is not None and proc.returncode == -signal.SIGKILL:
+        done, trials = _counts(url, "killed")
+        running = [t for t in trials if t.state == TrialState.RUNNING]
+        if running:
+            killed_at = (done, _cache_files(cache), running[0].number)
     assert killed_at is not None, "the study ended before it could be killed mid-trial"
     computed_before, files_at_kill, victim = killed_at
     partial = files_at_kill - computed_before
