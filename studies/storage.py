@@ -196,7 +196,7 @@ def take_ticket(study: optuna.Study) -> optuna.Trial | None:
         if has_heartbeat(storage):
             # At once: a worker killed before its first beat leaves a RUNNING trial that
             # optuna's stale check never sees (it only looks at trials that have beaten).
-            storage.record_heartbeat(trial_id(t))
+            storage.record_heartbeat(trial_id(t))  # type: ignore[attr-defined]
         trial = optuna.Trial(study, trial_id(t))  # as Study.ask does with a popped trial
         trial.set_user_attr(WORKER_ATTR, worker_id())
         trial.set_user_attr(STARTED_ATTR, time.time())
