@@ -67,7 +67,7 @@ from designspace.tissue import TissueStack
 from meshing.forearm3d import ForearmMeshSizes, build_forearm_mesh
 from meshing.profile import PIN_LABELS, PLATE_LABELS, ROD_LABELS, Profile, indenter_profile
 from meshing.tagged import LAYERS, SURFACE, TaggedMesh
-from physics.contact import ContactSettings, remember_last
+from physics.contact import ContactSettings
 from physics.indentation import AxisymIndentationModel, IndentationResult, IndentationSettings
 from physics.linsolve import SymmetricSolver
 from physics.suction import forearm_body, forearm_fibres
@@ -250,8 +250,9 @@ class ForearmIndentationModel(AxisymIndentationModel):
         """Axial and circumferential skin fibres (``physics.suction.forearm_fibres``)."""
         return forearm_fibres
 
-    def _gap_fn(self, descent: float):  # type: ignore[no-untyped-def]
-        return remember_last(lambda x: self.device.gap(x, descent))
+    def _device_gap(self, x: np.ndarray, descent: float
+                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        return self.device.gap(x, descent)  # type: ignore[no-any-return]
 
     def _device_radius(self, x: np.ndarray) -> np.ndarray:
         return np.asarray(np.hypot(x[:, 0], x[:, 1]))

@@ -304,11 +304,24 @@ class AxisymIndentationModel:
         return self
 
     # ------------------------------------------------------------------------------------
+    def _device_gap(self, x: np.ndarray, descent: float
+                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Gap (mm), normal, Hessian and segment of current points ``x`` (mm) to the device
+        lowered by ``descent`` (mm), as a ``physics.contact.GapFunction`` returns them."""
+        g = self.profile.signed_gap(x, descent)
+        return g.gap, g.normal, g.hessian, g.segment
+
     def _gap_fn(self, descent: float):  # type: ignore[no-untyped-def]
-        def fn(x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-            g = self.profile.signed_gap(x, descent)
-            return g.gap, g.normal, g.hessian, g.segment
-        return remember_last(fn)
+        """The gap function at ``descent`` (mm). The same one while the descent stays, so
+        that a query repeated at the same points (the energy, the residual scale and the
+        multiplier update of one Newton iterate) is answered from the last result
+        (:func:`physics.contact.remember_last`): 821 -> 396 profile projections in one
+        mesh group of the design benchmark."""
+        memo = self.__dict__.get("_gap_memo")
+        if memo is None or memo[0] != descent:
+            memo = (descent, remember_last(lambda x: self._device_gap(x, descent)))
+            self._gap_memo = memo
+        return memo[1]
 
     def _evaluate(self, descent: float):  # type: ignore[no-untyped-def]
         gap_fn = self._gap_fn(descent)

@@ -32,6 +32,7 @@ import glob
 import os
 import sys
 from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 import scipy.sparse as sp
@@ -170,10 +171,31 @@ class SymmetricSolver:
         self.factorisations = 0
         self.indefinite = 0
         self._skip_spd = 0
+        self._block_memo: tuple[Any, ...] | None = None
 
     @property
     def backend(self) -> str:
         return backend()
+
+    def free_block(self, K: sp.spmatrix, free: np.ndarray) -> sp.csr_matrix:
+        """``K[free][:, free]`` of a CSR matrix, by one gather of its data when ``K`` has
+        the pattern (and ``free`` the indices) of the last call: scipy's two fancy
+        indexings cost 1.5 ms a Newton iteration on the 5.3k-DOF meter model, the gather
+        a tenth of that. Entries and their order are those of scipy's result."""
+        K = sp.csr_matrix(K)
+        memo = self._block_memo
+        if not (memo is not None and memo[0].shape == K.indptr.shape
+                and memo[1].shape == K.indices.shape and memo[2].shape == free.shape
+                and np.array_equal(memo[0], K.indptr) and np.array_equal(memo[1], K.indices)
+                and np.array_equal(memo[2], free)):
+            # Slice a copy whose values are the entries' positions (exact in float64).
+            tag = sp.csr_matrix((np.arange(1, K.nnz + 1, dtype=np.float64), K.indices,
+                                 K.indptr), shape=K.shape)[free][:, free]
+            memo = (K.indptr.copy(), K.indices.copy(), np.array(free, copy=True),
+                    tag.data.astype(np.int64) - 1, tag.indices.copy(), tag.indptr.copy(),
+                    tag.shape)
+            self._block_memo = memo
+        return sp.csr_matrix((K.data[memo[3]], memo[4].copy(), memo[5].copy()), shape=memo[6])
 
     def _upper(self, K: sp.csr_matrix) -> tuple[np.ndarray, np.ndarray]:
         """(mask of the upper-triangle entries of K.data, their row-major keys)."""

@@ -149,7 +149,7 @@ def newton(
             return u
         assert K is not None
         t0 = time.perf_counter()
-        Kf = K[free][:, free]
+        Kf = stats.linear.free_block(K, free)
         solve = factorise(Kf, stats)
         stats.last_solve = solve
         du_free = -solve(r_free)

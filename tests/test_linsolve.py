@@ -68,3 +68,16 @@ def test_inertia_counts_the_negative_eigenvalues() -> None:
     assert solver.inertia(sp.csr_matrix(0.5 * (A + A.T))) == (n - 3, 3)
     shifted = A + np.eye(n) * 31.0  # every eigenvalue now >= 1
     assert solver.inertia(sp.csr_matrix(0.5 * (shifted + shifted.T))) == (n, 0)
+
+
+def test_free_block_matches_scipy_slicing_and_follows_a_new_pattern() -> None:
+    A = _spd(300, 4)
+    free = np.setdiff1d(np.arange(300), [0, 7, 150, 299])
+    s = SymmetricSolver()
+    for M in (A, 3.0 * A, sp.csr_matrix(A + sp.eye(300, k=5) + sp.eye(300, k=-5))):
+        got, want = s.free_block(M, free), sp.csr_matrix(M)[free][:, free]
+        assert np.array_equal(got.indptr, want.indptr)
+        assert np.array_equal(got.indices, want.indices)
+        assert np.array_equal(got.data, want.data)
+    other = free[::2]
+    assert (s.free_block(A, other) != A[other][:, other]).nnz == 0
