@@ -9,6 +9,12 @@ benchmark, not a test.
 
 Run: ``.venv/bin/python -m studies.bench_design_eval [--workers 2] [--tissue indent-3d]
 [--preset stiffness-meter] [--h-fine-mm 0.2]``
+
+Measured (2 workers, nothing else on the 2 cores, three runs, numba kernel): finite
+metric cold 30.2 / 31.6 / 29.5 s (2,629 Newton iterations, 3,250-10,306 DOFs), from the
+cache 0.01-0.02 s, local mode cold 10.8 / 10.8 / 11.9 s (808 iterations). Of the worker
+time, the 9 reference solves take 23.8 s, the 72 finite perturbations about 40 s and the
+36 local derivatives 1.8 s.
 """
 
 from __future__ import annotations
