@@ -143,6 +143,8 @@ class SuctionSettings:
             the mode in the adipose under the aperture centre), where the coarse CLI mesh's
             state at 13.3 kPa has none (lowest +1.6e-4 N/mm). A Newton with an energy line
             search then wanders near such a saddle, and no reading there is physical.
+            The count needs MKL PARDISO (``physics.linsolve``); with SuperLU the column is
+            NaN (not checked).
     """
 
     pressure_MPa: float | None = None
@@ -597,8 +599,10 @@ class SuctionModel:
         def record(phase: str, uu: np.ndarray, descent: float, pressure: float, force: float,
                    pen: float, iters: int) -> None:
             values = self.probe(uu)
-            unstable = (float(self.negative_eigenvalues(uu, descent, pressure))
-                        if s.stability_check and phase != "start" else float("nan"))
+            checked = (s.stability_check and phase != "start"
+                       and self._linear.backend == "pardiso")
+            unstable = (float(self.negative_eigenvalues(uu, descent, pressure)) if checked
+                        else float("nan"))
             row = {"phase": phase, "pressure_kPa": pressure / KPA, "rise_mm": float(values[0]),
                    "rim_descent_mm": descent, "rim_force_N": force * self.body.symmetry_factor,
                    "max_penetration_mm": pen, "newton_iterations": iters,

@@ -135,6 +135,22 @@ def _block_rise(semi_major: float, semi_minor: float, half_width: float, h: floa
     return result.rise_mm
 
 
+def test_without_pardiso_the_stability_is_not_checked_and_the_solve_runs(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    """SuperLU gives no inertia: the solve must still run, with NaN in the column."""
+    monkeypatch.setattr(linsolve, "_MKL", None)
+    sizes = BlockMeshSizes(half_width_mm=30.0, depth_mm=30.0, h_fine_mm=3.0,
+                           fine_radius_mm=10.0, h_far_mm=10.0)
+    design = SuctionHeadDesign(major_axis_mm=10.0, minor_axis_mm=10.0, rim_width_mm=3.0,
+                               rim_precompression_mm=0.0, pressure_MPa=P_SMALL)
+    settings = SuctionSettings(profile="uniform", rim="none", first_step=1.0, max_step=1.0)
+    result = SuctionModel(design, block_body(build_block_mesh(sizes),
+                                             Layer(30.0, E_BLOCK, 0.4)), settings).solve()
+    assert result.curve.negative_eigenvalues.isna().all()
+    assert result.rise_mm > 0
+
+
+@pytest.mark.skipif(linsolve.backend() != "pardiso", reason="the check needs MKL PARDISO")
 def test_an_unstable_final_state_is_a_typed_failure_with_the_last_stable_load(
         monkeypatch: pytest.MonkeyPatch) -> None:
     """The plumbing of SuctionSettings.stability_check, with the inertia replaced: states
