@@ -142,6 +142,8 @@ class RigidContact:
         self._eps0 = self.eps.copy()
         self.delta = float(smoothing_MPa)
         self.lam = np.zeros(self.n_points)  # augmented-Lagrangian pressures, MPa
+        self._block_map: tuple[sp.csr_matrix, np.ndarray, np.ndarray] | None = None
+        self._add_memo: tuple[np.ndarray, np.ndarray, np.ndarray | None] | None = None
 
     def _ramp(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(Q(t), p = Q'(t), dp/dt) of the smoothed positive part."""
@@ -175,13 +177,44 @@ class RigidContact:
             d = self.dim
             blocks = (self.eps * dp * self.weight)[:, None, None] * np.einsum("ni,nj->nij", n, n)
             blocks -= (self.weight * p)[:, None, None] * hess
-            idx = np.arange(self.n_points)
-            rr = np.concatenate([i * self.n_points + idx for i in range(d) for _ in range(d)])
-            cc = np.concatenate([j * self.n_points + idx for _ in range(d) for j in range(d)])
             vv = np.concatenate([blocks[:, i, j] for i in range(d) for j in range(d)])
-            D = sp.csr_matrix((vv, (rr, cc)), shape=(d * self.n_points,) * 2)
-            tangent = (self.N.T @ D @ self.N).tocsr()
+            tangent = self._assemble_blocks(vv)
         return ContactState(energy, residual, tangent, g, p, n, seg, force)
+
+    def add_to(self, K: sp.csr_matrix, C: sp.csr_matrix) -> sp.csr_matrix:
+        """``K + C`` for a body tangent ``K`` (CSR, changed in place and returned when the
+        pattern of this contact's tangent ``C`` lies inside it, as for the skin facets of
+        the body's own mesh) by adding ``C``'s data at positions found once per pattern;
+        scipy's sum otherwise."""
+        memo = self._add_memo
+        if not (memo is not None and memo[0].shape == K.indptr.shape
+                and memo[1].shape == K.indices.shape and np.array_equal(memo[0], K.indptr)
+                and np.array_equal(memo[1], K.indices)):
+            n = K.shape[1]
+            k_keys = np.repeat(np.arange(K.shape[0], dtype=np.int64), np.diff(K.indptr)) * n \
+                + K.indices
+            c_keys = np.repeat(np.arange(C.shape[0], dtype=np.int64), np.diff(C.indptr)) * n \
+                + C.indices
+            pos = np.searchsorted(k_keys, c_keys)
+            inside = (bool(np.all(np.diff(k_keys) > 0)) and bool(np.all(pos < k_keys.size))
+                      and bool(np.array_equal(k_keys[np.minimum(pos, k_keys.size - 1)],
+                                              c_keys)))
+            memo = (K.indptr.copy(), K.indices.copy(), pos if inside else None)
+            self._add_memo = memo
+        if memo[2] is None:
+            return sp.csr_matrix(K + C)
+        K.data[memo[2]] += C.data
+        return K
+
+    def _assemble_blocks(self, vv: np.ndarray) -> sp.csr_matrix:
+        """``N^T D N`` for the block-diagonal ``D`` whose ``(i, j)`` entry of point ``p`` is
+        ``vv[(i dim + j) n_points + p]``, as one sparse mat-vec on a pattern built once
+        (the two sparse products took about a third of the contact evaluation)."""
+        if self._block_map is None:
+            self._block_map = _block_map(self.N, self.dim, self.n_points)
+        M, indices, indptr = self._block_map
+        return sp.csr_matrix((M @ vv, indices.copy(), indptr.copy()),
+                             shape=(self.N.shape[1],) * 2)
 
     def descent_derivative(self, u: np.ndarray, gap_fn: GapFunction, axis: int
                            ) -> tuple[np.ndarray, np.ndarray]:
@@ -255,6 +288,35 @@ class RigidContact:
     def update_multipliers(self, gap: np.ndarray) -> None:
         """Uzawa update ``lam <- ramp(lam - eps g)`` (the current pressure)."""
         self.lam = self._ramp(self.lam - self.eps * gap)[1]
+
+
+def _block_map(N: sp.csr_matrix, dim: int, n_points: int
+               ) -> tuple[sp.csr_matrix, np.ndarray, np.ndarray]:
+    """The linear map from the point blocks ``vv`` (see ``RigidContact._assemble_blocks``)
+    to the CSR data of ``N^T D N``, with that product's column indices and row pointer:
+    ``(N^T D N)[k, l] = sum_p sum_ij N[i n + p, k] D_p[i, j] N[j n + p, l]``."""
+    rows, cols, coef, src = [], [], [], []
+    for i in range(dim):
+        Ni = N[i * n_points:(i + 1) * n_points]
+        for j in range(dim):
+            Nj = N[j * n_points:(j + 1) * n_points]
+            ci, cj = np.diff(Ni.indptr), np.diff(Nj.indptr)
+            pairs = ci * cj
+            point = np.repeat(np.arange(n_points), pairs)
+            t = np.arange(int(pairs.sum())) - np.repeat(np.cumsum(pairs) - pairs, pairs)
+            a = Ni.indptr[point] + t // cj[point]
+            b = Nj.indptr[point] + t % cj[point]
+            rows.append(Ni.indices[a])
+            cols.append(Nj.indices[b])
+            coef.append(Ni.data[a] * Nj.data[b])
+            src.append((i * dim + j) * n_points + point)
+    ndofs = N.shape[1]
+    keys = np.concatenate(rows).astype(np.int64) * ndofs + np.concatenate(cols)
+    uniq, slot = np.unique(keys, return_inverse=True)
+    M = sp.csr_matrix((np.concatenate(coef), (slot, np.concatenate(src))),
+                      shape=(uniq.size, dim * dim * n_points))
+    indptr = np.concatenate(([0], np.cumsum(np.bincount(uniq // ndofs, minlength=ndofs))))
+    return M, (uniq % ndofs).astype(np.int32), indptr.astype(np.int32)
 
 
 @dataclass

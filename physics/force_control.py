@@ -87,7 +87,7 @@ def augmented_evaluate(model: Any, force_N: float,  # type: ignore[no-untyped-de
         k, _ = model.contact.descent_derivative(u, gap_fn, axis=axis)
         dforce = model.contact.force_variation(u, np.zeros(n), 1.0, gap_fn, axis=axis)
         k_dd = -float(dforce[:, axis].sum())
-        return energy, res, bordered(sp.csr_matrix(K + c.tangent), k, k_dd)
+        return energy, res, bordered(model.contact.add_to(K, c.tangent), k, k_dd)
 
     return evaluate
 

@@ -331,7 +331,7 @@ class AxisymIndentationModel:
             if want_tangent:
                 K, r = self.kernel.tangent(u)
                 assert c.tangent is not None
-                return self.kernel.energy(u) + c.energy, r + c.residual, K + c.tangent
+                return self.kernel.energy(u) + c.energy, r + c.residual, self.contact.add_to(K, c.tangent)
             r = self.kernel.residual(u)  # before energy(): it then recalls the sum
             return self.kernel.energy(u) + c.energy, r + c.residual, None
 
@@ -740,7 +740,7 @@ class AxisymIndentationModel:
             K, _ = self.kernel.tangent(u)
             c = self.contact.evaluate(u, gap_fn, True)
             assert c.tangent is not None
-            K = K + c.tangent
+            K = self.contact.add_to(K, c.tangent)
             stats.assembly_s += time.perf_counter() - t0
             t0 = time.perf_counter()
             solve = factorise(K[self.free][:, self.free], stats)

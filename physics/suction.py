@@ -465,7 +465,7 @@ class SuctionModel:
                 r = r + c.residual
                 if K is not None:
                     assert c.tangent is not None
-                    K = K + c.tangent
+                    K = self.contact.add_to(K, c.tangent)
             return energy, r, K
 
         return evaluate

@@ -144,3 +144,43 @@ def test_coarse_solve_contract():
     assert 0.2 < r.indenter_force_N < 0.5  # the source's fit reads 0.33 N on this tissue
     assert set(r.layers.layer) == {"skin", "adipose", "muscle"}
     assert (r.layers.max_von_mises_kPa > 0).all()
+
+
+def test_block_assembly_matches_the_sparse_triple_product() -> None:
+    """RigidContact's tangent N^T D N by the precomputed map equals scipy's product."""
+    import scipy.sparse as sp
+    from skfem import ElementTriP2, ElementVector, FacetBasis, MeshTri
+
+    from physics.contact import RigidContact
+
+    m = MeshTri.init_tensor(np.linspace(0.1, 1.0, 7), np.linspace(0.0, 1.0, 5))
+    fb = FacetBasis(m, ElementVector(ElementTriP2()), facets=m.facets_satisfying(
+        lambda x: x[1] > 1.0 - 1e-9), intorder=7)
+    c = RigidContact(fb, True, 10.0)
+    rng = np.random.default_rng(5)
+    vv = rng.normal(size=4 * c.n_points)
+    idx = np.arange(c.n_points)
+    rr = np.concatenate([i * c.n_points + idx for i in range(2) for _ in range(2)])
+    cc = np.concatenate([j * c.n_points + idx for _ in range(2) for j in range(2)])
+    D = sp.csr_matrix((vv, (rr, cc)), shape=(2 * c.n_points,) * 2)
+    want = (c.N.T @ D @ c.N).toarray()
+    got = c._assemble_blocks(vv).toarray()
+    assert np.allclose(got, want, rtol=1e-13, atol=1e-13 * np.abs(want).max())
+
+
+def test_add_to_matches_the_sparse_sum_inside_and_outside_the_pattern() -> None:
+    import scipy.sparse as sp
+    from skfem import ElementTriP2, ElementVector, FacetBasis, MeshTri
+
+    from physics.contact import RigidContact
+
+    m = MeshTri.init_tensor(np.linspace(0.1, 1.0, 4), np.linspace(0.0, 1.0, 3))
+    fb = FacetBasis(m, ElementVector(ElementTriP2()), facets=m.facets_satisfying(
+        lambda x: x[1] > 1.0 - 1e-9), intorder=4)
+    c = RigidContact(fb, True, 10.0)
+    n = c.N.shape[1]
+    C = c._assemble_blocks(np.random.default_rng(1).normal(size=4 * c.n_points))
+    full = sp.csr_matrix(np.ones((n, n)))  # every entry: C lies inside
+    assert np.allclose(c.add_to(full.copy(), C).toarray(), full.toarray() + C.toarray())
+    diag = sp.identity(n, format="csr")  # C's couplings lie outside: scipy's sum
+    assert np.allclose(c.add_to(diag.copy(), C).toarray(), diag.toarray() + C.toarray())
