@@ -69,6 +69,8 @@ def augmented_evaluate(model: Any, force_N: float,  # type: ignore[no-untyped-de
     axis, ff = model._axis, model._force_factor
     n = model.ndofs
     kern = model.kernel if kernel is None else kernel
+    # dR/dd lives on the contact points' DOFs: a fixed border pattern.
+    border = BorderPattern(np.unique(model.contact.N.indices))
 
     def evaluate(z: np.ndarray, want_tangent: bool):  # type: ignore[no-untyped-def]
         u, d = z[:n], float(z[n])
@@ -87,25 +89,62 @@ def augmented_evaluate(model: Any, force_N: float,  # type: ignore[no-untyped-de
         k, _ = model.contact.descent_derivative(u, gap_fn, axis=axis)
         dforce = model.contact.force_variation(u, np.zeros(n), 1.0, gap_fn, axis=axis)
         k_dd = -float(dforce[:, axis].sum())
-        return energy, res, bordered(model.contact.add_to(K, c.tangent), k, k_dd)
+        return energy, res, bordered(model.contact.add_to(K, c.tangent), k, k_dd, border)
 
     return evaluate
 
 
-def bordered(A: sp.csr_matrix, k: np.ndarray, k_dd: float) -> sp.csr_matrix:
+class BorderPattern:
+    """The layout of :func:`bordered` for tangents of one pattern and a border supported on
+    fixed rows (the contact DOFs): found once, then each bordered matrix is a scatter of
+    the data (``np.insert`` on every evaluation took 1.2 ms of a Newton iteration at
+    5.3k DOFs).
+
+    Args:
+        support: the sorted rows where ``k`` may be non-zero; entries there are stored
+            even when zero.
+    """
+
+    def __init__(self, support: np.ndarray) -> None:
+        self.support = np.asarray(support, dtype=np.int64)
+        self._key: tuple[np.ndarray, np.ndarray] | None = None
+
+    def layout(self, A: sp.csr_matrix) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(destinations of A's entries, of the border column's entries, indices, indptr)."""
+        key = self._key
+        if key is None or key[0].shape != A.indptr.shape or key[1].shape != A.indices.shape \
+                or not (np.array_equal(key[0], A.indptr) and np.array_equal(key[1], A.indices)):
+            n, nz = A.shape[0], self.support
+            at = A.indptr[nz + 1]  # the border entry goes after the last entry of its row
+            dest_A = np.arange(A.nnz) + np.searchsorted(at, np.arange(A.nnz), side="right")
+            dest_k = at + np.arange(nz.size)
+            indices = np.concatenate([np.insert(A.indices, at, n), nz, [n]]).astype(
+                A.indices.dtype)
+            extra = np.zeros(n + 1, dtype=A.indptr.dtype)
+            extra[nz + 1] = 1
+            indptr = np.append(A.indptr + np.cumsum(extra), indices.size)
+            self._layout = (dest_A, dest_k, indices, indptr)
+            self._key = (A.indptr.copy(), A.indices.copy())
+        return self._layout
+
+
+def bordered(A: sp.csr_matrix, k: np.ndarray, k_dd: float,
+             pattern: BorderPattern | None = None) -> sp.csr_matrix:
     """The symmetric bordered matrix ``[[A, k], [k^T, k_dd]]`` in CSR, built by inserting
     the border column at the end of each row of ``A`` (one copy of its arrays; ``sp.bmat``
     through COO took a tenth of a Newton iteration on the default axisymmetric mesh).
-    Only the non-zeros of ``k`` are stored."""
+    Stored border entries: the non-zeros of ``k``, or ``pattern``'s support."""
     n = A.shape[0]
-    nz = np.flatnonzero(k)
-    at = A.indptr[nz + 1]  # the border entry goes after the last entry of its row
-    data = np.concatenate([np.insert(A.data, at, k[nz]), k[nz], [k_dd]])
-    indices = np.concatenate([np.insert(A.indices, at, n), nz, [n]]).astype(A.indices.dtype)
-    extra = np.zeros(n + 1, dtype=A.indptr.dtype)
-    extra[nz + 1] = 1
-    indptr = np.append(A.indptr + np.cumsum(extra), data.size)
-    return sp.csr_matrix((data, indices, indptr), shape=(n + 1, n + 1))
+    if pattern is None:
+        pattern = BorderPattern(np.flatnonzero(k))
+    dest_A, dest_k, indices, indptr = pattern.layout(A)
+    m = pattern.support.size
+    data = np.empty(indices.size)
+    data[dest_A] = A.data
+    data[dest_k] = k[pattern.support]
+    data[A.nnz + m:-1] = k[pattern.support]
+    data[-1] = k_dd
+    return sp.csr_matrix((data, indices.copy(), indptr.copy()), shape=(n + 1, n + 1))
 
 
 def force_equilibrium(model: Any, u0: np.ndarray, d0: float, stats: NewtonStats,

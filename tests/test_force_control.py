@@ -151,3 +151,22 @@ def test_material_predictor_is_first_order() -> None:
         m.with_tissue(base)
         m.u, m.converged_lam, m.descent_mm = u0, lam0, d0
     assert errors[0] < 0.75 * errors[1]
+
+
+def test_bordered_with_a_fixed_support_matches_the_plain_build() -> None:
+    """A border pattern (support wider than k's non-zeros, reused for a second k) gives the
+    same matrix as the plain insertion of k's non-zeros."""
+    import scipy.sparse as sp
+
+    from physics.force_control import BorderPattern, bordered
+
+    rng = np.random.default_rng(2)
+    A = sp.random(40, 40, density=0.2, random_state=3, format="csr") + sp.eye(40)
+    A = sp.csr_matrix(A + A.T)
+    pattern = BorderPattern(np.array([0, 3, 7, 8, 20, 39]))
+    for _ in range(2):
+        k = np.zeros(40)
+        k[[3, 8, 39]] = rng.normal(size=3)
+        got, want = bordered(A, k, 2.5, pattern), bordered(A, k, 2.5)
+        assert np.array_equal(got.toarray(), want.toarray())
+        assert got.nnz == want.nnz + 6  # the explicit zeros of the support (row and column)
