@@ -10,11 +10,12 @@ benchmark, not a test.
 Run: ``.venv/bin/python -m studies.bench_design_eval [--workers 2] [--tissue indent-3d]
 [--preset stiffness-meter] [--h-fine-mm 0.2]``
 
-Measured (2 workers, nothing else on the 2 cores, three runs, numba kernel): finite
-metric cold 30.2 / 31.6 / 29.5 s (2,629 Newton iterations, 3,250-10,306 DOFs), from the
-cache 0.01-0.02 s, local mode cold 10.8 / 10.8 / 11.9 s (808 iterations). Of the worker
-time, the 9 reference solves take 23.8 s, the 72 finite perturbations about 40 s and the
-36 local derivatives 1.8 s.
+Measured (2 workers, nothing else on the 2 cores, three runs, numba kernel, fixed
+contact and border layouts): finite metric cold 24.1 / 24.6 / 24.3 s (2,628 Newton
+iterations, 3,250-10,306 DOFs), from the cache 0.01 s, local mode cold 8.7 / 8.6 / 8.2 s
+(808 iterations). The local mode's 36 derivatives take 1.8 s of worker time in all, the
+finite metric's 72 perturbations about 40 s (measured before the last two speed-ups);
+both pay for the 9 reference solves.
 """
 
 from __future__ import annotations
