@@ -34,6 +34,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from designspace.errors import check_range
+from physics.linsolve import pattern_of, same_pattern
 
 GapFunction = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]]
 """Maps current points (N, dim) to (gap (N,), normal (N, dim), hessian (N, dim, dim),
@@ -143,7 +144,7 @@ class RigidContact:
         self.delta = float(smoothing_MPa)
         self.lam = np.zeros(self.n_points)  # augmented-Lagrangian pressures, MPa
         self._block_map: tuple[sp.csr_matrix, np.ndarray, np.ndarray] | None = None
-        self._add_memo: tuple[np.ndarray, np.ndarray, np.ndarray | None] | None = None
+        self._add_memo: tuple[tuple[np.ndarray, np.ndarray], np.ndarray | None] | None = None
 
     def _ramp(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(Q(t), p = Q'(t), dp/dt) of the smoothed positive part."""
@@ -187,9 +188,7 @@ class RigidContact:
         the body's own mesh) by adding ``C``'s data at positions found once per pattern;
         scipy's sum otherwise."""
         memo = self._add_memo
-        if not (memo is not None and memo[0].shape == K.indptr.shape
-                and memo[1].shape == K.indices.shape and np.array_equal(memo[0], K.indptr)
-                and np.array_equal(memo[1], K.indices)):
+        if memo is None or not same_pattern(memo[0], K):
             n = K.shape[1]
             k_keys = np.repeat(np.arange(K.shape[0], dtype=np.int64), np.diff(K.indptr)) * n \
                 + K.indices
@@ -199,11 +198,11 @@ class RigidContact:
             inside = (bool(np.all(np.diff(k_keys) > 0)) and bool(np.all(pos < k_keys.size))
                       and bool(np.array_equal(k_keys[np.minimum(pos, k_keys.size - 1)],
                                               c_keys)))
-            memo = (K.indptr.copy(), K.indices.copy(), pos if inside else None)
+            memo = (pattern_of(K), pos if inside else None)
             self._add_memo = memo
-        if memo[2] is None:
+        if memo[1] is None:
             return sp.csr_matrix(K + C)
-        K.data[memo[2]] += C.data
+        K.data[memo[1]] += C.data
         return K
 
     def _assemble_blocks(self, vv: np.ndarray) -> sp.csr_matrix:

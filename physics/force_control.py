@@ -34,7 +34,8 @@ import numpy as np
 import scipy.sparse as sp
 
 from physics.contact import ContactState
-from physics.newton import NewtonFailure, NewtonStats, factorise, newton
+from physics.linsolve import pattern_of, same_pattern
+from physics.newton import NewtonFailure, NewtonStats, factorise, uzawa_stage
 
 
 FORCE_MAX_ITERATIONS = 80
@@ -111,9 +112,7 @@ class BorderPattern:
 
     def layout(self, A: sp.csr_matrix) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """(destinations of A's entries, of the border column's entries, indices, indptr)."""
-        key = self._key
-        if key is None or key[0].shape != A.indptr.shape or key[1].shape != A.indices.shape \
-                or not (np.array_equal(key[0], A.indptr) and np.array_equal(key[1], A.indices)):
+        if not same_pattern(self._key, A):
             n, nz = A.shape[0], self.support
             at = A.indptr[nz + 1]  # the border entry goes after the last entry of its row
             dest_A = np.arange(A.nnz) + np.searchsorted(at, np.arange(A.nnz), side="right")
@@ -124,7 +123,7 @@ class BorderPattern:
             extra[nz + 1] = 1
             indptr = np.append(A.indptr + np.cumsum(extra), indices.size)
             self._layout = (dest_A, dest_k, indices, indptr)
-            self._key = (A.indptr.copy(), A.indices.copy())
+            self._key = pattern_of(A)
         return self._layout
 
 
@@ -187,24 +186,16 @@ def force_equilibrium(model: Any, u0: np.ndarray, d0: float, stats: NewtonStats,
     # the reference state needed 26-30).
     settings = dataclasses.replace(s.newton, max_iterations=max(s.newton.max_iterations,
                                                                 FORCE_MAX_ITERATIONS))
-    # Inexact Uzawa: while the penetration is above the gap tolerance the multipliers are
-    # still to be updated, so those Newton solves stop at path_rtol; once a state is
-    # within the tolerance it is polished to newton.rtol at the same multipliers, and
-    # every later solve is tight.
-    loose = dataclasses.replace(settings, rtol=max(s.path_rtol, settings.rtol))
-    tight = False
+    tight = False  # inexact Uzawa (physics.newton.uzawa_stage)
     sub = dataclasses.replace(stats, linear=model._linear_force, history=[], last_solve=None)
     tol, pen_prev = s.contact.gap_tol_mm, np.inf
     within: tuple[np.ndarray, float, ContactState, np.ndarray, np.ndarray] | None = None
     try:
         for update in range(s.contact.max_updates):
             try:
-                z = newton(z, free, evaluate, admissible, scale,
-                           settings if tight else loose, sub)
-                pen = _penetration(model, z, n)
-                if not tight and pen <= tol:
-                    tight = True
-                    z = newton(z, free, evaluate, admissible, scale, settings, sub)
+                z, tight = uzawa_stage(z, free, evaluate, admissible, scale, settings, sub,
+                                       lambda v: _penetration(model, v, n), tol, s.path_rtol,
+                                       tight)
             except NewtonFailure:
                 if within is None:
                     raise

@@ -40,7 +40,7 @@ from physics.force_control import force_equilibrium, material_predictor
 from physics.kernel import AXISYM_SKIN_FIBRES, HyperelasticKernel
 from physics.linsolve import SymmetricSolver
 from physics.materials import DEFAULT_SMOOTHING
-from physics.newton import NewtonFailure, NewtonSettings, NewtonStats, factorise, newton
+from physics.newton import NewtonFailure, NewtonSettings, NewtonStats, factorise, uzawa_stage
 from physics.sensitivity import residual_derivative
 
 TARGET_TOTAL_FORCE_N = 3.93
@@ -331,7 +331,8 @@ class AxisymIndentationModel:
             if want_tangent:
                 K, r = self.kernel.tangent(u)
                 assert c.tangent is not None
-                return self.kernel.energy(u) + c.energy, r + c.residual, self.contact.add_to(K, c.tangent)
+                K = self.contact.add_to(K, c.tangent)
+                return self.kernel.energy(u) + c.energy, r + c.residual, K
             r = self.kernel.residual(u)  # before energy(): it then recalls the sum
             return self.kernel.energy(u) + c.energy, r + c.residual, None
 
@@ -366,11 +367,7 @@ class AxisymIndentationModel:
         lam0 = self.contact.lam.copy()
         newton_settings = (dataclasses.replace(self.settings.newton, rtol=self.settings.path_rtol)
                            if intermediate else self.settings.newton)
-        # Inexact Uzawa (as in physics.force_control): solves whose multipliers are still
-        # to be updated stop at path_rtol; a state within the gap tolerance is polished.
-        loose = dataclasses.replace(newton_settings,
-                                    rtol=max(self.settings.path_rtol, newton_settings.rtol))
-        tight = intermediate
+        tight = intermediate  # inexact Uzawa (physics.newton.uzawa_stage) at the end point
         u = u0
         tol = self.settings.contact.gap_tol_mm
         pen_prev = np.inf
@@ -381,16 +378,12 @@ class AxisymIndentationModel:
 
         try:
             for _ in range(self.settings.contact.max_updates):
-                u = newton(u, self.free, evaluate, self._admissible, scale,
-                           newton_settings if tight else loose, stats)
+                u, tight = uzawa_stage(
+                    u, self.free, evaluate, self._admissible, scale, newton_settings, stats,
+                    lambda v: self.contact.evaluate(v, gap_fn, False).max_penetration_mm,
+                    tol, self.settings.path_rtol, tight)
                 state = self.contact.evaluate(u, gap_fn, False)
                 pen = state.max_penetration_mm
-                if not tight and pen <= tol:
-                    tight = True
-                    u = newton(u, self.free, evaluate, self._admissible, scale,
-                               newton_settings, stats)
-                    state = self.contact.evaluate(u, gap_fn, False)
-                    pen = state.max_penetration_mm
                 if pen <= tol:
                     self.converged_lam = self.contact.lam.copy()  # the state's multipliers
                     self.contact.update_multipliers(state.gap)  # carry pressures forward
@@ -743,7 +736,7 @@ class AxisymIndentationModel:
             K = self.contact.add_to(K, c.tangent)
             stats.assembly_s += time.perf_counter() - t0
             t0 = time.perf_counter()
-            solve = factorise(K[self.free][:, self.free], stats)
+            solve = factorise(stats.linear.free_block(K, self.free), stats)
             stats.solve_s += time.perf_counter() - t0
         du = np.zeros(self.ndofs)
         du[self.free] = -solve(dR[self.free])

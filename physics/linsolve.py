@@ -89,6 +89,20 @@ def superlu(K: sp.spmatrix) -> Solve:
     return lu.solve  # type: ignore[no-any-return]
 
 
+def same_pattern(pattern: tuple[np.ndarray, np.ndarray] | None, K: sp.csr_matrix) -> bool:
+    """Whether the CSR matrix ``K`` has the stored ``(indptr, indices)`` pattern (None: no
+    pattern stored yet); the test of the layouts kept per pattern here and in
+    ``physics.contact`` and ``physics.force_control``."""
+    return (pattern is not None and pattern[0].shape == K.indptr.shape
+            and pattern[1].shape == K.indices.shape and np.array_equal(pattern[0], K.indptr)
+            and np.array_equal(pattern[1], K.indices))
+
+
+def pattern_of(K: sp.csr_matrix) -> tuple[np.ndarray, np.ndarray]:
+    """A copy of ``K``'s ``(indptr, indices)``, to compare with :func:`same_pattern`."""
+    return K.indptr.copy(), K.indices.copy()
+
+
 class _Pardiso:
     """One PARDISO handle: analysis of a pattern, numeric factorisations, solves."""
 
@@ -184,18 +198,15 @@ class SymmetricSolver:
         a tenth of that. Entries and their order are those of scipy's result."""
         K = sp.csr_matrix(K)
         memo = self._block_memo
-        if not (memo is not None and memo[0].shape == K.indptr.shape
-                and memo[1].shape == K.indices.shape and memo[2].shape == free.shape
-                and np.array_equal(memo[0], K.indptr) and np.array_equal(memo[1], K.indices)
-                and np.array_equal(memo[2], free)):
+        if not (memo is not None and same_pattern(memo[0], K) and memo[1].shape == free.shape
+                and np.array_equal(memo[1], free)):
             # Slice a copy whose values are the entries' positions (exact in float64).
             tag = sp.csr_matrix((np.arange(1, K.nnz + 1, dtype=np.float64), K.indices,
                                  K.indptr), shape=K.shape)[free][:, free]
-            memo = (K.indptr.copy(), K.indices.copy(), np.array(free, copy=True),
-                    tag.data.astype(np.int64) - 1, tag.indices.copy(), tag.indptr.copy(),
-                    tag.shape)
+            memo = (pattern_of(K), np.array(free, copy=True), tag.data.astype(np.int64) - 1,
+                    tag.indices.copy(), tag.indptr.copy(), tag.shape)
             self._block_memo = memo
-        return sp.csr_matrix((K.data[memo[3]], memo[4].copy(), memo[5].copy()), shape=memo[6])
+        return sp.csr_matrix((K.data[memo[2]], memo[3].copy(), memo[4].copy()), shape=memo[5])
 
     def _upper(self, K: sp.csr_matrix) -> tuple[np.ndarray, np.ndarray]:
         """(mask of the upper-triangle entries of K.data, their row-major keys)."""
@@ -206,17 +217,14 @@ class SymmetricSolver:
 
     def _positions(self, K: sp.csr_matrix) -> tuple[np.ndarray, np.ndarray] | None:
         """Where K's upper entries sit in the stored union pattern (None if outside)."""
-        last = self._last_pattern
-        if (last is not None and last[0].shape == K.indptr.shape
-                and last[1].shape == K.indices.shape and np.array_equal(last[0], K.indptr)
-                and np.array_equal(last[1], K.indices)):
+        if same_pattern(self._last_pattern, K):
             return self._last_map
         mask, keys = self._upper(K)
         pos = np.searchsorted(self._keys, keys)
         pos = np.minimum(pos, len(self._keys) - 1) if len(self._keys) else pos
         if len(self._keys) == 0 or not np.array_equal(self._keys[pos], keys):
             return None
-        self._last_pattern = (K.indptr.copy(), K.indices.copy())
+        self._last_pattern = pattern_of(K)
         self._last_map = (mask, pos)
         return self._last_map
 
@@ -254,20 +262,13 @@ class SymmetricSolver:
             SingularTangent: if no factorisation succeeds.
         """
         self.factorisations += 1
-        K = sp.csr_matrix(K)
-        K.sum_duplicates()
-        K.sort_indices()
+        K = _canonical(K)
         if _MKL is None:
             try:
                 return superlu(K)
             except RuntimeError as exc:  # "Factor is exactly singular"
                 raise SingularTangent(str(exc)) from exc
-        if K.shape[0] != self._n or (found := self._positions(K)) is None:
-            self._analyse(K)
-            found = self._positions(K)
-            assert found is not None
-        mask, pos = found
-        values = K.data[mask]
+        pos, values = self._on_pattern(K)
         if self._skip_spd > 0:
             # The last tangents were indefinite: a failed Cholesky costs up to a whole
             # factorisation, so go to LDL^T directly for a few calls, then try again.
@@ -299,17 +300,19 @@ class SymmetricSolver:
         """
         if _MKL is None:
             raise NotImplementedError("the inertia needs MKL PARDISO (physics.linsolve)")
-        K = sp.csr_matrix(K)
-        K.sum_duplicates()
-        K.sort_indices()
+        self._ldlt(*self._on_pattern(_canonical(K)))
+        h = self._handles[-2]
+        return int(h.iparm[21]), int(h.iparm[22])
+
+    def _on_pattern(self, K: sp.csr_matrix) -> tuple[np.ndarray, np.ndarray]:
+        """(positions in the analysed union pattern, values) of ``K``'s upper entries,
+        analysing the grown union first if ``K`` has an entry outside it."""
         if K.shape[0] != self._n or (found := self._positions(K)) is None:
             self._analyse(K)
             found = self._positions(K)
             assert found is not None
         mask, pos = found
-        self._ldlt(pos, K.data[mask])
-        h = self._handles[-2]
-        return int(h.iparm[21]), int(h.iparm[22])
+        return pos, K.data[mask]
 
     def _ldlt(self, pos: np.ndarray, values: np.ndarray) -> Solve:
         h = self._handle(-2)
@@ -319,6 +322,14 @@ class SymmetricSolver:
         if err == 0:
             return _solver_of(h)
         raise SingularTangent(f"PARDISO numeric factorisation failed (error {err})")
+
+
+def _canonical(K: sp.spmatrix) -> sp.csr_matrix:
+    """``K`` as CSR with summed duplicates and sorted indices."""
+    K = sp.csr_matrix(K)
+    K.sum_duplicates()
+    K.sort_indices()
+    return K
 
 
 def _solver_of(h: _Pardiso) -> Solve:

@@ -9,6 +9,7 @@ an element (PITFALLS: a full first step inverted elements).
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -195,3 +196,29 @@ def newton(
     raise NewtonFailure(
         f"no convergence in {settings.max_iterations} iterations (|R| = {stats.history[-1]:.3e} N)"
     )
+
+
+def uzawa_stage(u: np.ndarray, free: np.ndarray, evaluate: Evaluate,
+                admissible: Callable[[np.ndarray], bool],
+                reaction_scale: Callable[[np.ndarray], float], settings: NewtonSettings,
+                stats: NewtonStats, penetration: Callable[[np.ndarray], float],
+                gap_tol_mm: float, loose_rtol: float, tight: bool) -> tuple[np.ndarray, bool]:
+    """One Newton solve of an inexact augmented-Lagrangian (Uzawa) loop; the caller
+    updates the multipliers.
+
+    Until ``tight``, the solve stops at ``loose_rtol`` (its multipliers are still to be
+    updated, so only the end state needs ``settings.rtol``); the first state whose
+    ``penetration`` (mm) is within ``gap_tol_mm`` is polished to ``settings.rtol`` at the
+    same multipliers, and every later solve is tight. Measured: a mesh group of the design
+    benchmark 289 -> 254 Newton iterations (readings within 2.2e-6), the coarse suction
+    solve 151 -> 133.
+
+    Returns:
+        ``(u, tight)``.
+    """
+    loose = settings if tight else dataclasses.replace(
+        settings, rtol=max(loose_rtol, settings.rtol))
+    u = newton(u, free, evaluate, admissible, reaction_scale, loose, stats)
+    if not tight and penetration(u) <= gap_tol_mm:
+        return newton(u, free, evaluate, admissible, reaction_scale, settings, stats), True
+    return u, tight

@@ -62,7 +62,7 @@ from physics.errors import SolverDivergence, UnstableEquilibrium
 from physics.kernel import HyperelasticKernel
 from physics.linsolve import SymmetricSolver
 from physics.materials import DEFAULT_SMOOTHING
-from physics.newton import NewtonFailure, NewtonSettings, NewtonStats, newton
+from physics.newton import NewtonFailure, NewtonSettings, NewtonStats, newton, uzawa_stage
 from physics.rim import RimGap, SlideRim
 from physics.surface_probe import SurfaceProbe, layer_peaks
 
@@ -504,22 +504,15 @@ class SuctionModel:
             return (float(np.abs(st.force).sum()) + pressure * float(np.abs(self.load_unit).sum())
                     + floor)
 
-        # Inexact Uzawa (as in physics.force_control): solves whose multipliers are still
-        # to be updated stop at path_rtol; a state within the gap tolerance is polished.
-        loose = dataclasses.replace(newton_settings,
-                                    rtol=max(self.settings.path_rtol, newton_settings.rtol))
-        tight = not final
+        tight = not final  # inexact Uzawa (physics.newton.uzawa_stage) at the end point
         u = u0
         try:
             for _ in range(self.settings.contact.max_updates):
-                u = newton(u, self.free, evaluate, self._admissible, scale,
-                           newton_settings if tight else loose, stats)
+                u, tight = uzawa_stage(
+                    u, self.free, evaluate, self._admissible, scale, newton_settings, stats,
+                    lambda v: contact.evaluate(v, gap_fn, False).max_penetration_mm,
+                    gap_tol, self.settings.path_rtol, tight)
                 state = contact.evaluate(u, gap_fn, False)
-                if not tight and state.max_penetration_mm <= gap_tol:
-                    tight = True
-                    u = newton(u, self.free, evaluate, self._admissible, scale,
-                               newton_settings, stats)
-                    state = contact.evaluate(u, gap_fn, False)
                 if state.max_penetration_mm <= gap_tol:
                     self.converged_lam = contact.lam.copy()  # the state's multipliers
                     contact.update_multipliers(state.gap)  # carry the pressures forward
@@ -573,7 +566,7 @@ class SuctionModel:
         free = self.free
         if self.slide is not None:
             K, free = (self.slide.T.T @ K @ self.slide.T).tocsr(), self._free_q
-        return self._linear.inertia(K[free][:, free])[1]
+        return self._linear.inertia(self._linear.free_block(K, free))[1]
 
     # ------------------------------------------------------------------------------------
     def solve(self, progress: Callable[[dict[str, float]], None] | None = None) -> SuctionResult:

@@ -628,7 +628,8 @@ def cmd_suction(args: argparse.Namespace) -> int:
         progress(f"step {count[0]} ({row['phase']}): pressure {row['pressure_kPa']:.3f} kPa, "
                  f"rise {row['rise_mm']:.4f} mm, rim {row['rim_force_N']:.4f} N, "
                  f"{int(row['newton_iterations'])} Newton iterations, "
-                 f"{_stability_text(row['negative_eigenvalues'])}{time.perf_counter() - t0:.0f} s")
+                 f"{_stability_text(row['negative_eigenvalues'])}"
+                 f"{time.perf_counter() - t0:.0f} s")
 
     try:
         result = model.solve(progress=on_row)
