@@ -93,11 +93,18 @@ class IndentationSettings:
             then has no rows in between. On failure the steps go on, and the jump is
             tried again at 4 times the force. None: descent steps to the end (a full
             curve: calibration, ``tissuebench indent``, the dashboards' loading
-            curves). Measured on the fibre set (default mesh): 1 % cut the reference
-            solve's Newton iterations 192 -> 131, 142 -> 85 and 292 -> 66 (scenarios
-            skin/adipose 50/50, 100/100, 200/200 %) and moved the reading by +0.09 %,
-            -0.02 % and +0.01 %, the spread of end points from different paths (see
-            ``tests/test_force_control.py``); from 0.5-0.8 % the jump failed.
+            curves). The default 1e-4 (0.4 mN of 3.93 N) jumps from the first load step
+            in contact: every descent step before the jump costs its own fibre
+            engagement, and the jump crosses it once. Measured on the fibre set
+            (``indent-3d``, default mesh), the 9 reference readings of the design
+            benchmark took 808 Newton iterations at 1 % (itself 192 -> 131, 142 -> 85
+            and 292 -> 66 on skin/adipose 50/50, 100/100, 200/200 % against no jump),
+            575 at 3e-4 and 567 at 1e-4; 1,159 at 3 % and 1,542 at 30 %. Over the 36
+            grid designs plus the as-built meter in the four physiological states: 3,752
+            -> 3,104 iterations (1 % -> 3e-4), no failure, the readings within the
+            spread of end points of different paths (largest 0.33 %, the 2.5 mm oval
+            tip on the 0.5 mm pin, whose reading moves by 0.13 % between gap tolerances
+            2e-3 and 2e-4 mm; see ``tests/test_force_control.py``).
         contact_margin_mm: skin beyond plate radius + margin is not a contact candidate.
         max_descent_mm: stop (and raise) if the target is not reached by this descent.
     """
@@ -115,7 +122,7 @@ class IndentationSettings:
     contact_intorder: int = 7
     fibre_smoothing: float = DEFAULT_SMOOTHING
     path_rtol: float = 1e-3
-    force_jump_fraction: float | None = 0.01
+    force_jump_fraction: float | None = 1e-4
     contact_margin_mm: float = 3.0
     max_descent_mm: float = 12.0
 
@@ -620,11 +627,17 @@ class AxisymIndentationModel:
         the curve rows before it.
 
         Raises:
-            NewtonFailure: the force-controlled Newton did not converge.
+            NewtonFailure: the force-controlled Newton did not converge, or converged
+                beyond ``max_descent_mm`` (the descent steps then go on and raise
+                ``SolverDivergence`` at the limit with the last converged load).
         """
         it0 = stats.iterations
         self.contact.lam = lam.copy()
         u_end, d_end, state = force_equilibrium(self, u, d, stats)  # restores lam on failure
+        if d_end > self.settings.max_descent_mm:
+            self.contact.lam = lam.copy()
+            raise NewtonFailure(f"force control converged at descent {d_end:.4g} mm, beyond "
+                                f"max_descent_mm = {self.settings.max_descent_mm} mm")
         rec = self._record(u_end, d_end, state, stats.iterations - it0)
         return self._result(u_end, rows + [rec], rec, stats, t_start, warm=warm)
 
