@@ -2,20 +2,24 @@
 
 The reading plus 4 parameters x 2 finite perturbations (E_skin, E_adipose, E_muscle,
 eps0 at 50 % and 200 %) across the 9 published thickness scenarios: 81 solves in 9 mesh
-groups over the worker processes. Timed three ways: cold (empty cache), again from the
-cache, and the local-derivative mode (reference solve plus one back-substitution per
-parameter) cold. Prints wall times, solve counts, DOFs and Newton iterations. A
-benchmark, not a test.
+groups over the worker processes. Timed four ways: cold (empty cache), again from the
+cache, the local-derivative mode (reference solve plus one back-substitution per
+parameter) cold, and the finite metric with every reading solved from the unloaded state
+on its own mesh (no warm starts; ``--skip-scratch`` leaves it out). Prints wall times,
+solve counts, DOFs, Newton iterations and the worker time of the references, the
+perturbed readings and the local derivatives. A benchmark, not a test.
 
 Run: ``.venv/bin/python -m studies.bench_design_eval [--workers 2] [--tissue indent-3d]
-[--preset stiffness-meter] [--h-fine-mm 0.2]``
+[--preset stiffness-meter] [--h-fine-mm 0.2] [--skip-scratch]``
 
-Measured (2 workers, nothing else on the 2 cores, three runs, numba kernel, fixed
-contact and border layouts): finite metric cold 24.1 / 24.6 / 24.3 s (2,628 Newton
-iterations, 3,250-10,306 DOFs), from the cache 0.01 s, local mode cold 8.7 / 8.6 / 8.2 s
-(808 iterations). The local mode's 36 derivatives take 1.8 s of worker time in all, the
-finite metric's 72 perturbations about 40 s (measured before the last two speed-ups);
-both pay for the 9 reference solves.
+Measured (2 workers, nothing else on the 2 cores, jump from the first load step): finite
+metric cold 22.7 s (2,306 Newton iterations, 3,250-10,306 DOFs), from the cache 0.01 s,
+local mode cold 6.6 s (567 iterations), so the whole evaluation is 3.4x cheaper. Worker
+time: the 9 references 10.0 s in either mode; the 72 perturbed readings 27.5 s against
+0.29 s for the 36 local derivatives (95x). Without warm starts the finite metric takes
+52.0 s (4,994 iterations), 7.9x the local mode. With the shared reference the
+whole-evaluation ratio cannot exceed (references + perturbations) / references = 3.75 in
+worker time, however cheap the derivatives.
 """
 
 from __future__ import annotations
@@ -25,6 +29,8 @@ import os
 import shutil
 import tempfile
 import time
+
+import pandas as pd
 
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 os.environ.setdefault("MKL_NUM_THREADS", "1")
@@ -39,16 +45,37 @@ PARAMETERS = ("skin.E_MPa", "adipose.E_MPa", "muscle.E_MPa", "skin.eps0")
 
 
 def groups(preset: str, tissue_name: str, mode: str) -> list[MeshGroup]:
+    """The benchmark's mesh groups. ``finite``: the reading and its 8 perturbations on one
+    mesh per scenario (the perturbations warm-started from the reading); ``local``: the
+    reading and its 4 local derivatives; ``scratch``: the finite metric's 81 readings each
+    solved from the unloaded state on its own mesh (no warm start: the cost a warm start
+    saves)."""
     design = presets.device(preset)
     base = presets.tissue(tissue_name)
     names = [p for p in PARAMETERS if base.get(p) is not None]
     out = []
     for sc in published_grid():
         ref = sc.apply(base)
-        variants = perturbations(ref, names if mode == "finite" else [], FINITE_FACTORS)
-        out.append(MeshGroup(design, ref, variants, {"scenario": sc.name},
+        labels = {"scenario": sc.name}
+        variants = perturbations(ref, names if mode != "local" else [], FINITE_FACTORS)
+        if mode == "scratch":
+            out.append(MeshGroup(design, ref, (), labels))
+            out += [MeshGroup(design, v.tissue, (), {**labels, **v.labels}) for v in variants]
+            continue
+        out.append(MeshGroup(design, ref, variants, labels,
                              local=tuple(names) if mode == "local" else ()))
     return out
+
+
+def worker_seconds(table: pd.DataFrame) -> dict[str, float]:
+    """Worker time (s) of the computed rows: the readings of the references, of the
+    perturbations, and of the local derivatives (one entry per group, shared by its
+    parameters' rows)."""
+    done = table[~table.cached.astype(bool)]
+    local = done[done.variant == "local"].drop_duplicates("key")
+    return {"reference": float(done[done.variant == "reference"].wall_s.sum()),
+            "perturbed": float(done[done.variant == "perturbed"].wall_s.sum()),
+            "local": float(local.wall_s.sum())}
 
 
 def main(argv: list[str] | None = None) -> dict[str, float]:
@@ -57,16 +84,21 @@ def main(argv: list[str] | None = None) -> dict[str, float]:
     ap.add_argument("--preset", default="stiffness-meter")
     ap.add_argument("--tissue", default="indent-3d")
     ap.add_argument("--h-fine-mm", type=float, default=IndentationSettings().mesh.h_fine_mm)
+    ap.add_argument("--skip-scratch", action="store_true",
+                    help="skip the run without warm starts (81 cold solves)")
     args = ap.parse_args(argv)
     settings = replace_settings(IndentationSettings(), mesh__h_fine_mm=args.h_fine_mm,
                                 mesh__h_contact_mm=10 * args.h_fine_mm)
     tmp = tempfile.mkdtemp(prefix="tb-bench-")
     out: dict[str, float] = {}
+    work: dict[str, dict[str, float]] = {}
     quiet = (lambda _: None)
+    runs = [("finite, cold", "finite", "a"), ("finite, from cache", "finite", "a"),
+            ("local, cold", "local", "b")]
+    if not args.skip_scratch:
+        runs.append(("finite, cold, no warm starts", "scratch", "c"))
     try:
-        for label, mode, cache in (("finite, cold", "finite", "a"),
-                                   ("finite, from cache", "finite", "a"),
-                                   ("local, cold", "local", "b")):
+        for label, mode, cache in runs:
             t0 = time.perf_counter()
             table = evaluate_groups(groups(args.preset, args.tissue, mode), settings,
                                     os.path.join(tmp, cache), workers=args.workers,
@@ -79,8 +111,21 @@ def main(argv: list[str] | None = None) -> dict[str, float]:
                   f"{int((table.status != 'ok').sum())} failed, {int(its)} Newton iterations, "
                   f"DOFs {sorted(int(d) for d in dofs)}", flush=True)
             out[label] = wall
-        print(f"local mode is {out['finite, cold'] / out['local, cold']:.1f}x cheaper than the "
-              f"finite metric; from cache {out['finite, from cache']:.2f} s")
+            work[label] = worker_seconds(table)
+        fin, loc = work["finite, cold"], work["local, cold"]
+        print(f"whole evaluation: local mode {out['finite, cold'] / out['local, cold']:.1f}x "
+              f"cheaper than the finite metric (wall); from cache "
+              f"{out['finite, from cache']:.2f} s")
+        print(f"worker time: references {fin['reference']:.2f} s (finite run) / "
+              f"{loc['reference']:.2f} s (local run); sensitivities: 72 perturbed readings "
+              f"{fin['perturbed']:.2f} s against 36 local derivatives {loc['local']:.2f} s "
+              f"({fin['perturbed'] / max(loc['local'], 1e-9):.0f}x)")
+        out["finite_perturbed_worker_s"] = fin["perturbed"]
+        out["local_derivatives_worker_s"] = loc["local"]
+        if "finite, cold, no warm starts" in out:
+            scratch = out["finite, cold, no warm starts"]
+            print(f"without warm starts the finite metric takes {scratch:.2f} s wall: the local "
+                  f"mode is {scratch / out['local, cold']:.1f}x cheaper than that")
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     return out
