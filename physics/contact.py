@@ -275,6 +275,11 @@ class RigidContact:
         self.eps = np.where(hit, np.minimum(self.eps * factor, cap), self.eps)
         return int(hit.sum())
 
+    def reset_penalty(self) -> None:
+        """Undo :meth:`stiffen`: the initial penalty everywhere (a new solve starts from
+        it, so its iterations do not depend on the solves before)."""
+        self.eps = self._eps0.copy()
+
     def uzawa_update(self, gap: np.ndarray, pen: float, pen_prev: float, tol_mm: float
                      ) -> None:
         """One multiplier update of an augmented-Lagrangian loop; where the largest

@@ -285,6 +285,24 @@ class SymmetricSolver:
         self._skip_spd = SKIP_SPD_AFTER_FAILURE
         return self._ldlt(pos, values)
 
+    def cholesky(self, K: sp.spmatrix) -> Solve | None:
+        """``b -> K^-1 b`` by a Cholesky factorisation of ``K``, or None where ``K`` is not
+        positive definite (PARDISO's SPD factorisation fails; SuperLU: never None, it
+        cannot tell, so callers treat it as definite)."""
+        K = _canonical(K)
+        self.factorisations += 1
+        if _MKL is None:
+            try:
+                return superlu(K)
+            except RuntimeError as exc:
+                raise SingularTangent(str(exc)) from exc
+        pos, values = self._on_pattern(K)
+        h = self._handle(2)
+        h.data[:] = 0.0
+        h.data[pos] = values
+        err, _ = h.call(22)
+        return _solver_of(h) if err == 0 else None
+
     def inertia(self, K: sp.spmatrix) -> tuple[int, int]:
         """Numbers of positive and negative eigenvalues of the symmetric matrix ``K``
         (Sylvester's law of inertia on PARDISO's LDL^T pivots; a zero pivot perturbed by

@@ -76,10 +76,11 @@ the line search finds no admissible descent along the Newton step."""
 def _line_search(u: np.ndarray, free: np.ndarray, du_free: np.ndarray, r_free: np.ndarray,
                  energy: float, rnorm: float, evaluate: Evaluate,
                  admissible: Callable[[np.ndarray], bool], settings: NewtonSettings,
-                 stats: NewtonStats
+                 stats: NewtonStats, descent_only: bool = False
                  ) -> tuple[np.ndarray, float, np.ndarray, "sp.csr_matrix | None"] | None:
     """Backtracking along ``du_free``: the first admissible step (halving from 1) that
-    decreases the potential (Armijo) or the free residual norm; None if none does."""
+    decreases the potential (Armijo) or (unless ``descent_only``) the free residual norm;
+    None if none does."""
     slope = float(r_free @ du_free)
     alpha = 1.0
     for _ in range(settings.max_backtracks + 1):
@@ -92,7 +93,7 @@ def _line_search(u: np.ndarray, free: np.ndarray, du_free: np.ndarray, r_free: n
             e_trial, res_trial, K_trial = evaluate(trial, alpha == 1.0)
             stats.assembly_s += time.perf_counter() - t0
             armijo = slope < 0 and e_trial <= energy + 1e-4 * alpha * slope
-            smaller = float(np.linalg.norm(res_trial[free])) < rnorm
+            smaller = not descent_only and float(np.linalg.norm(res_trial[free])) < rnorm
             if armijo or smaller:
                 return trial, e_trial, res_trial, K_trial
         alpha *= 0.5
@@ -114,6 +115,22 @@ def factorise(K: sp.spmatrix, stats: NewtonStats) -> Callable[[np.ndarray], np.n
     return solve
 
 
+def _convex_solve(Kf: sp.csr_matrix, shift: float, stats: NewtonStats
+                  ) -> Callable[[np.ndarray], np.ndarray]:
+    """Solve on the Cholesky factor of ``Kf``, or of ``Kf + shift I`` where ``Kf`` is not
+    positive definite (``newton``'s ``convexify``)."""
+    try:
+        solve = stats.linear.cholesky(Kf)
+        if solve is None:
+            stats.shifted_steps += 1
+            solve = stats.linear.factorise(
+                Kf + sp.identity(Kf.shape[0], format="csr") * shift)
+    except SingularTangent as exc:
+        raise NewtonFailure(f"singular tangent ({exc})") from exc
+    stats.factorisations += 1
+    return solve
+
+
 def newton(
     u0: np.ndarray,
     free: np.ndarray,
@@ -122,6 +139,7 @@ def newton(
     reaction_scale: Callable[[np.ndarray], float],
     settings: NewtonSettings,
     stats: NewtonStats,
+    convexify: float | None = None,
 ) -> np.ndarray:
     """Minimise the potential over the ``free`` dofs starting from ``u0``.
 
@@ -133,6 +151,14 @@ def newton(
         reaction_scale: force scale of the current state (N) for the relative test.
         settings: tolerances.
         stats: counters, updated in place.
+        convexify: where given (N/mm), an iterate whose tangent is not positive definite
+            takes its step on the tangent shifted by this times the identity, so the step
+            descends the potential away from a saddle instead of heading for it (a plain
+            Newton step is attracted by any stationary point). Used to leave an unstable
+            equilibrium along its unstable mode (``physics.suction``); with a shift
+            larger than the most negative eigenvalue's magnitude the shifted tangent is
+            positive definite. Iterates with a positive definite tangent take the plain
+            Newton step, so the convergence at the minimum stays quadratic.
 
     Raises:
         NewtonFailure: no convergence within ``max_iterations`` or no admissible step.
@@ -151,7 +177,8 @@ def newton(
         assert K is not None
         t0 = time.perf_counter()
         Kf = stats.linear.free_block(K, free)
-        solve = factorise(Kf, stats)
+        solve = factorise(Kf, stats) if convexify is None else _convex_solve(Kf, convexify,
+                                                                               stats)
         stats.last_solve = solve
         du_free = -solve(r_free)
         stats.solve_s += time.perf_counter() - t0
@@ -160,8 +187,10 @@ def newton(
         if rnorm <= tol:  # converged on entry; the extra step only polished
             u[free] += du_free
             return u
+        # Leaving a saddle (convexify): only steps that lower the potential, or a
+        # residual-decreasing step could lead back to it.
         found = _line_search(u, free, du_free, r_free, energy, rnorm, evaluate, admissible,
-                             settings, stats)
+                             settings, stats, descent_only=convexify is not None)
         if found is None:
             # Levenberg-Marquardt fallback: shift the tangent by mu I, which shortens the
             # step and turns it towards steepest descent (for a large enough shift the
@@ -202,14 +231,16 @@ def uzawa_stage(u: np.ndarray, free: np.ndarray, evaluate: Evaluate,
                 admissible: Callable[[np.ndarray], bool],
                 reaction_scale: Callable[[np.ndarray], float], settings: NewtonSettings,
                 stats: NewtonStats, penetration: Callable[[np.ndarray], float],
-                gap_tol_mm: float, loose_rtol: float, tight: bool) -> tuple[np.ndarray, bool]:
+                gap_tol_mm: float, loose_rtol: float, tight: bool,
+                convexify: float | None = None) -> tuple[np.ndarray, bool]:
     """One Newton solve of an inexact augmented-Lagrangian (Uzawa) loop; the caller
     updates the multipliers.
 
     Until ``tight``, the solve stops at ``loose_rtol`` (its multipliers are still to be
     updated, so only the end state needs ``settings.rtol``); the first state whose
     ``penetration`` (mm) is within ``gap_tol_mm`` is polished to ``settings.rtol`` at the
-    same multipliers, and every later solve is tight. Measured: a mesh group of the design
+    same multipliers, and every later solve is tight. ``convexify``: see :func:`newton`.
+    Measured: a mesh group of the design
     benchmark 289 -> 254 Newton iterations (readings within 2.2e-6), the coarse suction
     solve 151 -> 133.
 
@@ -218,7 +249,8 @@ def uzawa_stage(u: np.ndarray, free: np.ndarray, evaluate: Evaluate,
     """
     loose = settings if tight else dataclasses.replace(
         settings, rtol=max(loose_rtol, settings.rtol))
-    u = newton(u, free, evaluate, admissible, reaction_scale, loose, stats)
+    u = newton(u, free, evaluate, admissible, reaction_scale, loose, stats, convexify)
     if not tight and penetration(u) <= gap_tol_mm:
-        return newton(u, free, evaluate, admissible, reaction_scale, settings, stats), True
+        return newton(u, free, evaluate, admissible, reaction_scale, settings, stats,
+                      convexify), True
     return u, tight

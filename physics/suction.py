@@ -29,6 +29,15 @@ Reading. The rise is the displacement along ``n0`` of the skin's material point 
 aperture centre (interpolated in the P2 field), at full pressure; the curve is the rise
 per increment, with the dome profile along both ellipse axes.
 
+Stability. Every converged increment is checked for negative tangent eigenvalues
+(``SuctionSettings.stability_check``). The frictionless rim leaves the skin under the head
+free to slide sideways over the very soft adipose (0.8 kPa in ``suction-3d``); on fine
+enough meshes that nearly neutral mode turns unstable at about 10 kPa, and the symmetric
+state is a saddle a tissue would not stay in. Such an increment is continued on the
+stable branch: pushed along its unstable mode and minimised again at the same load
+(:meth:`SuctionModel.restabilise`), so the reading is always that of a stable
+equilibrium, and the curve marks the switch (``branch_switch``).
+
 Shortcuts (stated): the load acts on the reference area, not the stretched one (the
 source's load also did not follow the surface); the rim's plan outline is the first-order
 offset of the aperture ellipse (``physics.rim``); in the half and quarter models forces
@@ -45,6 +54,8 @@ from typing import Any
 
 import numpy as np
 import pandas as pd
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
 from skfem import CellBasis, ElementTetP2, ElementVector, FacetBasis, LinearForm
 
 from designspace.errors import DesignError, check_choice, check_range
@@ -144,7 +155,18 @@ class SuctionSettings:
             state at 13.3 kPa has none (lowest +1.6e-4 N/mm). A Newton with an energy line
             search then wanders near such a saddle, and no reading there is physical.
             The count needs MKL PARDISO (``physics.linsolve``); with SuperLU the column is
-            NaN (not checked).
+            NaN (not checked). A converged increment found unstable is not kept: the
+            solve leaves it along its unstable mode for the stable equilibrium at the
+            same load (:meth:`SuctionModel.restabilise`, branch switching), and only a
+            state it cannot stabilise raises.
+        branch_amplitude_mm: largest displacement (mm) of the push along the unstable
+            mode that starts the branch switch (then 4 times it, and both signs, if the
+            first push falls back). Measured on the h_fine 4 mm / far 16 mm mesh at
+            11.5 kPa: 0.05 mm, the stable state 0.25 mm away (the skin under the head
+            shifted sideways).
+        branch_iterations: Newton iterations per multiplier update allowed for the
+            branch switch (the descent along a nearly neutral mode is slow: 30 at 11.5
+            kPa on that mesh).
     """
 
     pressure_MPa: float | None = None
@@ -168,6 +190,8 @@ class SuctionSettings:
     increment_gap_factor: float = 10.0
     path_rtol: float = 1e-3
     stability_check: bool = True
+    branch_amplitude_mm: float = 0.05
+    branch_iterations: int = 80
 
     def __post_init__(self) -> None:
         if self.pressure_MPa is not None:
@@ -186,6 +210,8 @@ class SuctionSettings:
         check_range("profile_points", self.profile_points, 2, 200)
         check_range("increment_gap_factor", self.increment_gap_factor, 1.0, 1e3)
         check_range("path_rtol", self.path_rtol, self.newton.rtol, 0.1)
+        check_range("branch_amplitude_mm", self.branch_amplitude_mm, 1e-4, 5.0, "mm")
+        check_range("branch_iterations", self.branch_iterations, 1, 1000)
 
 
 def cap_profile(rho: np.ndarray, height: float = 1.0) -> np.ndarray:
@@ -381,6 +407,7 @@ class SuctionModel:
         self.descent_mm = 0.0
         self.converged_lam: np.ndarray | None = None
         self.solved_materials: dict[str, Layer] | None = None
+        self._switched = False
 
     # ------------------------------------------------------------------------------------
     def material_kernel(self, tissue: TissueStack) -> HyperelasticKernel:
@@ -474,9 +501,11 @@ class SuctionModel:
         return bool(self.kernel.min_jacobian(u) > 0.0)
 
     def equilibrium(self, u0: np.ndarray, descent: float, pressure: float,
-                    stats: NewtonStats, final: bool = True) -> tuple[np.ndarray, float, float]:
+                    stats: NewtonStats, final: bool = True, convexify: float | None = None
+                    ) -> tuple[np.ndarray, float, float]:
         """Converged displacement at one rim descent (mm) and pressure (MPa), with the
-        rim force on the model (N) and the largest penetration (mm).
+        rim force on the model (N) and the largest penetration (mm). ``convexify``
+        (N/mm): leave a saddle (``physics.newton.newton``), with ``branch_iterations``.
 
         Raises:
             NewtonFailure: Newton or the multiplier updates did not converge.
@@ -486,13 +515,16 @@ class SuctionModel:
         newton_settings = (self.settings.newton if final else
                            dataclasses.replace(self.settings.newton,
                                                rtol=self.settings.path_rtol))
+        if convexify is not None:
+            newton_settings = dataclasses.replace(
+                newton_settings, max_iterations=self.settings.branch_iterations)
         if self.slide is not None:
             return self._slide_equilibrium(u0, descent, pressure, stats, floor,
                                            newton_settings)
         if self.contact is None:
             u = newton(u0, self.free, evaluate, self._admissible,
                        lambda v: pressure * float(np.abs(self.load_unit).sum()) + floor,
-                       newton_settings, stats)
+                       newton_settings, stats, convexify)
             return u, 0.0, 0.0
         contact, gap_fn = self.contact, self._gap_fn(descent)
         lam0 = contact.lam.copy()
@@ -506,18 +538,30 @@ class SuctionModel:
 
         tight = not final  # inexact Uzawa (physics.newton.uzawa_stage) at the end point
         u = u0
+        pen_prev = np.inf
         try:
             for _ in range(self.settings.contact.max_updates):
                 u, tight = uzawa_stage(
                     u, self.free, evaluate, self._admissible, scale, newton_settings, stats,
                     lambda v: contact.evaluate(v, gap_fn, False).max_penetration_mm,
-                    gap_tol, self.settings.path_rtol, tight)
+                    gap_tol, self.settings.path_rtol, tight, convexify)
                 state = contact.evaluate(u, gap_fn, False)
                 if state.max_penetration_mm <= gap_tol:
                     self.converged_lam = contact.lam.copy()  # the state's multipliers
                     contact.update_multipliers(state.gap)  # carry the pressures forward
                     return u, float(-(state.force @ N0).sum()), state.max_penetration_mm
-                contact.update_multipliers(state.gap)
+                if convexify is not None or self._switched:
+                    # Past the instability the largest penetration moves back and forth
+                    # between the rim's two sides: stiffen where it does not halve
+                    # (measured, h_fine 4 / far 16 mm at 11.5 kPa: the branch switch
+                    # cycled through 12 updates without, converged in 88 s with). Not
+                    # before: on the stable CLI coarse mesh it cost 133 -> 196 Newton
+                    # iterations for the same rise (4.57341 / 4.57363 mm).
+                    contact.uzawa_update(state.gap, state.max_penetration_mm, pen_prev,
+                                         gap_tol)
+                else:
+                    contact.update_multipliers(state.gap)
+                pen_prev = state.max_penetration_mm
         except NewtonFailure:
             contact.lam = lam0
             raise
@@ -555,6 +599,12 @@ class SuctionModel:
         """Number of negative eigenvalues of the free-dof tangent at a converged state
         (``u`` mm, rim descent mm, pressure MPa; the contact multipliers it converged
         with): 0 where the state is a minimum of the potential (stable)."""
+        return self._linear.inertia(self._free_tangent(u, descent, pressure))[1]
+
+    def _free_tangent(self, u: np.ndarray, descent: float, pressure: float
+                      ) -> sp.csr_matrix:
+        """The free-dof tangent at ``u`` with the multipliers the state converged with
+        (on the slide rim's reduced DOFs with ``rim="slide"``)."""
         lam = None
         if self.contact is not None and self.converged_lam is not None:
             lam, self.contact.lam = self.contact.lam, self.converged_lam
@@ -563,10 +613,86 @@ class SuctionModel:
         finally:
             if lam is not None and self.contact is not None:
                 self.contact.lam = lam
-        free = self.free
         if self.slide is not None:
-            K, free = (self.slide.T.T @ K @ self.slide.T).tocsr(), self._free_q
-        return self._linear.inertia(self._linear.free_block(K, free))[1]
+            return self._linear.free_block((self.slide.T.T @ K @ self.slide.T).tocsr(),
+                                           self._free_q)
+        return self._linear.free_block(K, self.free)
+
+    def unstable_mode(self, u: np.ndarray, descent: float, pressure: float, count: int = 1
+                      ) -> tuple[float, np.ndarray] | None:
+        """The lowest eigenvalue (N/mm) of the free tangent at a converged state with
+        ``count`` negative eigenvalues, and its mode over all DOFs (largest entry 1).
+
+        Shift-invert Lanczos (``scipy.sparse.linalg.eigsh``) about a small negative shift,
+        on an LDL^T factorisation of the shifted tangent; the shift is made ten times
+        larger until an eigenvalue below zero is among those nearest to it; None if none
+        is found.
+        """
+        Kf = self._free_tangent(u, descent, pressure)
+        scale = float(np.abs(Kf.diagonal()).mean())
+        k = min(count + 3, Kf.shape[0] - 1)
+        for attempt in range(5):
+            sigma = -1e-5 * scale * 10.0 ** attempt
+            shifted = Kf - sp.identity(Kf.shape[0], format="csr") * sigma
+            solve = self._linear.factorise(shifted)
+            op = spla.LinearOperator(Kf.shape, matvec=solve, dtype=float)
+            vals, vecs = spla.eigsh(Kf, k=k, sigma=sigma, OPinv=op, which="LM", tol=1e-8)
+            i = int(np.argmin(vals))
+            if vals[i] < 0.0:
+                mode = np.zeros(self.ndofs)
+                mode[self.free] = vecs[:, i]
+                return float(vals[i]), mode / float(np.abs(mode).max())
+        return None
+
+    def restabilise(self, u: np.ndarray, descent: float, pressure: float, count: int,
+                    stats: NewtonStats) -> tuple[np.ndarray, float, float] | None:
+        """A stable equilibrium at the load of the unstable converged state ``u``
+        (``count`` negative tangent eigenvalues): branch switching.
+
+        The state is pushed along its unstable mode (:meth:`unstable_mode`) by
+        ``branch_amplitude_mm``, and the potential is minimised from there at the same
+        rim descent (mm) and pressure (MPa) with the multiplier updates of
+        :meth:`equilibrium`; an indefinite tangent on the way takes its Newton step on the
+        tangent shifted by twice the magnitude of the lowest eigenvalue, so the descent
+        cannot return to the saddle. Tried with 1 and 4 times the amplitude and both
+        signs, until the end state has no negative eigenvalue.
+
+        Measured on the h_fine 4 mm / far 16 mm forearm, as built, at 11.5 kPa (one
+        negative eigenvalue, -6.0e-4 N/mm): the unstable mode is the skin under the head
+        sliding sideways over the soft adipose (77 % of the mode in the skin, mostly
+        along x, largest at the rim's minor-axis edge); the stable state is 0.25 mm away,
+        its potential 0.014 N mm lower and its rise 4.3973 mm against 4.3668 mm on the
+        symmetric saddle (+0.70 %).
+
+        Returns:
+            (displacement mm, rim force N, largest penetration mm) of the stable state, or
+            None if no push gave one (the multipliers are then those of ``u``).
+        """
+        found_mode = self.unstable_mode(u, descent, pressure, count)
+        if found_mode is None:
+            return None
+        lowest, mode = found_mode
+        shift = 2.0 * abs(lowest)
+        lam = None if self.contact is None else (
+            self.converged_lam.copy() if self.converged_lam is not None else None)
+        amp = self.settings.branch_amplitude_mm
+        for push in (amp, -amp, 4 * amp, -4 * amp):
+            if self.contact is not None and lam is not None:
+                self.contact.lam = lam.copy()
+            guess = u + push * mode
+            if not self._admissible(guess):
+                continue
+            try:
+                out = self.equilibrium(guess, descent, pressure, stats, final=True,
+                                       convexify=shift)
+            except NewtonFailure:
+                continue
+            if self.negative_eigenvalues(out[0], descent, pressure) == 0:
+                return out
+        if self.contact is not None and lam is not None:
+            self.contact.lam = lam
+            self.converged_lam = lam
+        return None
 
     # ------------------------------------------------------------------------------------
     def solve(self, progress: Callable[[dict[str, float]], None] | None = None) -> SuctionResult:
@@ -583,23 +709,47 @@ class SuctionModel:
         t_start = time.perf_counter()
         stats = NewtonStats(linear=self._linear)
         self.u = self.converged_lam = self.solved_materials = None
+        self._switched = False  # a branch switch happened in this solve
         if self.contact is not None:
             self.contact.lam = np.zeros(self.contact.n_points)
+            self.contact.reset_penalty()
         u = np.zeros(self.ndofs)
         rows: list[dict[str, float]] = []
         profiles: list[pd.DataFrame] = []
 
+        checked = s.stability_check and self._linear.backend == "pardiso"
+
+        def stabilised(uu: np.ndarray, descent: float, pressure: float, force: float,
+                       pen: float) -> tuple[np.ndarray, float, float, float, float]:
+            """The converged state, or the stable one it switches to (``restabilise``),
+            with its rim force, penetration, negative eigenvalue count of the converged
+            state (NaN: not checked) and whether it switched (0/1)."""
+            if not checked:
+                return uu, force, pen, float("nan"), 0.0
+            count = self.negative_eigenvalues(uu, descent, pressure)
+            if count == 0 or self.slide is not None:
+                return uu, force, pen, float(count), 0.0
+            found = self.restabilise(uu, descent, pressure, count, stats)
+            self._switched = True
+            if found is None:
+                stable = [r for r in rows if r["negative_eigenvalues"] == 0]
+                last = stable[-1] if stable else rows[0]
+                raise UnstableEquilibrium(
+                    f"the state at {pressure / KPA:.4g} kPa is unstable ({count} negative "
+                    f"tangent eigenvalues) and no push along its unstable mode reached a "
+                    f"stable state", count, last["pressure_kPa"] * KPA, last["rise_mm"],
+                    load_unit="MPa")
+            return *found, float(count), 1.0
+
         def record(phase: str, uu: np.ndarray, descent: float, pressure: float, force: float,
-                   pen: float, iters: int) -> None:
+                   pen: float, iters: int, unstable: float = float("nan"),
+                   switched: float = 0.0) -> None:
             values = self.probe(uu)
-            checked = (s.stability_check and phase != "start"
-                       and self._linear.backend == "pardiso")
-            unstable = (float(self.negative_eigenvalues(uu, descent, pressure)) if checked
-                        else float("nan"))
             row = {"phase": phase, "pressure_kPa": pressure / KPA, "rise_mm": float(values[0]),
                    "rim_descent_mm": descent, "rim_force_N": force * self.body.symmetry_factor,
                    "max_penetration_mm": pen, "newton_iterations": iters,
-                   "negative_eigenvalues": unstable}
+                   "negative_eigenvalues": 0.0 if switched else unstable,
+                   "branch_switch": switched}
             rows.append(row)  # type: ignore[arg-type]
             n = s.profile_points
             for k, (axis, s_) in enumerate(self._profile_s.items()):
@@ -629,8 +779,10 @@ class SuctionModel:
                         raise SolverDivergence(f"rim pre-compression stalled ({exc})", 0.0,
                                                0.0, load_unit="MPa") from exc
                     continue
+                u_try, force, pen, unstable, switched = stabilised(u_try, d_try, 0.0, force, pen)
                 u, descent = u_try, d_try
-                record("precompression", u, descent, 0.0, force, pen, stats.iterations - it0)
+                record("precompression", u, descent, 0.0, force, pen, stats.iterations - it0,
+                       unstable, switched)
         target_p = self.pressure_MPa
         lam_p, lam_prev, u_prev, step_prev = 0.0, 0.0, u, 0.0
         mult_prev = None if self.contact is None else self.contact.lam.copy()
@@ -661,10 +813,15 @@ class SuctionModel:
                                            f"target ({exc})", lam_p * target_p, rise,
                                            load_unit="MPa") from exc
                 continue
+            u_try, force, pen, unstable, switched = stabilised(
+                u_try, descent, (lam_p + step) * target_p, force, pen)
             iters = stats.iterations - it0
             u_prev, lam_prev, step_prev, mult_prev = u, lam_p, step, mult
+            if switched:  # no secant predictor across a branch switch
+                step_prev, mult_prev = 0.0, None
             u, lam_p = u_try, lam_p + step
-            record("pressure", u, descent, lam_p * target_p, force, pen, iters)
+            record("pressure", u, descent, lam_p * target_p, force, pen, iters, unstable,
+                   switched)
             step = min(step * (1.5 if iters <= 6 else 1.0), s.max_step)
         if rows[-1]["negative_eigenvalues"] > 0:
             stable = [r for r in rows if not r["negative_eigenvalues"] > 0]

@@ -598,12 +598,13 @@ def suction_line(result: Any) -> str:
             f"{int(st['newton_iterations'])} Newton iterations, {st['wall_s']:.0f} s")
 
 
-def _stability_text(negative_eigenvalues: float) -> str:
-    """``stable, `` / ``UNSTABLE (n negative eigenvalues), `` / nothing if not checked."""
+def _stability_text(negative_eigenvalues: float, branch_switch: float = 0.0) -> str:
+    """``stable, `` / ``stable after a branch switch, `` / ``UNSTABLE (n negative
+    eigenvalues), `` / nothing if not checked."""
     if not negative_eigenvalues >= 0:  # NaN: not checked
         return ""
     if negative_eigenvalues == 0:
-        return "stable, "
+        return "stable after a branch switch, " if branch_switch else "stable, "
     return f"UNSTABLE ({negative_eigenvalues:.0f} negative tangent eigenvalues), "
 
 
@@ -628,7 +629,7 @@ def cmd_suction(args: argparse.Namespace) -> int:
         progress(f"step {count[0]} ({row['phase']}): pressure {row['pressure_kPa']:.3f} kPa, "
                  f"rise {row['rise_mm']:.4f} mm, rim {row['rim_force_N']:.4f} N, "
                  f"{int(row['newton_iterations'])} Newton iterations, "
-                 f"{_stability_text(row['negative_eigenvalues'])}"
+                 f"{_stability_text(row['negative_eigenvalues'], row.get('branch_switch', 0))}"
                  f"{time.perf_counter() - t0:.0f} s")
 
     try:

@@ -29,7 +29,11 @@ cross it (branch switching along the unstable mode).
 from __future__ import annotations
 
 import dataclasses
+import multiprocessing
+import os
 import time
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from pathlib import Path
 from typing import Any
 
 import pandas as pd
@@ -40,6 +44,7 @@ from designspace.suction import SuctionHeadDesign
 from meshing.session import MeshingError
 from physics.errors import SolverDivergence
 from physics.suction import SuctionSettings, suction_model
+from studies.cache import ResultCache, reading_key
 from studies.convergence_indentation import format_table, observed_orders
 from studies.outputs import check_out_dir, json_text, write_files
 
@@ -51,11 +56,14 @@ DEFAULT_CONFIG: dict[str, Any] = {
     "pressure_kPa": None,  # None: the design's (13.3 kPa as built)
     "tolerance": 0.02,
     "output_dir": "tissuebench-out/convergence-suction",
+    "workers": 1,
     "verbose": True,
 }
 """The full study; every key may be overridden by :func:`main`'s ``config``."""
 
 MESH_CSV = "mesh_convergence.csv"
+LEVELS_DIR = "levels"
+"""Subdirectory of ``output_dir`` caching each level's row (a restart resumes there)."""
 SUMMARY_JSON = "summary.json"
 
 
@@ -85,18 +93,35 @@ def validate_config(config: dict[str, Any] | None) -> dict[str, Any]:
             SuctionSettings(pressure_MPa=float(cfg["pressure_kPa"]) * 1e-3)
     except DesignError as exc:
         raise ValueError(str(exc)) from exc
+    if not isinstance(cfg["workers"], int) or cfg["workers"] < 1:
+        raise ValueError(f"workers = {cfg['workers']!r}; must be an integer >= 1")
     cfg["output_dir"] = str(check_out_dir(cfg["output_dir"]))
     return cfg
 
 
-def solve_level(cfg: dict[str, Any], h_fine_mm: float) -> dict[str, Any]:
-    """One solve on the mesh of ``h_fine_mm``; a failure becomes a row with its reason."""
+def _level(cfg: dict[str, Any], h_fine_mm: float
+           ) -> tuple[SuctionHeadDesign, SuctionSettings, str]:
+    """The design, solver settings and cache key of one level."""
     base = SuctionSettings()
     pressure = None if cfg["pressure_kPa"] is None else float(cfg["pressure_kPa"]) * 1e-3
     settings = dataclasses.replace(base, pressure_MPa=pressure,
                                    mesh=dataclasses.replace(base.mesh, h_fine_mm=h_fine_mm))
     design = presets.device(cfg["device"])
     assert isinstance(design, SuctionHeadDesign)
+    key = reading_key("suction-3d:convergence", design, presets.tissue(cfg["tissue"]), settings,
+                      presets.forearm(cfg["forearm"]))
+    return design, settings, key
+
+
+def solve_level(cfg: dict[str, Any], h_fine_mm: float) -> dict[str, Any]:
+    """One solve on the mesh of ``h_fine_mm``; a failure becomes a row with its reason.
+    Kept in the output directory's cache (``levels/``), so a rerun or a restarted study
+    takes the levels already solved from there (``cached`` is then True)."""
+    design, settings, key = _level(cfg, h_fine_mm)
+    cache = ResultCache(Path(cfg["output_dir"]) / LEVELS_DIR)
+    stored = cache.get(key)
+    if stored is not None:
+        return {**stored, "cached": True}
     row: dict[str, Any] = {"h_fine_mm": h_fine_mm}
     t0 = time.perf_counter()
     try:
@@ -105,14 +130,21 @@ def solve_level(cfg: dict[str, Any], h_fine_mm: float) -> dict[str, Any]:
         result = model.solve()
     except (SolverDivergence, MeshingError) as exc:
         unstable = getattr(exc, "negative_eigenvalues", float("nan"))
-        return {**row, "status": "failed", "reason": str(exc), "rise_mm": float("nan"),
-                "negative_eigenvalues": unstable, "wall_s": time.perf_counter() - t0}
-    st = result.stats
-    return {**row, "status": "ok", "reason": "", "dofs": int(st["dofs"]),
-            "rise_mm": result.rise_mm, "increments": int(st["increments"]),
-            "newton_iterations": int(st["newton_iterations"]),
-            "negative_eigenvalues": float(result.curve.negative_eigenvalues.iloc[-1]),
-            "wall_s": time.perf_counter() - t0}
+        row = {**row, "status": "failed", "reason": str(exc), "rise_mm": float("nan"),
+               "negative_eigenvalues": unstable, "wall_s": time.perf_counter() - t0}
+    else:
+        st = result.stats
+        curve = result.curve
+        row = {**row, "status": "ok", "reason": "", "dofs": int(st["dofs"]),
+               "rise_mm": result.rise_mm, "increments": int(st["increments"]),
+               "newton_iterations": int(st["newton_iterations"]),
+               "negative_eigenvalues": float(curve.negative_eigenvalues.iloc[-1]),
+               "branch_switches": int(curve.branch_switch.sum()),
+               "first_switch_kPa": (float(curve.pressure_kPa[curve.branch_switch > 0].iloc[0])
+                                    if curve.branch_switch.sum() else float("nan")),
+               "wall_s": time.perf_counter() - t0}
+    cache.put(key, row)
+    return {**row, "cached": False}
 
 
 def convergence_table(rows: list[dict[str, Any]]) -> pd.DataFrame:
@@ -142,17 +174,33 @@ def main(config: dict[str, Any] | None = None) -> pd.DataFrame:
     rows: list[dict[str, Any]] = []
     columns = ["h_fine_mm", "status", "dofs", "rise_mm", "rel_change_vs_finest_pct",
                "observed_order", "increments", "newton_iterations", "negative_eigenvalues",
-               "wall_s"]
+               "branch_switches", "first_switch_kPa", "wall_s", "cached"]
     table = pd.DataFrame()
-    for h in cfg["h_fine_mm"]:
-        rows.append(solve_level(cfg, h))
+
+    def done(r: dict[str, Any]) -> None:
+        nonlocal table
+        rows.append(r)
         table = convergence_table(rows)
         if cfg["verbose"]:
-            r = rows[-1]
-            print(f"h_fine {h:g} mm: {r['status']}, rise {r['rise_mm']:.4f} mm, "
-                  f"{r['wall_s']:.0f} s", flush=True)
+            print(f"h_fine {r['h_fine_mm']:g} mm: {r['status']}, rise {r['rise_mm']:.4f} mm, "
+                  f"{r['wall_s']:.0f} s{' (cached)' if r['cached'] else ''}", flush=True)
         write_files(cfg["output_dir"], {MESH_CSV: table.to_csv(index=False,
                                                                 lineterminator="\n")})
+
+    levels = list(cfg["h_fine_mm"])
+    if cfg["workers"] == 1 or len(levels) == 1:
+        for h in levels:
+            done(solve_level(cfg, h))
+    else:  # finest (longest) first, one process per level
+        for k, v in {"OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1",
+                     "OMP_NUM_THREADS": "1"}.items():
+            os.environ.setdefault(k, v)
+        ctx = multiprocessing.get_context("spawn")
+        with ProcessPoolExecutor(max_workers=min(cfg["workers"], len(levels)),
+                                 mp_context=ctx) as pool:
+            futures = [pool.submit(solve_level, cfg, h) for h in sorted(levels)]
+            for fut in as_completed(futures):
+                done(fut.result())
     h_rec = recommend(table, cfg["tolerance"])
     default_h = SuctionSettings().mesh.h_fine_mm
     summary = {"recommended_h_fine_mm": h_rec, "default_h_fine_mm": default_h,

@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 import scipy.sparse as sp
 
+from physics import linsolve
 from physics.newton import NewtonFailure, NewtonSettings, NewtonStats, newton
 
 
@@ -55,3 +56,25 @@ def test_a_step_the_line_search_cannot_take_is_rescued_by_a_shifted_tangent() ->
     with pytest.raises(NewtonFailure, match="no admissible descent"):
         newton(np.array([0.58, 0.0]), np.arange(2), _double_well(), _inside(0.581),
                lambda z: 1.0, settings, NewtonStats())
+
+
+@pytest.mark.skipif(linsolve.backend() != "pardiso",
+                    reason="telling an indefinite tangent needs PARDISO's Cholesky")
+def test_convexified_newton_leaves_a_saddle_along_its_unstable_mode() -> None:
+    """The double well's saddle (0, 0) has the eigenvalues -1 and 100. Pushed to x = 0.01,
+    plain Newton goes back to the saddle (its step lowers the residual, which the line
+    search accepts though the potential rises); with ``convexify = 2`` every step on the
+    indefinite tangent descends, the push doubles each iteration and the solve ends at a
+    minimum, with the plain, quadratically convergent steps there."""
+    settings = NewtonSettings(rtol=1e-12, atol_N=0.0, max_iterations=60)
+    start = np.array([0.01, 0.3])
+    back = newton(start, np.arange(2), _double_well(), _inside(10.0), lambda z: 1.0,
+                  settings, NewtonStats())
+    assert back == pytest.approx([0.0, 0.0], abs=1e-9)
+    stats = NewtonStats()
+    z = newton(start, np.arange(2), _double_well(), _inside(10.0), lambda z: 1.0, settings,
+               stats, convexify=2.0)
+    assert z == pytest.approx([1.0, 0.0], abs=1e-10)
+    assert 5 <= stats.shifted_steps <= 9  # measured 7: 0.01 -> ~0.6 by doubling, then plain
+    energy = [(x * x - 1) ** 2 / 4 for x in (0.0, z[0])]
+    assert energy[1] < energy[0]

@@ -17,12 +17,14 @@ p = 1e-4 MPa (linear regime, rise/a ~ 1e-3), P2 tetrahedra:
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
 import pytest
 from scipy.special import ellipk
 
+from designspace import presets
 from designspace.errors import DesignError
 from designspace.suction import SuctionHeadDesign
 from designspace.tissue import Layer
@@ -31,7 +33,8 @@ from physics import linsolve
 from physics.errors import UnstableEquilibrium
 from physics.rim import SEGMENT_FACE, SEGMENT_INNER_EDGE, SEGMENT_WALL, RimGap
 from physics.suction import (
-    SuctionModel, SuctionSettings, block_body, cap_profile, forearm_fibres,
+    SUCTION_FOREARM_SIZES, SuctionModel, SuctionSettings, block_body, cap_profile,
+    forearm_fibres, suction_model,
 )
 
 E_BLOCK, P_SMALL = 0.1, 1e-4
@@ -258,3 +261,24 @@ def test_slide_rim_prescribes_the_normal_and_frees_the_tangent() -> None:
     TT = (slide.T.T @ slide.T).tocsr()
     keep = np.setdiff1d(np.arange(basis.N), slide.removed)
     assert abs(TT[keep][:, keep] - sp.identity(keep.size)).max() < 1e-12
+
+
+@pytest.mark.slow
+@pytest.mark.fe
+@pytest.mark.skipif(linsolve.backend() != "pardiso", reason="the check needs MKL PARDISO")
+def test_the_as_built_head_switches_to_the_stable_branch_past_the_instability() -> None:
+    """On the h_fine 4 mm / far 16 mm forearm the as-built head's symmetric state loses
+    stability near 10 kPa (the skin under the head slides sideways over the adipose;
+    physics.suction.SuctionModel.restabilise). At 11.5 kPa the solve must switch to the
+    stable branch and report a stable state: measured rise 4.3973 mm against 4.3668 mm
+    on the saddle, so the reading lies above the saddle's by 0.3-1.5 % (about 5 min)."""
+    sizes = dataclasses.replace(SUCTION_FOREARM_SIZES, h_fine_mm=4.0, h_far_mm=16.0,
+                                far_shell_min_mm=16.0)
+    model = suction_model(presets.device("lymphatouch-head"), presets.tissue("suction-3d"),
+                          presets.forearm("forearm-nominal"),
+                          SuctionSettings(pressure_MPa=11.5e-3, mesh=sizes))
+    result = model.solve()
+    curve = result.curve
+    assert curve.branch_switch.sum() >= 1
+    assert (curve.negative_eigenvalues.iloc[1:] == 0).all()
+    assert 1.003 * 4.3668 < result.rise_mm < 1.015 * 4.3668
