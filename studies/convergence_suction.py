@@ -12,18 +12,22 @@ Run ``python -m studies.convergence_suction`` (the full study: about an hour on 
 or call :func:`main` with a small config. The table goes to ``output_dir`` as CSV with
 ``summary.json``.
 
-Status (measured, as built on ``suction-3d``): no level of the default sequence has reached
-13.3 kPa yet. Each row carries ``negative_eigenvalues``, the count of negative tangent
-eigenvalues at its last state (``SuctionSettings.stability_check``). On h_fine 4 mm (far
-sizes 16 mm, 52,560 DOFs) every state up to 9.31 kPa is stable and every one from 10.31
-kPa on has one negative eigenvalue: the symmetric dome has become a saddle (lowest
-eigenvalue -3.6e-4 N/mm at 12.55 kPa; the Uzawa updates of the final solve then move the
-largest rim penetration back and forth between the mirror points x = -15 / +15 mm), so
-the final solve fails. With far sizes of 24 mm (the CLI's coarse mesh, 50,886 DOFs) the
-same head reaches 13.3 kPa on stable states only (4.5734 mm; lowest eigenvalue +1.6e-4
-N/mm at the end). The as-built reading thus sits close to a loss of stability whose
-onset depends on the mesh; a converged table needs a path-following solver that can
-cross it (branch switching along the unstable mode).
+Status (measured at f9695ae, as built on ``suction-3d``, far sizes 16 mm; ``workers=2``, so the
+levels shared the 2 cores). Past about 10 kPa the symmetric state is unstable (the skin under
+the frictionless rim slides sideways over the soft adipose) and the solve continues on the
+stable branch (``physics.suction.SuctionModel.restabilise``):
+
+- h_fine 4 mm, 52,560 DOFs: 4.7723 mm (+2.02 % against 2 mm), 3 switches from 10.31 kPa,
+  1,387 s;
+- h_fine 3 mm, 60,438 DOFs: 4.6848 mm (+0.15 %), 1 switch at 12.30 kPa, 575 s;
+- h_fine 2 mm (the default), 84,015 DOFs: 4.6780 mm, 3 switches from 9.31 kPa, 1,460 s;
+- h_fine 1.5 mm, 111,216 DOFs: failed at 12.93 kPa (4.6166 mm there): an increment after a
+  switch did not converge in 25 Newton iterations and the steps fell below 1e-3 (3,861 s).
+
+So the default h_fine 2 mm agrees with 3 mm to 0.15 %, but the finer 1.5 mm level has not yet
+reached 13.3 kPa: the table does not yet show the default within 2 % of a finer mesh. (The
+CLI's coarse mesh, far sizes 24 mm, stays stable to 13.3 kPa: 4.5736 mm, on the symmetric
+branch.)
 """
 
 from __future__ import annotations

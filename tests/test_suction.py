@@ -209,11 +209,7 @@ def test_quarter_and_half_forearm_models_agree() -> None:
     50.0k DOFs) read 1.0775 and 1.0608 mm (1.6 % apart: at 4 mm the set of skin nodes
     under the 3 mm rim differs between the two meshes). 2.5 % allows that while catching
     a wrong symmetry condition (without the rim nodes held, the rise doubled)."""
-    import dataclasses
-
-    from designspace import presets
     from designspace.forearm import ForearmGeometry
-    from physics.suction import suction_model
 
     forearm = ForearmGeometry(radius_bone_radius_mm=7.0, ulna_radius_mm=7.0)
     base = SuctionSettings(pressure_MPa=2e-3, rim="bonded")
