@@ -264,10 +264,7 @@ class SymmetricSolver:
         self.factorisations += 1
         K = _canonical(K)
         if _MKL is None:
-            try:
-                return superlu(K)
-            except RuntimeError as exc:  # "Factor is exactly singular"
-                raise SingularTangent(str(exc)) from exc
+            return _superlu(K)
         pos, values = self._on_pattern(K)
         if self._skip_spd > 0:
             # The last tangents were indefinite: a failed Cholesky costs up to a whole
@@ -275,12 +272,9 @@ class SymmetricSolver:
             self._skip_spd -= 1
             self.indefinite += 1
             return self._ldlt(pos, values)
-        h = self._handle(2)
-        h.data[:] = 0.0
-        h.data[pos] = values
-        err, _ = h.call(22)
-        if err == 0:
-            return _solver_of(h)
+        spd = self._spd(pos, values)
+        if spd is not None:
+            return spd
         self.indefinite += 1
         self._skip_spd = SKIP_SPD_AFTER_FAILURE
         return self._ldlt(pos, values)
@@ -292,11 +286,12 @@ class SymmetricSolver:
         K = _canonical(K)
         self.factorisations += 1
         if _MKL is None:
-            try:
-                return superlu(K)
-            except RuntimeError as exc:
-                raise SingularTangent(str(exc)) from exc
-        pos, values = self._on_pattern(K)
+            return _superlu(K)
+        return self._spd(*self._on_pattern(K))
+
+    def _spd(self, pos: np.ndarray, values: np.ndarray) -> Solve | None:
+        """Cholesky (``mtype 2``) of the values at ``pos`` of the analysed pattern; None
+        where PARDISO finds the matrix not positive definite."""
         h = self._handle(2)
         h.data[:] = 0.0
         h.data[pos] = values
@@ -340,6 +335,14 @@ class SymmetricSolver:
         if err == 0:
             return _solver_of(h)
         raise SingularTangent(f"PARDISO numeric factorisation failed (error {err})")
+
+
+def _superlu(K: sp.csr_matrix) -> Solve:
+    """:func:`superlu`, its singular factor as :class:`SingularTangent`."""
+    try:
+        return superlu(K)
+    except RuntimeError as exc:  # "Factor is exactly singular"
+        raise SingularTangent(str(exc)) from exc
 
 
 def _canonical(K: sp.spmatrix) -> sp.csr_matrix:

@@ -62,7 +62,8 @@ class NewtonStats:
     linear: SymmetricSolver = field(default_factory=SymmetricSolver)
     """The sparse solver; share one per mesh so its symbolic analysis is reused."""
     shifted_steps: int = 0
-    """Levenberg-Marquardt steps tried after a failed line search (``LM_SHIFTS``)."""
+    """Steps on a shifted tangent: Levenberg-Marquardt steps tried after a failed line
+    search (``LM_SHIFTS``), and ``convexify`` steps on an indefinite tangent."""
 
 
 Evaluate = Callable[[np.ndarray, bool], tuple[float, np.ndarray, "sp.csr_matrix | None"]]

@@ -147,18 +147,18 @@ class SuctionSettings:
             intermediate states only seed the next increment.
         stability_check: count the negative eigenvalues of the tangent at every converged
             increment (the inertia of one LDL^T factorisation, ``physics.linsolve``; 1.2-2.2
-            s at 50k DOFs) and raise :class:`physics.errors.UnstableEquilibrium` if the
-            final state has any. Found on the study's h_fine 4 mm mesh (far sizes 16 mm),
-            as built on ``suction-3d``: the converged states at 12.55 and 13.3 kPa have one
-            negative eigenvalue (lowest -3.6e-4 N/mm against a mean diagonal of 69 N/mm,
-            the mode in the adipose under the aperture centre), where the coarse CLI mesh's
-            state at 13.3 kPa has none (lowest +1.6e-4 N/mm). A Newton with an energy line
-            search then wanders near such a saddle, and no reading there is physical.
-            The count needs MKL PARDISO (``physics.linsolve``); with SuperLU the column is
-            NaN (not checked). A converged increment found unstable is not kept: the
-            solve leaves it along its unstable mode for the stable equilibrium at the
-            same load (:meth:`SuctionModel.restabilise`, branch switching), and only a
-            state it cannot stabilise raises.
+            s at 50k DOFs). A converged increment found unstable is not kept: the solve
+            leaves it along its unstable mode for the stable equilibrium at the same load
+            (:meth:`SuctionModel.restabilise`, branch switching); a state it cannot
+            stabilise, or an unstable one with ``rim="slide"``, raises
+            :class:`physics.errors.UnstableEquilibrium`. Found on the study's h_fine 4 mm
+            mesh (far sizes 16 mm), as built on ``suction-3d``: every state from about 10
+            kPa on has one negative eigenvalue (-6.0e-4 N/mm at 11.5 kPa against a mean
+            diagonal of 69 N/mm; the skin under the rim sliding sideways), where the
+            coarse CLI mesh's states to 13.3 kPa have none (lowest +1.6e-4 N/mm). A Newton
+            with an energy line search wanders near such a saddle, and no reading there is
+            physical. The count needs MKL PARDISO (``physics.linsolve``); with SuperLU the
+            column is NaN (not checked, no switching).
         branch_amplitude_mm: largest displacement (mm) of the push along the unstable
             mode that starts the branch switch (then 4 times it, and both signs, if the
             first push falls back). Measured on the h_fine 4 mm / far 16 mm mesh at
@@ -166,7 +166,7 @@ class SuctionSettings:
             shifted sideways).
         branch_iterations: Newton iterations per multiplier update allowed for the
             branch switch (the descent along a nearly neutral mode is slow: 30 at 11.5
-            kPa on that mesh).
+            kPa on that mesh at fixed multipliers).
     """
 
     pressure_MPa: float | None = None
@@ -626,8 +626,10 @@ class SuctionModel:
         Shift-invert Lanczos (``scipy.sparse.linalg.eigsh``) about a small negative shift,
         on an LDL^T factorisation of the shifted tangent; the shift is made ten times
         larger until an eigenvalue below zero is among those nearest to it; None if none
-        is found.
+        is found. Not for ``rim="slide"`` (its tangent lives on reduced DOFs).
         """
+        if self.slide is not None:
+            raise NotImplementedError("unstable_mode: not for the slide rim's reduced DOFs")
         Kf = self._free_tangent(u, descent, pressure)
         scale = float(np.abs(Kf.diagonal()).mean())
         k = min(count + 3, Kf.shape[0] - 1)
@@ -659,10 +661,11 @@ class SuctionModel:
 
         Measured on the h_fine 4 mm / far 16 mm forearm, as built, at 11.5 kPa (one
         negative eigenvalue, -6.0e-4 N/mm): the unstable mode is the skin under the head
-        sliding sideways over the soft adipose (77 % of the mode in the skin, mostly
-        along x, largest at the rim's minor-axis edge); the stable state is 0.25 mm away,
-        its potential 0.014 N mm lower and its rise 4.3973 mm against 4.3668 mm on the
-        symmetric saddle (+0.70 %).
+        sliding sideways over the soft adipose (77 % of its squared amplitude in the skin,
+        mostly along x, largest at the rim's minor-axis edge). Minimised at the saddle's
+        multipliers the state moves 0.25 mm, its potential drops by 0.014 N mm and it is
+        stable; with the multiplier updates, the whole solve to 11.5 kPa (one switch, at
+        10.64 kPa) reads 4.4068 mm against 4.3668 mm on the symmetric saddle (+0.9 %).
 
         Returns:
             (displacement mm, rim force N, largest penetration mm) of the stable state, or
@@ -732,14 +735,18 @@ class SuctionModel:
             found = self.restabilise(uu, descent, pressure, count, stats)
             self._switched = True
             if found is None:
-                stable = [r for r in rows if r["negative_eigenvalues"] == 0]
-                last = stable[-1] if stable else rows[0]
-                raise UnstableEquilibrium(
-                    f"the state at {pressure / KPA:.4g} kPa is unstable ({count} negative "
-                    f"tangent eigenvalues) and no push along its unstable mode reached a "
-                    f"stable state", count, last["pressure_kPa"] * KPA, last["rise_mm"],
-                    load_unit="MPa")
+                raise unstable_error(count, pressure, " and no push along its unstable "
+                                                      "mode reached a stable state")
             return *found, float(count), 1.0
+
+        def unstable_error(count: int, pressure: float, why: str = "") -> UnstableEquilibrium:
+            """The typed error of an unstable state at ``pressure`` (MPa), carrying the
+            last stable row's load (the unloaded start at least)."""
+            last = [r for r in rows if not r["negative_eigenvalues"] > 0][-1]
+            return UnstableEquilibrium(
+                f"the state at {pressure / KPA:.4g} kPa is unstable ({count} negative "
+                f"tangent eigenvalues){why}", count, last["pressure_kPa"] * KPA,
+                last["rise_mm"], load_unit="MPa")
 
         def record(phase: str, uu: np.ndarray, descent: float, pressure: float, force: float,
                    pen: float, iters: int, unstable: float = float("nan"),
@@ -823,13 +830,8 @@ class SuctionModel:
             record("pressure", u, descent, lam_p * target_p, force, pen, iters, unstable,
                    switched)
             step = min(step * (1.5 if iters <= 6 else 1.0), s.max_step)
-        if rows[-1]["negative_eigenvalues"] > 0:
-            stable = [r for r in rows if not r["negative_eigenvalues"] > 0]
-            raise UnstableEquilibrium(
-                f"the state at {target_p / KPA:.4g} kPa is unstable "
-                f"({rows[-1]['negative_eigenvalues']:.0f} negative tangent eigenvalues)",
-                int(rows[-1]["negative_eigenvalues"]), stable[-1]["pressure_kPa"] * KPA,
-                stable[-1]["rise_mm"], load_unit="MPa")
+        if rows[-1]["negative_eigenvalues"] > 0:  # the slide rim: no branch switching
+            raise unstable_error(int(rows[-1]["negative_eigenvalues"]), target_p)
         self.u, self.descent_mm, self.solved_materials = u, descent, dict(self.materials)
         layers = layer_peaks(self.kernel.fields(u), self.body.mesh.subdomains,
                              [n for n in LAYERS if n in self.body.mesh.subdomains]

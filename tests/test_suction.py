@@ -266,8 +266,10 @@ def test_the_as_built_head_switches_to_the_stable_branch_past_the_instability() 
     """On the h_fine 4 mm / far 16 mm forearm the as-built head's symmetric state loses
     stability near 10 kPa (the skin under the head slides sideways over the adipose;
     physics.suction.SuctionModel.restabilise). At 11.5 kPa the solve must switch to the
-    stable branch and report a stable state: measured rise 4.3973 mm against 4.3668 mm
-    on the saddle, so the reading lies above the saddle's by 0.3-1.5 % (about 5 min)."""
+    stable branch and report a stable state: measured rise 4.4068 mm against 4.3668 mm
+    on the saddle (+0.9 %; 4.3973 mm, +0.7 %, minimised at the saddle's multipliers), so
+    the band 0.3-1.5 % above the saddle's tells a switched state from the saddle (about
+    5 min)."""
     sizes = dataclasses.replace(SUCTION_FOREARM_SIZES, h_fine_mm=4.0, h_far_mm=16.0,
                                 far_shell_min_mm=16.0)
     model = suction_model(presets.device("lymphatouch-head"), presets.tissue("suction-3d"),
