@@ -167,6 +167,14 @@ class SuctionSettings:
         branch_iterations: Newton iterations per multiplier update allowed for the
             branch switch (the descent along a nearly neutral mode is slow: 30 at 11.5
             kPa on that mesh at fixed multipliers).
+        branch_follow: after a branch switch, solve every later increment of the solve
+            as the switch itself: Newton steps on the tangent shifted by the switch's
+            shift where it is indefinite, descent-only line searches, and
+            ``branch_iterations`` per multiplier update. Without it (measured last on
+            the h_fine 1.5 mm / far 16 mm forearm, as built) the plain increments after
+            switches headed back towards the saddle: three switches, then an increment
+            at 12.93 kPa that did not converge in 25 iterations with its steps cut below
+            ``min_step``.
     """
 
     pressure_MPa: float | None = None
@@ -192,6 +200,7 @@ class SuctionSettings:
     stability_check: bool = True
     branch_amplitude_mm: float = 0.05
     branch_iterations: int = 80
+    branch_follow: bool = True
 
     def __post_init__(self) -> None:
         if self.pressure_MPa is not None:
@@ -408,6 +417,7 @@ class SuctionModel:
         self.converged_lam: np.ndarray | None = None
         self.solved_materials: dict[str, Layer] | None = None
         self._switched = False
+        self._branch_shift: float | None = None  # convexify shift (N/mm) after a switch
 
     # ------------------------------------------------------------------------------------
     def material_kernel(self, tissue: TissueStack) -> HyperelasticKernel:
@@ -512,6 +522,11 @@ class SuctionModel:
         """
         evaluate = self._evaluate(descent, pressure)
         floor = 1e-3 * self._load_scale + 1e-12
+        if convexify is None and self._switched and self.settings.branch_follow:
+            # Past a branch switch the symmetric saddle stays within a fraction of a mm
+            # of every later equilibrium, and a plain Newton step is attracted to it:
+            # keep descending (see ``SuctionSettings.branch_follow``).
+            convexify = self._branch_shift
         newton_settings = (self.settings.newton if final else
                            dataclasses.replace(self.settings.newton,
                                                rtol=self.settings.path_rtol))
@@ -676,6 +691,7 @@ class SuctionModel:
             return None
         lowest, mode = found_mode
         shift = 2.0 * abs(lowest)
+        self._branch_shift = shift
         lam = None if self.contact is None else (
             self.converged_lam.copy() if self.converged_lam is not None else None)
         amp = self.settings.branch_amplitude_mm
@@ -713,6 +729,7 @@ class SuctionModel:
         stats = NewtonStats(linear=self._linear)
         self.u = self.converged_lam = self.solved_materials = None
         self._switched = False  # a branch switch happened in this solve
+        self._branch_shift = None
         if self.contact is not None:
             self.contact.lam = np.zeros(self.contact.n_points)
             self.contact.reset_penalty()

@@ -3,7 +3,9 @@
 A key is the content hash (``designspace.serial.content_hash``: labels stripped, keys
 sorted) of the design, the tissue stack with its thicknesses applied, the solver
 settings, the model kind, and a fingerprint of the sources that model's readings depend
-on (:data:`SOURCES`), so a changed solver never serves an old number. Each entry is one small JSON file written
+on (:data:`SOURCES`), so a changed solver never serves an old number (the fingerprint
+is of the code itself, :func:`source_code_hash`: a docstring or comment that records a
+measurement keeps the readings it describes). Each entry is one small JSON file written
 atomically (temporary file, then ``os.replace``): a study killed at any moment leaves
 only whole entries, and a rerun or a resumed study computes nothing it already has.
 Failed solves are stored too (with their reason): they are deterministic, and a study
@@ -12,6 +14,7 @@ must not spend its budget failing the same way twice.
 
 from __future__ import annotations
 
+import ast
 import dataclasses
 import hashlib
 import json
@@ -45,6 +48,21 @@ SOURCES: dict[str, tuple[str, ...]] = {
 that editing the suction model does not invalidate cached indentation readings."""
 
 
+def source_code_hash(text: str) -> bytes:
+    """Digest of a Python source's code: its syntax tree with the docstrings (and every
+    other bare string statement) removed, so comments, docstrings and layout do not
+    enter it, while any change to what the code does does."""
+    tree = ast.parse(text)
+    for node in ast.walk(tree):
+        body = getattr(node, "body", None)
+        if isinstance(body, list):
+            kept = [n for n in body if not (isinstance(n, ast.Expr)
+                                            and isinstance(n.value, ast.Constant)
+                                            and isinstance(n.value.value, str))]
+            node.body = kept or [ast.Pass()]  # type: ignore[attr-defined]
+    return hashlib.sha256(ast.dump(tree, include_attributes=False).encode()).digest()
+
+
 @lru_cache(maxsize=None)
 def code_fingerprint(model_kind: str) -> str:
     """Hash (12 hex digits) of the sources of ``model_kind`` (:data:`SOURCES`; the part
@@ -57,7 +75,7 @@ def code_fingerprint(model_kind: str) -> str:
     for name in SOURCES[kind]:
         path = root / name
         h.update(name.encode())
-        h.update(path.read_bytes() if path.exists() else b"")
+        h.update(source_code_hash(path.read_text()) if path.exists() else b"")
     return h.hexdigest()[:12]
 
 

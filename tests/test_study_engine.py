@@ -248,3 +248,15 @@ def test_each_model_kind_has_its_own_source_fingerprint() -> None:
     assert "physics/suction.py" not in SOURCES["indentation-axisym"]
     with pytest.raises(ValueError, match="model kind"):
         code_fingerprint("nope")
+
+
+def test_the_source_fingerprint_ignores_docstrings_and_comments_but_not_code() -> None:
+    from studies.cache import source_code_hash
+
+    code = 'def f(x):\n    """Twice x."""\n    return 2 * x  # doubled\n'
+    documented = ('"""Module."""\n\ndef f(x):\n    """Twice x, measured: 1.0 s."""\n'
+                  '    # a comment\n    return 2 * x\n')
+    assert source_code_hash(code) == source_code_hash(documented)
+    assert source_code_hash(code) != source_code_hash(code.replace("2 * x", "3 * x"))
+    assert source_code_hash(code) != source_code_hash(code.replace('"""Twice x."""',
+                                                                   'x = "Twice x."'))
