@@ -41,6 +41,7 @@ from physics.kernel import AXISYM_SKIN_FIBRES, HyperelasticKernel
 from physics.linsolve import SymmetricSolver
 from physics.materials import DEFAULT_SMOOTHING
 from physics.newton import NewtonFailure, NewtonSettings, NewtonStats, factorise, uzawa_stage
+from physics.scenario_start import SCALES, ConvergedState, carry_over
 from physics.sensitivity import residual_derivative
 
 TARGET_TOTAL_FORCE_N = 3.93
@@ -618,6 +619,61 @@ class AxisymIndentationModel:
             if self.tissue is not target_tissue:
                 self.with_tissue(target_tissue)
         return result if result is not None else self.solve()
+
+    def converged_state(self) -> ConvergedState:
+        """The last reading's state, to seed the same design on another thickness
+        scenario (:meth:`solve_from_scenario`).
+
+        Raises:
+            ValueError: no reading converged yet, or the model is not axisymmetric.
+        """
+        if not self._axisymmetric:
+            raise ValueError("scenario warm starts need the axisymmetric model")
+        if getattr(self, "u", None) is None or getattr(self, "converged_lam", None) is None:
+            raise ValueError("no converged reading to carry over")
+        m = self.mesh.mesh
+        return ConvergedState(points_mm=m.p.copy(), elements=m.t.copy(),
+                              thickness_mm=self._thicknesses(), u_mm=self.u.copy(),
+                              contact_r_mm=self.contact.X[:, 0].copy(),
+                              pressure_MPa=self.converged_lam.copy(),
+                              descent_mm=float(self.descent_mm))
+
+    def _thicknesses(self) -> tuple[float, ...]:
+        built = self.mesh.info["thickness_mm"]
+        return tuple(float(built[n]) for n in LAYERS if n in built)
+
+    def solve_from_scenario(self, state: ConvergedState, attempts: int = 2
+                            ) -> IndentationResult:
+        """The reading of the current tissue started from ``state``, the converged
+        reading of the same design on another thickness scenario's mesh
+        (:mod:`physics.scenario_start`): one force-controlled equilibrium from the
+        carried-over state, scaled down where it would invert an element. Up to
+        ``attempts`` scales are tried; if none converges, the reading is solved from the
+        unloaded state (:meth:`solve`), so the result never depends on the start beyond
+        the solver tolerances.
+        """
+        if not self._axisymmetric:
+            raise ValueError("scenario warm starts need the axisymmetric model")
+        t_start = time.perf_counter()
+        stats = NewtonStats(linear=self._linear)
+        self.contact.reset_penalty()
+        try:
+            u, lam, d = carry_over(state, self.basis, self._thicknesses(),
+                                   self.contact.X[:, 0])
+        except ValueError:
+            return self.solve()
+        tried = 0
+        for scale in SCALES:
+            if tried >= attempts:
+                break
+            if not self._admissible(scale * u):
+                continue
+            tried += 1
+            try:
+                return self._at_force(scale * u, scale * lam, scale * d, stats, t_start, [])
+            except NewtonFailure:
+                continue
+        return self.solve()
 
     def _at_force(self, u: np.ndarray, lam: np.ndarray, d: float, stats: NewtonStats,
                   t_start: float, rows: list[dict[str, float]], warm: bool = True

@@ -39,7 +39,9 @@ from designspace import presets  # noqa: E402
 from designspace.scenario import published_grid  # noqa: E402
 from physics.indentation import IndentationSettings, replace_settings  # noqa: E402
 from physics.sensitivity import FINITE_FACTORS  # noqa: E402
-from studies.engine import MeshGroup, evaluate_groups, flush_say, perturbations  # noqa: E402
+from studies.engine import (  # noqa: E402
+    MeshGroup, evaluate_groups, flush_say, perturbations, scenario_warm_starts,
+)
 
 PARAMETERS = ("skin.E_MPa", "adipose.E_MPa", "muscle.E_MPa", "skin.eps0")
 
@@ -47,9 +49,10 @@ PARAMETERS = ("skin.E_MPa", "adipose.E_MPa", "muscle.E_MPa", "skin.eps0")
 def groups(preset: str, tissue_name: str, mode: str) -> list[MeshGroup]:
     """The benchmark's mesh groups. ``finite``: the reading and its 8 perturbations on one
     mesh per scenario (the perturbations warm-started from the reading); ``local``: the
-    reading and its 4 local derivatives; ``scratch``: the finite metric's 81 readings each
-    solved from the unloaded state on its own mesh (no warm start: the cost a warm start
-    saves)."""
+    reading and its 4 local derivatives; in both, the 8 non-nominal scenarios' readings
+    start from the nominal one (``studies.engine.scenario_warm_starts``). ``scratch``: the
+    finite metric's 81 readings each solved from the unloaded state on its own mesh (no
+    warm start: the cost the warm starts save)."""
     design = presets.device(preset)
     base = presets.tissue(tissue_name)
     names = [p for p in PARAMETERS if base.get(p) is not None]
@@ -64,6 +67,8 @@ def groups(preset: str, tissue_name: str, mode: str) -> list[MeshGroup]:
             continue
         out.append(MeshGroup(design, ref, variants, labels,
                              local=tuple(names) if mode == "local" else ()))
+    if mode != "scratch":  # the thickness scenarios start from the nominal reading
+        out = scenario_warm_starts(out, base)
     return out
 
 

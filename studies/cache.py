@@ -31,7 +31,7 @@ _COMMON = ("physics/kernel.py", "physics/fused.py", "physics/materials.py", "phy
            "meshing/tagged.py", "meshing/session.py", "designspace/tissue.py")
 SOURCES: dict[str, tuple[str, ...]] = {
     "indentation-axisym": _COMMON + ("physics/indentation.py", "physics/force_control.py",
-                                     "physics/sensitivity.py",
+                                     "physics/sensitivity.py", "physics/scenario_start.py",
                                      "meshing/axisym.py", "meshing/profile.py",
                                      "designspace/indenter.py"),
     "indentation-forearm3d": _COMMON + (
@@ -141,6 +141,13 @@ class ResultCache:
         except BaseException:
             Path(tmp).unlink(missing_ok=True)
             raise
+
+    def state_path(self, key: str) -> Path | None:
+        """Where the converged state of the reading ``key`` is kept (``.npz``, beside the
+        entries under ``states/``; ``physics.scenario_start``); None without a root."""
+        if self.root is None:
+            return None
+        return self.root / "states" / key[:2] / f"{key}.npz"
 
     def __len__(self) -> int:
         if self.root is None or not self.root.is_dir():

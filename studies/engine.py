@@ -9,16 +9,26 @@ reference from zero, and starts every variant from the reference's converged sta
 up in, and written to, a :class:`studies.cache.ResultCache` as soon as it exists, so a
 killed study loses at most the solve in progress.
 
+Scenario warm starts (:attr:`MeshGroup.warm_from`, :func:`scenario_warm_starts`): the
+reference of a thickness scenario can start from the converged reading of the same
+design on a hub scenario's mesh (``physics.scenario_start``) instead of from the unloaded
+state. The hub is solved from the unloaded state first (once, whoever needs it), its
+state kept beside the cache; each reference's state is kept too, so a resumed group
+reads its variants without solving its reference again.
+
 Groups run in worker processes (``spawn``: each has its own gmsh session and MKL; gmsh
 is process-global, so never threads). Progress is one line per finished group.
 """
 
 from __future__ import annotations
 
+import contextlib
+import dataclasses
 import os
 import sys
+import tempfile
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
 import multiprocessing
@@ -90,6 +100,13 @@ class MeshGroup:
             total force (indentation) or a fixed pressure (suction).
         forearm: the forearm geometry of a 3D (suction) group, thicknesses applied; the
             tissue stack's thicknesses are then not used.
+        warm_from: the hub of a scenario warm start (flat-block indentation only): a
+            tissue stack of other thicknesses whose reading, solved from the unloaded
+            state on its own mesh, seeds this group's reference
+            (:mod:`physics.scenario_start`). The hub's reading and state are solved once
+            and kept in the cache; every key of the group records the hub, so a
+            warm-started reading never answers for a cold one. None: the reference is
+            solved from the unloaded state.
     """
 
     design: Any
@@ -99,6 +116,7 @@ class MeshGroup:
     model: str = INDENTATION
     local: tuple[str, ...] = ()
     forearm: ForearmGeometry | None = None
+    warm_from: TissueStack | None = None
 
     def __post_init__(self) -> None:
         if self.model not in MODEL_KINDS:
@@ -112,10 +130,23 @@ class MeshGroup:
         if self.model in FOREARM_KINDS and self.forearm is None:
             raise ValueError(f"model {self.model!r} needs a forearm geometry")
         ref_t = [layer.thickness_mm for _, layer in self.reference.layers()]
+        if self.warm_from is not None:
+            if self.model != INDENTATION:
+                raise ValueError(f"warm_from: scenario warm starts need model "
+                                 f"{INDENTATION!r}, not {self.model!r}")
+            if [layer.thickness_mm for _, layer in self.warm_from.layers()] == ref_t:
+                raise ValueError("warm_from has the reference's own thicknesses: read "
+                                 "material changes on one mesh as variants")
         for v in self.variants:
             if [layer.thickness_mm for _, layer in v.tissue.layers()] != ref_t:
                 raise ValueError("every variant of a mesh group must keep the reference "
                                  "thicknesses (one mesh per thickness scenario)")
+
+    def hub(self) -> "MeshGroup | None":
+        """The group of the hub's reading alone (None without ``warm_from``)."""
+        if self.warm_from is None:
+            return None
+        return MeshGroup(self.design, self.warm_from, model=self.model)
 
     def tissues(self) -> list[tuple[TissueStack, dict[str, Any]]]:
         """(tissue, row labels) of the reference, then of each variant."""
@@ -123,6 +154,20 @@ class MeshGroup:
         out += [(v.tissue, {**self.labels, "variant": "perturbed", **v.labels})
                 for v in self.variants]
         return out
+
+
+def scenario_warm_starts(groups: Sequence[MeshGroup], hub: TissueStack) -> list[MeshGroup]:
+    """``groups`` with every flat-block indentation group whose thicknesses differ from
+    ``hub``'s warm-started from the hub's reading (:attr:`MeshGroup.warm_from`); a group
+    on the hub's thicknesses is the hub's own mesh and stays as it is."""
+    hub_t = [layer.thickness_mm for _, layer in hub.layers()]
+    out = []
+    for g in groups:
+        if g.model == INDENTATION and \
+                [layer.thickness_mm for _, layer in g.reference.layers()] != hub_t:
+            g = dataclasses.replace(g, warm_from=hub)
+        out.append(g)
+    return out
 
 
 _FAILED = {"reading": float("nan"), "indenter_force_N": float("nan"), "total_force_N": float("nan"),
@@ -221,19 +266,99 @@ def _entry_from_result(result: Any) -> dict[str, Any]:
                                          .loc["skin", "max_log_strain"])}
 
 
-def run_group(group: MeshGroup, settings: Any, cache_root: str | None) -> list[dict[str, Any]]:
-    """Read every tissue of ``group`` (cached ones are not recomputed); one row each, then
-    one row per local sensitivity (``variant == "local"``) if the group asks for them."""
-    if group.model == SUCTION:
-        return run_suction_group(group, settings, cache_root)
+def _load_state(cache: ResultCache, key: str) -> Any:
+    """The converged state stored for reading ``key`` (``physics.scenario_start``), or
+    None if there is none or it cannot be read."""
+    from physics.scenario_start import ConvergedState
+
+    path = cache.state_path(key)
+    if path is None or not path.is_file():
+        return None
+    try:
+        return ConvergedState.load(path)
+    except (OSError, ValueError, KeyError):
+        return None
+
+
+def _save_state(cache: ResultCache, key: str, model: Any) -> None:
+    path = cache.state_path(key)
+    if path is not None and group_stores_states(model):
+        model.converged_state().save(path)
+
+
+def group_stores_states(model: Any) -> bool:
+    """Whether readings of ``model`` keep their converged state on disk: the flat-block
+    indentation model (a few hundred kB; the 3D models' states are not kept)."""
+    return bool(getattr(model, "_axisymmetric", False))
+
+
+def _failures() -> tuple[type[Exception], ...]:
+    """The errors that make one indentation reading a failed row (the study goes on)."""
     from meshing.session import MeshingError
     from physics.errors import SolverDivergence
-    from physics.indentation import AxisymIndentationModel
     from physics.newton import NewtonFailure
+
+    return (SolverDivergence, NewtonFailure, MeshingError, ValueError)
+
+
+def hub_state(hub: MeshGroup, settings: Any, cache_root: str | Path | None,
+              state_root: str | Path | None) -> tuple[Any, dict[str, Any] | None]:
+    """The converged state of a scenario warm start's hub reading, solved from the
+    unloaded state (its reading cached, its state stored) unless the state is stored.
+
+    Returns:
+        (the state, or None if the hub's reading failed; the hub's entry if it was
+        solved here, else None).
+    """
+    from physics.indentation import AxisymIndentationModel
+
+    cache, states = ResultCache(cache_root), ResultCache(state_root)
+    key = _keys(hub, settings)[0][0]
+    state = _load_state(states, key)
+    if state is not None:
+        return state, None
+    known = cache.get(key)
+    if known is not None and known.get("status") != "ok":
+        return None, None
+    t0 = time.perf_counter()
+    try:
+        model = AxisymIndentationModel(hub.design, hub.reference, settings)
+        entry = _entry_from_result(model.solve())
+    except _failures() as exc:
+        entry = {"status": "failed", "reason": f"{type(exc).__name__}: {exc}", **_FAILED,
+                 "wall_s": time.perf_counter() - t0}
+        if known is None:
+            cache.put(key, entry)
+        return None, entry
+    if known is None:
+        cache.put(key, entry)
+    _save_state(states, key, model)
+    return model.converged_state(), entry
+
+
+def _solve_hub(hub: MeshGroup, settings: Any, cache_root: str | None,
+               state_root: str | None) -> dict[str, Any] | None:
+    """:func:`hub_state` in a worker: the entry only (None: nothing was solved)."""
+    return hub_state(hub, settings, cache_root, state_root)[1]
+
+
+def run_group(group: MeshGroup, settings: Any, cache_root: str | None,
+              state_root: str | None = None) -> list[dict[str, Any]]:
+    """Read every tissue of ``group`` (cached ones are not recomputed); one row each, then
+    one row per local sensitivity (``variant == "local"``) if the group asks for them.
+
+    ``state_root``: where converged states are kept (default ``cache_root``): the
+    reference's, so that a resumed group's variants start from it without solving it
+    again, and a scenario warm start's hub (:attr:`MeshGroup.warm_from`).
+    """
+    if group.model == SUCTION:
+        return run_suction_group(group, settings, cache_root)
+    from physics.indentation import AxisymIndentationModel
     from physics.sensitivity import indentation_local_sensitivities
 
-    failures = (SolverDivergence, NewtonFailure, MeshingError, ValueError)
+    failures = _failures()
     cache = ResultCache(cache_root)
+    states = ResultCache(state_root if state_root is not None else cache_root)
     rows: list[dict[str, Any]] = []
     model: AxisymIndentationModel | None = None
     ref_state: tuple[Any, Any, float] | None = None
@@ -248,19 +373,35 @@ def run_group(group: MeshGroup, settings: Any, cache_root: str | None) -> list[d
                                            settings.solver, settings.mesh)
         return AxisymIndentationModel(group.design, tissue, settings)
 
+    keys, _ = _keys(group, settings)
+
     def reference_model() -> AxisymIndentationModel:
-        """The model at the reference's converged state (solving it if only cached)."""
+        """The model at the reference's converged state (its stored state if the reading
+        was only cached, else solved again)."""
         nonlocal model, ref_state
         if model is None:
             model = new_model(group.reference)
         model.with_tissue(group.reference)
         if ref_state is None:
-            model.solve()
-            ref_state = (model.u, model.converged_lam, model.descent_mm)
+            stored = _load_state(states, keys[0])
+            if stored is not None and stored.u_mm.shape == (model.ndofs,):
+                ref_state = (stored.u_mm, stored.pressure_MPa, stored.descent_mm)
+            else:
+                solve_reference(model)
+                ref_state = (model.u, model.converged_lam, model.descent_mm)
         model.u, model.converged_lam, model.descent_mm = ref_state
         return model
 
-    keys, _ = _keys(group, settings)
+    def solve_reference(m: AxisymIndentationModel) -> Any:
+        """The reference reading: from the hub's state where the group has one."""
+        hub = group.hub()
+        if hub is None:
+            return m.solve()
+        state, _ = hub_state(hub, settings, cache_root, states.root)
+        if state is None:  # the hub's reading failed: this reference starts cold
+            return m.solve()
+        return m.solve_from_scenario(state)
+
     for k, ((tissue, labels), key) in enumerate(zip(group.tissues(), keys)):
         entry = cache.get(key)
         cached = entry is not None
@@ -270,9 +411,11 @@ def run_group(group: MeshGroup, settings: Any, cache_root: str | None) -> list[d
                 if k == 0 or ref_failed:
                     if model is None:
                         model = new_model(group.reference)
-                    result = model.with_tissue(tissue).solve()
+                    model.with_tissue(tissue)
+                    result = solve_reference(model) if k == 0 else model.solve()
                     if k == 0:
                         ref_state = (model.u, model.converged_lam, model.descent_mm)
+                        _save_state(states, key, model)
                 else:
                     m = reference_model()
                     result = m.with_tissue(tissue).solve_warm(start=group.reference)
@@ -295,7 +438,10 @@ def run_group(group: MeshGroup, settings: Any, cache_root: str | None) -> list[d
 
 def _keys(group: MeshGroup, settings: Any) -> tuple[list[str], str | None]:
     """Cache keys of the group's readings (reference first) and of its local entry."""
-    more = (group.forearm,) if group.model in FOREARM_KINDS else ()
+    more: tuple[Any, ...] = (group.forearm,) if group.model in FOREARM_KINDS else ()
+    hub = group.hub()
+    if hub is not None:  # every reading of the group starts, through the reference, there
+        more += ({"scenario_start": _keys(hub, settings)[0][0]},)
     keys = [reading_key(group.model, group.design, t, settings, *more)
             for t, _ in group.tissues()]
     local = (reading_key(f"{group.model}:local:{','.join(group.local)}", group.design,
@@ -401,24 +547,69 @@ def evaluate_groups(groups: Sequence[MeshGroup], settings: Any, cache_root: str 
             out[i] = rows
     if total > len(pending):
         emit(f"{total - len(pending)} of {total} groups answered by the cache")
-    if workers == 1 or len(pending) <= 1:
-        for done, i in enumerate(pending, start=total - len(pending) + 1):
-            out[i] = run_group(groups[i], settings, root)
+    with contextlib.ExitStack() as stack:
+        state_root = root
+        if root is None and any(groups[i].warm_from is not None for i in pending):
+            state_root = stack.enter_context(tempfile.TemporaryDirectory(prefix="tb-states-"))
+        hubs = _unsolved_hubs([groups[i] for i in pending], settings, root, state_root)
+        pool = None
+        if workers > 1 and max(len(pending), len(hubs)) > 1:
+            env = {"OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "OMP_NUM_THREADS": "1"}
+            for k, v in env.items():
+                os.environ.setdefault(k, v)
+            pool = stack.enter_context(ProcessPoolExecutor(
+                max_workers=min(workers, max(len(pending), len(hubs))),
+                mp_context=multiprocessing.get_context("spawn")))
+
+        def run(fn: Callable[..., Any], batch: Sequence[MeshGroup]) -> Iterator[tuple[int, Any]]:
+            """(index in ``batch``, ``fn(group, ...)``) of each group as it finishes."""
+            if pool is None:
+                for j, g in enumerate(batch):
+                    yield j, fn(g, settings, root, state_root)
+                return
+            futures = {pool.submit(fn, g, settings, root, state_root): j
+                       for j, g in enumerate(batch)}
+            for fut in as_completed(futures):
+                yield futures[fut], fut.result()
+
+        # The hubs of scenario warm starts first: every group that starts from one needs
+        # its state (a reading from the unloaded state, the same whoever solves it).
+        hub_keys = list(hubs)
+        computed_hubs = set()
+        for j, entry in run(_solve_hub, list(hubs.values())):
+            if entry is not None:
+                computed_hubs.add(hub_keys[j])
+                emit(f"hub of the scenario warm starts: {entry['status']}, "
+                     f"{time.perf_counter() - t0:.1f} s")
+        for done, (j, rows) in enumerate(run(run_group, [groups[i] for i in pending]),
+                                         start=total - len(pending) + 1):
+            i = pending[j]
+            for r in rows:  # a group's reference that was solved as a hub just now
+                if r["key"] in computed_hubs and r.get("variant") == "reference":
+                    r["cached"] = False
+            out[i] = rows
             emit(_progress_line(done, total, groups[i], out[i], t0))
-    elif pending:
-        env = {"OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "OMP_NUM_THREADS": "1"}
-        for k, v in env.items():
-            os.environ.setdefault(k, v)
-        ctx = multiprocessing.get_context("spawn")
-        with ProcessPoolExecutor(max_workers=min(workers, len(pending)),
-                                 mp_context=ctx) as pool:
-            futures = {pool.submit(run_group, groups[i], settings, root): i for i in pending}
-            for done, fut in enumerate(as_completed(futures), start=total - len(pending) + 1):
-                i = futures[fut]
-                out[i] = fut.result()
-                emit(_progress_line(done, total, groups[i], out[i], t0))
     rows = [r for group_rows in out for r in group_rows]
     return pd.DataFrame(rows)
+
+
+def _unsolved_hubs(groups: Sequence[MeshGroup], settings: Any, cache_root: str | None,
+                   state_root: str | None) -> dict[str, MeshGroup]:
+    """The hub groups (by their reading's key) that the pending ``groups`` start from
+    and whose state is not stored yet, and whose reading has not failed before."""
+    cache, states = ResultCache(cache_root), ResultCache(state_root)
+    hubs: dict[str, MeshGroup] = {}
+    for g in groups:
+        hub = g.hub()
+        if hub is None:
+            continue
+        key = _keys(hub, settings)[0][0]
+        entry = cache.get(key)
+        if key in hubs or (entry is not None and entry.get("status") != "ok"):
+            continue
+        if _load_state(states, key) is None:
+            hubs[key] = hub
+    return hubs
 
 
 def default_workers() -> int:

@@ -1,0 +1,125 @@
+"""Warm starts across thickness scenarios: a converged reading on one mesh seeds the
+reading of the same design on the mesh of other layer thicknesses.
+
+A study reads one design on many thickness scenarios (the published 3 x 3 grid,
+population samples), each on its own mesh. Every reading from the unloaded state pays
+for the jump from first contact to 3.93 N (``physics.indentation``: about 60 Newton
+iterations on the fibre set). The hub scenario's converged state is a far better start:
+
+- the displacement is carried over layer by layer: a point at relative depth ``s`` in a
+  layer of the new stack takes the displacement of the point at the same relative depth
+  of the same layer in the hub (radius unchanged), interpolated in the hub's P2 field;
+- the contact pressures are carried over by radius, and the descent as it is;
+- where that state inverts an element (a thinner layer under the pin edge sees the
+  hub's displacement over a shorter height), it is scaled down by the largest factor of
+  :data:`SCALES` that keeps every ``det F > 0`` (displacement, pressures and descent
+  alike);
+- the force-controlled equilibrium (``physics.force_control``) then converges from there,
+  to the same tolerances as a cold reading.
+
+The problem is path-independent (hyperelastic, frictionless, force-controlled), so the
+reading is the cold one to within the end-point spread of the fibre set. Measured (the 8
+non-nominal scenarios of the published grid from the nominal hub, as-built meter,
+``indent-3d``, default mesh): 501 -> 306 Newton iterations, readings (descent at 3.93 N)
+within 2.6e-4 relative of the cold ones (largest: skin 200 % / adipose 50 %).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from skfem import CellBasis, ElementTriP2, ElementVector, MeshTri
+
+SCALES = (1.0, 0.9, 0.8, 0.7, 0.6, 0.5, 0.4, 0.3, 0.2, 0.1)
+"""Factors tried, largest first, on the carried-over state until no element inverts."""
+
+
+@dataclass(frozen=True)
+class ConvergedState:
+    """A converged axisymmetric reading on its own mesh.
+
+    Attributes:
+        points_mm: mesh nodes (2, n) in (r, z), mm; the skin surface is z = 0.
+        elements: triangles (3, m), node indices.
+        thickness_mm: layer thicknesses from the surface down, mm.
+        u_mm: displacement (P2 DOFs of ``ElementVector(ElementTriP2())``), mm.
+        contact_r_mm: reference radius of each contact point, mm.
+        pressure_MPa: converged contact pressure (multiplier) at each point, MPa.
+        descent_mm: device descent, mm.
+    """
+
+    points_mm: np.ndarray
+    elements: np.ndarray
+    thickness_mm: tuple[float, ...]
+    u_mm: np.ndarray
+    contact_r_mm: np.ndarray
+    pressure_MPa: np.ndarray
+    descent_mm: float
+
+    def save(self, path: str | Path) -> None:
+        """Write the state as ``.npz`` (atomically: a temporary file, then a rename)."""
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_name(path.name + ".tmp.npz")
+        np.savez(tmp, points_mm=self.points_mm, elements=self.elements,
+                 thickness_mm=np.asarray(self.thickness_mm), u_mm=self.u_mm,
+                 contact_r_mm=self.contact_r_mm, pressure_MPa=self.pressure_MPa,
+                 descent_mm=np.asarray(self.descent_mm))
+        tmp.replace(path)
+
+    @classmethod
+    def load(cls, path: str | Path) -> "ConvergedState":
+        with np.load(path) as f:
+            return cls(points_mm=f["points_mm"], elements=f["elements"],
+                       thickness_mm=tuple(float(t) for t in f["thickness_mm"]),
+                       u_mm=f["u_mm"], contact_r_mm=f["contact_r_mm"],
+                       pressure_MPa=f["pressure_MPa"], descent_mm=float(f["descent_mm"]))
+
+
+def _depth_map(z: np.ndarray, to_thickness: tuple[float, ...],
+               from_thickness: tuple[float, ...]) -> np.ndarray:
+    """z (mm, <= 0) in a stack of ``to_thickness`` -> the point at the same relative
+    depth of the same layer in a stack of ``from_thickness``."""
+    to_z = np.concatenate([[0.0], np.cumsum(to_thickness)])
+    from_z = np.concatenate([[0.0], np.cumsum(from_thickness)])
+    return -np.interp(-z, to_z, from_z)
+
+
+def carry_over(state: ConvergedState, basis: CellBasis, thickness_mm: tuple[float, ...],
+               contact_r_mm: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
+    """The hub ``state`` carried onto a mesh of ``thickness_mm`` (module docstring).
+
+    Args:
+        state: the converged hub reading.
+        basis: the new mesh's displacement basis (``ElementVector(ElementTriP2())``).
+        thickness_mm: the new mesh's layer thicknesses from the surface down, mm.
+        contact_r_mm: reference radius of each of the new mesh's contact points, mm.
+
+    Returns:
+        (displacement mm, contact pressures MPa, descent mm), before any scaling.
+
+    Raises:
+        ValueError: the stacks have different numbers of layers, or a DOF lies outside
+            the hub's mesh.
+    """
+    if len(thickness_mm) != len(state.thickness_mm):
+        raise ValueError(f"{len(thickness_mm)} layers against the hub's "
+                         f"{len(state.thickness_mm)}")
+    hub_mesh = MeshTri(state.points_mm, state.elements)
+    hub_basis = CellBasis(hub_mesh, ElementVector(ElementTriP2()), intorder=2)
+    x = np.array(basis.doflocs, dtype=float, copy=True)
+    x[1] = _depth_map(x[1], tuple(thickness_mm), state.thickness_mm)
+    # Keep boundary points inside the hub's (identical) outer boundary under rounding.
+    r_max, z_min = float(state.points_mm[0].max()), float(state.points_mm[1].min())
+    x[0] = np.clip(x[0], 0.0, r_max)
+    x[1] = np.clip(x[1], z_min, 0.0)
+    u = np.zeros(x.shape[1])
+    for sub, idx, mine in zip(hub_basis.split_bases(), hub_basis.split_indices(),
+                              basis.split_indices()):
+        u[mine] = sub.probes(x[:, mine]) @ state.u_mm[idx]
+    order = np.argsort(state.contact_r_mm)
+    lam = np.interp(contact_r_mm, state.contact_r_mm[order], state.pressure_MPa[order],
+                    right=0.0)
+    return u, np.maximum(lam, 0.0), state.descent_mm
