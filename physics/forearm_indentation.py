@@ -162,14 +162,22 @@ The far field is graded fast (1 mm per mm at coarse) and sized by the bones' 6 e
 around: the 300 mm segment at the suction model's grading 1.5 alone costs ~45k DOFs."""
 
 FOREARM_INDENT_SETTINGS = IndentationSettings(
-    intorder=2, contact_intorder=4, contact=ContactSettings(penalty_factor=100.0))
+    intorder=2, contact_intorder=4, contact=ContactSettings(penalty_factor=100.0),
+    force_jump_fraction=0.01)
 """Solver settings of the 3D model: P2 tetrahedra at ``intorder=2`` (exact for the linear
 stiffness, PITFALLS: 3x cheaper), six contact points per skin triangle (degree 4), and a
 stiffer penalty than the axisymmetric model's 10: on the coarse faceted skin the
 multiplier updates then converge in few passes. Measured on a 60 mm forearm (plate 4 mm,
 pin zone 0.8 mm, grading 1.5: 25.6k DOFs), as-built meter, indent-3d, to 1.2 mm descent:
 penalty factor 10 / 100 / 1000 took 229 / 103 / 205 Newton iterations (1000: Newton
-itself struggles), pin force 0.08337 / 0.08341 / 0.08342 N."""
+itself struggles), pin force 0.08337 / 0.08341 / 0.08342 N.
+
+The force-controlled jump waits for 1 % of the target (0.04 N), not the flat block's
+1e-4: from first contact the 3D jump can land on another equilibrium than the loading
+path's. Measured on a 60 mm segment, coarse sizes (17,145 DOFs), as built, indent-axisym:
+descent steps to the end 0.34418 N (d ln R / d ln E_skin 0.499 local, 0.494 central
+differences), the jump at 1 % 0.34410 N (0.506 / 0.492), the jump at 1e-4 0.33809 N
+(0.619 / 0.608): a state 1.8 % and 24 % away."""
 
 
 @dataclass(frozen=True)
