@@ -3,10 +3,11 @@
 from __future__ import annotations
 
 import os
+import re
 import signal
-import sqlite3
 import subprocess
 import sys
+import threading
 import time
 
 import numpy as np
@@ -94,27 +95,29 @@ def test_resume_after_kill_loses_nothing_and_computes_nothing_twice(tmp_path):
     path.write_text(toml(cfg), encoding="utf-8")
     url = f"sqlite:///{tmp_path / 'study' / 'study.db'}"
     cmd = [sys.executable, "-m", "studies.cli", "optimise", "--config", str(path)]
-    proc = subprocess.Popen(cmd, cwd=REPO, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                            start_new_session=True)
+    proc = subprocess.Popen(cmd, cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                            text=True, bufsize=1, start_new_session=True)
     cache = tmp_path / "cache"
     killed_at = None
+    first_done = threading.Event()
+
+    def read_lines() -> None:
+        assert proc.stdout is not None
+        for line in proc.stdout:  # "trial N STATE" once a trial is finished and stored
+            if re.match(r"trial \d+ ", line):
+                first_done.set()
+
+    reader = threading.Thread(target=read_lines, daemon=True)
+    reader.start()
     try:
-        # Wait (reading the database) until the first trial has finished, then poll only the
-        # cache directory, which is cheap, and kill at the first reading the next trial
-        # writes: a reading takes ~0.1-0.5 s, so the kill lands inside that trial however
-        # fast the solver gets (the database poll alone can take longer than a reading).
+        # Wait for the first trial's line on stdout (immediate: the database poll of
+        # earlier versions could take longer than a reading and miss the second trial),
+        # then poll the cache directory, which is cheap, and kill at the first reading the
+        # next trial writes: a reading takes ~0.1-0.5 s, so the kill lands inside it.
         deadline = time.monotonic() + 600
         computed = None
-        while time.monotonic() < deadline and proc.poll() is None and computed is None:
-            time.sleep(0.05)
-            if not (tmp_path / "study" / "study.db").exists():
-                continue
-            try:
-                done, trials = _counts(url, "killed")
-            except (KeyError, sqlite3.OperationalError, Exception):  # noqa: BLE001 - db being made
-                continue
-            if sum(t.state.is_finished() for t in trials) >= 1:
-                computed = done
+        if first_done.wait(timeout=600) and proc.poll() is None:
+            computed = _cache_files(cache)
         while computed is not None and time.monotonic() < deadline and proc.poll() is None:
             if _cache_files(cache) > computed:
                 os.killpg(proc.pid, signal.SIGKILL)
@@ -124,6 +127,7 @@ def test_resume_after_kill_loses_nothing_and_computes_nothing_twice(tmp_path):
         if proc.poll() is None:
             os.killpg(proc.pid, signal.SIGKILL)
         proc.wait()
+        reader.join(timeout=10)
     if computed is not None and proc.returncode == -signal.SIGKILL:
         done, trials = _counts(url, "killed")
         running = [t for t in trials if t.state == TrialState.RUNNING]
