@@ -10,7 +10,7 @@ solve counts, DOFs, Newton iterations and the worker time of the references, the
 perturbed readings and the local derivatives. A benchmark, not a test.
 
 Run: ``.venv/bin/python -m studies.bench_design_eval [--workers 2] [--tissue indent-3d]
-[--preset stiffness-meter] [--h-fine-mm 0.2] [--skip-scratch]``
+[--preset stiffness-meter] [--h-fine-mm 0.2] [--no-scenario-warm-start] [--skip-scratch]``
 
 Measured (2 workers, nothing else on the 2 cores, jump from the first load step): finite
 metric cold 22.7 s (2,306 Newton iterations, 3,250-10,306 DOFs), from the cache 0.01 s,
@@ -20,6 +20,17 @@ time: the 9 references 10.0 s in either mode; the 72 perturbed readings 27.5 s a
 52.0 s (4,994 iterations), 7.9x the local mode. With the shared reference the
 whole-evaluation ratio cannot exceed (references + perturbations) / references = 3.75 in
 worker time, however cheap the derivatives.
+
+With scenario warm starts (the default since; measured on a machine running about 1.8x
+slower per Newton iteration than the figures above, the other jobs paused, so compare
+within a run): the references take 372 Newton iterations instead of 567 (the nominal hub
+66, the 8 others 306 instead of 501); finite metric cold 45.6 s (2,116 iterations; 45.6 s
+without scenario warm starts, 2,306), local mode cold 14.0 s (14.3 s without), 3.3x.
+Worker time: references 13.5-15.5 s against 17.8-18.7 s without, perturbed readings
+51.1 s, local derivatives 0.88 s: the whole evaluation 4.5x cheaper in worker time (3.6x
+without), 5.7x in Newton iterations (4.1x). The hub is solved before the groups that
+start from it, so on 2 workers it holds one core idle for one reference: the wall-clock
+ratio stays at 3.3x.
 """
 
 from __future__ import annotations
@@ -46,13 +57,13 @@ from studies.engine import (  # noqa: E402
 PARAMETERS = ("skin.E_MPa", "adipose.E_MPa", "muscle.E_MPa", "skin.eps0")
 
 
-def groups(preset: str, tissue_name: str, mode: str) -> list[MeshGroup]:
+def groups(preset: str, tissue_name: str, mode: str, hub: bool = True) -> list[MeshGroup]:
     """The benchmark's mesh groups. ``finite``: the reading and its 8 perturbations on one
     mesh per scenario (the perturbations warm-started from the reading); ``local``: the
     reading and its 4 local derivatives; in both, the 8 non-nominal scenarios' readings
     start from the nominal one (``studies.engine.scenario_warm_starts``). ``scratch``: the
     finite metric's 81 readings each solved from the unloaded state on its own mesh (no
-    warm start: the cost the warm starts save)."""
+    warm start: the cost the warm starts save). ``hub=False``: no scenario warm starts."""
     design = presets.device(preset)
     base = presets.tissue(tissue_name)
     names = [p for p in PARAMETERS if base.get(p) is not None]
@@ -67,7 +78,7 @@ def groups(preset: str, tissue_name: str, mode: str) -> list[MeshGroup]:
             continue
         out.append(MeshGroup(design, ref, variants, labels,
                              local=tuple(names) if mode == "local" else ()))
-    if mode != "scratch":  # the thickness scenarios start from the nominal reading
+    if hub and mode != "scratch":  # the thickness scenarios start from the nominal reading
         out = scenario_warm_starts(out, base)
     return out
 
@@ -89,6 +100,8 @@ def main(argv: list[str] | None = None) -> dict[str, float]:
     ap.add_argument("--preset", default="stiffness-meter")
     ap.add_argument("--tissue", default="indent-3d")
     ap.add_argument("--h-fine-mm", type=float, default=IndentationSettings().mesh.h_fine_mm)
+    ap.add_argument("--no-scenario-warm-start", action="store_true",
+                    help="solve every scenario's reference from the unloaded state")
     ap.add_argument("--skip-scratch", action="store_true",
                     help="skip the run without warm starts (81 cold solves)")
     args = ap.parse_args(argv)
@@ -105,7 +118,8 @@ def main(argv: list[str] | None = None) -> dict[str, float]:
     try:
         for label, mode, cache in runs:
             t0 = time.perf_counter()
-            table = evaluate_groups(groups(args.preset, args.tissue, mode), settings,
+            table = evaluate_groups(groups(args.preset, args.tissue, mode,
+                                           not args.no_scenario_warm_start), settings,
                                     os.path.join(tmp, cache), workers=args.workers,
                                     say=flush_say if "cold" in label else quiet)
             wall = time.perf_counter() - t0

@@ -131,7 +131,15 @@ def solve_level(cfg: dict[str, Any], h_fine_mm: float) -> dict[str, Any]:
     try:
         model = suction_model(design, presets.tissue(cfg["tissue"]),
                               presets.forearm(cfg["forearm"]), settings)
-        result = model.solve()
+
+        def step(r: dict[str, float]) -> None:  # a line per increment: levels take hours
+            if cfg["verbose"] and r["phase"] == "pressure":
+                switched = ", branch switch" if r["branch_switch"] else ""
+                print(f"  h_fine {h_fine_mm:g} mm: {r['pressure_kPa']:.3f} kPa, rise "
+                      f"{r['rise_mm']:.4f} mm, {int(r['newton_iterations'])} Newton "
+                      f"iterations{switched}, {time.perf_counter() - t0:.0f} s", flush=True)
+
+        result = model.solve(progress=step)
     except (SolverDivergence, MeshingError) as exc:
         unstable = getattr(exc, "negative_eigenvalues", float("nan"))
         row = {**row, "status": "failed", "reason": str(exc), "rise_mm": float("nan"),
