@@ -19,7 +19,9 @@ from designspace import presets
 from designspace.scenario import NOMINAL, ThicknessScenario
 from designspace.tissue import TissueStack
 from physics.sensitivity import FINITE_FACTORS, applicable_parameters, finite_metric_pct
-from studies.engine import INDENTATION, SUCTION, MeshGroup, evaluate_groups, perturbations
+from studies.engine import (
+    INDENTATION, SUCTION, MeshGroup, evaluate_groups, perturbations, scenario_warm_starts,
+)
 from studies.objectives import ScenarioReading
 from studies.optspec import StudySpec
 
@@ -115,6 +117,11 @@ def evaluate_design(spec: StudySpec, design: Any, say: Any = None
     local = spec["sensitivity"] == "local"
     groups = [_group(spec, design, sc, spec.parameters, not local, local)
               for sc in spec.scenarios()]
+    hub = NOMINAL.apply(reference_tissue(spec))
+    if spec["device"] == "indenter" and any(g.reference == hub for g in groups):
+        # The other thickness scenarios start from the nominal reading (a hub no scenario
+        # reads would cost a reading of its own).
+        groups = scenario_warm_starts(groups, hub)
     rows = evaluate_groups(groups, solver_settings(spec), spec["cache_dir"], workers=1,
                            say=say or (lambda _: None))
     keys = rows.drop_duplicates("key")  # the local rows of a group share one entry
