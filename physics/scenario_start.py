@@ -26,6 +26,8 @@ within 2.6e-4 relative of the cold ones (largest: skin 200 % / adipose 50 %).
 
 from __future__ import annotations
 
+import os
+import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -62,12 +64,17 @@ class ConvergedState:
         """Write the state as ``.npz`` (atomically: a temporary file, then a rename)."""
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_name(path.name + ".tmp.npz")
-        np.savez(tmp, points_mm=self.points_mm, elements=self.elements,
-                 thickness_mm=np.asarray(self.thickness_mm), u_mm=self.u_mm,
-                 contact_r_mm=self.contact_r_mm, pressure_MPa=self.pressure_MPa,
-                 descent_mm=np.asarray(self.descent_mm))
-        tmp.replace(path)
+        fd, name = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=".npz", dir=path.parent)
+        try:
+            with os.fdopen(fd, "wb") as fh:  # a unique name: two writers never collide
+                np.savez(fh, points_mm=self.points_mm, elements=self.elements,
+                         thickness_mm=np.asarray(self.thickness_mm), u_mm=self.u_mm,
+                         contact_r_mm=self.contact_r_mm, pressure_MPa=self.pressure_MPa,
+                         descent_mm=np.asarray(self.descent_mm))
+            os.replace(name, path)
+        except BaseException:
+            Path(name).unlink(missing_ok=True)
+            raise
 
     @classmethod
     def load(cls, path: str | Path) -> "ConvergedState":
