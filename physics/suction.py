@@ -170,11 +170,13 @@ class SuctionSettings:
         branch_follow: after a branch switch, solve every later increment of the solve
             as the switch itself: Newton steps on the tangent shifted by the switch's
             shift where it is indefinite, descent-only line searches, and
-            ``branch_iterations`` per multiplier update. Without it (measured last on
-            the h_fine 1.5 mm / far 16 mm forearm, as built) the plain increments after
-            switches headed back towards the saddle: three switches, then an increment
-            at 12.93 kPa that did not converge in 25 iterations with its steps cut below
-            ``min_step``.
+            ``branch_iterations`` per multiplier update. Without it the plain increments
+            after a switch headed back towards the saddle: on the study's far 16 mm
+            forearm, as built, h_fine 4 / 3 / 2 mm switched 3 / 1 / 3 times in 677 / 279
+            / 391 Newton iterations (and 1.5 mm stopped at 12.93 kPa after its third);
+            with it, once each, in 304 / 275 / 322 iterations, reading 4.7245 / 4.6841 /
+            4.6777 mm at 13.3 kPa (4.7723 / 4.6848 / 4.6780 before;
+            ``studies.convergence_suction``).
     """
 
     pressure_MPa: float | None = None

@@ -12,22 +12,28 @@ Run ``python -m studies.convergence_suction`` (the full study: about an hour on 
 or call :func:`main` with a small config. The table goes to ``output_dir`` as CSV with
 ``summary.json``.
 
-Status (measured at f9695ae, as built on ``suction-3d``, far sizes 16 mm; ``workers=2``, so the
-levels shared the 2 cores). Past about 10 kPa the symmetric state is unstable (the skin under
-the frictionless rim slides sideways over the soft adipose) and the solve continues on the
-stable branch (``physics.suction.SuctionModel.restabilise``):
+Status (measured at cc7ae52, as built on ``suction-3d``, far sizes 16 mm; ``workers=2`` and
+the cores shared with other jobs all along, so the wall times are inflated). Past about
+10 kPa the symmetric state is unstable (the skin under the frictionless rim slides
+sideways over the soft adipose); the solve switches to the stable branch
+(``physics.suction.SuctionModel.restabilise``) and follows it
+(``SuctionSettings.branch_follow``):
 
-- h_fine 4 mm, 52,560 DOFs: 4.7723 mm (+2.02 % against 2 mm), 3 switches from 10.31 kPa,
-  1,387 s;
-- h_fine 3 mm, 60,438 DOFs: 4.6848 mm (+0.15 %), 1 switch at 12.30 kPa, 575 s;
-- h_fine 2 mm (the default), 84,015 DOFs: 4.6780 mm, 3 switches from 9.31 kPa, 1,460 s;
-- h_fine 1.5 mm, 111,216 DOFs: failed at 12.93 kPa (4.6166 mm there): an increment after a
-  switch did not converge in 25 Newton iterations and the steps fell below 1e-3 (3,861 s).
+- h_fine 4 mm, 52,560 DOFs: 4.7245 mm (+1.00 % against 2 mm), 1 switch at 10.31 kPa, 304
+  Newton iterations, 1,399 s;
+- h_fine 3 mm, 60,438 DOFs: 4.6841 mm (+0.14 %), 1 switch at 12.30 kPa, 275 iterations,
+  1,821 s;
+- h_fine 2 mm (the default), 84,015 DOFs: 4.6777 mm, 1 switch at 9.31 kPa, 322 iterations,
+  3,128 s;
+- h_fine 1.5 mm, 111,216 DOFs: not finished; before any switch its increments were cut to
+  0.0047 of the target at 8.94 kPa (313 iterations, after 1.5 h).
 
-So the default h_fine 2 mm agrees with 3 mm to 0.15 %, but the finer 1.5 mm level has not yet
-reached 13.3 kPa: the table does not yet show the default within 2 % of a finer mesh. (The
-CLI's coarse mesh, far sizes 24 mm, stays stable to 13.3 kPa: 4.5736 mm, on the symmetric
-branch.)
+Before branch following (f9695ae) the same levels switched 3 / 1 / 3 times in 677 / 279 /
+391 iterations and read 4.7723 / 4.6848 / 4.6780 mm; the 1.5 mm level then stopped at
+12.93 kPa after its third switch. So the default h_fine 2 mm agrees with 3 mm to 0.14 %,
+but no finer level has reached 13.3 kPa: the table does not yet show the default within
+2 % of a finer mesh. (The CLI's coarse mesh, far sizes 24 mm, stays stable to 13.3 kPa:
+4.5736 mm, on the symmetric branch.)
 """
 
 from __future__ import annotations
