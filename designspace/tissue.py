@@ -93,8 +93,13 @@ class TissueStack:
         return tuple((n, getattr(self, n)) for n in LAYER_NAMES)
 
     @property
+    def thicknesses_mm(self) -> tuple[float, ...]:
+        """Layer thicknesses from the surface down, mm (what a mesh of the stack sees)."""
+        return tuple(layer.thickness_mm for _, layer in self.layers())
+
+    @property
     def total_thickness_mm(self) -> float:
-        return sum(layer.thickness_mm for _, layer in self.layers())
+        return sum(self.thicknesses_mm)
 
     def get(self, path: str) -> Any:
         """Value of a dotted parameter path such as ``skin.E_MPa``."""

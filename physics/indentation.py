@@ -662,13 +662,7 @@ class AxisymIndentationModel:
                                    self.contact.X[:, 0])
         except ValueError:
             return self.solve()
-        tried = 0
-        for scale in SCALES:
-            if tried >= attempts:
-                break
-            if not self._admissible(scale * u):
-                continue
-            tried += 1
+        for scale in [s for s in SCALES if self._admissible(s * u)][:attempts]:
             try:
                 return self._at_force(scale * u, scale * lam, scale * d, stats, t_start, [])
             except NewtonFailure:

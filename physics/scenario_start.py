@@ -20,8 +20,10 @@ iterations on the fibre set). The hub scenario's converged state is a far better
 The problem is path-independent (hyperelastic, frictionless, force-controlled), so the
 reading is the cold one to within the end-point spread of the fibre set. Measured (the 8
 non-nominal scenarios of the published grid from the nominal hub, as-built meter,
-``indent-3d``, default mesh): 501 -> 306 Newton iterations, readings (descent at 3.93 N)
-within 2.6e-4 relative of the cold ones (largest: skin 200 % / adipose 50 %).
+``indent-3d``, default mesh): 501 -> 306 Newton iterations; indenter forces within 3.2e-4
+of the cold readings (largest: skin 50 % / adipose 200 %), descents within 2.6e-4 (skin
+200 % / adipose 50 %). On the tests' coarse mesh (h_fine 0.4 mm) 542 -> 313 iterations,
+forces within 7.6e-4 except skin 50 % / adipose 200 % (2.8e-3).
 """
 
 from __future__ import annotations

@@ -129,16 +129,16 @@ class MeshGroup:
                              f"{type(self.design).__name__}")
         if self.model in FOREARM_KINDS and self.forearm is None:
             raise ValueError(f"model {self.model!r} needs a forearm geometry")
-        ref_t = [layer.thickness_mm for _, layer in self.reference.layers()]
+        ref_t = self.reference.thicknesses_mm
         if self.warm_from is not None:
             if self.model != INDENTATION:
                 raise ValueError(f"warm_from: scenario warm starts need model "
                                  f"{INDENTATION!r}, not {self.model!r}")
-            if [layer.thickness_mm for _, layer in self.warm_from.layers()] == ref_t:
+            if self.warm_from.thicknesses_mm == ref_t:
                 raise ValueError("warm_from has the reference's own thicknesses: read "
                                  "material changes on one mesh as variants")
         for v in self.variants:
-            if [layer.thickness_mm for _, layer in v.tissue.layers()] != ref_t:
+            if v.tissue.thicknesses_mm != ref_t:
                 raise ValueError("every variant of a mesh group must keep the reference "
                                  "thicknesses (one mesh per thickness scenario)")
 
@@ -160,11 +160,9 @@ def scenario_warm_starts(groups: Sequence[MeshGroup], hub: TissueStack) -> list[
     """``groups`` with every flat-block indentation group whose thicknesses differ from
     ``hub``'s warm-started from the hub's reading (:attr:`MeshGroup.warm_from`); a group
     on the hub's thicknesses is the hub's own mesh and stays as it is."""
-    hub_t = [layer.thickness_mm for _, layer in hub.layers()]
     out = []
     for g in groups:
-        if g.model == INDENTATION and \
-                [layer.thickness_mm for _, layer in g.reference.layers()] != hub_t:
+        if g.model == INDENTATION and g.reference.thicknesses_mm != hub.thicknesses_mm:
             g = dataclasses.replace(g, warm_from=hub)
         out.append(g)
     return out
@@ -281,15 +279,11 @@ def _load_state(cache: ResultCache, key: str) -> Any:
 
 
 def _save_state(cache: ResultCache, key: str, model: Any) -> None:
+    """Store ``model``'s converged reading under ``key``: the flat-block model only (a
+    few hundred kB; the 3D models' states are not kept)."""
     path = cache.state_path(key)
-    if path is not None and group_stores_states(model):
+    if path is not None and model._axisymmetric:
         model.converged_state().save(path)
-
-
-def group_stores_states(model: Any) -> bool:
-    """Whether readings of ``model`` keep their converged state on disk: the flat-block
-    indentation model (a few hundred kB; the 3D models' states are not kept)."""
-    return bool(getattr(model, "_axisymmetric", False))
 
 
 def _failures() -> tuple[type[Exception], ...]:
