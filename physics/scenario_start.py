@@ -34,6 +34,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from scipy.sparse import csr_matrix
 from skfem import CellBasis, ElementTriP2, ElementVector, MeshTri
 
 SCALES = (1.0, 0.9, 0.8, 0.7, 0.6, 0.5, 0.4, 0.3, 0.2, 0.1)
@@ -96,6 +97,50 @@ def _depth_map(z: np.ndarray, to_thickness: tuple[float, ...],
     return -np.interp(-z, to_z, from_z)
 
 
+def _locate(mesh: MeshTri, x: np.ndarray) -> np.ndarray:
+    """The triangle of ``mesh`` holding each point of ``x`` (2, n): the nearest 6
+    triangles by centroid first, then the nearest 60 for the points left over (scikit-fem's
+    finder searches every triangle for every point as soon as one point is missed).
+
+    Raises:
+        ValueError: a point lies outside the mesh.
+    """
+    from scipy.spatial import cKDTree
+
+    p, t = mesh.p, mesh.t
+    tree = cKDTree(p[:, t].mean(axis=1).T)
+    cells = np.full(x.shape[1], -1)
+    todo = np.arange(x.shape[1])
+    for k in (6, 60, t.shape[1]):
+        k = min(k, t.shape[1])
+        cand = tree.query(x[:, todo].T, k)[1].reshape(len(todo), k)
+        a, b, c = (p[:, t[i, cand]] for i in range(3))  # (2, n, k) corners
+        d = (b[0] - a[0]) * (c[1] - a[1]) - (c[0] - a[0]) * (b[1] - a[1])
+        dx, dy = x[0, todo, None] - a[0], x[1, todo, None] - a[1]
+        l1 = (dx * (c[1] - a[1]) - dy * (c[0] - a[0])) / d
+        l2 = ((b[0] - a[0]) * dy - (b[1] - a[1]) * dx) / d
+        tol = 1e-10
+        inside = (l1 >= -tol) & (l2 >= -tol) & (1.0 - l1 - l2 >= -tol)
+        hit = inside.any(axis=1)
+        cells[todo[hit]] = cand[hit, inside[hit].argmax(axis=1)]
+        todo = todo[~hit]
+        if todo.size == 0:
+            return cells
+    raise ValueError(f"{todo.size} points lie outside the hub's mesh, e.g. {x[:, todo[0]]}")
+
+
+def _probes(basis: CellBasis, x: np.ndarray) -> csr_matrix:
+    """Interpolation matrix of ``basis`` (a scalar basis) at the points ``x`` (2, n):
+    ``CellBasis.probes`` with :func:`_locate` as the element search."""
+    cells = _locate(basis.mesh, x)
+    pts = basis.mapping.invF(x[:, :, np.newaxis], tind=cells)
+    phis = np.array([basis.elem.gbasis(basis.mapping, pts, k, tind=cells)[0]
+                     for k in range(basis.Nbfun)]).reshape(basis.Nbfun, -1)
+    rows = np.tile(np.arange(x.shape[1]), basis.Nbfun)
+    cols = basis.element_dofs[:, cells].ravel()
+    return csr_matrix((phis.ravel(), (rows, cols)), shape=(x.shape[1], basis.N))
+
+
 def carry_over(state: ConvergedState, basis: CellBasis, thickness_mm: tuple[float, ...],
                contact_r_mm: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
     """The hub ``state`` carried onto a mesh of ``thickness_mm`` (module docstring).
@@ -125,9 +170,13 @@ def carry_over(state: ConvergedState, basis: CellBasis, thickness_mm: tuple[floa
     x[0] = np.clip(x[0], 0.0, r_max)
     x[1] = np.clip(x[1], z_min, 0.0)
     u = np.zeros(x.shape[1])
-    for sub, idx, mine in zip(hub_basis.split_bases(), hub_basis.split_indices(),
-                              basis.split_indices()):
-        u[mine] = sub.probes(x[:, mine]) @ state.u_mm[idx]
+    (r_hub, z_hub), (r_new, z_new) = hub_basis.split_indices(), basis.split_indices()
+    if not np.array_equal(x[:, r_new], x[:, z_new]):
+        raise ValueError("the new basis's components have different DOF locations")
+    # Both components share their DOF locations: locate the points once (the element
+    # search is most of the cost) and apply the same interpolation to each component.
+    probe = _probes(CellBasis(hub_mesh, ElementTriP2(), intorder=2), x[:, r_new])
+    u[r_new], u[z_new] = probe @ state.u_mm[r_hub], probe @ state.u_mm[z_hub]
     order = np.argsort(state.contact_r_mm)
     lam = np.interp(contact_r_mm, state.contact_r_mm[order], state.pressure_MPa[order],
                     right=0.0)

@@ -20,7 +20,6 @@ import hashlib
 import json
 import os
 import tempfile
-from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
@@ -63,20 +62,37 @@ def source_code_hash(text: str) -> bytes:
     return hashlib.sha256(ast.dump(tree, include_attributes=False).encode()).digest()
 
 
-@lru_cache(maxsize=None)
+_FINGERPRINTS: dict[str, str] = {}
+"""Fingerprints computed (or received from the parent process) in this process."""
+
+
 def code_fingerprint(model_kind: str) -> str:
     """Hash (12 hex digits) of the sources of ``model_kind`` (:data:`SOURCES`; the part
-    before a ``:`` names the kind)."""
-    root = Path(__file__).resolve().parent.parent
+    before a ``:`` names the kind). Computed once per process (about 0.3 s a kind:
+    parsing the sources); worker processes take the parent's (:func:`seed_fingerprints`)."""
     kind = model_kind.split(":", 1)[0]
     if kind not in SOURCES:
         raise ValueError(f"model kind {model_kind!r}; allowed: {', '.join(SOURCES)}")
-    h = hashlib.sha256()
-    for name in SOURCES[kind]:
-        path = root / name
-        h.update(name.encode())
-        h.update(source_code_hash(path.read_text()) if path.exists() else b"")
-    return h.hexdigest()[:12]
+    if kind not in _FINGERPRINTS:
+        root = Path(__file__).resolve().parent.parent
+        h = hashlib.sha256()
+        for name in SOURCES[kind]:
+            path = root / name
+            h.update(name.encode())
+            h.update(source_code_hash(path.read_text()) if path.exists() else b"")
+        _FINGERPRINTS[kind] = h.hexdigest()[:12]
+    return _FINGERPRINTS[kind]
+
+
+def known_fingerprints() -> dict[str, str]:
+    """The fingerprints this process has computed, by model kind."""
+    return dict(_FINGERPRINTS)
+
+
+def seed_fingerprints(known: dict[str, str]) -> None:
+    """Take fingerprints computed elsewhere (a worker process, from its parent: the
+    sources are the same files)."""
+    _FINGERPRINTS.update(known)
 
 
 def settings_dict(settings: Any) -> dict[str, Any]:

@@ -41,7 +41,9 @@ from designspace.forearm import ForearmGeometry
 from designspace.indenter import IndenterDesign
 from designspace.suction import SuctionHeadDesign
 from designspace.tissue import TissueStack
-from studies.cache import ResultCache, reading_key, settings_dict
+from studies.cache import (
+    ResultCache, code_fingerprint, known_fingerprints, reading_key, seed_fingerprints, settings_dict,
+)
 
 INDENTATION = "indentation-axisym"
 FOREARM_INDENTATION = "indentation-forearm3d"
@@ -551,9 +553,17 @@ def evaluate_groups(groups: Sequence[MeshGroup], settings: Any, cache_root: str 
             env = {"OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "OMP_NUM_THREADS": "1"}
             for k, v in env.items():
                 os.environ.setdefault(k, v)
+            n_workers = min(workers, max(len(pending), len(hubs)))
+            for i in pending:  # computed here once, not in every worker
+                code_fingerprint(groups[i].model)
             pool = stack.enter_context(ProcessPoolExecutor(
-                max_workers=min(workers, max(len(pending), len(hubs))),
-                mp_context=multiprocessing.get_context("spawn")))
+                max_workers=n_workers,
+                mp_context=multiprocessing.get_context("spawn"), initializer=_prepare_worker,
+                initargs=(known_fingerprints(),)))
+            # Workers are spawned on demand: start them all now, so that their start-up
+            # overlaps the hubs' solves instead of following them.
+            for _ in range(n_workers):
+                pool.submit(_ready)
 
         def run(fn: Callable[..., Any], batch: Sequence[MeshGroup]) -> Iterator[tuple[int, Any]]:
             """(index in ``batch``, ``fn(group, ...)``) of each group as it finishes."""
@@ -585,6 +595,19 @@ def evaluate_groups(groups: Sequence[MeshGroup], settings: Any, cache_root: str 
             emit(_progress_line(done, total, groups[i], out[i], t0))
     rows = [r for group_rows in out for r in group_rows]
     return pd.DataFrame(rows)
+
+
+def _prepare_worker(fingerprints: dict[str, str]) -> None:
+    """Start-up of a worker process: the parent's code fingerprints (parsing the sources
+    again costs about 0.3 s a model kind) and the solver's imports."""
+    seed_fingerprints(fingerprints)
+    import physics.indentation  # noqa: F401
+    import physics.scenario_start  # noqa: F401
+    import physics.sensitivity  # noqa: F401
+
+
+def _ready() -> None:
+    """A no-op task: submitting one per worker spawns them all at once."""
 
 
 def _unsolved_hubs(groups: Sequence[MeshGroup], settings: Any, cache_root: str | None,
