@@ -84,10 +84,14 @@ RIM_CONDITIONS: tuple[str, ...] = ("contact", "slide", "bonded", "none")
 N0 = np.array([0.0, 0.0, 1.0])
 """Outward skin normal at the aperture centre (the top of the forearm / block)."""
 
-SUCTION_FOREARM_SIZES = ForearmMeshSizes(h_fine_mm=2.0, h_far_mm=16.0, margin_mm=4.0,
+SUCTION_FOREARM_SIZES = ForearmMeshSizes(h_fine_mm=3.0, h_far_mm=16.0, margin_mm=4.0,
                                          grading=1.5, layer_aspect=25.0,
                                          far_shell_min_mm=16.0, circle_elements=8)
-"""Default forearm mesh of the suction model (see ``studies.convergence_suction``)."""
+"""Default forearm mesh of the suction model: the coarsest ``h_fine_mm`` of
+``studies.convergence_suction`` whose as-built reading has been the same in every run
+(60,438 DOFs, 4.6841 mm at 13.3 kPa, 0.14 % above h_fine 2 mm; session 7 read 4.6848 mm
+on it, 0.15 %). h_fine 4 mm is within 2 % too (+1.00 %), but its reading depends on the
+branch path: 4.7723 mm (+2.0 %) with three branch switches before branch following."""
 
 
 @dataclass(frozen=True)

@@ -8,7 +8,7 @@ and the observed order of three successive levels (``studies.convergence_indenta
 The recommended mesh is the coarsest level whose reading, and every finer one's, is within
 ``tolerance`` of the finest.
 
-Run ``python -m studies.convergence_suction`` (the full study: about an hour on one core)
+Run ``python -m studies.convergence_suction`` (the full study: about two hours on two cores)
 or call :func:`main` with a small config. The table goes to ``output_dir`` as CSV with
 ``summary.json``.
 
@@ -21,19 +21,26 @@ sideways over the soft adipose); the solve switches to the stable branch
 
 - h_fine 4 mm, 52,560 DOFs: 4.7245 mm (+1.00 % against 2 mm), 1 switch at 10.31 kPa, 304
   Newton iterations, 1,399 s;
-- h_fine 3 mm, 60,438 DOFs: 4.6841 mm (+0.14 %), 1 switch at 12.30 kPa, 275 iterations,
-  1,821 s;
-- h_fine 2 mm (the default), 84,015 DOFs: 4.6777 mm, 1 switch at 9.31 kPa, 322 iterations,
-  3,128 s;
+- h_fine 3 mm (the default), 60,438 DOFs: 4.6841 mm (+0.14 %), 1 switch at 12.30 kPa,
+  275 iterations, 1,821 s;
+- h_fine 2 mm, 84,015 DOFs: 4.6777 mm, 1 switch at 9.31 kPa, 322 iterations, 3,128 s;
 - h_fine 1.5 mm, 111,216 DOFs: not finished; before any switch its increments were cut to
-  0.0047 of the target at 8.94 kPa (313 iterations, after 1.5 h).
+  0.0047 of the target at 8.94 kPa (313 iterations, after 1.5 h). Not in the default
+  levels for that reason (``{"h_fine_mm": [..., 1.5]}`` runs it).
 
 Before branch following (f9695ae) the same levels switched 3 / 1 / 3 times in 677 / 279 /
 391 iterations and read 4.7723 / 4.6848 / 4.6780 mm; the 1.5 mm level then stopped at
-12.93 kPa after its third switch. So the default h_fine 2 mm agrees with 3 mm to 0.14 %,
-but no finer level has reached 13.3 kPa: the table does not yet show the default within
-2 % of a finer mesh. (The CLI's coarse mesh, far sizes 24 mm, stays stable to 13.3 kPa:
-4.5736 mm, on the symmetric branch.)
+12.93 kPa after its third switch. The default, h_fine 3 mm, is within 0.14 % of the
+finest level that reached 13.3 kPa (2 mm) in both runs (0.15 % before), and the
+differences shrink fast (4 -> 3 mm: 0.0404 mm, 3 -> 2 mm: 0.0064 mm). h_fine 4 mm is
+within the 2 % tolerance as well (the recommended level of :func:`recommend`), but its
+reading depends on the branch path (+2.0 % with three switches), so it is not the
+default. (The CLI's coarse mesh, far sizes 24 mm, stays stable to 13.3 kPa: 4.5736 mm,
+on the symmetric branch.)
+
+Since cc7ae52 the suction code changed in docstrings only; ``designspace/tissue.py``
+(common to every model's fingerprint) gained ``TissueStack.thicknesses_mm``, so a rerun
+recomputes the levels.
 """
 
 from __future__ import annotations
@@ -62,7 +69,7 @@ DEFAULT_CONFIG: dict[str, Any] = {
     "device": "lymphatouch-head",
     "tissue": "suction-3d",
     "forearm": "forearm-nominal",
-    "h_fine_mm": [4.0, 3.0, 2.0, 1.5, 1.0],
+    "h_fine_mm": [4.0, 3.0, 2.0],
     "pressure_kPa": None,  # None: the design's (13.3 kPa as built)
     "tolerance": 0.02,
     "output_dir": "tissuebench-out/convergence-suction",
