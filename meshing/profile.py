@@ -10,8 +10,8 @@ normal and curvature. Joins are tangent where the geometry says so (fillets) and
 where it does not (an oval cap edge, the pin-to-rod corner); :meth:`Profile.joins` reports
 both so tests can check them.
 
-This module is pure numpy (no gmsh), so the physics can query the device at every Newton
-iteration; ``meshing.solids`` revolves the same segments into STEP solids.
+This module is numpy (no gmsh), with the signed gap compiled (``meshing.profile_fused``),
+so the physics can query the device at every Newton iteration; ``meshing.solids`` revolves the same segments into STEP solids.
 """
 
 from __future__ import annotations
@@ -111,6 +111,7 @@ class Profile:
         self.segments = tuple(s for s in segments if s.length > 1e-12)
         self.labels = tuple(s.label for s in self.segments)
         self.plate_radius_mm = max(s.end[0] for s in self.segments)
+        self._arrays: tuple[np.ndarray, ...] | None = None
 
     # -- geometry ---------------------------------------------------------------------
     def joins(self) -> list[tuple[str, str, float, float]]:
@@ -179,7 +180,9 @@ class Profile:
 
     # -- contact query ----------------------------------------------------------------
     def signed_gap(self, points: np.ndarray, descent_mm: float = 0.0) -> GapResult:
-        """Signed gap from tissue points to the device moved down by ``descent_mm``.
+        """Signed gap from tissue points to the device moved down by ``descent_mm``
+        (compiled: :mod:`meshing.profile_fused`; the same result as
+        :meth:`signed_gap_numpy`).
 
         Args:
             points: (N, 2) current (deformed) positions (r, z) in the tissue frame, mm;
@@ -187,6 +190,30 @@ class Profile:
                 descent.
             descent_mm: rigid downward displacement of the device, mm.
         """
+        from meshing.profile_fused import signed_gap_kernel
+
+        if self._arrays is None:
+            segs = self.segments
+            angles = [s.angles() if s.is_arc else (0.0, 0.0) for s in segs]
+            line_normal = [(0.0, 0.0) if s.is_arc else
+                           (float(s.tangent(False)[1]), float(-s.tangent(False)[0]))
+                           for s in segs]
+            self._arrays = (
+                np.array([s.start for s in segs], dtype=float),
+                np.array([s.end for s in segs], dtype=float),
+                np.array([s.is_arc for s in segs]),
+                np.array([s.center for s in segs], dtype=float),
+                np.array([s.radius for s in segs], dtype=float),
+                np.array([a[0] for a in angles]), np.array([a[1] for a in angles]),
+                np.array(line_normal, dtype=float))
+        q = np.ascontiguousarray(np.asarray(points, dtype=float).reshape(-1, 2)
+                                 + np.array([0.0, descent_mm]))
+        gap, normal, hess, seg = signed_gap_kernel(q, *self._arrays,
+                                                   float(self.plate_radius_mm))
+        return GapResult(gap=gap, normal=normal, hessian=hess, segment=seg)
+
+    def signed_gap_numpy(self, points: np.ndarray, descent_mm: float = 0.0) -> GapResult:
+        """:meth:`signed_gap` in numpy over the segments: the readable reference."""
         x = np.asarray(points, dtype=float).reshape(-1, 2)
         q = x + np.array([0.0, descent_mm])  # device frame
         n_pts = q.shape[0]

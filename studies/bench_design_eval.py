@@ -9,8 +9,9 @@ on its own mesh (no warm starts; ``--skip-scratch`` leaves it out). Prints wall 
 solve counts, DOFs, Newton iterations and the worker time of the references, the
 perturbed readings and the local derivatives. A benchmark, not a test.
 
-Run: ``.venv/bin/python -m studies.bench_design_eval [--workers 2] [--tissue indent-3d]
-[--preset stiffness-meter] [--h-fine-mm 0.2] [--no-scenario-warm-start] [--skip-scratch]``
+Run: ``.venv/bin/python -m studies.bench_design_eval [--workers 2] [--repeats 3] [--tissue indent-3d]
+[--preset stiffness-meter] [--h-fine-mm 0.2] [--no-scenario-warm-start] [--skip-scratch]
+[--verbose]``
 
 Measured (2 workers, nothing else on the 2 cores, jump from the first load step): finite
 metric cold 22.7 s (2,306 Newton iterations, 3,250-10,306 DOFs), from the cache 0.01 s,
@@ -38,6 +39,7 @@ from __future__ import annotations
 import argparse
 import os
 import shutil
+import statistics
 import tempfile
 import time
 
@@ -94,9 +96,29 @@ def worker_seconds(table: pd.DataFrame) -> dict[str, float]:
             "local": float(local.wall_s.sum())}
 
 
+def _run(label: str, mode: str, args: argparse.Namespace, settings: IndentationSettings,
+         cache_dir: str) -> tuple[float, pd.DataFrame]:
+    """One timed evaluation; prints its line and returns (wall s, table)."""
+    quiet = (lambda _: None)
+    t0 = time.perf_counter()
+    table = evaluate_groups(groups(args.preset, args.tissue, mode,
+                                   not args.no_scenario_warm_start), settings, cache_dir,
+                            workers=args.workers, say=flush_say if args.verbose else quiet)
+    wall = time.perf_counter() - t0
+    solved = table[~table.cached.astype(bool)]
+    its = solved.newton_iterations.sum() if "newton_iterations" in solved else 0
+    dofs = table.dofs.dropna().unique() if "dofs" in table else []
+    print(f"{label}: {wall:.2f} s wall, {len(table)} rows, {len(solved)} computed, "
+          f"{int((table.status != 'ok').sum())} failed, {int(its)} Newton iterations, "
+          f"DOFs {sorted(int(d) for d in dofs)}", flush=True)
+    return wall, table
+
+
 def main(argv: list[str] | None = None) -> dict[str, float]:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--repeats", type=int, default=3,
+                    help="cold runs of each mode, each on an empty cache (medians printed)")
     ap.add_argument("--preset", default="stiffness-meter")
     ap.add_argument("--tissue", default="indent-3d")
     ap.add_argument("--h-fine-mm", type=float, default=IndentationSettings().mesh.h_fine_mm)
@@ -104,47 +126,51 @@ def main(argv: list[str] | None = None) -> dict[str, float]:
                     help="solve every scenario's reference from the unloaded state")
     ap.add_argument("--skip-scratch", action="store_true",
                     help="skip the run without warm starts (81 cold solves)")
+    ap.add_argument("--verbose", action="store_true", help="print a line per mesh group")
     args = ap.parse_args(argv)
+    if args.repeats < 1:
+        ap.error(f"--repeats {args.repeats}: must be >= 1")
     settings = replace_settings(IndentationSettings(), mesh__h_fine_mm=args.h_fine_mm,
                                 mesh__h_contact_mm=10 * args.h_fine_mm)
     tmp = tempfile.mkdtemp(prefix="tb-bench-")
-    out: dict[str, float] = {}
-    work: dict[str, dict[str, float]] = {}
-    quiet = (lambda _: None)
-    runs = [("finite, cold", "finite", "a"), ("finite, from cache", "finite", "a"),
-            ("local, cold", "local", "b")]
+    walls: dict[str, list[float]] = {}
+    work: dict[str, list[dict[str, float]]] = {}
+    # Interleaved, so that a drift of the machine's speed reaches both modes alike.
+    runs = [("finite, cold", "finite"), ("finite, from cache", "finite"),
+            ("local, cold", "local")]
     if not args.skip_scratch:
-        runs.append(("finite, cold, no warm starts", "scratch", "c"))
+        runs.append(("finite, cold, no warm starts", "scratch"))
     try:
-        for label, mode, cache in runs:
-            t0 = time.perf_counter()
-            table = evaluate_groups(groups(args.preset, args.tissue, mode,
-                                           not args.no_scenario_warm_start), settings,
-                                    os.path.join(tmp, cache), workers=args.workers,
-                                    say=flush_say if "cold" in label else quiet)
-            wall = time.perf_counter() - t0
-            solved = table[~table.cached.astype(bool)]
-            its = solved.newton_iterations.sum() if "newton_iterations" in solved else 0
-            dofs = table.dofs.dropna().unique() if "dofs" in table else []
-            print(f"{label}: {wall:.2f} s wall, {len(table)} rows, {len(solved)} computed, "
-                  f"{int((table.status != 'ok').sum())} failed, {int(its)} Newton iterations, "
-                  f"DOFs {sorted(int(d) for d in dofs)}", flush=True)
-            out[label] = wall
-            work[label] = worker_seconds(table)
-        fin, loc = work["finite, cold"], work["local, cold"]
-        print(f"whole evaluation: local mode {out['finite, cold'] / out['local, cold']:.1f}x "
-              f"cheaper than the finite metric (wall); from cache "
-              f"{out['finite, from cache']:.2f} s")
+        for k in range(args.repeats):
+            for label, mode in runs:
+                cache = os.path.join(tmp, f"{mode}-{k}")
+                wall, table = _run(f"[{k + 1}/{args.repeats}] {label}", mode, args, settings,
+                                   cache)
+                walls.setdefault(label, []).append(wall)
+                work.setdefault(label, []).append(worker_seconds(table))
+        med = {label: statistics.median(w) for label, w in walls.items()}
+        fin = {k: statistics.median(w[k] for w in work["finite, cold"])
+               for k in ("reference", "perturbed", "local")}
+        loc = {k: statistics.median(w[k] for w in work["local, cold"])
+               for k in ("reference", "perturbed", "local")}
+        print(f"medians of {args.repeats}: finite cold {med['finite, cold']:.2f} s, from cache "
+              f"{med['finite, from cache']:.3f} s, local cold {med['local, cold']:.2f} s")
+        ratios = [f / lo for f, lo in zip(walls["finite, cold"], walls["local, cold"])]
+        print(f"whole evaluation: local mode {statistics.median(ratios):.1f}x cheaper than the "
+              f"finite metric in wall time (per repeat: "
+              f"{', '.join(f'{r:.1f}' for r in ratios)}); in worker time "
+              f"{(fin['reference'] + fin['perturbed']) / (loc['reference'] + loc['local']):.1f}x")
         print(f"worker time: references {fin['reference']:.2f} s (finite run) / "
               f"{loc['reference']:.2f} s (local run); sensitivities: 72 perturbed readings "
               f"{fin['perturbed']:.2f} s against 36 local derivatives {loc['local']:.2f} s "
               f"({fin['perturbed'] / max(loc['local'], 1e-9):.0f}x)")
+        out = dict(med)
         out["finite_perturbed_worker_s"] = fin["perturbed"]
         out["local_derivatives_worker_s"] = loc["local"]
-        if "finite, cold, no warm starts" in out:
-            scratch = out["finite, cold, no warm starts"]
+        if "finite, cold, no warm starts" in med:
+            scratch = med["finite, cold, no warm starts"]
             print(f"without warm starts the finite metric takes {scratch:.2f} s wall: the local "
-                  f"mode is {scratch / out['local, cold']:.1f}x cheaper than that")
+                  f"mode is {scratch / med['local, cold']:.1f}x cheaper than that")
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     return out

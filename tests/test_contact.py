@@ -59,6 +59,26 @@ def test_gap_gradient_and_hessian_match_finite_differences(design, seed):
         np.testing.assert_allclose(res.hessian[ok][:, :, k], dn, atol=2e-4, rtol=1e-4)
 
 
+@settings(max_examples=30)
+@given(indenter_designs(), st.integers(0, 2**31 - 1), st.floats(0.0, 3.0))
+def test_the_compiled_gap_is_the_numpy_reference(design, seed, descent):
+    """meshing.profile_fused against Profile.signed_gap_numpy: points on the profile, just
+    off it (within 1e-3 mm: the vertex and arc branches), near and far, at a descent."""
+    profile = indenter_profile(design)
+    rng = np.random.default_rng(seed)
+    on = profile.polyline(20)
+    x = np.vstack([on] + [on + rng.normal(scale=s, size=on.shape) for s in (1e-3, 0.1, 2.0)])
+    x[:, 0] = np.abs(x[:, 0])
+    x[:, 1] -= descent
+    fast, ref = profile.signed_gap(x, descent), profile.signed_gap_numpy(x, descent)
+    np.testing.assert_array_equal(fast.segment, ref.segment)
+    # Same formulas, different operation order: round-off only (the Hessian is 1/dist
+    # near a vertex, so its tolerance is relative).
+    np.testing.assert_allclose(fast.gap, ref.gap, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(fast.normal, ref.normal, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(fast.hessian, ref.hessian, rtol=1e-10, atol=1e-10)
+
+
 def test_gap_signs_on_the_as_built_device():
     profile = indenter_profile(presets.device("stiffness-meter"))
     pts = np.array([[0.0, -0.1], [0.5, 0.05], [1.1, 0.5], [5.0, 0.9], [5.0, 1.2], [20.0, 0.0]])
