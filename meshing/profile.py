@@ -208,8 +208,9 @@ class Profile:
                 np.array(line_normal, dtype=float))
         q = np.ascontiguousarray(np.asarray(points, dtype=float).reshape(-1, 2)
                                  + np.array([0.0, descent_mm]))
-        gap, normal, hess, seg = signed_gap_kernel(q, *self._arrays,
-                                                   float(self.plate_radius_mm))
+        start, end, is_arc, center, radius, a0, a1, line_normal = self._arrays
+        gap, normal, hess, seg = signed_gap_kernel(q, start, end, is_arc, center, radius, a0,
+                                                   a1, line_normal, float(self.plate_radius_mm))
         return GapResult(gap=gap, normal=normal, hessian=hess, segment=seg)
 
     def signed_gap_numpy(self, points: np.ndarray, descent_mm: float = 0.0) -> GapResult:
