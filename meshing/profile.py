@@ -195,7 +195,7 @@ class Profile:
         if self._arrays is None:
             segs = self.segments
             angles = [s.angles() if s.is_arc else (0.0, 0.0) for s in segs]
-            line_normal = [(0.0, 0.0) if s.is_arc else
+            normals = [(0.0, 0.0) if s.is_arc else
                            (float(s.tangent(False)[1]), float(-s.tangent(False)[0]))
                            for s in segs]
             self._arrays = (
@@ -205,7 +205,7 @@ class Profile:
                 np.array([s.center for s in segs], dtype=float),
                 np.array([s.radius for s in segs], dtype=float),
                 np.array([a[0] for a in angles]), np.array([a[1] for a in angles]),
-                np.array(line_normal, dtype=float))
+                np.array(normals, dtype=float))
         q = np.ascontiguousarray(np.asarray(points, dtype=float).reshape(-1, 2)
                                  + np.array([0.0, descent_mm]))
         start, end, is_arc, center, radius, a0, a1, line_normal = self._arrays
