@@ -77,11 +77,13 @@ the line search finds no admissible descent along the Newton step."""
 def _line_search(u: np.ndarray, free: np.ndarray, du_free: np.ndarray, r_free: np.ndarray,
                  energy: float, rnorm: float, evaluate: Evaluate,
                  admissible: Callable[[np.ndarray], bool], settings: NewtonSettings,
-                 stats: NewtonStats, descent_only: bool = False
-                 ) -> tuple[np.ndarray, float, np.ndarray, "sp.csr_matrix | None"] | None:
+                 stats: NewtonStats, descent_only: bool = False, eager: bool = True
+                 ) -> tuple[np.ndarray, float, np.ndarray, "sp.csr_matrix | None", float] | None:
     """Backtracking along ``du_free``: the first admissible step (halving from 1) that
-    decreases the potential (Armijo) or (unless ``descent_only``) the free residual norm;
-    None if none does."""
+    decreases the potential (Armijo) or (unless ``descent_only``) the free residual norm,
+    as (state, potential, residual, tangent or None, step factor); None if none does.
+    ``eager``: assemble the full step's tangent with its residual (the tangent is
+    returned only then)."""
     slope = float(r_free @ du_free)
     alpha = 1.0
     for _ in range(settings.max_backtracks + 1):
@@ -89,14 +91,14 @@ def _line_search(u: np.ndarray, free: np.ndarray, du_free: np.ndarray, r_free: n
         trial[free] += alpha * du_free
         if admissible(trial):
             t0 = time.perf_counter()
-            # The full step is usually taken: assemble its tangent at once; backtracks
-            # only need the potential and residual.
-            e_trial, res_trial, K_trial = evaluate(trial, alpha == 1.0)
+            # Where the full step is likely to be taken, assemble its tangent at once;
+            # backtracks only need the potential and residual.
+            e_trial, res_trial, K_trial = evaluate(trial, eager and alpha == 1.0)
             stats.assembly_s += time.perf_counter() - t0
             armijo = slope < 0 and e_trial <= energy + 1e-4 * alpha * slope
             smaller = not descent_only and float(np.linalg.norm(res_trial[free])) < rnorm
             if armijo or smaller:
-                return trial, e_trial, res_trial, K_trial
+                return trial, e_trial, res_trial, K_trial, alpha
         alpha *= 0.5
     return None
 
@@ -168,6 +170,7 @@ def newton(
     t0 = time.perf_counter()
     energy, res, K = evaluate(u, True)
     stats.assembly_s += time.perf_counter() - t0
+    eager = True
     for it in range(settings.max_iterations):
         r_free = res[free]
         rnorm = float(np.linalg.norm(r_free))
@@ -191,7 +194,7 @@ def newton(
         # Leaving a saddle (convexify): only steps that lower the potential, or a
         # residual-decreasing step could lead back to it.
         found = _line_search(u, free, du_free, r_free, energy, rnorm, evaluate, admissible,
-                             settings, stats, descent_only=convexify is not None)
+                             settings, stats, descent_only=convexify is not None, eager=eager)
         if found is None:
             # Levenberg-Marquardt fallback: shift the tangent by mu I, which shortens the
             # step and turns it towards steepest descent (for a large enough shift the
@@ -217,7 +220,11 @@ def newton(
         stats.iterations += 1
         if found is None:
             raise NewtonFailure(f"line search found no admissible descent (|R| = {rnorm:.3e} N)")
-        trial, e_trial, res_trial, K_trial = found
+        trial, e_trial, res_trial, K_trial, alpha = found
+        # The full step's tangent is assembled with its residual only while full steps
+        # are being taken: a backtrack wastes it (a tangent pass costs about three
+        # residual passes). The iterates are the same either way.
+        eager = alpha == 1.0
         if K_trial is None:
             t0 = time.perf_counter()
             e_trial, res_trial, K_trial = evaluate(trial, True)
