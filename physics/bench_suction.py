@@ -14,6 +14,7 @@ import argparse
 import os
 import statistics
 import time
+from collections.abc import Callable
 
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 os.environ.setdefault("OMP_NUM_THREADS", "1")
@@ -22,6 +23,16 @@ os.environ.setdefault("MKL_NUM_THREADS", "1")
 from designspace import presets  # noqa: E402
 from designspace.suction import SuctionHeadDesign  # noqa: E402
 from physics.suction import SuctionSettings, suction_model  # noqa: E402
+
+
+def _progress(run: int, t0: float) -> Callable[[dict[str, float]], None]:
+    """A line per converged increment (a reading takes many minutes)."""
+    def say(row: dict[str, float]) -> None:
+        print(f"  run {run}, {row['phase']}: {row['pressure_kPa']:.3f} kPa, rise "
+              f"{row['rise_mm']:.4f} mm, {int(row['newton_iterations'])} Newton iterations"
+              f"{', branch switch' if row.get('branch_switch') else ''}, "
+              f"{time.perf_counter() - t0:.0f} s", flush=True)
+    return say
 
 
 def main(argv: list[str] | None = None) -> dict[str, float]:
@@ -40,7 +51,7 @@ def main(argv: list[str] | None = None) -> dict[str, float]:
     walls, last = [], None
     for k in range(args.runs):
         t0 = time.perf_counter()
-        last = model.with_tissue(tissue).solve()
+        last = model.with_tissue(tissue).solve(progress=_progress(k + 1, time.perf_counter()))
         walls.append(time.perf_counter() - t0)
         print(f"run {k + 1}: {walls[-1]:.2f} s, rise {last.rise_mm:.5f} mm", flush=True)
     assert last is not None

@@ -13,31 +13,44 @@ Run: ``.venv/bin/python -m studies.bench_design_eval [--workers 2] [--repeats 3]
 [--preset stiffness-meter] [--h-fine-mm 0.2] [--no-scenario-warm-start] [--skip-scratch]
 [--verbose]``
 
-Measured (2 workers, nothing else on the 2 cores, jump from the first load step): finite
-metric cold 22.7 s (2,306 Newton iterations, 3,250-10,306 DOFs), from the cache 0.01 s,
-local mode cold 6.6 s (567 iterations), so the whole evaluation is 3.4x cheaper. Worker
-time: the 9 references 10.0 s in either mode; the 72 perturbed readings 27.5 s against
-0.29 s for the 36 local derivatives (95x). Without warm starts the finite metric takes
-52.0 s (4,994 iterations), 7.9x the local mode. With the shared reference the
-whole-evaluation ratio cannot exceed (references + perturbations) / references = 3.75 in
-worker time, however cheap the derivatives.
+Each mode runs ``--repeats`` times on an empty cache, interleaved (the host's speed drifts
+by up to 20 % within minutes), and the medians are printed. Three measures of cost:
+wall time; CPU time of all processes (spawn, imports, meshing and model set-up included);
+and worker time, the solves' own ``wall_s`` (references, perturbed readings, local
+derivatives).
 
-With scenario warm starts (the default since; measured on a machine running about 1.8x
-slower per Newton iteration than the figures above, the other jobs paused, so compare
-within a run): the references take 372 Newton iterations instead of 567 (the nominal hub
-66, the 8 others 306 instead of 501); finite metric cold 45.6 s (2,116 iterations; 45.6 s
-without scenario warm starts, 2,306), local mode cold 14.0 s (14.3 s without), 3.3x.
-Worker time: references 13.5-15.5 s against 17.8-18.7 s without, perturbed readings
-51.1 s, local derivatives 0.88 s: the whole evaluation 4.5x cheaper in worker time (3.6x
-without), 5.7x in Newton iterations (4.1x). The hub is solved before the groups that
-start from it, so on 2 workers it holds one core idle for one reference: the wall-clock
-ratio stays at 3.3x.
+Measured (2 workers, nothing else running; medians of 3 at the commit that added the CPU
+measure, then of a second 3 half an hour later):
+
+- finite metric cold: 26.4 s / 31.5 s wall, 59.9 s CPU (second set), 2,116 Newton
+  iterations, 3,250-10,306 DOFs; from the cache 0.02 s;
+- local mode cold: 7.2 s / 9.7 s wall, 16.6 s CPU, 372 Newton iterations (the nominal
+  hub 66, the 8 scenario warm starts 306);
+- whole evaluation, local against finite: 3.7x / 3.3x wall, 3.6x CPU, 4.8x / 4.3x worker
+  time, 5.7x Newton iterations;
+- the sensitivities alone: 72 perturbed readings 33.6 s / 38.2 s of worker time against
+  0.68 s / 0.85 s for the 36 local derivatives (49x / 45x).
+
+The whole-evaluation ratio is bounded by (references + perturbations) / references,
+since both modes pay for the 9 references: about 5.2 in worker time here. The
+references cannot get much cheaper: a reading started on a new mesh from a converged
+state of the same scenario on a slightly different mesh (h_fine 0.19 -> 0.2 mm) still
+takes 23-42 Newton iterations (the contact edge at the pin settles point by point),
+against 21-51 from the nominal hub. On wall time the hub also holds one of the 2 cores
+idle while it solves.
+
+History: before scenario warm starts (2,306 iterations, references 567) the finite
+metric took 22.7 s cold on a host about 1.8x faster per iteration, the local mode 6.6 s
+(3.4x); without any warm starts the finite metric takes 52.0 s there (4,994 iterations).
+Since then the workers start at once with the parent's code fingerprints, the scenario
+carry-over locates its points itself, and the signed gap to the pin is compiled.
 """
 
 from __future__ import annotations
 
 import argparse
 import os
+import resource
 import shutil
 import statistics
 import tempfile
@@ -96,19 +109,29 @@ def worker_seconds(table: pd.DataFrame) -> dict[str, float]:
             "local": float(local.wall_s.sum())}
 
 
+def _cpu_seconds() -> float:
+    """CPU seconds (user + system) of this process and of its finished children: the
+    worker processes count once their pool has shut down, which ``evaluate_groups``
+    does before it returns."""
+    me, kids = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(
+        resource.RUSAGE_CHILDREN)
+    return me.ru_utime + me.ru_stime + kids.ru_utime + kids.ru_stime
+
+
 def _run(label: str, mode: str, args: argparse.Namespace, settings: IndentationSettings,
          cache_dir: str) -> tuple[float, pd.DataFrame]:
     """One timed evaluation; prints its line and returns (wall s, table)."""
     quiet = (lambda _: None)
-    t0 = time.perf_counter()
+    t0, cpu0 = time.perf_counter(), _cpu_seconds()
     table = evaluate_groups(groups(args.preset, args.tissue, mode,
                                    not args.no_scenario_warm_start), settings, cache_dir,
                             workers=args.workers, say=flush_say if args.verbose else quiet)
-    wall = time.perf_counter() - t0
+    wall, cpu = time.perf_counter() - t0, _cpu_seconds() - cpu0
+    table.attrs["cpu_s"] = cpu
     solved = table[~table.cached.astype(bool)]
     its = solved.newton_iterations.sum() if "newton_iterations" in solved else 0
     dofs = table.dofs.dropna().unique() if "dofs" in table else []
-    print(f"{label}: {wall:.2f} s wall, {len(table)} rows, {len(solved)} computed, "
+    print(f"{label}: {wall:.2f} s wall, {cpu:.2f} s CPU, {len(table)} rows, {len(solved)} computed, "
           f"{int((table.status != 'ok').sum())} failed, {int(its)} Newton iterations, "
           f"DOFs {sorted(int(d) for d in dofs)}", flush=True)
     return wall, table
@@ -134,6 +157,7 @@ def main(argv: list[str] | None = None) -> dict[str, float]:
                                 mesh__h_contact_mm=10 * args.h_fine_mm)
     tmp = tempfile.mkdtemp(prefix="tb-bench-")
     walls: dict[str, list[float]] = {}
+    cpus: dict[str, list[float]] = {}
     work: dict[str, list[dict[str, float]]] = {}
     # Interleaved, so that a drift of the machine's speed reaches both modes alike.
     runs = [("finite, cold", "finite"), ("finite, from cache", "finite"),
@@ -147,6 +171,7 @@ def main(argv: list[str] | None = None) -> dict[str, float]:
                 wall, table = _run(f"[{k + 1}/{args.repeats}] {label}", mode, args, settings,
                                    cache)
                 walls.setdefault(label, []).append(wall)
+                cpus.setdefault(label, []).append(float(table.attrs["cpu_s"]))
                 work.setdefault(label, []).append(worker_seconds(table))
         med = {label: statistics.median(w) for label, w in walls.items()}
         fin = {k: statistics.median(w[k] for w in work["finite, cold"])
@@ -155,6 +180,11 @@ def main(argv: list[str] | None = None) -> dict[str, float]:
                for k in ("reference", "perturbed", "local")}
         print(f"medians of {args.repeats}: finite cold {med['finite, cold']:.2f} s, from cache "
               f"{med['finite, from cache']:.3f} s, local cold {med['local, cold']:.2f} s")
+        cpu_ratios = [f / lo for f, lo in zip(cpus["finite, cold"], cpus["local, cold"])]
+        print(f"CPU (all processes): finite cold {statistics.median(cpus['finite, cold']):.1f} s, "
+              f"local cold {statistics.median(cpus['local, cold']):.1f} s: the local mode "
+              f"{statistics.median(cpu_ratios):.1f}x cheaper (per repeat: "
+              f"{', '.join(f'{r:.1f}' for r in cpu_ratios)})")
         ratios = [f / lo for f, lo in zip(walls["finite, cold"], walls["local, cold"])]
         print(f"whole evaluation: local mode {statistics.median(ratios):.1f}x cheaper than the "
               f"finite metric in wall time (per repeat: "
