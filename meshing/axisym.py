@@ -28,6 +28,10 @@ from meshing.tagged import (
     add_min_size_field, from_gmsh, mathex_float,
 )
 
+PLATE_EDGE_ZONE_MM = 1.0
+"""Radial reach (mm) inside the plate radius of the refined zone at the plate's edge
+(:attr:`AxisymMeshSizes.h_plate_edge_mm`)."""
+
 MAX_ESTIMATED_ELEMENTS = 1_000_000
 """Refuse size settings whose pin zone alone would need more triangles than this."""
 
@@ -38,10 +42,27 @@ class AxisymMeshSizes:
 
     Attributes:
         h_fine_mm: element size in the pin zone (contact front and pin edge), mm. The
-            default 0.2 mm (with ``h_contact_mm`` 2.0, capped by the skin thickness) reads
-            the as-built device within 0.15 % of the finest mesh run, 0.025 mm, for the
-            corner and the sphere tip (``python -m studies.convergence_indentation``).
+            default 0.2 mm (with ``h_contact_mm`` 2.0, capped by the skin thickness, and
+            ``h_plate_edge_mm`` 0.4) reads the as-built corner tip within 0.013 % and the
+            hemispherical 2 mm pin within 0.037 % of the finest mesh run, 0.025 mm (50,270
+            DOFs; every size scaled with h_fine), on ``indent-3d``; the levels 0.2-0.025
+            mm agree within 0.04 % (``studies.convergence_indentation`` with ``{"cases":
+            [["stiffness-meter", "indent-3d"], ["grid-d2.0-L1.0-sphere", "indent-3d"]],
+            "h_fine_mm": [0.4, 0.2, 0.1, 0.05, 0.025], "truncation_radii_mm": []}``, 1 min).
         h_contact_mm: element size in the skin under the plate, out past its edge, mm.
+        h_plate_edge_mm: element size at the plate's outer edge, mm: in the box from
+            :data:`PLATE_EDGE_ZONE_MM` inside the plate radius to half that outside it,
+            half that deep. The plate carries about 92 % of the 3.93 N, much of it on its
+            edge fillet (0.5 mm as built), and the pin's reading is the rest. With the
+            edge meshed like the skin under the plate (0.6 mm), its resolution moved the
+            as-built reading by up to 2.7 % between nearby meshes (h_fine 0.18 / 0.19 /
+            0.2 / 0.21 mm: 0.2980 / 0.2929 / 0.3010 / 0.2957 N; the finite metric of E_skin
+            29.8-31.7 %, of eps0 19.4-22.6 %, of E_muscle 3.83-4.33 %). At 0.4 mm the same
+            meshes read 0.29623-0.29661 N (0.13 %), E_skin 30.64-30.87 %, eps0
+            20.23-20.52 %, E_muscle 4.00-4.18 %, for 3.5 % more DOFs (5,316 -> 5,506 as
+            built). Against 0.05 mm (11,264 DOFs): the as-built reading -0.03 % and its
+            E_skin metric -0.6 %, the hemispherical 2 mm pin +0.07 % and -0.4 %; 0.2 mm
+            agrees with 0.05 mm to 0.03 % / 0.13 % for 19 % more DOFs.
         h_far_mm: largest element size (far field), mm.
         block_radius_mm: outer radius of the block, mm.
         fine_radius_mm: the pin zone reaches this far beyond the pin radius, and this
@@ -54,6 +75,7 @@ class AxisymMeshSizes:
 
     h_fine_mm: float = 0.2
     h_contact_mm: float = 2.0
+    h_plate_edge_mm: float = 0.4
     h_far_mm: float = 10.0
     block_radius_mm: float = 150.0
     fine_radius_mm: float = 1.0
@@ -63,6 +85,7 @@ class AxisymMeshSizes:
     def __post_init__(self) -> None:
         fine = check_range("h_fine_mm", self.h_fine_mm, 1e-3, 5.0, "mm")
         contact = check_range("h_contact_mm", self.h_contact_mm, fine, 20.0, "mm")
+        check_range("h_plate_edge_mm", self.h_plate_edge_mm, 1e-3, 20.0, "mm")
         check_range("h_far_mm", self.h_far_mm, contact, 200.0, "mm")
         check_range("block_radius_mm", self.block_radius_mm, 1.0, 2000.0, "mm")
         check_range("fine_radius_mm", self.fine_radius_mm, 0.0, 100.0, "mm", low_open=True)
@@ -115,6 +138,8 @@ def build_axisym_mesh(stack: TissueStack, sizes: AxisymMeshSizes = DEFAULT_AXISY
         (ts, (0.0, R), (-ts, 0.0)),
         (ta, (0.0, R), (-ts - ta, -ts)),
         (tm, (0.0, R), (-total, -ts - ta)),
+        (sizes.h_plate_edge_mm, (plate - PLATE_EDGE_ZONE_MM, plate + PLATE_EDGE_ZONE_MM / 2),
+         (-PLATE_EDGE_ZONE_MM / 2, 0.0)),
     ]
     info: dict[str, Any] = {"sizes": dataclasses.asdict(sizes), "pin_radius_mm": pin,
                             "plate_radius_mm": plate, "h_skin_mm": h_skin,
@@ -124,7 +149,8 @@ def build_axisym_mesh(stack: TissueStack, sizes: AxisymMeshSizes = DEFAULT_AXISY
     options: dict[str, float | str] = {
         "Mesh.MeshSizeExtendFromBoundary": 0, "Mesh.MeshSizeFromPoints": 0,
         "Mesh.MeshSizeFromCurvature": 0, "Mesh.Algorithm": 6,
-        "Mesh.MeshSizeMax": sizes.h_far_mm, "Mesh.MeshSizeMin": sizes.h_fine_mm}
+        "Mesh.MeshSizeMax": sizes.h_far_mm,
+        "Mesh.MeshSizeMin": min(sizes.h_fine_mm, sizes.h_plate_edge_mm)}
     with gmsh_model("axisym", options) as model:
         occ = model.occ
         rects = [occ.addRectangle(0.0, -ts, 0.0, R, ts),

@@ -20,10 +20,13 @@ iterations on the fibre set). The hub scenario's converged state is a far better
 The problem is path-independent (hyperelastic, frictionless, force-controlled), so the
 reading is the cold one to within the end-point spread of the fibre set. Measured (the 8
 non-nominal scenarios of the published grid from the nominal hub, as-built meter,
-``indent-3d``, default mesh): 501 -> 306 Newton iterations; indenter forces within 3.2e-4
-of the cold readings (largest: skin 50 % / adipose 200 %), descents within 2.6e-4 (skin
-200 % / adipose 50 %). On the tests' coarse mesh (h_fine 0.4 mm) 542 -> 313 iterations,
-forces within 7.6e-4 except skin 50 % / adipose 200 % (2.8e-3).
+``indent-3d``, default mesh with the refined plate edge): 500 -> 312 Newton iterations;
+indenter forces within 6.4e-4 of the cold readings (largest: skin 50 % / adipose 100 %),
+descents within 1.5e-4. On the tests' coarse mesh (h_fine 0.4 mm) 506 -> 275 iterations,
+forces within 1.3e-3 (skin 200 % / adipose 50 %). A reading started on a new mesh from a
+converged state of the same scenario on a slightly different mesh (h_fine 0.19 -> 0.2
+mm, before the plate-edge refinement) took 23-42 iterations: the contact edge at the pin
+settles point by point, so no better carry-over can save much more.
 """
 
 from __future__ import annotations

@@ -6,8 +6,9 @@ by the gap that opens around the pin, and the tip rounding regularises it. This 
 shows it: the same design and tissue are solved on a sequence of meshes whose pin-zone
 size ``h_fine_mm`` halves each level (the skin size under the plate, ``h_contact_mm``,
 scales with it: ``h_contact = h_contact_per_h_fine * h_fine``; 10 reproduces the default
-pair 0.05 / 0.5 mm), and the table gives the relative change of each level against the
-finest and the observed order ``p = ln(|F1 - F2| / |F2 - F3|) / ln(r)`` of three
+pair 0.2 / 2 mm; so does the plate's edge, ``h_plate_edge = h_plate_edge_per_h_fine *
+h_fine``, 2 for the default 0.4 mm), and the table gives the relative change of each
+level against the finest and the observed order ``p = ln(|F1 - F2| / |F2 - F3|) / ln(r)`` of three
 successive levels (refinement ratio ``r``). A second table varies the block radius (BRIEF
 section 3 asks which radius is enough) on one mesh level.
 
@@ -47,6 +48,7 @@ DEFAULT_CONFIG: dict[str, Any] = {
               ["grid-d2.0-L1.0-sphere", "indent-3d"]],
     "h_fine_mm": [0.4, 0.2, 0.1, 0.05, 0.025],
     "h_contact_per_h_fine": 10.0,
+    "h_plate_edge_per_h_fine": 2.0,  # the plate's edge refines with the pin zone (0.4 mm)
     "block_radius_mm": 150.0,
     "truncation_radii_mm": [50.0, 100.0, 150.0, 200.0],
     "truncation_h_fine_mm": 0.1,
@@ -95,17 +97,20 @@ def validate_config(config: dict[str, Any] | None) -> dict[str, Any]:
         cfg[field] = values
     if cfg["resume_from"] is not None and not Path(cfg["resume_from"]).is_dir():
         raise ValueError(f"resume_from = {cfg['resume_from']!r} is not a directory")
-    for field in ("h_contact_per_h_fine", "block_radius_mm", "truncation_h_fine_mm", "tolerance"):
+    for field in ("h_contact_per_h_fine", "h_plate_edge_per_h_fine", "block_radius_mm",
+                  "truncation_h_fine_mm", "tolerance"):
         if not float(cfg[field]) > 0:
             raise ValueError(f"{field} = {cfg[field]!r} must be > 0")
     return cfg
 
 
-def mesh_sizes(h_fine_mm: float, h_contact_per_h_fine: float,
-               block_radius_mm: float) -> AxisymMeshSizes:
-    """Default block mesh with the pin zone at ``h_fine_mm`` and the plate skin scaled, mm."""
+def mesh_sizes(h_fine_mm: float, h_contact_per_h_fine: float, block_radius_mm: float,
+               h_plate_edge_per_h_fine: float = 2.0) -> AxisymMeshSizes:
+    """Default block mesh with the pin zone at ``h_fine_mm`` and the plate skin and the
+    plate's edge scaled with it, mm."""
     return AxisymMeshSizes(h_fine_mm=h_fine_mm,
                            h_contact_mm=max(h_fine_mm, h_contact_per_h_fine * h_fine_mm),
+                           h_plate_edge_mm=min(20.0, h_plate_edge_per_h_fine * h_fine_mm),
                            block_radius_mm=block_radius_mm)
 
 
@@ -113,6 +118,7 @@ def solve_reading(device_name: str, tissue_name: str, sizes: AxisymMeshSizes) ->
     """One solve to 3.93 N total; failures become a row with ``status`` and ``reason``."""
     row: dict[str, Any] = {"device": device_name, "tissue": tissue_name,
                            "h_fine_mm": sizes.h_fine_mm, "h_contact_mm": sizes.h_contact_mm,
+                           "h_plate_edge_mm": sizes.h_plate_edge_mm,
                            "block_radius_mm": sizes.block_radius_mm}
     nan = float("nan")
     t0, c0 = time.perf_counter(), time.process_time()
@@ -208,20 +214,22 @@ def source_fingerprint(root: Path | None = None) -> dict[str, str]:
     return out
 
 
-_Key = tuple[str, str, float, float, float]
-_ROW_FIELDS = ("device", "tissue", "h_fine_mm", "h_contact_mm", "block_radius_mm", "status",
+_Key = tuple[str, str, float, float, float, float]
+_ROW_FIELDS = ("device", "tissue", "h_fine_mm", "h_contact_mm", "h_plate_edge_mm",
+               "block_radius_mm", "status",
                "reason", "dofs", "indenter_force_N", "total_force_N", "plate_force_N",
                "descent_mm", "steps", "newton_iterations", "assembly_s", "solve_s", "wall_s",
                "cpu_s", "sources")
 
 
-def _key(device_name: str, tissue_name: str, h_fine: float, h_contact: float,
-         radius: float) -> _Key:
-    return (device_name, tissue_name, round(h_fine, 9), round(h_contact, 9), round(radius, 9))
+def _key(device_name: str, tissue_name: str, sizes: AxisymMeshSizes) -> _Key:
+    return (device_name, tissue_name, round(sizes.h_fine_mm, 9), round(sizes.h_contact_mm, 9),
+            round(sizes.h_plate_edge_mm, 9), round(sizes.block_radius_mm, 9))
 
 
-def _earlier_rows(directory: str | None) -> dict[_Key, dict[str, Any]]:
-    """The successful solves stored in an earlier run's tables, by case and mesh."""
+def _earlier_rows(directory: str | None, code_version: str) -> dict[_Key, dict[str, Any]]:
+    """The successful solves stored in an earlier run's tables by the same code
+    (``sources == code_version``), by case and mesh."""
     out: dict[_Key, dict[str, Any]] = {}
     if directory is None:
         return out
@@ -231,16 +239,21 @@ def _earlier_rows(directory: str | None) -> dict[_Key, dict[str, Any]]:
             continue
         table = pd.read_csv(path, keep_default_na=False, na_values=[""])
         for rec in table.to_dict(orient="records"):
-            if rec.get("status") != "ok":
+            if rec.get("status") != "ok" or str(rec.get("sources")) != code_version \
+                    or pd.isna(rec.get("h_plate_edge_mm", math.nan)):
                 continue
             row = {k: rec[k] for k in _ROW_FIELDS if k in rec}
             row["reason"] = ""
-            out[_key(str(rec["device"]), str(rec["tissue"]), float(rec["h_fine_mm"]),
-                     float(rec["h_contact_mm"]), float(rec["block_radius_mm"]))] = row
+            sizes = AxisymMeshSizes(h_fine_mm=float(rec["h_fine_mm"]),
+                                    h_contact_mm=float(rec["h_contact_mm"]),
+                                    h_plate_edge_mm=float(rec["h_plate_edge_mm"]),
+                                    block_radius_mm=float(rec["block_radius_mm"]))
+            out[_key(str(rec["device"]), str(rec["tissue"]), sizes)] = row
     return out
 
 
-_COLUMNS = ["device", "tissue", "h_fine_mm", "h_contact_mm", "block_radius_mm", "dofs",
+_COLUMNS = ["device", "tissue", "h_fine_mm", "h_contact_mm", "h_plate_edge_mm",
+            "block_radius_mm", "dofs",
             "indenter_force_N", "rel_change_vs_finest_pct", "rel_change_vs_largest_pct",
             "observed_order", "wall_s", "cpu_s", "assembly_s", "solve_s", "newton_iterations",
             "steps", "descent_mm",
@@ -267,11 +280,10 @@ def main(config: dict[str, Any] | None = None) -> pd.DataFrame:
     say: Callable[[str], None] = print if cfg["verbose"] else (lambda _: None)
     fingerprint = source_fingerprint()
     code_version = code_fingerprint(INDENTATION)  # the same version the result cache keys
-    cache = _earlier_rows(cfg["resume_from"])
+    cache = _earlier_rows(cfg["resume_from"], code_version)
 
     def reading(device_name: str, tissue_name: str, sizes: AxisymMeshSizes) -> dict[str, Any]:
-        key = _key(device_name, tissue_name, sizes.h_fine_mm, sizes.h_contact_mm,
-                   sizes.block_radius_mm)
+        key = _key(device_name, tissue_name, sizes)
         if key not in cache:
             row = solve_reading(device_name, tissue_name, sizes)
             row["sources"] = code_version
@@ -303,7 +315,8 @@ def main(config: dict[str, Any] | None = None) -> pd.DataFrame:
     def run_level(h: float) -> None:
         nonlocal mesh
         for device_name, tissue_name in cfg["cases"]:
-            sizes = mesh_sizes(h, cfg["h_contact_per_h_fine"], cfg["block_radius_mm"])
+            sizes = mesh_sizes(h, cfg["h_contact_per_h_fine"], cfg["block_radius_mm"],
+                               cfg["h_plate_edge_per_h_fine"])
             mesh_rows.append(reading(device_name, tissue_name, sizes))
             mesh = convergence_table(mesh_rows)
             write()
@@ -317,7 +330,8 @@ def main(config: dict[str, Any] | None = None) -> pd.DataFrame:
         run_level(h)
     for device_name, tissue_name in cfg["truncation_cases"]:
         for radius in sorted(cfg["truncation_radii_mm"]):
-            sizes = mesh_sizes(h_trunc, cfg["h_contact_per_h_fine"], radius)
+            sizes = mesh_sizes(h_trunc, cfg["h_contact_per_h_fine"], radius,
+                               cfg["h_plate_edge_per_h_fine"])
             trunc_rows.append(reading(device_name, tissue_name, sizes))
             trunc = truncation_table(trunc_rows)
             write()
@@ -326,8 +340,8 @@ def main(config: dict[str, Any] | None = None) -> pd.DataFrame:
 
     if mesh_rows:
         say(format_table("Mesh convergence of the reading (indenter force at 3.93 N total)",
-                         mesh, ["device", "tissue", "h_fine_mm", "h_contact_mm", "dofs",
-                                "indenter_force_N", "rel_change_vs_finest_pct",
+                         mesh, ["device", "tissue", "h_fine_mm", "h_contact_mm",
+                                "h_plate_edge_mm", "dofs", "indenter_force_N", "rel_change_vs_finest_pct",
                                 "observed_order", "wall_s", "cpu_s", "newton_iterations",
                                 "status"]))
         h_rec = recommend_h_fine(mesh, cfg["tolerance"])

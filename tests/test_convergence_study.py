@@ -9,16 +9,19 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
+from studies.cache import code_fingerprint
 from studies.convergence_indentation import (
     MESH_CSV,
     SUMMARY_JSON,
     TRUNCATION_CSV,
+    _earlier_rows,
     convergence_table,
     main,
     observed_orders,
     recommend_h_fine,
     validate_config,
 )
+from studies.engine import INDENTATION
 
 
 def _row(h: float, force: float, status: str = "ok") -> dict[str, object]:
@@ -98,13 +101,22 @@ def test_main_reuses_earlier_solves_and_writes_the_tables(tmp_path: Path) -> Non
     # writes the tables with the derived columns.
     earlier = tmp_path / "earlier"
     earlier.mkdir()
+    code = code_fingerprint(INDENTATION)
     rows = [{"device": "stiffness-meter", "tissue": "indent-axisym", "h_fine_mm": h,
-             "h_contact_mm": 10 * h, "block_radius_mm": 150.0, "status": "ok", "reason": "",
-             "dofs": 1000, "indenter_force_N": f, "total_force_N": 3.93,
-             "plate_force_N": 3.93 - f, "descent_mm": 2.6, "steps": 20,
-             "newton_iterations": 100, "wall_s": 1.0, "cpu_s": 1.0}
+             "h_contact_mm": 10 * h, "h_plate_edge_mm": 2 * h, "block_radius_mm": 150.0,
+             "status": "ok", "reason": "", "dofs": 1000, "indenter_force_N": f,
+             "total_force_N": 3.93, "plate_force_N": 3.93 - f, "descent_mm": 2.6,
+             "steps": 20, "newton_iterations": 100, "wall_s": 1.0, "cpu_s": 1.0,
+             "sources": code}
             for h, f in ((0.2, 0.329), (0.1, 0.3267))]
     pd.DataFrame(rows).to_csv(earlier / MESH_CSV, index=False)
+    # Rows of other code, or from before the plate edge had its own size, are not reused.
+    stale = tmp_path / "stale"
+    stale.mkdir()
+    pd.DataFrame([{**rows[0], "sources": "0" * 12}, {**rows[1], "h_plate_edge_mm": ""}]).to_csv(
+        stale / MESH_CSV, index=False)
+    assert len(_earlier_rows(str(earlier), code)) == 2
+    assert _earlier_rows(str(stale), code) == {}
     out = tmp_path / "out"
     table = main({"cases": [["stiffness-meter", "indent-axisym"]], "h_fine_mm": [0.2, 0.1],
                   "truncation_radii_mm": [], "resume_from": str(earlier),

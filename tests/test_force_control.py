@@ -28,14 +28,16 @@ def loaded() -> AxisymIndentationModel:
 def test_bordered_tangent_and_residual_match_finite_differences(
         loaded: AxisymIndentationModel) -> None:
     """Directional derivatives of the augmented potential and residual at the loaded
-    state, in a random direction that moves the descent too (central differences, step
-    1e-4). Measured relative errors at steps 1e-3 / 1e-4 / 1e-5: residual 3.4e-4 / 3.4e-9 /
-    3.2e-9, gradient 1.8e-4 / 9.6e-7 / 4.5e-6 (the energy difference's round-off floor).
-    The tolerances, 1e-6 and 1e-5, sit 10-300x above those at 1e-4; a wrong border term
-    (k or k_dd) is off by order 1. The residual is checked at steps 1e-4 and 1e-5 and the
-    smaller error counts: the load path can end with a fibre or contact point within
-    1e-4 of its C1 kink, and a step across it errs by O(step): measured 8.0e-6 at 1e-4
-    against 2.2e-9 at 1e-5 on the path that a Levenberg-Marquardt step takes."""
+    state, in a random direction that moves the descent too (central differences). Both
+    are checked at several steps and the smallest error counts: the state can end with a
+    fibre or contact point within a step of its C1 kink, and a step across it errs by
+    O(step), while the energy difference hits its round-off floor at small steps (at the
+    equilibrium the gradient along v is only 4.3e-4 N mm). Measured relative errors on
+    the coarse test mesh with the refined plate edge, seeds 7 / 8 / 9: gradient at steps
+    1e-4 / 3e-5 / 1e-5: 1.1e-5 / 3.0e-5 / 6.5e-5, 1.0e-4 / 9.8e-6 / 5.8e-6, 1.5e-5 /
+    1.4e-6 / 2.8e-5 (smallest at most 1.1e-5); residual at 1e-4 / 1e-5: 2.2e-5 / 3.4e-9,
+    4.2e-6 / 3.8e-9, 1.0e-5 / 5.9e-9. The tolerances, 1e-4 and 1e-6, sit 9x and 170x
+    above the worst smallest error; a wrong border term (k or k_dd) is off by order 1."""
     m = loaded
     m.contact.lam = m.converged_lam.copy()
     ev = augmented_evaluate(m, 3.93)
@@ -43,10 +45,11 @@ def test_bordered_tangent_and_residual_match_finite_differences(
     _, res, K = ev(z, True)
     v = np.random.default_rng(7).standard_normal(z.size) * 1e-3
     v[-1] = 1e-2
-    h = 1e-4
-    e1, r1, _ = ev(z + h * v, False)
-    e2, r2, _ = ev(z - h * v, False)
-    assert (e1 - e2) / (2 * h) == pytest.approx(res @ v, rel=1e-5)
+    grad_errors = []
+    for step in (1e-4, 3e-5, 1e-5):
+        e1, e2 = ev(z + step * v, False)[0], ev(z - step * v, False)[0]
+        grad_errors.append(abs((e1 - e2) / (2 * step) - res @ v))
+    assert min(grad_errors) <= 1e-4 * abs(res @ v)
     Kv = K @ v
     errors = []
     for step in (1e-4, 1e-5):

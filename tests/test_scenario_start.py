@@ -54,14 +54,15 @@ def test_a_reading_started_from_the_hub_matches_a_cold_solve(
     """The meter on half the skin and on twice the adipose, started from the nominal
     reading, against the same reading from the unloaded state.
 
-    Measured over the 8 other scenarios of the published grid: on this coarse mesh
-    (``solve_from_scenario`` from the nominal reading against ``solve``) 542 -> 313 Newton
-    iterations, indenter forces within 7.6e-4 of the cold ones except skin 50 % /
-    adipose 200 % (2.8e-3), descents within 6.7e-5; the two scenarios here 7.6e-4 (skin
-    50 %) and 6.0e-4 (adipose 200 %). On the default mesh 501 -> 306 iterations, forces
-    within 3.2e-4. That is the end-point spread of the fibre set (material warm starts
-    differ from cold solves by up to 0.5 % on this mesh, ``tests/test_force_control.py``).
-    2e-3 is 2.6x the larger of the two; a state carried the wrong way (a layer's
+    Measured over the 8 other scenarios of the published grid, with the plate edge
+    refined (``meshing.axisym.AxisymMeshSizes.h_plate_edge_mm``): on this coarse mesh
+    (``solve_from_scenario`` from the nominal reading against ``solve``) 506 -> 275 Newton
+    iterations, indenter forces within 1.3e-3 of the cold ones (largest: skin 200 % /
+    adipose 50 %), descents within 1.2e-4; the two scenarios here 7.1e-4 (skin 50 %) and
+    2.6e-4 (adipose 200 %). On the default mesh 500 -> 312 iterations, forces within
+    6.4e-4. That is the end-point spread of the fibre set (material warm starts differ
+    from cold solves by up to 0.5 % on this mesh, ``tests/test_force_control.py``).
+    2e-3 is 2.8x the larger of the two; a state carried the wrong way (a layer's
     displacement in another layer, the descent of another scenario left unsolved) or a
     reading at the wrong force is off by the thickness effect (5-30 %)."""
     tissue = scenario.apply(FIBRES)
