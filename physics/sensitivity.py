@@ -21,9 +21,13 @@ Two measures.
   internal-force vector over ``ln p +- 1e-4`` (no solve: the residual is evaluated at the
   converged displacement; it is linear in the moduli, so exact for ``E``, and smooth in
   ``nu``, ``eps0`` and ``E_f``). The contact is linearised with its active set and
-  pressures at the converged state and a penalty :data:`HARD_CONTACT_FACTOR` times the
-  solve's, i.e. in the limit of hard contact (the penalty is a numerical device, not part
-  of the tissue; its own compliance would bias the derivative). The suction head's, at a
+  pressures at the converged state (polished to :data:`LOCAL_GAP_TOL_MM` first) and a
+  penalty :data:`HARD_CONTACT_FACTOR` times the solve's, i.e. in the limit of hard contact
+  (the penalty is a numerical device, not part of the tissue; its own compliance would
+  bias the derivative). A frozen active set is the derivative of the discrete contact:
+  across nearby meshes (as built, h_fine 0.18-0.21 mm) d ln R / d ln E_skin reads
+  0.4425-0.4737 and d ln R / d ln eps0 -0.262 to -0.299, where the finite metric moves by
+  0.4 % and 0.7 %: compare designs by the finite metric, use the local one for trends. The suction head's, at a
   fixed pressure, is :func:`physics.suction_sensitivity.suction_local_sensitivities`; the
   two share :func:`residual_derivative` and :func:`hard_contact`.
 """
@@ -53,6 +57,16 @@ coarse as-built model (h_fine 0.4 mm), d ln R / d ln E_skin: 0.5102 with the sol
 penalty, 0.5272 at 10x, 0.5312 at 100x, 0.5464 at 1000x (ill-conditioned), against
 0.5306 from a central difference (ln E +- 0.01) of full solves at gap tolerance 1e-4 mm
 and force tolerance 1e-6: 100x is within 0.1 %."""
+
+
+LOCAL_GAP_TOL_MM = 2e-4
+"""Largest penetration (mm) of the state the local sensitivities linearise, tighter than
+a reading's ``gap_tol_mm`` (2e-3 mm). The hard-contact linearisation freezes the active
+set, and at 2e-3 mm the points at the pin's contact edge are not settled: on the default
+as-built model with fibres (``indent-3d``) d ln R / d ln E_skin read 0.4829 at 2e-3 mm,
+0.4544 at 5e-4, 0.4501 at 1e-4 and 0.4514 at 2e-5, against 0.4386-0.4490 from central
+differences of full solves at 2e-5 mm (steps 0.005-0.02 in ln E; 0.4550 at the default
+tolerance). The polish costs one force-controlled equilibrium from the reading's state."""
 
 
 def check_parameter(tissue: TissueStack, name: str) -> float:
@@ -226,26 +240,63 @@ def hard_contact(contact: Any, lam: np.ndarray, gap: np.ndarray,
         contact.lam, contact.eps = saved
 
 
+def polished_contact(model: Any, gap_tol_mm: float = LOCAL_GAP_TOL_MM
+                     ) -> tuple[np.ndarray, float, np.ndarray]:
+    """The converged reading of ``model`` with its contact multipliers updated until no
+    point penetrates by more than ``gap_tol_mm`` (mm), at the same total force:
+    (displacement mm, descent mm, multipliers MPa). The model's own state is left as it
+    was. The reading's state itself, if it is within the tolerance already.
+
+    Raises:
+        NewtonFailure: the tighter equilibrium did not converge.
+    """
+    import dataclasses
+
+    from physics.force_control import force_equilibrium
+    from physics.newton import NewtonStats
+
+    u, d, lam = model.u, float(model.descent_mm), model.converged_lam
+    saved = model.contact.lam
+    model.contact.lam = lam.copy()
+    try:
+        pen = model.contact.evaluate(u, model._gap_fn(d), False).max_penetration_mm
+        if pen <= gap_tol_mm:
+            return u, d, lam
+        settings = model.settings
+        model.settings = dataclasses.replace(settings, contact=dataclasses.replace(
+            settings.contact, gap_tol_mm=gap_tol_mm))
+        try:
+            u_p, d_p, _ = force_equilibrium(model, u, d, NewtonStats(linear=model._linear))
+            return u_p, d_p, model.converged_lam.copy()
+        finally:
+            model.settings, model.converged_lam = settings, lam
+    finally:
+        model.contact.lam = saved
+
+
 def indentation_local_sensitivities(model: Any, names: Sequence[str],
                                     rel_step: float = 1e-4) -> list[LocalSensitivity]:
     """Local sensitivities of an :class:`~physics.indentation.AxisymIndentationModel` that
-    has just solved to its target total force (module docstring).
+    has just solved to its target total force (module docstring), at the state with its
+    contact polished to :data:`LOCAL_GAP_TOL_MM` (:func:`polished_contact`).
 
-    One factorisation of the tangent at the converged state, then one back-substitution
-    for the descent and one per parameter.
+    One factorisation of the tangent at that state, then one back-substitution for the
+    descent and one per parameter.
 
     Raises:
         ValueError: the model has not been solved, or a parameter does not apply.
+        NewtonFailure: the polished state did not converge.
     """
     if getattr(model, "u", None) is None or getattr(model, "converged_lam", None) is None:
         raise ValueError("solve the model before asking for local sensitivities")
     tissue: TissueStack = model.tissue
     refs = {name: check_parameter(tissue, name) for name in names}
-    u, d, free = model.u, model.descent_mm, model.free
+    u, d, lam = polished_contact(model)
+    free = model.free
     contact = model.contact
     gap_fn = model._gap_fn(d)
     gap = gap_fn(contact.positions(u))[0]
-    with hard_contact(contact, model.converged_lam, gap, HARD_CONTACT_FACTOR):
+    with hard_contact(contact, lam, gap, HARD_CONTACT_FACTOR):
         K, _ = model.kernel.tangent(u)
         state = contact.evaluate(u, gap_fn, True)
         assert state.tangent is not None

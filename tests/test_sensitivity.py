@@ -5,16 +5,17 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 import pytest
 
 from designspace import presets
 from designspace.tissue import TISSUE_PARAMETERS
-from physics.indentation import AxisymIndentationModel, IndentationSettings
+from physics.indentation import AxisymIndentationModel, IndentationSettings, replace_settings
 from physics.sensitivity import (
-    applicable_parameters, check_parameter, finite_from_readings, finite_sensitivity,
-    indentation_local_sensitivities, perturbed_value,
+    LOCAL_GAP_TOL_MM, applicable_parameters, check_parameter, finite_from_readings,
+    finite_sensitivity, indentation_local_sensitivities, perturbed_value, polished_contact,
 )
-from tests.fe_models import solved_stiffness_meter
+from tests.fe_models import coarse_settings, solved_stiffness_meter
 
 FIBRES = presets.tissue("indent-3d")
 NO_FIBRES = presets.tissue("indent-axisym")
@@ -97,3 +98,35 @@ def test_local_sensitivity_matches_finite_differences_of_full_solves(
         fd = (math.log(r[0]) - math.log(r[1])) / (2 * h)
         assert loc[name].elasticity == pytest.approx(fd, rel=0.03, abs=0.003), name
     solved.with_tissue(base)
+
+
+@pytest.mark.fe
+def test_local_sensitivity_with_fibres_at_the_polished_contact() -> None:
+    """On the fibre set, the local sensitivities linearise the reading's state with its
+    contact polished to LOCAL_GAP_TOL_MM (the model's own state untouched), and match
+    central differences (ln p +- 0.01) of full solves at gap tolerance 2e-5 mm.
+
+    Measured on this coarse mesh: E_skin 0.4546 against 0.4515 (+0.7 %), E_adipose
+    -0.0865 against -0.0850 (+1.8 %), eps0 -0.2937 against -0.2919 (+0.6 %); steps 0.02
+    give 0.4513 / -0.0850 / -0.2901. Without the polish 0.4502 / -0.0848 / -0.2873 here,
+    but 0.4829 against 0.445 +- 0.005 on the default mesh (``LOCAL_GAP_TOL_MM``). The 3 %
+    tolerance is 1.7x the largest difference; a frozen active set of the wrong state
+    or a lost fibre term is off by more.
+    """
+    model = solved_stiffness_meter(FIBRES)
+    u, lam, d = model.u.copy(), model.converged_lam.copy(), model.descent_mm
+    u_p, d_p, lam_p = polished_contact(model)
+    assert model.contact.evaluate(u_p, model._gap_fn(d_p), False).max_penetration_mm \
+        <= LOCAL_GAP_TOL_MM
+    assert np.array_equal(model.u, u) and np.array_equal(model.converged_lam, lam)
+    assert model.descent_mm == d
+    names = ["skin.E_MPa", "adipose.E_MPa", "skin.eps0"]
+    local = {s.parameter: s.elasticity for s in indentation_local_sensitivities(model, names)}
+    tight = replace_settings(coarse_settings(), contact__gap_tol_mm=2e-5, force_rtol=1e-7,
+                             path_rtol=1e-6)
+    for name in names:
+        r = [AxisymIndentationModel(model.design, FIBRES.with_parameter(
+                 name, FIBRES.get(name) * math.exp(sign * 0.01)), tight).solve()
+             .indenter_force_N for sign in (1, -1)]
+        fd = (math.log(r[0]) - math.log(r[1])) / 0.02
+        assert local[name] == pytest.approx(fd, rel=0.03), name

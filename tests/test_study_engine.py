@@ -202,14 +202,14 @@ def test_design_grid_on_the_curved_forearm(tmp_path: Path) -> None:
     through the engine, cached.
 
     Measured: 0.34419 N (the flat block on its coarse mesh: 0.3264 N; the plate wraps the
-    curved arm) and d ln R / d ln E_skin = 0.5116 (flat block 0.5311), 236 Newton
+    curved arm) and d ln R / d ln E_skin = 0.4981 at the contact polished to
+    ``LOCAL_GAP_TOL_MM`` (0.5116 without the polish; flat block 0.5311), 236 Newton
     iterations, 80 s. Central differences of two warm solves at E x exp(+-0.02) on this
-    model (5-6 Newton iterations, 1.5 s each) give 0.4998 for E_skin (local 0.5116, 2.4 %
-    apart) and -0.1978 for E_adipose (local -0.1960), as close as on the flat block at the
-    default gap tolerance (``tests/test_sensitivity.py``). The 2 % bounds are a regression
-    of those numbers
-    (path noise is 0.1-0.5 %); a reading on the flat block, or a derivative taken along
-    the wrong axis (the 3D device descends along z, not y), fails them.
+    model (5-6 Newton iterations, 1.5 s each) give 0.4998 for E_skin (0.3 % from the
+    polished local value, 2.4 % from the unpolished one) and -0.1978 for E_adipose. The 2 %
+    bounds are a regression of those numbers (path noise is 0.1-0.5 %); a reading on the
+    flat block, or a derivative taken along the wrong axis (the 3D device descends along
+    z, not y), fails them.
     """
     cfg = {"designs": ["stiffness-meter"], "tissue": "indent-axisym",
            "parameters": ["skin.E_MPa"], "thickness": [], "model": "forearm3d",
@@ -219,7 +219,7 @@ def test_design_grid_on_the_curved_forearm(tmp_path: Path) -> None:
     summary = design_grid.main(cfg)
     row = summary.iloc[0]
     assert row.reading_N == pytest.approx(0.34419, rel=0.02)
-    assert row.dlnR_dln_E_skin == pytest.approx(0.5116, rel=0.02)
+    assert row.dlnR_dln_E_skin == pytest.approx(0.4981, rel=0.02)
     readings = pd.read_csv(tmp_path / "out" / "readings.csv")
     assert list(readings.variant) == ["reference", "local"]
     assert (readings.status == "ok").all() and readings.total_force_N.iloc[0] == pytest.approx(3.93)
