@@ -24,14 +24,15 @@ is a symmetry plane there (half model, forces x 2); equal bones give the quarter
 Measured (as-built meter, nominal forearm, default meshes of both models, 2 busy cores,
 with the previous release's descent-controlled end-point search): with ``indent-axisym``
 the 3D reading is 0.3381 N against the flat block's 0.3271 N
-(+3.4 %), at a descent of 4.32 mm against 2.65 mm (the plate first lands on a line along
+(+3.4 %; 0.32794 N, +3.1 %, since the flat block's plate edge is refined,
+``meshing.axisym.AxisymMeshSizes.h_plate_edge_mm``), at a descent of 4.32 mm against 2.65 mm (the plate first lands on a line along
 the arm and wraps the curved skin); 55,284 DOFs, 23 steps, 284 Newton iterations, 1376 s
 against 5,316 DOFs, 70 iterations, 5 s. With ``indent-3d`` (skin fibres) the 3D solve
 does not yet reach 3.93 N: on the default mesh it stopped at 1.350 N, 2.695 mm (27 steps,
 1735 s; the load step fell below 1e-4 mm, the line search finding no admissible descent at
 |R| = 5e-5 N), its pin force there 0.1927 N against the flat block's 0.1808 N at the same
 total force (+6.6 %); the coarse mesh's steps shrank to 0.04 mm near 2 mm descent. The
-flat block reads 0.3011 N.
+flat block read 0.3011 N then, 0.29623 N with its plate edge refined.
 
 With the force-controlled jump (``IndentationSettings.force_jump_fraction``) the fibre set
 reaches 3.93 N on a 60 mm segment, coarse sizes: 0.32844 N at 4.106 mm, 153 Newton
@@ -40,11 +41,11 @@ coarse sizes (28,665 DOFs), it stalled at 1.24 N, 2.60 mm (line search with no a
 descent) until Newton got its Levenberg-Marquardt fallback (``physics.newton``) and
 force control 80 iterations: it now reads 0.3324 N at 4.158 mm (plate 3.598 N), 14
 steps, 710 Newton iterations, 520 s on one core (``tissuebench indent --model forearm3d
---tissue indent-3d --mesh coarse``), against the flat block's 0.3011 N (default mesh).
+--tissue indent-3d --mesh coarse``), against the flat block's 0.29623 N (default mesh).
 On the default 3D mesh (55,284 DOFs) the jump from 0.040 N goes straight through: 0.3302 N
 at 4.162 mm (plate 3.600 N), 7 steps, 193 Newton iterations, 437 s; so with both models
-on their default meshes the curved arm reads 9.7 % above the flat block with fibres, and
-3.4 % above it without (``indent-axisym``, above). Mesh convergence of that fibre-set
+on their default meshes the curved arm reads 11.5 % above the flat block with fibres, and
+3.1 % above it without (``indent-axisym``, above). Mesh convergence of that fibre-set
 reading (``--mesh coarse / default / fine``): 0.3324 / 0.3302 / 0.3314 N at 28,665 /
 55,284 / 133,635 DOFs (710 / 193 / 227 Newton iterations, 520 / 437 / 2010 s), the default
 0.36 % from the fine mesh, within the 0.5 % path spread of the fibre set's end points.

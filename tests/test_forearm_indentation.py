@@ -169,11 +169,11 @@ def test_forearm_meter_with_skin_fibres_reaches_the_protocol_force() -> None:
     with the fibre toe smoothed over 1e-2 instead of 1e-3, and 0.32991 N with a trust
     region of 1 mm per iteration on the jump's descent (tried, not kept): end points of
     different paths 0.45 % apart. The flat block reads
-    0.30110 N at its nominal thicknesses and 0.26365 N at this forearm's (skin 1.6,
-    adipose 3.1 mm), so the curved arm reads 9 % and 25 % higher: the plate lands on a
+    0.29623 N at its nominal thicknesses and 0.25960 N at this forearm's (skin 1.6,
+    adipose 3.1 mm), so the curved arm reads 11 % and 27 % higher: the plate lands on a
     line along the arm and loads the pin more. 2 % covers the path spread of the fibre
     set's end points (0.45 % here, up to 0.5 % on the flat block's coarse mesh); the flat
-    block's values are 9-25 % off."""
+    block's values are 11-27 % off."""
     from physics.forearm_indentation import FOREARM_INDENT_MESHES, ForearmIndentationModel
 
     forearm = dataclasses.replace(presets.forearm("forearm-nominal"), length_mm=60.0)
