@@ -44,6 +44,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from designspace.tissue import TISSUE_PARAMETERS, TissueStack
+from physics.newton import NewtonFailure
 
 FINITE_FACTORS: tuple[float, float] = (0.5, 2.0)
 """The source's perturbation factors: 50 % and 200 % of the reference value."""
@@ -66,7 +67,8 @@ set, and at 2e-3 mm the points at the pin's contact edge are not settled: on the
 as-built model with fibres (``indent-3d``) d ln R / d ln E_skin read 0.4829 at 2e-3 mm,
 0.4544 at 5e-4, 0.4501 at 1e-4 and 0.4514 at 2e-5, against 0.4386-0.4490 from central
 differences of full solves at 2e-5 mm (steps 0.005-0.02 in ln E; 0.4550 at the default
-tolerance). The polish costs one force-controlled equilibrium from the reading's state."""
+tolerance); polished, 0.4556. The polish costs one descent-controlled equilibrium from
+the reading's state (:func:`polished_contact`)."""
 
 
 def check_parameter(tissue: TissueStack, name: str) -> float:
@@ -204,11 +206,14 @@ class LocalSensitivity:
         elasticity: ``d ln R / d ln p`` (-).
         descent_elasticity_mm: ``d d / d ln p`` of the rigid descent, mm: holding the total
             force (indentation); 0 where the descent is held (the suction rim).
+        note: empty, or why the value is less accurate than it should be (indentation:
+            the contact polish did not converge, :func:`indentation_local_sensitivities`).
     """
 
     parameter: str
     elasticity: float
     descent_elasticity_mm: float
+    note: str = ""
 
 
 def residual_derivative(model: Any, tissue: TissueStack, name: str, value: float,
@@ -243,16 +248,21 @@ def hard_contact(contact: Any, lam: np.ndarray, gap: np.ndarray,
 def polished_contact(model: Any, gap_tol_mm: float = LOCAL_GAP_TOL_MM
                      ) -> tuple[np.ndarray, float, np.ndarray]:
     """The converged reading of ``model`` with its contact multipliers updated until no
-    point penetrates by more than ``gap_tol_mm`` (mm), at the same total force:
-    (displacement mm, descent mm, multipliers MPa). The model's own state is left as it
-    was. The reading's state itself, if it is within the tolerance already.
+    point penetrates by more than ``gap_tol_mm`` (mm), at the same descent: (displacement
+    mm, descent mm, multipliers MPa). The model's own state is left as it was; the
+    reading's state itself is returned if it is within the tolerance already.
+
+    At a fixed descent, not force: the descent-controlled equilibrium is the load
+    steps' own, robust where a force-controlled one from the same state failed (a coarse
+    optimisation trial, skin 200 % / adipose 50 %, no convergence in 80 iterations), and
+    the total force moves by the penalty's share only (as built: 3.930 -> 3.932 N at 2e-4
+    mm), which changes the derivative by far less than the bias the polish removes.
 
     Raises:
         NewtonFailure: the tighter equilibrium did not converge.
     """
     import dataclasses
 
-    from physics.force_control import force_equilibrium
     from physics.newton import NewtonStats
 
     u, d, lam = model.u, float(model.descent_mm), model.converged_lam
@@ -266,8 +276,8 @@ def polished_contact(model: Any, gap_tol_mm: float = LOCAL_GAP_TOL_MM
         model.settings = dataclasses.replace(settings, contact=dataclasses.replace(
             settings.contact, gap_tol_mm=gap_tol_mm))
         try:
-            u_p, d_p, _ = force_equilibrium(model, u, d, NewtonStats(linear=model._linear))
-            return u_p, d_p, model.converged_lam.copy()
+            u_p, _ = model.equilibrium(u, d, NewtonStats(linear=model._linear))
+            return u_p, d, model.converged_lam.copy()
         finally:
             model.settings, model.converged_lam = settings, lam
     finally:
@@ -278,20 +288,30 @@ def indentation_local_sensitivities(model: Any, names: Sequence[str],
                                     rel_step: float = 1e-4) -> list[LocalSensitivity]:
     """Local sensitivities of an :class:`~physics.indentation.AxisymIndentationModel` that
     has just solved to its target total force (module docstring), at the state with its
-    contact polished to :data:`LOCAL_GAP_TOL_MM` (:func:`polished_contact`).
+    contact polished to :data:`LOCAL_GAP_TOL_MM` (:func:`polished_contact`); where the
+    polish does not converge, at the reading's own state, with a ``note`` on each result.
 
     One factorisation of the tangent at that state, then one back-substitution for the
     descent and one per parameter.
 
     Raises:
         ValueError: the model has not been solved, or a parameter does not apply.
-        NewtonFailure: the polished state did not converge.
     """
     if getattr(model, "u", None) is None or getattr(model, "converged_lam", None) is None:
         raise ValueError("solve the model before asking for local sensitivities")
     tissue: TissueStack = model.tissue
     refs = {name: check_parameter(tissue, name) for name in names}
-    u, d, lam = polished_contact(model)
+    note = ""
+    try:
+        u, d, lam = polished_contact(model)
+    except NewtonFailure as exc:
+        # The multiplier updates can cycle at a coarse contact edge (measured: a coarse
+        # optimisation trial, d1.55-L1.15-corner0.2, skin 200 % / adipose 50 %, at every
+        # tolerance from 1e-3 mm): linearise the reading's own state and say so.
+        u, d, lam = model.u, float(model.descent_mm), model.converged_lam
+        note = (f"contact not polished to {LOCAL_GAP_TOL_MM:g} mm ({exc}): linearised at "
+                f"the reading's gap tolerance, which biased d ln R / d ln E_skin by up to "
+                f"+8.5 % on the default as-built model")
     free = model.free
     contact = model.contact
     gap_fn = model._gap_fn(d)
@@ -320,5 +340,5 @@ def indentation_local_sensitivities(model: Any, names: Sequence[str],
             u_p[free] = -solve(dR[free])
             total_p, ind_p = forces(u_p, 0.0)
             dd = -total_p / total_d
-            out.append(LocalSensitivity(name, (ind_p + ind_d * dd) / reading, dd))
+            out.append(LocalSensitivity(name, (ind_p + ind_d * dd) / reading, dd, note))
         return out

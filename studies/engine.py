@@ -491,7 +491,7 @@ def _local_rows(group: MeshGroup, settings: Any, cache: ResultCache, ref_failed:
         else:
             try:
                 sens = local(reference_model(), names)
-                entry = {"status": "ok", "reason": "",
+                entry = {"status": "ok", "reason": next((s.note for s in sens if s.note), ""),
                          "elasticities": {s.parameter: s.elasticity for s in sens},
                          "wall_s": time.perf_counter() - t0}
             except failures as exc:

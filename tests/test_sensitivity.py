@@ -11,6 +11,7 @@ import pytest
 from designspace import presets
 from designspace.tissue import TISSUE_PARAMETERS
 from physics.indentation import AxisymIndentationModel, IndentationSettings, replace_settings
+from physics.newton import NewtonFailure
 from physics.sensitivity import (
     LOCAL_GAP_TOL_MM, applicable_parameters, check_parameter, finite_from_readings,
     finite_sensitivity, indentation_local_sensitivities, perturbed_value, polished_contact,
@@ -101,16 +102,43 @@ def test_local_sensitivity_matches_finite_differences_of_full_solves(
 
 
 @pytest.mark.fe
+def test_a_polish_that_fails_falls_back_to_the_reading_with_a_note(
+        solved: AxisymIndentationModel, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Where the contact polish does not converge (measured on one coarse optimisation
+    trial), the local sensitivities linearise the reading's own state and say so on each
+    result, instead of failing the design."""
+    import physics.sensitivity as sens
+
+    names = ["skin.E_MPa", "adipose.E_MPa"]
+    with monkeypatch.context() as m:
+        m.setattr(sens, "polished_contact", lambda model: (
+            model.u, float(model.descent_mm), model.converged_lam))
+        own = indentation_local_sensitivities(solved, names)
+
+    def fail(*args: object, **kwargs: object) -> None:
+        raise NewtonFailure("no convergence in 25 iterations")
+
+    u = solved.u.copy()
+    monkeypatch.setattr(solved, "equilibrium", fail)
+    fallback = indentation_local_sensitivities(solved, names)
+    assert [s.elasticity for s in fallback] == pytest.approx([s.elasticity for s in own],
+                                                             rel=1e-9)
+    assert all("not polished" in s.note and "25 iterations" in s.note for s in fallback)
+    assert not any(s.note for s in own)
+    assert np.array_equal(solved.u, u)
+
+
+@pytest.mark.fe
 def test_local_sensitivity_with_fibres_at_the_polished_contact() -> None:
     """On the fibre set, the local sensitivities linearise the reading's state with its
     contact polished to LOCAL_GAP_TOL_MM (the model's own state untouched), and match
     central differences (ln p +- 0.01) of full solves at gap tolerance 2e-5 mm.
 
-    Measured on this coarse mesh: E_skin 0.4546 against 0.4515 (+0.7 %), E_adipose
-    -0.0865 against -0.0850 (+1.8 %), eps0 -0.2937 against -0.2919 (+0.6 %); steps 0.02
+    Measured on this coarse mesh: E_skin 0.4545 against 0.4515 (+0.7 %), E_adipose
+    -0.0866 against -0.0850 (+1.9 %), eps0 -0.2937 against -0.2919 (+0.6 %); steps 0.02
     give 0.4513 / -0.0850 / -0.2901. Without the polish 0.4502 / -0.0848 / -0.2873 here,
     but 0.4829 against 0.445 +- 0.005 on the default mesh (``LOCAL_GAP_TOL_MM``). The 3 %
-    tolerance is 1.7x the largest difference; a frozen active set of the wrong state
+    tolerance is 1.6x the largest difference; a frozen active set of the wrong state
     or a lost fibre term is off by more.
     """
     model = solved_stiffness_meter(FIBRES)
