@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import pandas as pd
@@ -140,40 +141,50 @@ def evaluate_design(spec: StudySpec, design: Any, say: Any = None
     return answers, sens, counts
 
 
-def design_details(spec: StudySpec, design: Any) -> dict[str, pd.DataFrame]:
-    """A chosen design's tornado (every tissue parameter at 50 %/200 %, nominal
-    thickness) and loading curve at nominal thickness; cached like every reading.
+def design_details(spec: StudySpec, designs: Sequence[Any], workers: int = 1,
+                   say: Callable[[str], None] | None = None) -> list[dict[str, pd.DataFrame]]:
+    """The chosen designs' tornados (every tissue parameter at 50 %/200 %, nominal
+    thickness) and loading curves at nominal thickness; cached like every reading, and
+    solved in ``workers`` processes across the designs (one mesh group per design, then
+    one per design for its curve).
 
-    Returns ``{"tornado": parameter, factor, change_pct, sensitivity_pct;
+    Returns, per design, ``{"tornado": parameter, factor, change_pct, sensitivity_pct;
     "curve": the loading curve columns}``.
     """
+    if not designs:
+        return []
+    quiet: Callable[[str], None] = say if say is not None else (lambda _: None)
     names = applicable_parameters(reference_tissue(spec))
-    group = _group(spec, design, NOMINAL, names, finite=True, local=False)
-    rows = evaluate_groups([group], solver_settings(spec), spec["cache_dir"], workers=1,
-                           say=lambda _: None)
-    ref = rows[rows.variant == "reference"].iloc[0]
+    groups = [dataclasses.replace(g, labels={**g.labels, "design": k}) for k, g in enumerate(
+        _group(spec, d, NOMINAL, names, finite=True, local=False) for d in designs)]
+    rows = evaluate_groups(groups, solver_settings(spec), spec["cache_dir"], workers=workers,
+                           say=quiet)
+    refs = rows[rows.variant == "reference"].set_index("design")
     if spec["device"] == "indenter":
         # The study's readings jump to the target force once loaded; the plotted curve
         # needs every load step, so the reference is read once more without the jump.
         settings = dataclasses.replace(solver_settings(spec), force_jump_fraction=None)
-        curve_rows = evaluate_groups([MeshGroup(design, group.reference, (), group.labels,
-                                                model=group.model)],
-                                     settings, spec["cache_dir"], workers=1,
-                                     say=lambda _: None)
-        ref = curve_rows[curve_rows.variant == "reference"].iloc[0]
-    tornado = []
-    for p in names:
-        gp = rows[(rows.variant == "perturbed") & (rows.parameter == p)]
-        changes, metric = finite_metric_pct(float(ref.reading), gp.reading.to_numpy())
-        for f, c in zip(gp.factor, changes):
-            tornado.append({"parameter": p, "factor": float(f), "change_pct": float(c),
-                            "sensitivity_pct": metric})
-    if spec["device"] == "indenter":
+        curve_rows = evaluate_groups([MeshGroup(g.design, g.reference, (), g.labels,
+                                                model=g.model) for g in groups],
+                                     settings, spec["cache_dir"], workers=workers, say=quiet)
+        refs = curve_rows[curve_rows.variant == "reference"].set_index("design")
         x, y = "total_force_N", "indenter_force_N"
     else:
         x, y = "pressure_kPa", "rise_mm"
-    curve = pd.DataFrame({x: _listed(ref.get(f"curve_{x}")), y: _listed(ref.get(f"curve_{y}"))})
-    return {"tornado": pd.DataFrame(tornado), "curve": curve}
+    out = []
+    for k in range(len(designs)):
+        ref = refs.loc[k]
+        tornado = []
+        for p in names:
+            gp = rows[(rows.design == k) & (rows.variant == "perturbed") & (rows.parameter == p)]
+            changes, metric = finite_metric_pct(float(ref.reading), gp.reading.to_numpy())
+            for f, c in zip(gp.factor, changes):
+                tornado.append({"parameter": p, "factor": float(f), "change_pct": float(c),
+                                "sensitivity_pct": metric})
+        curve = pd.DataFrame({x: _listed(ref.get(f"curve_{x}")),
+                              y: _listed(ref.get(f"curve_{y}"))})
+        out.append({"tornado": pd.DataFrame(tornado), "curve": curve})
+    return out
 
 
 def _listed(value: Any) -> list[float]:

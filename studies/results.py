@@ -176,11 +176,15 @@ def bundle_tables(study: optuna.Study, s: StudySpec, numbers: list[int],
     by_number = {t.number: t for t in study.get_trials(deepcopy=False)}
     sens_col = "dlnR_dlnp" if s["sensitivity"] == "local" else "sensitivity_pct"
     tornado, robust, curves, dims = [], [], [], []
-    for k, n in enumerate(numbers, start=1):
+    designs = [_design(by_number[n]) for n in numbers]
+    workers = max(1, min(int(s["workers"]), len(designs)))
+    if designs:
+        say(f"details of {len(designs)} Pareto design(s) (tornado and loading curve) on "
+            f"{workers} worker(s): " + ", ".join(f"trial {n} {d.label}"
+                                                  for n, d in zip(numbers, designs)))
+    all_details = design_details(s, designs, workers=workers, say=say)
+    for n, design, details in zip(numbers, designs, all_details):
         t = by_number[n]
-        design = _design(t)
-        say(f"details of Pareto design {k}/{len(numbers)}: trial {n} {design.label}")
-        details = design_details(s, design)
         tor = details["tornado"].assign(trial=n)
         tor["parameter_label"] = tor.parameter.map(lambda p: PARAMETER_LABELS.get(p, p))
         tornado.append(tor)

@@ -61,6 +61,19 @@ def test_tiny_study_budget_pareto_and_constraints(tiny_study):
         assert (d / "dimensions.csv").is_file() and (d / "indenter.step").is_file()
         readings = pd.read_csv(d / "trial.csv")
         assert set(cols) <= set(readings.name)
+    # Each Pareto design's details (solved together across the designs) are its own: its
+    # loading curve ends at its own nominal reading. Measured on the main job: 0.09 % and
+    # 0.16 % apart (the curve is read without the study's jump to the target force).
+    bundle = tiny_study.out / "results" / "bundle"
+    curves = pd.read_parquet(bundle / "curves.parquet").groupby("trial").tail(1)
+    robust = pd.read_parquet(bundle / "robustness.parquet")
+    nominal = robust[robust.scenario == "nominal"].groupby("trial").reading.first()
+    assert sorted(curves.trial) == sorted(ok[ok.pareto].trial) == sorted(nominal.index)
+    for _, c in curves.iterrows():
+        assert c.total_force_N == pytest.approx(3.93)
+        assert c.indenter_force_N == pytest.approx(nominal[c.trial], rel=5e-3)
+    tornado = pd.read_parquet(bundle / "tornado.parquet")
+    assert (tornado.groupby("trial").parameter.nunique() == 6).all()  # E, nu of 3 layers
     # The physics: at these loads every reading is well inside the 1000 g cell. Measured
     # (evaluate_design on TINY's spec, coarse mesh, nominal scenario) at the corners of its
     # design box: the reading grows with pin length, diameter and tip sharpness, from
