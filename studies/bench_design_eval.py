@@ -19,7 +19,21 @@ wall time; CPU time of all processes (spawn, imports, meshing and model set-up i
 and worker time, the solves' own ``wall_s`` (references, perturbed readings, local
 derivatives).
 
-Measured (2 workers, nothing else running; medians of 3 at the commit that added the CPU
+Measured (2 workers, nothing else running; medians of 3), at fb5a2e2 with the plate edge
+refined and the local derivatives at the polished contact (``LOCAL_GAP_TOL_MM``); the
+host was slow that day: the finite metric's CPU time is 2.0x that of the second set
+below for the same iterations and 3.5 % more DOFs:
+
+- finite metric cold: 63.3 s wall (60.6-66.3), 120.4 s CPU, 2,124 Newton iterations,
+  3,774-10,686 DOFs; from the cache 0.04 s;
+- local mode cold: 19.6 s wall (19.5-23.3), 35.4 s CPU, 373 Newton iterations;
+- whole evaluation, local against finite: 3.2x wall, 3.4x CPU, 4.0x worker time, 5.7x
+  Newton iterations;
+- worker time: references 21.4 s; 72 perturbed readings 87.8 s against 6.5 s for the 36
+  local derivatives (14x; the polish, about 12 Newton iterations a scenario, is most of
+  it: 0.68 s without it in the set below).
+
+Before the plate edge and the polish (medians of 3 at the commit that added the CPU
 measure, then of a second 3 half an hour later):
 
 - finite metric cold: 26.4 s / 31.5 s wall, 59.9 s CPU (second set), 2,116 Newton
@@ -31,9 +45,15 @@ measure, then of a second 3 half an hour later):
 - the sensitivities alone: 72 perturbed readings 33.6 s / 38.2 s of worker time against
   0.68 s / 0.85 s for the 36 local derivatives (49x / 45x).
 
+Where a Newton iteration goes (one process, the nominal group of the finite metric, 241
+iterations, cProfile): tangent assembly 10.8 ms a pass at 5,506 DOFs, residual 4.2 ms,
+det F check 0.3 ms, PARDISO Cholesky 13.1 ms, contact query 0.3-0.6 ms; assembly and
+factorisation are 55 % of the group's time.
+
 The whole-evaluation ratio is bounded by (references + perturbations) / references,
-since both modes pay for the 9 references: about 5.2 in worker time here. The
-references cannot get much cheaper: a reading started on a new mesh from a converged
+since both modes pay for the 9 references: (21.4 + 87.8) / 21.4 = 5.1 in worker time
+in the first set above, however cheap the derivatives get; with the polish's 6.5 s the
+ratio is 4.0. The references cannot get much cheaper: a reading started on a new mesh from a converged
 state of the same scenario on a slightly different mesh (h_fine 0.19 -> 0.2 mm) still
 takes 23-42 Newton iterations (the contact edge at the pin settles point by point),
 against 21-51 from the nominal hub. On wall time the hub also holds one of the 2 cores

@@ -160,14 +160,16 @@ def design_details(spec: StudySpec, designs: Sequence[Any], workers: int = 1,
     rows = evaluate_groups(groups, solver_settings(spec), spec["cache_dir"], workers=workers,
                            say=quiet)
     refs = rows[rows.variant == "reference"].set_index("design")
+    curve_refs = refs
     if spec["device"] == "indenter":
         # The study's readings jump to the target force once loaded; the plotted curve
-        # needs every load step, so the reference is read once more without the jump.
+        # needs every load step, so the reference is read once more without the jump
+        # (for the curve only: the tornado compares readings taken on the same path).
         settings = dataclasses.replace(solver_settings(spec), force_jump_fraction=None)
         curve_rows = evaluate_groups([MeshGroup(g.design, g.reference, (), g.labels,
                                                 model=g.model) for g in groups],
                                      settings, spec["cache_dir"], workers=workers, say=quiet)
-        refs = curve_rows[curve_rows.variant == "reference"].set_index("design")
+        curve_refs = curve_rows[curve_rows.variant == "reference"].set_index("design")
         x, y = "total_force_N", "indenter_force_N"
     else:
         x, y = "pressure_kPa", "rise_mm"
@@ -181,8 +183,9 @@ def design_details(spec: StudySpec, designs: Sequence[Any], workers: int = 1,
             for f, c in zip(gp.factor, changes):
                 tornado.append({"parameter": p, "factor": float(f), "change_pct": float(c),
                                 "sensitivity_pct": metric})
-        curve = pd.DataFrame({x: _listed(ref.get(f"curve_{x}")),
-                              y: _listed(ref.get(f"curve_{y}"))})
+        cref = curve_refs.loc[k]
+        curve = pd.DataFrame({x: _listed(cref.get(f"curve_{x}")),
+                              y: _listed(cref.get(f"curve_{y}"))})
         out.append({"tornado": pd.DataFrame(tornado), "curve": curve})
     return out
 
