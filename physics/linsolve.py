@@ -120,7 +120,11 @@ class _Pardiso:
         ip = np.zeros(64, dtype=np.int32)
         ip[0] = 1  # iparm given
         ip[1] = 2  # nested dissection (METIS) ordering
-        ip[7] = 2  # iterative refinement steps (for perturbed pivots)
+        # Iterative refinement: two steps for LDL^T, whose pivots may be perturbed; none
+        # for Cholesky, where PARDISO otherwise ran both steps on every solve for nothing
+        # (default as-built tangent, 5,400 DOFs: solve 3.07 -> 1.03 ms, relative residual
+        # 5e-13 / 7e-13; 14,786 DOFs: 12.6 -> 4.5 ms, 2.1e-12 both).
+        ip[7] = 2 if mtype == -2 else 0
         ip[9] = 8 if mtype == -2 else 13  # pivot perturbation 1e-8
         ip[10] = 0  # no scaling: the analysis must not depend on the values
         ip[12] = 0  # no weighted matching, for the same reason
