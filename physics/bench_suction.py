@@ -6,6 +6,17 @@ iterations and the split between assembly and factorisation. A benchmark, not a 
 nothing here asserts a time.
 
 Run: ``.venv/bin/python -m physics.bench_suction [--runs 3] [--tissue suction-3d]``
+
+Measured (one core, default 3 mm mesh, ``suction-3d``, as built): 936.5 s, 60,438 DOFs,
+8 pressure increments, 248 Newton iterations, 250 factorisations; factorise + solve 837 s
+(89 %), assembly 52 s; rise 4.68414 mm.
+
+Tried and not kept: chord steps (Newton on the last factorised tangent, carried across
+multiplier updates and increments, while full steps halved the residual; refactorise
+otherwise). An increment cost about half as much, but the path changed: the increments
+from 3.3 and from 10.3 kPa failed and were halved (to 0.075 and 0.0375 of the target),
+and the steps did not grow again; 894 s to reach 11.3 kPa, against 936 s for the whole
+solve without.
 """
 
 from __future__ import annotations
