@@ -326,9 +326,11 @@ def hub_state(hub: MeshGroup, settings: Any, cache_root: str | Path | None,
         if known is None:
             cache.put(key, entry)
         return None, entry
+    # The state first: a kill between the two writes must not leave an entry without
+    # its state, which a resumed study would solve again (it needs the state).
+    _save_state(states, key, model)
     if known is None:
         cache.put(key, entry)
-    _save_state(states, key, model)
     return model.converged_state(), entry
 
 
