@@ -86,7 +86,9 @@ def _check(rows: pd.DataFrame, counts: dict[str, int]) -> None:
 
 def sensitivities(spec: StudySpec, rows: pd.DataFrame) -> pd.DataFrame:
     """One row per (scenario, parameter): the reading and the sensitivity (signed local
-    elasticity ``dlnR_dlnp`` or finite ``sensitivity_pct``) from the engine's rows."""
+    elasticity ``dlnR_dlnp`` or finite ``sensitivity_pct``) from the engine's rows, and a
+    ``note`` where a local value is less accurate than it should be (empty otherwise;
+    :func:`physics.sensitivity.indentation_local_sensitivities`)."""
     out = []
     for scenario, g in rows.groupby("scenario", sort=False):
         ref = g[g.variant == "reference"].iloc[0]
@@ -95,13 +97,16 @@ def sensitivities(spec: StudySpec, rows: pd.DataFrame) -> pd.DataFrame:
                 "reading": float(ref.reading),
                 "max_skin_log_strain": float(ref.max_log_strain_skin)}
         for p in dict.fromkeys(g.parameter.dropna()):
+            note = ""
             if spec["sensitivity"] == "local":
                 loc = g[(g.variant == "local") & (g.parameter == p)]
                 value = float(loc.elasticity.iloc[0])
+                reason = loc.reason.iloc[0] if "reason" in loc else ""
+                note = reason if isinstance(reason, str) else ""
             else:
                 gp = g[(g.variant == "perturbed") & (g.parameter == p)]
                 _, value = finite_metric_pct(float(ref.reading), gp.reading.to_numpy())
-            out.append({**base, "parameter": p, "sensitivity": value})
+            out.append({**base, "parameter": p, "sensitivity": value, "note": note})
     return pd.DataFrame(out)
 
 

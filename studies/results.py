@@ -4,7 +4,9 @@ chosen designs, and the stored answers a dashboard reads.
 ``write_results`` writes into one directory:
 
 * ``trials.csv`` / ``trials.parquet``: one row per trial, every parameter, objective,
-  constraint and reading with units in the column names;
+  constraint and reading with units in the column names, ``fail_reason`` of a failed
+  trial and ``notes`` of a completed one whose sensitivities are less accurate than they
+  should be (per scenario; e.g. a local derivative whose contact polish failed);
 * ``pareto.csv``: the feasible non-dominated trials;
 * ``pareto/trial-<N>/``: each Pareto design's dimension table, STEP solid and drawing
   (:func:`meshing.export.export_design`) and ``trial.csv`` with its readings, objectives
@@ -96,6 +98,11 @@ def trials_table(study: optuna.Study, s: StudySpec) -> pd.DataFrame:
         for c, v in zip(reads, values):
             row[c] = math.nan if v is None else float(v)
         row["wall_s"] = float(t.user_attrs.get("wall_s", math.nan))
+        # Why a completed trial's sensitivities are less accurate than they should be
+        # (e.g. a local derivative at an unpolished contact), per scenario.
+        row["notes"] = "; ".join(dict.fromkeys(
+            f"{d.get('scenario')}: {d['note']}" for d in t.user_attrs.get("scenarios", [])
+            if d.get("note")))
         rows.append(row)
     df = pd.DataFrame(rows)
     if len(df):

@@ -184,3 +184,35 @@ def test_age_fails_a_trial_only_where_there_is_no_heartbeat(tmp_path, kind):
     t.set_user_attr(st.STARTED_ATTR, 0.0)
     got = st.requeue_dead(study, stale_after_s=3600.0)
     assert got == ([] if kind == "sqlite" else [t.number])
+
+
+def test_a_local_note_reaches_the_sensitivity_table_and_the_trials_table(tmp_path):
+    """A local derivative taken at an unpolished contact (the engine's row ``reason`` of
+    an ``ok`` entry) is named per scenario in the trial's sensitivities and in
+    ``trials.csv``'s ``notes``; a clean trial's notes are empty."""
+    import pandas as pd
+
+    from studies.evaluate import sensitivities
+    from studies.results import trials_table
+
+    s = spec({"sensitivity": "local"})
+    ref = {"variant": "reference", "status": "ok", "reason": "", "reading": 0.3,
+           "skin_scale": 1.0, "adipose_scale": 1.0, "muscle_scale": 1.0,
+           "max_log_strain_skin": 0.1, "parameter": None, "elasticity": math.nan}
+    rows = []
+    for scenario, reason in (("nominal", ""), ("skin200", "contact not polished")):
+        rows.append({**ref, "scenario": scenario})
+        rows += [{**ref, "scenario": scenario, "variant": "local", "parameter": p,
+                  "elasticity": 0.5, "reason": reason} for p in s.parameters]
+    sens = sensitivities(s, pd.DataFrame(rows))
+    assert set(sens[sens.scenario == "skin200"].note) == {"contact not polished"}
+    assert set(sens[sens.scenario == "nominal"].note) == {""}
+
+    study = optuna.create_study(directions=s.directions,
+                                storage=f"sqlite:///{tmp_path / 'notes.db'}")
+    for attrs in (sens.to_dict(orient="records"), []):
+        trial = study.ask()
+        trial.set_user_attr("scenarios", attrs)
+        study.tell(trial, [0.5] * len(s.directions))
+    notes = trials_table(study, s).notes.tolist()
+    assert notes == ["skin200: contact not polished", ""]
