@@ -310,8 +310,8 @@ def indentation_local_sensitivities(model: Any, names: Sequence[str],
         # tolerance from 1e-3 mm): linearise the reading's own state and say so.
         u, d, lam = model.u, float(model.descent_mm), model.converged_lam
         note = (f"contact not polished to {LOCAL_GAP_TOL_MM:g} mm ({exc}): linearised at "
-                f"the reading's gap tolerance, which biased d ln R / d ln E_skin by up to "
-                f"+8.5 % on the default as-built model")
+                f"the reading's gap tolerance (on the default as-built model that biased "
+                f"d ln R / d ln E_skin by +8.5 %)")
     free = model.free
     contact = model.contact
     gap_fn = model._gap_fn(d)

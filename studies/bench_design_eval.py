@@ -53,10 +53,10 @@ factorisation are 55 % of the group's time.
 The whole-evaluation ratio is bounded by (references + perturbations) / references,
 since both modes pay for the 9 references: (21.4 + 87.8) / 21.4 = 5.1 in worker time
 in the first set above, however cheap the derivatives get; with the polish's 6.5 s the
-ratio is 4.0. The references cannot get much cheaper: a reading started on a new mesh from a converged
-state of the same scenario on a slightly different mesh (h_fine 0.19 -> 0.2 mm) still
-takes 23-42 Newton iterations (the contact edge at the pin settles point by point),
-against 21-51 from the nominal hub. On wall time the hub also holds one of the 2 cores
+ratio is 4.0. The references cannot get much cheaper: a reading started on a new mesh
+from a converged state of the same scenario on a slightly different mesh (h_fine 0.19 ->
+0.2 mm) still takes 23-42 Newton iterations (the contact edge at the pin settles point
+by point), against 21-51 from the nominal hub. On wall time the hub also holds one of the 2 cores
 idle while it solves.
 
 History: before scenario warm starts (2,306 iterations, references 567) the finite

@@ -101,7 +101,7 @@ def sensitivities(spec: StudySpec, rows: pd.DataFrame) -> pd.DataFrame:
             if spec["sensitivity"] == "local":
                 loc = g[(g.variant == "local") & (g.parameter == p)]
                 value = float(loc.elasticity.iloc[0])
-                reason = loc.reason.iloc[0] if "reason" in loc else ""
+                reason = loc.reason.iloc[0]  # "" where the value is as accurate as designed
                 note = reason if isinstance(reason, str) else ""
             else:
                 gp = g[(g.variant == "perturbed") & (g.parameter == p)]

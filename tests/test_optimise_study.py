@@ -62,8 +62,10 @@ def test_tiny_study_budget_pareto_and_constraints(tiny_study):
         readings = pd.read_csv(d / "trial.csv")
         assert set(cols) <= set(readings.name)
     # Each Pareto design's details (solved together across the designs) are its own: its
-    # loading curve ends at its own nominal reading. Measured on the main job: 0.09 % and
-    # 0.16 % apart (the curve is read without the study's jump to the target force).
+    # loading curve ends at its own nominal reading. Measured on this study: -0.10 /
+    # +0.13 / +0.10 % apart (the main job: 0.09 / 0.16 %), the curve being read without
+    # the study's jump to the target force; 0.5 % is 3.8x the largest, and another
+    # design's curve is off by far more.
     bundle = tiny_study.out / "results" / "bundle"
     curves = pd.read_parquet(bundle / "curves.parquet").groupby("trial").tail(1)
     robust = pd.read_parquet(bundle / "robustness.parquet")
