@@ -293,3 +293,57 @@ class _FacetIndex:
         if np.any(self.keys[idx] != key):
             raise MeshingError(f"boundary {name!r} has facets that are not mesh facets")
         return np.unique(idx).astype(np.int64)
+
+
+def mirrored(tagged: TaggedMesh, axis: int, plane: str,
+             swap: dict[str, str] | None = None, **info: Any) -> TaggedMesh:
+    """The mesh joined to its mirror image in the coordinate plane ``x[axis] = 0``.
+
+    The boundary ``plane`` must lie in that plane; its facets become interior, its
+    vertices are shared by both halves, and every other boundary and subdomain holds its
+    own facets or elements and their mirror images. Node by node the two halves are the
+    same discretisation, so a solve on the joined mesh equals the solve on ``tagged``
+    with ``plane`` a symmetry plane (roller), up to the solver's tolerance: the test of
+    a symmetry condition that no remeshing blurs. The original nodes keep their indices;
+    the mirrored ones follow in the same order (deterministic).
+
+    Args:
+        tagged: the mesh (e.g. a quarter forearm, ``plane`` = SYM_X, ``axis`` = 0).
+        axis: the coordinate normal to the plane.
+        plane: the boundary in the plane.
+        swap: boundaries whose mirror images take another name (e.g. the ulna's image is
+            the radius, ``{BONE_ULNA: BONE_RADIUS}``); both names may then be present.
+        **info: entries to set in the result's ``info`` (e.g. ``symmetry="half"``).
+
+    Raises:
+        MeshingError: ``plane`` is not a boundary, or not in the plane ``x[axis] = 0``.
+    """
+    m = tagged.mesh
+    if plane not in tagged.boundaries:
+        raise MeshingError(f"mirrored: no boundary {plane!r} (have "
+                           f"{', '.join(sorted(tagged.boundaries))})")
+    on = np.unique(m.facets[:, tagged.boundaries[plane]])
+    scale = float(np.abs(m.p).max()) or 1.0
+    if np.abs(m.p[axis, on]).max() > 1e-9 * scale:
+        raise MeshingError(f"mirrored: boundary {plane!r} is not in the plane x[{axis}] = 0")
+    n = m.p.shape[1]
+    off = np.setdiff1d(np.arange(n), on)
+    image = np.arange(n)
+    image[off] = n + np.arange(off.size)
+    q = m.p[:, off].copy()
+    q[axis] *= -1.0
+    p = np.hstack([m.p, q])
+    cells = {name: np.vstack([m.t[:, idx].T, image[m.t[:, idx].T]])
+             for name, idx in tagged.subdomains.items()}
+    rename = swap or {}
+    groups: dict[str, list[np.ndarray]] = {}
+    for name, idx in tagged.boundaries.items():
+        if name == plane:
+            continue
+        f = m.facets[:, idx].T
+        groups.setdefault(name, []).append(f)
+        groups.setdefault(rename.get(name, name), []).append(image[f])
+    boundaries = {name: np.vstack(parts) for name, parts in groups.items()}
+    keep = {k: v for k, v in tagged.info.items()
+            if k not in ("n_nodes", "n_elements", "elements", "facets", "min_radius_ratio")}
+    return assemble(p, cells, boundaries, {**keep, "mirrored_from": plane, **info})

@@ -23,7 +23,7 @@ from meshing.axisym import AxisymMeshSizes, build_axisym_mesh
 from meshing.forearm3d import BUDGET_FOREARM_SIZES, ForearmMeshSizes, build_forearm_mesh
 from meshing.tagged import (
     ADIPOSE, AXIS, BONE_RADIUS, BONE_ULNA, BOTTOM, ENDS, FAR, LAYERS, MUSCLE, SKIN, SURFACE,
-    SYM_X, SYM_Y, TaggedMesh, assemble, longest_edge, radius_ratio,
+    SYM_X, SYM_Y, TaggedMesh, assemble, longest_edge, mirrored, radius_ratio,
 )
 from meshing.session import MeshingError
 
@@ -492,3 +492,47 @@ def test_forearm_rejects_bad_requests(footprint: tuple[float, float], symmetry: 
                                       sizes: ForearmMeshSizes) -> None:
     with pytest.raises(DesignError):
         build_forearm_mesh(FOREARM, footprint, sizes, symmetry)  # type: ignore[arg-type]
+
+
+def _box(nx: int = 3) -> TaggedMesh:
+    """A unit-tagged box x in [0, 2], y in [-1, 1], z in [0, 1]: skin at z > 0.5, the
+    plane x = 0 tagged SYM_X, the rest SURFACE."""
+    m = MeshTet.init_tensor(np.linspace(0, 2, nx + 1), np.linspace(-1, 1, 3), np.linspace(0, 1, 3))
+    mid = m.p[2, m.t].mean(axis=0)
+    cells = {SKIN: m.t[:, mid > 0.5].T, MUSCLE: m.t[:, mid <= 0.5].T}
+    outer = m.boundary_facets()
+    at_plane = np.isclose(m.p[0, m.facets[:, outer]], 0.0).all(axis=0)
+    boundaries = {SYM_X: m.facets[:, outer[at_plane]].T, SURFACE: m.facets[:, outer[~at_plane]].T}
+    return assemble(m.p, cells, boundaries, {"symmetry": "quarter"})
+
+
+def _volume(mesh: MeshTet) -> float:
+    edges = (mesh.p[:, mesh.t[1:]] - mesh.p[:, mesh.t[:1]]).transpose(2, 1, 0)
+    return float(np.abs(np.linalg.det(edges)).sum()) / 6.0
+
+
+def test_mirrored_mesh_shares_the_plane_and_doubles_everything_else() -> None:
+    box = _box()
+    joined = mirrored(box, 0, SYM_X, symmetry="half")
+    m, j = box.mesh, joined.mesh
+    on_plane = np.unique(m.facets[:, box.boundaries[SYM_X]]).size
+    assert j.nvertices == 2 * m.nvertices - on_plane and j.nelements == 2 * m.nelements
+    assert np.allclose(j.p[:, :m.nvertices], m.p)  # the original nodes keep their indices
+    assert j.p[0].min() == pytest.approx(-2.0) and j.p[0].max() == pytest.approx(2.0)
+    assert SYM_X not in joined.boundaries  # the plane is interior now
+    assert joined.boundaries[SURFACE].size == 2 * box.boundaries[SURFACE].size
+    for name in (SKIN, MUSCLE):
+        assert joined.subdomains[name].size == 2 * box.subdomains[name].size
+    # Positively oriented (assemble refuses nothing less) and the volume doubles.
+    assert _volume(j) == pytest.approx(2 * _volume(m), rel=1e-12)
+    assert joined.info["symmetry"] == "half" and joined.info["n_elements"] == j.nelements
+    # A swap gives the image its own name.
+    renamed = mirrored(box, 0, SYM_X, {SURFACE: "image"})
+    assert renamed.boundaries["image"].size == renamed.boundaries[SURFACE].size
+
+
+def test_mirrored_refuses_a_boundary_off_the_plane() -> None:
+    with pytest.raises(MeshingError, match="not in the plane"):
+        mirrored(_box(), 0, SURFACE)
+    with pytest.raises(MeshingError, match="no boundary 'nope'"):
+        mirrored(_box(), 0, "nope")

@@ -203,27 +203,41 @@ def test_theret_aspiration_factor_is_in_the_published_band() -> None:
 
 
 @pytest.mark.fe
-def test_quarter_and_half_forearm_models_agree() -> None:
-    """Symmetric bones (7.0 mm both), coarse mesh (4 mm under the aperture), 2 kPa, bonded
-    rim: the quarter model (27.8k DOFs) and the half model (its own, non-mirrored mesh,
-    50.0k DOFs) read 1.0775 and 1.0608 mm (1.6 % apart: at 4 mm the set of skin nodes
-    under the 3 mm rim differs between the two meshes). 2.5 % allows that while catching
-    a wrong symmetry condition (without the rim nodes held, the rise doubled)."""
+def test_quarter_model_equals_the_half_model_on_its_mirrored_mesh() -> None:
+    """Symmetric bones (7.0 mm both), a 120 mm forearm, coarse sizes (4 mm under the
+    aperture), 2 kPa, bonded rim: the quarter model (16,329 DOFs) against the half model
+    on the quarter mesh joined to its mirror image in x = 0 (``meshing.tagged.mirrored``,
+    30,792 DOFs). Node for node the two are the same discretisation, so the x = 0 roller
+    (and the device-force factor) are right only if they agree to the solver's
+    tolerance. Measured: 1.0968286 mm both (relative difference 1e-15, 14 Newton
+    iterations each); without the roller the quarter reads 4.037 mm. 1e-6 is the Newton
+    rtol: two converged solves of one discrete problem agree to that order even where
+    their iterates differ. (Before, the half model had its own mesh and the two read 1.6 %
+    apart, so the tolerance had to be 2.5 %.)"""
     from designspace.forearm import ForearmGeometry
+    from meshing.forearm3d import build_forearm_mesh
+    from meshing.tagged import BONE_RADIUS, BONE_ULNA, SYM_X, mirrored
 
-    forearm = ForearmGeometry(radius_bone_radius_mm=7.0, ulna_radius_mm=7.0)
+    forearm = ForearmGeometry(radius_bone_radius_mm=7.0, ulna_radius_mm=7.0, length_mm=120.0)
     base = SuctionSettings(pressure_MPa=2e-3, rim="bonded")
-    coarse = dataclasses.replace(base.mesh, h_fine_mm=4.0, h_far_mm=24.0, far_shell_min_mm=24.0)
+    settings = dataclasses.replace(base, mesh=dataclasses.replace(
+        base.mesh, h_fine_mm=4.0, h_far_mm=24.0, far_shell_min_mm=24.0))
     design = presets.device("lymphatouch-head")
     assert isinstance(design, SuctionHeadDesign)
     tissue = presets.tissue("suction-3d")
-    rises = {}
-    for symmetry in ("auto", "half"):
-        settings = dataclasses.replace(base, mesh=coarse, symmetry=symmetry)  # type: ignore[arg-type]
-        model = suction_model(design, tissue, forearm, settings)
-        rises[model.body.mesh.info["symmetry"]] = model.solve().rise_mm
-    assert set(rises) == {"quarter", "half"}
-    assert rises["quarter"] == pytest.approx(rises["half"], rel=0.025)
+    quarter = build_forearm_mesh(forearm, (design.semi_major_mm, design.semi_minor_mm),
+                                 settings.mesh, "auto")
+    assert quarter.info["symmetry"] == "quarter" and BONE_RADIUS not in quarter.boundaries
+    half = mirrored(quarter, 0, SYM_X, {BONE_ULNA: BONE_RADIUS}, symmetry="half")
+    results = {}
+    for mesh in (quarter, half):
+        model = suction_model(design, tissue, forearm, settings, mesh=mesh)
+        results[mesh.info["symmetry"]] = (model.body.symmetry_factor, model.solve())
+    (fq, rq), (fh, rh) = results["quarter"], results["half"]
+    assert (fq, fh) == (4.0, 2.0)
+    assert rq.rise_mm == pytest.approx(rh.rise_mm, rel=1e-6)
+    # The field peaks agree too; a mirrored peak has its x reflected.
+    assert np.allclose(rq.layers.max_von_mises_kPa, rh.layers.max_von_mises_kPa, rtol=1e-6)
 
 
 def test_slide_rim_prescribes_the_normal_and_frees_the_tangent() -> None:
