@@ -159,33 +159,6 @@ def test_forearm_meter_pin_only_matches_the_flat_block() -> None:
     assert result.total_force_N == pytest.approx(reference.total_force_N, rel=0.03)
 
 
-@pytest.mark.fe
-def test_forearm_meter_with_skin_fibres_reaches_the_protocol_force() -> None:
-    """The fibre set (indent-3d) on a 60 mm segment, coarse sizes (17,145 DOFs), loaded to
-    3.93 N: the descent steps stall near 2 mm as the fibres engage, and the force-
-    controlled jump (``physics.force_control``) carries the solve to the target.
-
-    Measured: 0.32844 N at 4.106 mm (8 steps, 153 Newton iterations, 63 s); 0.32953 N
-    with the fibre toe smoothed over 1e-2 instead of 1e-3, and 0.32991 N with a trust
-    region of 1 mm per iteration on the jump's descent (tried, not kept): end points of
-    different paths 0.45 % apart. The flat block reads
-    0.29623 N at its nominal thicknesses and 0.25960 N at this forearm's (skin 1.6,
-    adipose 3.1 mm), so the curved arm reads 11 % and 27 % higher: the plate lands on a
-    line along the arm and loads the pin more. 2 % covers the path spread of the fibre
-    set's end points (0.45 % here, up to 0.5 % on the flat block's coarse mesh); the flat
-    block's values are 11-27 % off."""
-    from physics.forearm_indentation import FOREARM_INDENT_MESHES, ForearmIndentationModel
-
-    forearm = dataclasses.replace(presets.forearm("forearm-nominal"), length_mm=60.0)
-    model = ForearmIndentationModel(presets.device("stiffness-meter"), presets.tissue("indent-3d"),
-                                    forearm, mesh_sizes=FOREARM_INDENT_MESHES["coarse"])
-    result = model.solve()
-    assert result.total_force_N == pytest.approx(3.93, rel=1e-6)
-    assert result.indenter_force_N == pytest.approx(0.32844, rel=0.02)
-    assert result.descent_mm == pytest.approx(4.106, rel=0.02)
-    assert result.plate_force_N > 0.8 * result.total_force_N  # the plate carries most
-
-
 @pytest.mark.slow
 @pytest.mark.fe
 def test_full_forearm_meter_with_skin_fibres_reaches_the_protocol_force() -> None:
@@ -193,8 +166,9 @@ def test_full_forearm_meter_with_skin_fibres_reaches_the_protocol_force() -> Non
     jumps from 0.045 N fail and the descent steps carry the load past 2 mm, where a
     line search found no admissible descent before Newton's Levenberg-Marquardt fallback.
     Measured: 0.3324 N at 4.158 mm, 14 steps, 710 Newton iterations, 520 s on one core
-    (slow: run with ``-m slow``). The tolerance is the 60 mm test's (2 %, the path
-    spread of the fibre set's end points)."""
+    (slow: run with ``-m slow``). The tolerance is that of the 60 mm segment's solve
+    (``tests/test_study_engine.py::test_design_grid_on_the_curved_forearm``: 2 %, wider
+    than the path spread of the fibre set's end points)."""
     from physics.forearm_indentation import FOREARM_INDENT_MESHES, ForearmIndentationModel
 
     model = ForearmIndentationModel(presets.device("stiffness-meter"), presets.tissue("indent-3d"),

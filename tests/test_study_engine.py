@@ -198,31 +198,43 @@ def test_aperture_sweep_config_groups_and_interpolation() -> None:
 @pytest.mark.fe
 def test_design_grid_on_the_curved_forearm(tmp_path: Path) -> None:
     """The as-built meter on a 60 mm segment of the nominal 3D forearm (coarse mesh,
-    17,145 DOFs; indent-axisym materials), local mode: the reading and d ln R / d ln E_skin
-    through the engine, cached.
+    17,145 DOFs) with the fibre set (indent-3d), local mode, through the engine, cached:
+    the curved-forearm reading at the protocol force and d ln R / d ln E_skin.
 
-    Measured: 0.34419 N (the flat block on its coarse mesh: 0.3264 N; the plate wraps the
-    curved arm) and d ln R / d ln E_skin = 0.4981 at the contact polished to
-    ``LOCAL_GAP_TOL_MM`` (0.5116 without the polish; flat block 0.5311), 236 Newton
-    iterations, 80 s. Central differences of two warm solves at E x exp(+-0.02) on this
-    model (5-6 Newton iterations, 1.5 s each) give 0.4998 for E_skin (0.3 % from the
-    polished local value, 2.4 % from the unpolished one) and -0.1978 for E_adipose. The 2 %
-    bounds are a regression of those numbers (path noise is 0.1-0.5 %); a reading on the
-    flat block, or a derivative taken along the wrong axis (the 3D device descends along
-    z, not y), fails them.
+    The solve: the descent steps stall near 2 mm as the fibres engage, and the
+    force-controlled jump (``physics.force_control``) carries it to 3.93 N. Measured:
+    0.32988 N at 4.1058 mm, the plate carrying 3.600 N, 107 Newton iterations, 67 s
+    (session 8 read 0.32844 N on its path; 0.32953 N with the fibre toe smoothed over 1e-2
+    instead of 1e-3: end points of different paths 0.45 % apart). The flat block reads
+    0.29623 N at its nominal thicknesses and 0.25960 N at this forearm's (skin 1.6,
+    adipose 3.1 mm), so the curved arm reads 11 % and 27 % higher: the plate lands on a
+    line along the arm and loads the pin more.
+
+    The derivative at the contact polished to ``LOCAL_GAP_TOL_MM``: 0.41974 (4.6 s).
+    Central differences of two warm solves at E x exp(+-h) give 0.40857 / 0.40928 /
+    0.40955 for h = 0.04 / 0.01 / 0.005: the local value is 2.6 % above them (on the flat
+    block's fibre set the largest gap is 1.9 %, tests/test_sensitivity.py; with
+    indent-axisym on this model it was 0.3 %, 0.4981 against 0.4998). The 2 % bounds are
+    a regression of the measured numbers, wider than the path spread (0.45 %); a reading
+    on the flat block, or a derivative taken along the wrong axis (the 3D device descends
+    along z, not y), fails them.
     """
-    cfg = {"designs": ["stiffness-meter"], "tissue": "indent-axisym",
+    cfg = {"designs": ["stiffness-meter"], "tissue": "indent-3d",
            "parameters": ["skin.E_MPa"], "thickness": [], "model": "forearm3d",
            "forearm_mesh": "coarse", "forearm_length_mm": 60.0, "mode": "local",
            "workers": 1, "cache_dir": str(tmp_path / "cache"),
            "output_dir": str(tmp_path / "out"), "verbose": False}
     summary = design_grid.main(cfg)
     row = summary.iloc[0]
-    assert row.reading_N == pytest.approx(0.34419, rel=0.02)
-    assert row.dlnR_dln_E_skin == pytest.approx(0.4981, rel=0.02)
+    assert row.reading_N == pytest.approx(0.32988, rel=0.02)
+    assert row.dlnR_dln_E_skin == pytest.approx(0.41974, rel=0.02)
     readings = pd.read_csv(tmp_path / "out" / "readings.csv")
     assert list(readings.variant) == ["reference", "local"]
-    assert (readings.status == "ok").all() and readings.total_force_N.iloc[0] == pytest.approx(3.93)
+    assert (readings.status == "ok").all()
+    ref = readings.iloc[0]
+    assert ref.total_force_N == pytest.approx(3.93, rel=1e-6)
+    assert ref.descent_mm == pytest.approx(4.1058, rel=0.02)
+    assert ref.plate_force_N > 0.8 * ref.total_force_N  # the plate carries most
     md = (tmp_path / "out" / "summary.md").read_text(encoding="utf-8")
     assert "3D curved forearm" in md and "local sensitivity" in md and "finite" not in md
     assert design_grid.main(cfg).reading_N.iloc[0] == row.reading_N  # from the cache

@@ -185,23 +185,25 @@ def test_calibrate_usage_errors_exit_2_before_meshing(
 # ------------------------------------------------------------------------------- FE
 @pytest.mark.fe
 def test_fe_round_trip_recovers_skin_modulus(tmp_path: Path) -> None:
-    """Quarter forearm (symmetric bones 7.0 mm), coarse mesh (4 mm under the aperture,
-    27.8k DOFs), bonded rim, 2 kPa: data from the model at E_skin = 1412.5 kPa (1.25 x
-    the preset), fitted from the preset's 1130 kPa on the same mesh.
+    """Quarter forearm (symmetric bones 7.0 mm, 120 mm long), coarse mesh (4 mm under the
+    aperture, 16,329 DOFs), bonded rim, 2 kPa: data from the model at E_skin = 1412.5 kPa
+    (1.25 x the preset), fitted from the preset's 1130 kPa on the same mesh.
 
     Tolerance. The solve's Newton tolerance (rtol 1e-6) leaves the reading smooth in E to
     far below the fit's own tolerance: on this mesh a 1e-6 relative change of E moved the
-    rise by -6.17e-7 mm, the slope (-0.615 mm per unit ln E) times 1e-6 to 0.3 %, i.e. the
-    reading's noise is < 2e-9 mm, 3e-9 in ln E. So the recovered E is limited by the fit's
-    stopping rule: ftol 1e-5 mm (1.7e-5 in ln E) or Brent's bracket xtol 1e-4 in ln E;
-    2e-4 relative is twice that. Measured: 1412.47 kPa (-2.2e-5) after 5 solves, 88 s.
+    rise by -5.98e-7 mm, the slope (-0.601 mm per unit ln E, the fit's Jacobian) times
+    1e-6 to 0.5 %, i.e. the reading's noise is < 3e-9 mm, 5e-9 in ln E. So the recovered E
+    is limited by the fit's stopping rule: ftol 1e-5 mm (1.7e-5 in ln E) or Brent's
+    bracket xtol 1e-4 in ln E; 2e-4 relative is twice that. Measured: 1412.47 kPa
+    (-2.2e-5) after 5 solves, 34 s (43 s with the data's solve). (On the 300 mm forearm,
+    27.8k DOFs: the same -2.2e-5 in 88 s.)
     """
     from physics.suction import SuctionSettings, suction_model
 
     design = presets.device("lymphatouch-head")
     assert isinstance(design, SuctionHeadDesign)
     base, truth = presets.tissue("suction-3d"), 1.4125
-    forearm = ForearmGeometry(radius_bone_radius_mm=7.0, ulna_radius_mm=7.0)
+    forearm = ForearmGeometry(radius_bone_radius_mm=7.0, ulna_radius_mm=7.0, length_mm=120.0)
     defaults = SuctionSettings()
     settings = dataclasses.replace(
         defaults, pressure_MPa=2e-3, rim="bonded",
@@ -215,7 +217,7 @@ def test_fe_round_trip_recovers_skin_modulus(tmp_path: Path) -> None:
     assert r.fitted["skin.E_MPa"] == pytest.approx(truth, rel=2e-4)
     assert abs(r.residuals[0]) < 1e-4 and r.unit == "mm"
     assert r.solves <= 6  # probe, secant, Brent: 5 measured
-    # d rise / d ln E_skin = -0.594 mm measured: the rise reads the skin
+    # d rise / d ln E_skin = -0.601 mm measured: the rise reads the skin
     assert -1.0 < r.jacobian[0][0] < -0.3
     assert math.isfinite(r.condition)
     json.dumps(r.summary())
