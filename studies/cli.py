@@ -216,14 +216,33 @@ INDENT_MODELS = ("axisym", "forearm3d")
 """``indent --model``: the axisymmetric flat block (fast) or the 3D forearm (high fidelity)."""
 
 
+def _forearm_from_args(args: argparse.Namespace) -> Any:
+    """The forearm of ``--forearm`` (default the nominal one), shortened to
+    ``--forearm-length-mm`` if given (validated: the field, value and range on error)."""
+    forearm = presets.forearm(args.forearm or DEFAULT_FOREARM)
+    if args.forearm_length_mm is not None:
+        forearm = dataclasses.replace(forearm, length_mm=args.forearm_length_mm)
+    return forearm
+
+
+def _add_forearm_args(p: argparse.ArgumentParser, what: str = "") -> None:
+    p.add_argument("--forearm", default=None,
+                   help=f"{what}forearm preset (default {DEFAULT_FOREARM})")
+    p.add_argument("--forearm-length-mm", type=float, default=None,
+                   help=f"{what}length of the modelled forearm segment, mm (default the "
+                   "preset's 300; a shorter segment is cheaper, its ends are held)")
+
+
 def _indent_settings_from_args(args: argparse.Namespace) -> tuple[Any, dict[str, Any], Any]:
     """(settings, settings record, forearm or None) of ``indent --model``; validates all."""
     if args.model != "forearm3d":
-        if args.forearm is not None:
-            raise UsageError("--forearm applies only to --model forearm3d")
+        for flag, value in (("--forearm", args.forearm),
+                            ("--forearm-length-mm", args.forearm_length_mm)):
+            if value is not None:
+                raise UsageError(f"{flag} applies only to --model forearm3d")
         settings = _settings_from_args(args, args.total_force_N)
         return settings, _settings_record(settings, args.mesh), None
-    forearm = presets.forearm(args.forearm or DEFAULT_FOREARM)
+    forearm = _forearm_from_args(args)
     from physics import forearm_indentation as fi
 
     settings = dataclasses.replace(fi.FOREARM_INDENT_SETTINGS, total_force_N=args.total_force_N)
@@ -279,7 +298,7 @@ def cmd_indent(args: argparse.Namespace) -> int:
     return 0
 
 
-SUCTION_ONLY_FLAGS = ("rise_mm", "pressure_kPa", "forearm", "rim")
+SUCTION_ONLY_FLAGS = ("rise_mm", "pressure_kPa", "forearm", "forearm_length_mm", "rim")
 """``calibrate`` flags that apply to a suction head only."""
 INDENTER_ONLY_FLAGS = ("endpoint", "total_force_N")
 """``calibrate`` flags that apply to an indenter only."""
@@ -415,7 +434,7 @@ def _calibrate_suction(args: argparse.Namespace, design: Any) -> int:
 
     args.tissue = args.tissue or DEFAULT_SUCTION_TISSUE
     tissue = _tissue_from_args(args)
-    forearm = presets.forearm(args.forearm or DEFAULT_FOREARM)
+    forearm = _forearm_from_args(args)
     names = check_suction_fit(tissue, _fit_names(args))
     data = _measured_from_args(
         args, MeasuredRise, "--rise-mm", "RISE_MM", "pressure_kPa, rise_mm", "--pressure-kPa",
@@ -560,9 +579,12 @@ STUDY_FIGURES = {"design-grid": "summary.parquet", "aperture-sweep": "sweep.parq
 SUCTION_MESH_LEVELS: dict[str, dict[str, Any]] = {
     "coarse": {"h_fine_mm": 4.0, "h_far_mm": 24.0, "far_shell_min_mm": 24.0},
     "default": {},
-    "fine": {"h_fine_mm": 1.0},
+    "fine": {"h_fine_mm": 2.0},
 }
-"""``suction --mesh`` levels: changes to the suction model's forearm mesh sizes (mm)."""
+"""``suction --mesh`` levels: changes to the suction model's forearm mesh sizes (mm).
+``fine`` is the finest level of ``studies.convergence_suction`` that has reached 13.3 kPa
+(h_fine 2 mm, 84,015 DOFs, 4.6777 mm; the default 3 mm reads 0.14 % above it); 1.5 mm
+has not (its increments were cut below 0.5 % of the target near 9 kPa)."""
 
 DEFAULT_SUCTION_TISSUE = "suction-3d"
 DEFAULT_FOREARM = "forearm-nominal"
@@ -614,7 +636,7 @@ def cmd_suction(args: argparse.Namespace) -> int:
 
     design = _suction_from_args(args)
     tissue = _tissue_from_args(args)
-    forearm = presets.forearm(args.forearm)
+    forearm = _forearm_from_args(args)
     settings = _suction_settings_from_args(args)
     out = _out_from_args(args)
     progress = Progress(sys.stderr, args.quiet)
@@ -700,8 +722,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="axisym (default: the flat layered block, fast) or forearm3d (the "
                    "device pressed radially onto the 3D forearm cylinder; --mesh coarse / "
                    "default / fine: about 29k / 55k / 134k DOFs, minutes to hours)")
-    p.add_argument("--forearm", default=None,
-                   help=f"--model forearm3d: forearm preset (default {DEFAULT_FOREARM})")
+    _add_forearm_args(p, "--model forearm3d: ")
     p.add_argument("--out", help="write result.json and curve.csv into this directory")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress lines on stderr")
     p.set_defaults(func=cmd_indent)
@@ -734,8 +755,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--pressure-kPa", type=float, default=None,
                    help="suction head: pressure of --rise-mm, kPa (default: the design's, "
                    "13.3 as built)")
-    p.add_argument("--forearm", default=None,
-                   help=f"suction head: forearm preset (default {DEFAULT_FOREARM})")
+    _add_forearm_args(p, "suction head: ")
     p.add_argument("--rim", choices=["contact", "slide", "bonded"], default=None,
                    help="suction head: rim condition, as for `tissuebench suction` (default "
                    "contact)")
@@ -779,17 +799,17 @@ def build_parser() -> argparse.ArgumentParser:
     _add_device_args(p)
     p.add_argument("--tissue", default=DEFAULT_SUCTION_TISSUE,
                    help=f"tissue preset (default {DEFAULT_SUCTION_TISSUE})")
-    p.add_argument("--forearm", default=DEFAULT_FOREARM,
-                   help=f"forearm preset (default {DEFAULT_FOREARM})")
+    _add_forearm_args(p)
     p.add_argument("--set", action="append", metavar="LAYER.NAME=VALUE", help=set_help)
     p.add_argument("--pressure-kPa", type=float, default=None,
                    help="suction pressure, kPa (default: the design's, 13.3 as built)")
     p.add_argument("--rim", choices=["contact", "slide", "bonded"], default=None,
                    help="rim condition: contact (rigid, frictionless, pre-compressed, "
-                   "penalty contact with lift-off), slide (frictionless, pre-compressed, "
-                   "no lift-off; the default) or bonded (skin under the rim held fixed)")
+                   "penalty contact with lift-off; the default), slide (frictionless, "
+                   "pre-compressed, no lift-off) or bonded (skin under the rim held fixed)")
     p.add_argument("--mesh", choices=list(SUCTION_MESH_LEVELS), default="default",
-                   help="mesh level: coarse (aperture zone 4 mm, for tests), default, fine (1 mm)")
+                   help="mesh level: coarse (aperture zone 4 mm, far field 24 mm; for "
+                   "tests), default (3 mm, 60k DOFs), fine (2 mm, 84k DOFs)")
     p.add_argument("--out", help="write result.json, curve.csv and profiles.csv here")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress lines on stderr")
     p.set_defaults(func=cmd_suction)

@@ -107,6 +107,10 @@ BAD = [
      ["forearm", "allowed"]),
     (["--preset", "stiffness-meter", "--forearm", "forearm-nominal"],
      ["--forearm", "--model forearm3d"]),
+    (["--preset", "stiffness-meter", "--forearm-length-mm", "60"],
+     ["--forearm-length-mm", "--model forearm3d"]),
+    (["--preset", "stiffness-meter", "--model", "forearm3d", "--forearm-length-mm", "3000"],
+     ["length_mm = 3000.0", "[10, 2000] mm"]),
 ]
 
 

@@ -31,6 +31,7 @@ BAD_SUCTION = [
     (["--pressure-kPa", "0"], ["pressure_MPa", "(0, 0.101325] MPa"]),
     (["--pressure-kPa", "500"], ["pressure_MPa", "(0, 0.101325] MPa"]),
     (["--forearm", "forearm-huge"], ["forearm", "'forearm-huge'", "allowed"]),
+    (["--forearm-length-mm", "5"], ["length_mm = 5.0", "[10, 2000] mm"]),
     (["--tissue", "no-such-tissue"], ["tissue", "allowed"]),
     (["--set", "adipose.E_kPa=-1"], ["adipose.E_MPa", "(0, 1000] MPa"]),
     (["--preset", "lymphatouch-head", "--design", "x.json"], ["exactly one of --preset"]),
@@ -53,10 +54,12 @@ def test_suction_bad_input_exits_2_and_writes_nothing(
 @pytest.mark.fe
 def test_suction_cli_writes_the_reading_curve_and_profiles(
         tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    """Coarse mesh, 2 kPa, bonded rim: a cheap solve through the whole command."""
+    """Coarse mesh, 2 kPa, bonded rim, a 120 mm segment of the nominal forearm (half model,
+    29,853 DOFs, 36 s; 74 s on the whole 300 mm): a cheap solve through the whole
+    command."""
     out = tmp_path / "run"
     code = cli.main(["suction", "--mesh", "coarse", "--pressure-kPa", "2", "--rim", "bonded",
-                     "--out", str(out), "-q"])
+                     "--forearm-length-mm", "120", "--out", str(out), "-q"])
     stdout, _ = capsys.readouterr()
     assert code == 0
     assert stdout.startswith("rise ") and "at 2 kPa" in stdout
@@ -64,6 +67,7 @@ def test_suction_cli_writes_the_reading_curve_and_profiles(
     curve = pd.read_csv(out / "curve.csv")
     profiles = pd.read_csv(out / "profiles.csv")
     assert result["command"] == "suction" and result["pressure_kPa"] == pytest.approx(2.0)
+    assert result["forearm"]["length_mm"] == 120.0
     assert result["rise_mm"] == pytest.approx(curve.rise_mm.iloc[-1])
     assert result["rise_mm"] > 0 and curve.rise_mm.is_monotonic_increasing
     assert {"pressure_kPa", "rise_mm", "newton_iterations"} <= set(curve.columns)
