@@ -17,6 +17,30 @@ otherwise). An increment cost about half as much, but the path changed: the incr
 from 3.3 and from 10.3 kPa failed and were halved (to 0.075 and 0.0375 of the target),
 and the steps did not grow again; 894 s to reach 11.3 kPa, against 936 s for the whole
 solve without.
+
+Also measured and not kept (session 11):
+
+- GMRES on the factor of an earlier tangent (right-preconditioned, the step solved to
+  1e-8 so the iterates stay those of the direct solve; refactorised where GMRES needed
+  more than 8 iterations). On the small quarter forearm (13,686 DOFs, 13.3 kPa, contact
+  rim) the path was the same (69 Newton iterations, rise 1.7925195 mm both) but the
+  stale factor preconditions badly: 13-40 GMRES iterations a step to 1e-8, 3-40 to 1e-3
+  (the contact set and the fibres' engagement change the tangent from one iterate to the
+  next), so only 8 of 69 steps reused a factor and the solve took 41.8 s against 35.5 s.
+- Single precision factorisation (PARDISO ``iparm[27] = 1``) of the default tangent
+  (52,641 free DOFs, 4.07M non-zeros, 49.8 GFlop a factorisation): 2.3-2.9 s against
+  4.8-5.1 s in double (a back-substitution 0.21-0.25 against 0.33-0.40 s). It needs the
+  matrix and right-hand sides in single precision, and the refinement back to double
+  converges only where the condition number times 6e-8 is below one; this tangent
+  (adipose 0.8 kPa under skin 1130 kPa, 25:1 shell elements, penalty contact) is not
+  known to be, so at most 1.5x per iteration was on offer, not the 15x the 60 s target
+  needs.
+
+Rerun at 2f877e3 with the test suite on the other core: the same 248 Newton iterations
+and 250 factorisations and the same rise (4.68414 mm), 1,334.7 s (factorise + solve
+1,100 s, assembly 150 s). The increments: pre-compression 8 + 8 Newton iterations, then
+5 / 19 / 21 / 22 / 17 / 25 to 11.3 kPa, 55 to 12.3 kPa with the branch switch, 25 to
+13.3 kPa.
 """
 
 from __future__ import annotations

@@ -62,7 +62,16 @@ solves (ln p +- 0.01):
 The solve's own penalty is off by up to 3.9 % (11 % for the small nu elasticity); 100x is
 within 0.08 % of every finite difference but that nu one (1.3e-4 absolute, the solves'
 gap-tolerance noise in a rise difference of 9e-4 mm), and 1000x moves it by <= 0.04 %
-more (no ill-conditioning seen up to 1e4x)."""
+more (no ill-conditioning seen up to 1e4x).
+
+The solve's gap tolerance does not bias these derivatives as it biased the stiffness
+meter's (``physics.sensitivity.LOCAL_GAP_TOL_MM``: there the points at the pin's moving
+contact edge had not settled). Measured on the small quarter forearm at 13.3 kPa with
+the default gap tolerance, 2e-3 mm (``--pressure-kPa 13.3 --gap-tol-mm 2e-3
+--hard-factors 100``): skin E -0.39108 and adipose E -0.03635, against -0.39087 from
+central differences of solves at 1e-4 mm (0.05 %) and -0.39118 / -0.03636 from those at
+2e-3 mm. The rim seals on a footprint that hardly moves, so its active set is settled
+at either tolerance, and the engine takes the derivative at the reading's own state."""
 
 
 def suction_local_sensitivities(model: Any, names: Sequence[str], rel_step: float = 1e-4,
