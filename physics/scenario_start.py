@@ -31,14 +31,14 @@ settles point by point, so no better carry-over can save much more.
 
 from __future__ import annotations
 
-import os
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 from scipy.sparse import csr_matrix
 from skfem import CellBasis, ElementTriP2, ElementVector, MeshTri
+
+from physics.checkpoint import atomic_savez
 
 SCALES = (1.0, 0.9, 0.8, 0.7, 0.6, 0.5, 0.4, 0.3, 0.2, 0.1)
 """Factors tried, largest first, on the carried-over state until no element inverts."""
@@ -68,19 +68,10 @@ class ConvergedState:
 
     def save(self, path: str | Path) -> None:
         """Write the state as ``.npz`` (atomically: a temporary file, then a rename)."""
-        path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd, name = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=".npz", dir=path.parent)
-        try:
-            with os.fdopen(fd, "wb") as fh:  # a unique name: two writers never collide
-                np.savez(fh, points_mm=self.points_mm, elements=self.elements,
-                         thickness_mm=np.asarray(self.thickness_mm), u_mm=self.u_mm,
-                         contact_r_mm=self.contact_r_mm, pressure_MPa=self.pressure_MPa,
-                         descent_mm=np.asarray(self.descent_mm))
-            os.replace(name, path)
-        except BaseException:
-            Path(name).unlink(missing_ok=True)
-            raise
+        atomic_savez(path, points_mm=self.points_mm, elements=self.elements,
+                     thickness_mm=np.asarray(self.thickness_mm), u_mm=self.u_mm,
+                     contact_r_mm=self.contact_r_mm, pressure_MPa=self.pressure_MPa,
+                     descent_mm=np.asarray(self.descent_mm))
 
     @classmethod
     def load(cls, path: str | Path) -> "ConvergedState":

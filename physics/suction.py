@@ -68,6 +68,7 @@ from meshing.tagged import (
     ADIPOSE, BONE_RADIUS, BONE_ULNA, BOTTOM, ENDS, FAR, LAYERS, MUSCLE, SKIN, SURFACE, SYM_X,
     SYM_Y, TaggedMesh,
 )
+from physics.checkpoint import Checkpoint, problem_key
 from physics.contact import ContactSettings, RigidContact
 from physics.errors import SolverDivergence, UnstableEquilibrium
 from physics.kernel import HyperelasticKernel
@@ -327,7 +328,8 @@ class SuctionResult:
         layers: per layer ``max_von_mises_kPa`` and ``max_log_strain`` with the
             reference (x, y, z) in mm where each occurs.
         stats: ``dofs, increments, newton_iterations, factorisations, wall_s,
-            assembly_s, solve_s, symmetry_factor``.
+            assembly_s, solve_s, symmetry_factor, resumed_rows`` (curve rows restored from
+            a checkpoint, 0 for a solve from the start).
     """
 
     rise_mm: float
@@ -719,12 +721,29 @@ class SuctionModel:
             self.converged_lam = lam
         return None
 
+    def checkpoint_key(self) -> str:
+        """The key of this problem in a :class:`physics.checkpoint.Checkpoint`: design,
+        materials, settings, target pressure, body and mesh (a change of any of them makes
+        an older checkpoint another problem's)."""
+        m = self.body.mesh.mesh
+        return problem_key((self.design, self.materials, self.settings, self.pressure_MPa,
+                            self.body.symmetry_factor, self.body.apex_z_mm, self.body.curved,
+                            self.body.fibre_directions is not None), (m.p, m.t, self.fixed))
+
     # ------------------------------------------------------------------------------------
-    def solve(self, progress: Callable[[dict[str, float]], None] | None = None) -> SuctionResult:
+    def solve(self, progress: Callable[[dict[str, float]], None] | None = None,
+              checkpoint: Checkpoint | None = None) -> SuctionResult:
         """Pre-compress the rim, then raise the pressure to the target (module docstring).
 
         Args:
-            progress: called with each converged curve row.
+            progress: called with each converged curve row (after its checkpoint).
+            checkpoint: where to keep the last converged increment: written after every
+                one (atomically), resumed from if it holds this problem
+                (:meth:`checkpoint_key`), removed when the solve has finished. A solve
+                killed at any point and run again computes no converged increment twice
+                and ends where the uninterrupted solve ends (the state, the multipliers
+                and penalties, the step, the predictor's last two states and the branch
+                switch are all restored; the counters and ``wall_s`` add up both runs).
 
         Raises:
             SolverDivergence: with the last converged pressure (MPa) and rise (mm) when an
@@ -786,17 +805,72 @@ class SuctionModel:
                 profiles.append(pd.DataFrame({
                     "pressure_kPa": pressure / KPA, "axis": axis, "s_mm": s_,
                     "rise_mm": values[1 + k * n: 1 + (k + 1) * n]}))
-            if progress:
-                progress(row)  # type: ignore[arg-type]
 
-        record("start", u, 0.0, 0.0, 0.0, 0.0, 0)
-        descent = 0.0
+        key = self.checkpoint_key() if checkpoint is not None else ""
+        resumed = checkpoint.load(key) if checkpoint is not None else None
+        elapsed_before = 0.0
+
+        def save(phase: str, **arrays: np.ndarray | None) -> None:
+            """Checkpoint the state after a converged increment, then report its row."""
+            if checkpoint is not None:
+                meta = {"phase": phase, "rows": rows,
+                        "profiles": pd.concat(profiles, ignore_index=True).to_dict("list"),
+                        "scalars": scalars(), "elapsed_s": elapsed_before
+                        + time.perf_counter() - t_start}
+                state = {"u": u, "contact_lam": None if self.contact is None else
+                         self.contact.lam, "contact_eps": None if self.contact is None else
+                         self.contact.eps, "converged_lam": self.converged_lam, **arrays}
+                checkpoint.save(key, meta, {k: np.asarray(v) for k, v in state.items()
+                                            if v is not None})
+            if progress:
+                progress(rows[-1])
+
+        def scalars() -> dict[str, Any]:
+            return {"descent": descent, "switched": self._switched,
+                    "branch_shift": self._branch_shift, "pre_step": pre_step,
+                    "lam_p": lam_p, "lam_prev": lam_prev, "step": step,
+                    "step_prev": step_prev, "iterations": stats.iterations,
+                    "factorisations": stats.factorisations, "assembly_s": stats.assembly_s,
+                    "solve_s": stats.solve_s, "shifted_steps": stats.shifted_steps}
+
+        descent, pre_step = 0.0, None
+        lam_p, lam_prev, step_prev, step = 0.0, 0.0, 0.0, s.first_step
+        u_prev: np.ndarray = u
+        mult_prev: np.ndarray | None = None
+        pressure_started = False
+        if resumed is None:
+            record("start", u, 0.0, 0.0, 0.0, 0.0, 0)
+            save("start")
+        else:
+            meta, arrays = resumed
+            sc = meta["scalars"]
+            rows.extend(meta["rows"])
+            profiles.append(pd.DataFrame(meta["profiles"]))
+            u = arrays["u"].copy()
+            if self.contact is not None:
+                self.contact.lam = arrays["contact_lam"].copy()
+                self.contact.eps = arrays["contact_eps"].copy()
+            self.converged_lam = arrays["converged_lam"].copy() if "converged_lam" in arrays \
+                else None
+            descent, pre_step = float(sc["descent"]), sc["pre_step"]
+            self._switched, self._branch_shift = bool(sc["switched"]), sc["branch_shift"]
+            stats.iterations, stats.factorisations = int(sc["iterations"]), int(
+                sc["factorisations"])
+            stats.assembly_s, stats.solve_s = float(sc["assembly_s"]), float(sc["solve_s"])
+            stats.shifted_steps = int(sc["shifted_steps"])
+            elapsed_before = float(meta["elapsed_s"])
+            pressure_started = meta["phase"] == "pressure"
+            if pressure_started:
+                lam_p, lam_prev = float(sc["lam_p"]), float(sc["lam_prev"])
+                step, step_prev = float(sc["step"]), float(sc["step_prev"])
+                u_prev = arrays["u_prev"].copy()
+                mult_prev = arrays["mult_prev"].copy() if "mult_prev" in arrays else None
         if (self.contact is not None or self.slide is not None) \
-                and self.design.rim_precompression_mm > 0:
+                and self.design.rim_precompression_mm > 0 and not pressure_started:
             target = self.design.rim_precompression_mm
-            step = target / s.precompression_steps
+            pre_step = target / s.precompression_steps if pre_step is None else pre_step
             while descent < target - 1e-12:
-                d_try = min(descent + step, target)
+                d_try = min(descent + pre_step, target)
                 it0 = stats.iterations
                 lam = None if self.contact is None else self.contact.lam.copy()
                 try:
@@ -804,8 +878,8 @@ class SuctionModel:
                 except NewtonFailure as exc:
                     if self.contact is not None and lam is not None:
                         self.contact.lam = lam
-                    step *= 0.5
-                    if step < s.min_step * target:
+                    pre_step *= 0.5
+                    if pre_step < s.min_step * target:
                         raise SolverDivergence(f"rim pre-compression stalled ({exc})", 0.0,
                                                0.0, load_unit="MPa") from exc
                     continue
@@ -813,10 +887,11 @@ class SuctionModel:
                 u, descent = u_try, d_try
                 record("precompression", u, descent, 0.0, force, pen, stats.iterations - it0,
                        unstable, switched)
+                save("precompression")
         target_p = self.pressure_MPa
-        lam_p, lam_prev, u_prev, step_prev = 0.0, 0.0, u, 0.0
-        mult_prev = None if self.contact is None else self.contact.lam.copy()
-        step = s.first_step
+        if not pressure_started:
+            u_prev = u
+            mult_prev = None if self.contact is None else self.contact.lam.copy()
         while lam_p < 1.0 - 1e-12:
             step = min(step, 1.0 - lam_p)
             u0 = u
@@ -853,13 +928,14 @@ class SuctionModel:
             record("pressure", u, descent, lam_p * target_p, force, pen, iters, unstable,
                    switched)
             step = min(step * (1.5 if iters <= 6 else 1.0), s.max_step)
+            save("pressure", u_prev=u_prev, mult_prev=mult_prev)
         if rows[-1]["negative_eigenvalues"] > 0:  # the slide rim: no branch switching
             raise unstable_error(int(rows[-1]["negative_eigenvalues"]), target_p)
         self.u, self.descent_mm, self.solved_materials = u, descent, dict(self.materials)
         layers = layer_peaks(self.kernel.fields(u), self.body.mesh.subdomains,
                              [n for n in LAYERS if n in self.body.mesh.subdomains]
                              or list(self.body.mesh.subdomains))
-        wall = time.perf_counter() - t_start
+        wall = elapsed_before + time.perf_counter() - t_start
         result_stats = {
             "dofs": float(self.ndofs),
             "increments": float(sum(r["phase"] == "pressure" for r in rows)),
@@ -867,7 +943,10 @@ class SuctionModel:
             "factorisations": float(stats.factorisations), "wall_s": wall,
             "assembly_s": stats.assembly_s, "solve_s": stats.solve_s,
             "symmetry_factor": self.body.symmetry_factor,
+            "resumed_rows": float(0 if resumed is None else len(resumed[0]["rows"])),
         }
+        if checkpoint is not None:
+            checkpoint.clear()
         return SuctionResult(rise_mm=rows[-1]["rise_mm"], pressure_MPa=target_p,
                              curve=pd.DataFrame(rows), profiles=pd.concat(profiles,
                                                                           ignore_index=True),

@@ -165,6 +165,16 @@ class ResultCache:
             return None
         return self.root / "states" / key[:2] / f"{key}.npz"
 
+    def checkpoint(self, key: str) -> Any:
+        """The :class:`physics.checkpoint.Checkpoint` of a reading ``key`` still being
+        solved (``partial/`` beside the entries; the key already holds the code
+        fingerprint), or None without a root."""
+        if self.root is None:
+            return None
+        from physics.checkpoint import Checkpoint
+
+        return Checkpoint(self.root / "partial" / key[:2] / f"{key}.npz")
+
     def __len__(self) -> int:
         if self.root is None or not self.root.is_dir():
             return 0

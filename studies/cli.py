@@ -586,6 +586,10 @@ SUCTION_MESH_LEVELS: dict[str, dict[str, Any]] = {
 (h_fine 2 mm, 84,015 DOFs, 4.6777 mm; the default 3 mm reads 0.14 % above it); 1.5 mm
 has not (its increments were cut below 0.5 % of the target near 9 kPa)."""
 
+SUCTION_CHECKPOINT = "checkpoint.npz"
+"""``suction --out DIR``: the solve's last converged increment, kept in DIR while it runs
+(``physics.checkpoint``); the same command run again resumes from it, and it is removed
+when the solve ends."""
 DEFAULT_SUCTION_TISSUE = "suction-3d"
 DEFAULT_FOREARM = "forearm-nominal"
 
@@ -654,8 +658,16 @@ def cmd_suction(args: argparse.Namespace) -> int:
                  f"{_stability_text(row['negative_eigenvalues'], row.get('branch_switch', 0))}"
                  f"{time.perf_counter() - t0:.0f} s")
 
+    checkpoint = None
+    if out is not None:  # a rerun of the same command resumes a killed solve
+        from physics.checkpoint import Checkpoint
+        from studies.cache import code_fingerprint
+
+        checkpoint = Checkpoint(out / SUCTION_CHECKPOINT, tag=code_fingerprint("suction-3d"))
+        if checkpoint.load(model.checkpoint_key()) is not None:
+            progress(f"resuming from {checkpoint.path}")
     try:
-        result = model.solve(progress=on_row)
+        result = model.solve(progress=on_row, checkpoint=checkpoint)
     except SolverDivergence as exc:
         raise _diverged(exc) from exc
     finally:

@@ -152,7 +152,9 @@ def solve_level(cfg: dict[str, Any], h_fine_mm: float) -> dict[str, Any]:
                       f"{r['rise_mm']:.4f} mm, {int(r['newton_iterations'])} Newton "
                       f"iterations{switched}, {time.perf_counter() - t0:.0f} s", flush=True)
 
-        result = model.solve(progress=step)
+        # A level takes up to an hour: a killed study resumes it from its last converged
+        # increment (``partial/`` in the levels' cache).
+        result = model.solve(progress=step, checkpoint=cache.checkpoint(key))
     except (SolverDivergence, MeshingError) as exc:
         unstable = getattr(exc, "negative_eigenvalues", float("nan"))
         row = {**row, "status": "failed", "reason": str(exc), "rise_mm": float("nan"),

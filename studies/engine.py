@@ -28,6 +28,7 @@ import os
 import sys
 import tempfile
 import time
+import zipfile
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
@@ -216,7 +217,7 @@ def run_suction_group(group: MeshGroup, settings: Any, cache_root: str | None
         nonlocal ref_state
         m = model_for(group.reference)
         if ref_state is None:
-            m.solve()
+            m.solve(checkpoint=cache.checkpoint(keys[0]))
             ref_state = _suction_state(m)
         m.u, m.descent_mm, m.converged_lam, m.solved_materials = ref_state
         return m
@@ -229,7 +230,9 @@ def run_suction_group(group: MeshGroup, settings: Any, cache_root: str | None
             t0 = time.perf_counter()
             try:
                 m = model_for(tissue)
-                entry = _suction_entry(m.solve())
+                # A 3D reading takes many minutes: a killed study resumes it from its
+                # last converged increment.
+                entry = _suction_entry(m.solve(checkpoint=cache.checkpoint(key)))
                 if k == 0:
                     ref_state = _suction_state(m)
             except failures as exc:
@@ -276,7 +279,7 @@ def _load_state(cache: ResultCache, key: str) -> Any:
         return None
     try:
         return ConvergedState.load(path)
-    except (OSError, ValueError, KeyError):
+    except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile):
         return None
 
 

@@ -19,8 +19,10 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from pathlib import Path
 
 import numpy as np
+import pandas as pd
 import pytest
 from scipy.special import ellipk
 
@@ -294,3 +296,53 @@ def test_the_as_built_head_switches_to_the_stable_branch_past_the_instability() 
     assert curve.branch_switch.sum() >= 1
     assert (curve.negative_eigenvalues.iloc[1:] == 0).all()
     assert 1.003 * 4.3668 < result.rise_mm < 1.015 * 4.3668
+
+
+class _Killed(Exception):
+    """Stands for a kill between two increments (the checkpoint is already on disk)."""
+
+
+@pytest.mark.fe
+def test_a_killed_suction_solve_resumes_from_its_checkpoint_and_ends_where_it_would(
+        tmp_path: Path) -> None:
+    """The small quarter forearm (10,206 DOFs, contact rim, 4 kPa in quarters), stopped
+    after its second pressure increment and solved again by a new model on the same
+    mesh: the resumed solve computes only the increments left and ends bit for bit where
+    the uninterrupted one ends (the state, multipliers, penalties, step and predictor
+    are all restored). Measured: rise 0.9786037 mm both, 35 Newton iterations in all;
+    the resumed run 3.4 s against 11.6 s. A checkpoint of another tissue is not resumed."""
+    from physics.bench_suction_sensitivity import SMALL_DESIGN, SMALL_FOREARM, small_settings
+    from physics.checkpoint import Checkpoint
+
+    settings = dataclasses.replace(small_settings("contact", 4.0), newton=SuctionSettings().newton)
+    tissue = presets.tissue("suction-3d")
+    whole = suction_model(SMALL_DESIGN, tissue, SMALL_FOREARM, settings)
+    full = whole.solve()
+    mesh = whole.body.mesh
+    checkpoint = Checkpoint(tmp_path / "ck.npz", tag="test")
+    pressures: list[float] = []
+
+    def kill_after_two(row: dict[str, float]) -> None:
+        if row["phase"] == "pressure":
+            pressures.append(row["pressure_kPa"])
+            if len(pressures) == 2:
+                raise _Killed
+
+    with pytest.raises(_Killed):
+        suction_model(SMALL_DESIGN, tissue, SMALL_FOREARM, settings, mesh=mesh).solve(
+            progress=kill_after_two, checkpoint=checkpoint)
+    assert checkpoint.path.is_file()
+    # Another problem (stiffer skin) does not take this checkpoint.
+    other = suction_model(SMALL_DESIGN, tissue.with_parameter("skin.E_MPa", 2.0),
+                          SMALL_FOREARM, settings, mesh=mesh)
+    assert checkpoint.load(other.checkpoint_key()) is None
+    seen: list[float] = []
+    resumed = suction_model(SMALL_DESIGN, tissue, SMALL_FOREARM, settings, mesh=mesh).solve(
+        progress=lambda row: seen.append(row["pressure_kPa"]), checkpoint=checkpoint)
+    assert seen == list(full.curve.pressure_kPa.iloc[4:])  # only the increments left
+    assert resumed.stats["resumed_rows"] == 4  # start, pre-compression, two increments
+    assert resumed.rise_mm == full.rise_mm
+    pd.testing.assert_frame_equal(resumed.curve, full.curve)
+    pd.testing.assert_frame_equal(resumed.profiles, full.profiles)
+    assert resumed.stats["newton_iterations"] == full.stats["newton_iterations"]
+    assert not checkpoint.path.exists()  # removed when the solve ended

@@ -68,6 +68,7 @@ def test_suction_cli_writes_the_reading_curve_and_profiles(
     profiles = pd.read_csv(out / "profiles.csv")
     assert result["command"] == "suction" and result["pressure_kPa"] == pytest.approx(2.0)
     assert result["forearm"]["length_mm"] == 120.0
+    assert not (out / "checkpoint.npz").exists()  # kept only while the solve runs
     assert result["rise_mm"] == pytest.approx(curve.rise_mm.iloc[-1])
     assert result["rise_mm"] > 0 and curve.rise_mm.is_monotonic_increasing
     assert {"pressure_kPa", "rise_mm", "newton_iterations"} <= set(curve.columns)
