@@ -522,26 +522,34 @@ def flush_say(text: str) -> None:
 
 
 def evaluate_groups(groups: Sequence[MeshGroup], settings: Any, cache_root: str | Path | None,
-                    workers: int = 1, say: Callable[[str], None] | None = None
-                    ) -> pd.DataFrame:
+                    workers: int = 1, say: Callable[[str], None] | None = None,
+                    group_settings: Sequence[Any] | None = None) -> pd.DataFrame:
     """Run every group (in ``workers`` processes when > 1) and return one row per reading.
 
     Rows keep the group's and variant's labels plus ``status, reason, indenter_force_N,
     total_force_N, plate_force_N, descent_mm, dofs, newton_iterations, wall_s,
     warm_start, cached, key``. Failed readings are rows with ``status == "failed"``.
+
+    ``group_settings``: the solver settings of each group where they differ (one per
+    group, in order; None: ``settings`` for all), so that groups of different settings
+    share the workers in one call (e.g. a design's tornado and its loading curve).
     """
     if workers < 1:
         raise ValueError(f"workers = {workers}; must be >= 1")
+    if group_settings is not None and len(group_settings) != len(groups):
+        raise ValueError(f"group_settings: {len(group_settings)} for {len(groups)} groups")
+    each = list(group_settings) if group_settings is not None else [settings] * len(groups)
     root = str(cache_root) if cache_root is not None else None
     emit: Callable[[str], None] = say if say is not None else flush_say
-    settings_dict(settings)  # fail early on a settings object we cannot hash
+    for st in {id(x): x for x in each}.values():
+        settings_dict(st)  # fail early on a settings object we cannot hash
     out: list[list[dict[str, Any]]] = [[] for _ in groups]
     t0 = time.perf_counter()
     total = len(groups)
     # Groups the cache answers completely need no worker (nor its imports and meshing).
     pending = []
     for i, g in enumerate(groups):
-        rows = cached_rows(g, settings, root)
+        rows = cached_rows(g, each[i], root)
         if rows is None:
             pending.append(i)
         else:
@@ -552,7 +560,7 @@ def evaluate_groups(groups: Sequence[MeshGroup], settings: Any, cache_root: str 
         state_root = root
         if root is None and any(groups[i].warm_from is not None for i in pending):
             state_root = stack.enter_context(tempfile.TemporaryDirectory(prefix="tb-states-"))
-        hubs = _unsolved_hubs([groups[i] for i in pending], settings, root, state_root)
+        hubs = _unsolved_hubs([(groups[i], each[i]) for i in pending], root, state_root)
         pool = None
         if workers > 1 and max(len(pending), len(hubs)) > 1:
             env = {"OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "OMP_NUM_THREADS": "1"}
@@ -570,14 +578,16 @@ def evaluate_groups(groups: Sequence[MeshGroup], settings: Any, cache_root: str 
             for _ in range(n_workers):
                 pool.submit(_ready)
 
-        def run(fn: Callable[..., Any], batch: Sequence[MeshGroup]) -> Iterator[tuple[int, Any]]:
-            """(index in ``batch``, ``fn(group, ...)``) of each group as it finishes."""
+        def run(fn: Callable[..., Any], batch: Sequence[tuple[MeshGroup, Any]]
+                ) -> Iterator[tuple[int, Any]]:
+            """(index in ``batch``, ``fn(group, settings, ...)``) of each (group, settings)
+            as it finishes."""
             if pool is None:
-                for j, g in enumerate(batch):
-                    yield j, fn(g, settings, root, state_root)
+                for j, (g, st) in enumerate(batch):
+                    yield j, fn(g, st, root, state_root)
                 return
-            futures = {pool.submit(fn, g, settings, root, state_root): j
-                       for j, g in enumerate(batch)}
+            futures = {pool.submit(fn, g, st, root, state_root): j
+                       for j, (g, st) in enumerate(batch)}
             for fut in as_completed(futures):
                 yield futures[fut], fut.result()
 
@@ -590,7 +600,7 @@ def evaluate_groups(groups: Sequence[MeshGroup], settings: Any, cache_root: str 
                 computed_hubs.add(hub_keys[j])
                 emit(f"hub of the scenario warm starts: {entry['status']}, "
                      f"{time.perf_counter() - t0:.1f} s")
-        for done, (j, rows) in enumerate(run(run_group, [groups[i] for i in pending]),
+        for done, (j, rows) in enumerate(run(run_group, [(groups[i], each[i]) for i in pending]),
                                          start=total - len(pending) + 1):
             i = pending[j]
             for r in rows:  # a group's reference that was solved as a hub just now
@@ -615,13 +625,14 @@ def _ready() -> None:
     """A no-op task: submitting one per worker spawns them all at once."""
 
 
-def _unsolved_hubs(groups: Sequence[MeshGroup], settings: Any, cache_root: str | None,
-                   state_root: str | None) -> dict[str, MeshGroup]:
-    """The hub groups (by their reading's key) that the pending ``groups`` start from
-    and whose state is not stored yet, and whose reading has not failed before."""
+def _unsolved_hubs(groups: Sequence[tuple[MeshGroup, Any]], cache_root: str | None,
+                   state_root: str | None) -> dict[str, tuple[MeshGroup, Any]]:
+    """The hub groups with their settings (by their reading's key) that the pending
+    ``(group, settings)`` start from and whose state is not stored yet, and whose
+    reading has not failed before."""
     cache, states = ResultCache(cache_root), ResultCache(state_root)
-    hubs: dict[str, MeshGroup] = {}
-    for g in groups:
+    hubs: dict[str, tuple[MeshGroup, Any]] = {}
+    for g, settings in groups:
         hub = g.hub()
         if hub is None:
             continue
@@ -630,7 +641,7 @@ def _unsolved_hubs(groups: Sequence[MeshGroup], settings: Any, cache_root: str |
         if key in hubs or (entry is not None and entry.get("status") != "ok"):
             continue
         if _load_state(states, key) is None:
-            hubs[key] = hub
+            hubs[key] = (hub, settings)
     return hubs
 
 

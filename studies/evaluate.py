@@ -150,8 +150,9 @@ def design_details(spec: StudySpec, designs: Sequence[Any], workers: int = 1,
                    say: Callable[[str], None] | None = None) -> list[dict[str, pd.DataFrame]]:
     """The chosen designs' tornados (every tissue parameter at 50 %/200 %, nominal
     thickness) and loading curves at nominal thickness; cached like every reading, and
-    solved in ``workers`` processes across the designs (one mesh group per design, then
-    one per design for its curve).
+    solved in ``workers`` processes across the designs in one call (one mesh group per
+    design for its tornado, and one per design for its curve, with its own settings), so
+    a quick design's curve runs while a slow design's tornado is still solving.
 
     Returns, per design, ``{"tornado": parameter, factor, change_pct, sensitivity_pct;
     "curve": the loading curve columns}``.
@@ -162,22 +163,31 @@ def design_details(spec: StudySpec, designs: Sequence[Any], workers: int = 1,
     names = applicable_parameters(reference_tissue(spec))
     groups = [dataclasses.replace(g, labels={**g.labels, "design": k}) for k, g in enumerate(
         _group(spec, d, NOMINAL, names, finite=True, local=False) for d in designs)]
-    rows = evaluate_groups(groups, solver_settings(spec), spec["cache_dir"], workers=workers,
-                           say=quiet)
-    refs = rows[rows.variant == "reference"].set_index("design")
-    curve_refs = refs
+    settings = solver_settings(spec)
+    each = [settings] * len(groups)
     if spec["device"] == "indenter":
         # The study's readings jump to the target force once loaded; the plotted curve
         # needs every load step, so the reference is read once more without the jump
         # (for the curve only: the tornado compares readings taken on the same path).
-        settings = dataclasses.replace(solver_settings(spec), force_jump_fraction=None)
-        curve_rows = evaluate_groups([MeshGroup(g.design, g.reference, (), g.labels,
-                                                model=g.model) for g in groups],
-                                     settings, spec["cache_dir"], workers=workers, say=quiet)
-        curve_refs = curve_rows[curve_rows.variant == "reference"].set_index("design")
+        # The longest groups go first: the tornados, then the curves.
+        curve_settings = dataclasses.replace(settings, force_jump_fraction=None)
+        curves = [MeshGroup(g.design, g.reference, (), {**g.labels, "part": "curve"},
+                            model=g.model) for g in groups]
+        groups = [dataclasses.replace(g, labels={**g.labels, "part": "tornado"})
+                  for g in groups] + curves
+        each += [curve_settings] * len(curves)
         x, y = "total_force_N", "indenter_force_N"
     else:
         x, y = "pressure_kPa", "rise_mm"
+    all_rows = evaluate_groups(groups, settings, spec["cache_dir"], workers=workers,
+                               say=quiet, group_settings=each)
+    if spec["device"] == "indenter":
+        rows = all_rows[all_rows.part == "tornado"]
+        curve_rows = all_rows[all_rows.part == "curve"]
+    else:
+        rows = curve_rows = all_rows
+    refs = rows[rows.variant == "reference"].set_index("design")
+    curve_refs = curve_rows[curve_rows.variant == "reference"].set_index("design")
     out = []
     for k in range(len(designs)):
         ref = refs.loc[k]

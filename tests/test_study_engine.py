@@ -272,3 +272,32 @@ def test_the_source_fingerprint_ignores_docstrings_and_comments_but_not_code() -
     assert source_code_hash(code) != source_code_hash(code.replace("2 * x", "3 * x"))
     assert source_code_hash(code) != source_code_hash(code.replace('"""Twice x."""',
                                                                    'x = "Twice x."'))
+
+
+def test_group_settings_must_match_the_groups_one_for_one(tmp_path: Path) -> None:
+    from studies.engine import evaluate_groups
+
+    group = MeshGroup(presets.device("stiffness-meter"), presets.tissue("indent-axisym"))
+    with pytest.raises(ValueError, match="group_settings: 1 for 2 groups"):
+        evaluate_groups([group, group], IndentationSettings(), tmp_path,
+                        group_settings=[IndentationSettings()])
+
+
+def test_groups_of_different_settings_share_one_call_and_keep_their_own_keys(
+        tmp_path: Path) -> None:
+    """The cache answers each group under its own settings: one group solved with the
+    force jump and one without, in one call, are the same rows as two calls give."""
+    from studies.engine import evaluate_groups
+
+    design, tissue = presets.device("stiffness-meter"), presets.tissue("indent-axisym")
+    coarse = replace_settings(IndentationSettings(), mesh__h_fine_mm=0.4)
+    plain = replace_settings(coarse, force_jump_fraction=None)
+    a = MeshGroup(design, tissue, labels={"part": "jump"})
+    b = MeshGroup(design, tissue, labels={"part": "plain"})
+    both = evaluate_groups([a, b], coarse, tmp_path / "c1", group_settings=[coarse, plain])
+    one = evaluate_groups([a], coarse, tmp_path / "c2")
+    two = evaluate_groups([b], plain, tmp_path / "c2")
+    assert list(both.key) == [one.key.iloc[0], two.key.iloc[0]]
+    assert one.key.iloc[0] != two.key.iloc[0]  # the settings are in the key
+    assert both.reading.tolist() == [one.reading.iloc[0], two.reading.iloc[0]]
+    assert len(two.curve_total_force_N.iloc[0]) > len(one.curve_total_force_N.iloc[0])
