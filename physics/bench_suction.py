@@ -36,6 +36,14 @@ Also measured and not kept (session 11):
   known to be, so at most 1.5x per iteration was on offer, not the 15x the 60 s target
   needs.
 
+- A stiffer rim penalty, to need fewer multiplier updates: on the same small forearm
+  (default settings otherwise) ``ContactSettings.penalty_factor`` 10 / 30 / 100 / 300 took
+  69 / 70 / 88 / 111 Newton iterations (rise 1.792520 / 1.793187 / 1.793292 / 1.793282
+  mm): the updates are not where the iterations go, and a stiffer penalty slows Newton.
+  On this small model an increment takes 5-13 iterations; on the default mesh 17-25
+  (and 55 for the branch switch), the slow part being the nearly neutral sideways mode
+  of the skin under the rim, not the contact.
+
 Rerun at 2f877e3 with the test suite on the other core: the same 248 Newton iterations
 and 250 factorisations and the same rise (4.68414 mm), 1,334.7 s (factorise + solve
 1,100 s, assembly 150 s). The increments: pre-compression 8 + 8 Newton iterations, then
