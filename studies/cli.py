@@ -664,8 +664,12 @@ def cmd_suction(args: argparse.Namespace) -> int:
         from studies.cache import code_fingerprint
 
         checkpoint = Checkpoint(out / SUCTION_CHECKPOINT, tag=code_fingerprint("suction-3d"))
-        if checkpoint.load(model.checkpoint_key()) is not None:
-            progress(f"resuming from {checkpoint.path}")
+        found = checkpoint.load(model.checkpoint_key())
+        if found is not None:
+            done = found[0]["rows"]
+            count[0] = len(done)  # the steps go on numbering from the restored ones
+            progress(f"resuming from {checkpoint.path} after step {len(done)} "
+                     f"({done[-1]['phase']}, {done[-1]['pressure_kPa']:.3f} kPa)")
     try:
         result = model.solve(progress=on_row, checkpoint=checkpoint)
     except SolverDivergence as exc:
