@@ -230,7 +230,9 @@ def _add_forearm_args(p: argparse.ArgumentParser, what: str = "") -> None:
                    help=f"{what}forearm preset (default {DEFAULT_FOREARM})")
     p.add_argument("--forearm-length-mm", type=float, default=None,
                    help=f"{what}length of the modelled forearm segment, mm (default the "
-                   "preset's 300; a shorter segment is cheaper, its ends are held)")
+                   "preset's 300; a shorter segment is cheaper but its held ends change "
+                   "the reading: with the contact rim the as-built head loses stability "
+                   "at 6 kPa on 120 mm, near 10 kPa on 300 mm)")
 
 
 def _indent_settings_from_args(args: argparse.Namespace) -> tuple[Any, dict[str, Any], Any]:
