@@ -174,6 +174,30 @@ def test_engine_rows_are_the_local_sensitivities_and_are_computed_once(
     served = cached_rows(with_local, settings, root)
     assert served is not None and len(served) == 4
 
+    # A reading killed mid-solve leaves its checkpoint under the cache's partial/; the
+    # engine resumes it (and removes it) and reads what an uninterrupted solve reads.
+    from studies.cache import ResultCache
+    from studies.engine import _keys
+
+    root_c = tmp_path / "c"
+    checkpoint = ResultCache(root_c).checkpoint(_keys(plain, settings)[0][0])
+
+    def killed(row: dict[str, float]) -> None:
+        raise _Stopped
+
+    with pytest.raises(_Stopped):
+        suction_model(DESIGN, TISSUE, FOREARM, settings).solve(progress=killed,
+                                                               checkpoint=checkpoint)
+    assert checkpoint.path.is_file()
+    resumed = run_group(plain, settings, str(root_c))
+    assert not checkpoint.path.exists()
+    assert resumed[0]["status"] == "ok"
+    assert resumed[0]["reading"] == pytest.approx(rows[0]["reading"], rel=1e-12)
+
+
+class _Stopped(Exception):
+    """A kill between two increments of a solve."""
+
 
 def test_local_keys_follow_the_forearm() -> None:
     """Suction scenarios share the tissue stack and differ by the forearm: their local
