@@ -344,6 +344,5 @@ def mirrored(tagged: TaggedMesh, axis: int, plane: str,
         groups.setdefault(name, []).append(f)
         groups.setdefault(rename.get(name, name), []).append(image[f])
     boundaries = {name: np.vstack(parts) for name, parts in groups.items()}
-    keep = {k: v for k, v in tagged.info.items()
-            if k not in ("n_nodes", "n_elements", "elements", "facets", "min_radius_ratio")}
-    return assemble(p, cells, boundaries, {**keep, "mirrored_from": plane, **info})
+    # assemble recounts the nodes, elements and facets over what tagged.info said.
+    return assemble(p, cells, boundaries, {**tagged.info, "mirrored_from": plane, **info})

@@ -10,17 +10,19 @@ caller's ``tag``, e.g. a code fingerprint) is never resumed.
 
 from __future__ import annotations
 
-import dataclasses
 import hashlib
 import json
 import os
 import tempfile
 import zipfile
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from designspace.serial import canonical_json
 
 
 def atomic_savez(path: str | Path, **arrays: Any) -> None:
@@ -38,22 +40,17 @@ def atomic_savez(path: str | Path, **arrays: Any) -> None:
         raise
 
 
-def _plain(value: Any) -> Any:
-    if dataclasses.is_dataclass(value) and not isinstance(value, type):
-        return {f.name: _plain(getattr(value, f.name)) for f in dataclasses.fields(value)}
-    if isinstance(value, dict):
-        return {str(k): _plain(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_plain(v) for v in value]
-    if isinstance(value, (str, int, float, bool)) or value is None:
-        return value
-    return repr(value)
+UNREADABLE_NPZ: tuple[type[Exception], ...] = (OSError, ValueError, KeyError, EOFError,
+                                               zipfile.BadZipFile)
+"""What ``np.load`` raises for a missing, torn or foreign ``.npz``: such a file reads as
+no state at all."""
 
 
-def problem_key(parts: Any, arrays: tuple[np.ndarray, ...] = ()) -> str:
-    """SHA-256 of ``parts`` (dataclasses, dicts, lists and scalars, as sorted JSON) and
-    the bytes of ``arrays`` (with their dtypes and shapes)."""
-    h = hashlib.sha256(json.dumps(_plain(parts), sort_keys=True).encode())
+def problem_key(values: Sequence[Any], arrays: Sequence[np.ndarray] = ()) -> str:
+    """SHA-256 of ``values`` in the project's canonical JSON
+    (:func:`designspace.serial.canonical_json`: design values, JSON-able dicts and
+    scalars) and of the bytes of ``arrays`` (with their dtypes and shapes)."""
+    h = hashlib.sha256(canonical_json(*values).encode())
     for a in arrays:
         a = np.ascontiguousarray(a)
         h.update(f"{a.dtype}{a.shape}".encode())
@@ -89,7 +86,7 @@ class Checkpoint:
             with np.load(self.path, allow_pickle=False) as f:
                 meta = json.loads(str(f["_meta"]))
                 arrays = {k: f[k] for k in f.files if k != "_meta"}
-        except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile):
+        except UNREADABLE_NPZ:
             return None
         if meta.get("key") != key or meta.get("tag") != self.tag:
             return None

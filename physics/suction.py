@@ -726,7 +726,9 @@ class SuctionModel:
         materials, settings, target pressure, body and mesh (a change of any of them makes
         an older checkpoint another problem's)."""
         m = self.body.mesh.mesh
-        return problem_key((self.design, self.materials, self.settings, self.pressure_MPa,
+        names = sorted(self.materials)
+        return problem_key((self.design, names, *(self.materials[n] for n in names),
+                            dataclasses.asdict(self.settings), self.pressure_MPa,
                             self.body.symmetry_factor, self.body.apex_z_mm, self.body.curved,
                             self.body.fibre_directions is not None), (m.p, m.t, self.fixed))
 

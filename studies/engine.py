@@ -28,7 +28,6 @@ import os
 import sys
 import tempfile
 import time
-import zipfile
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
@@ -272,6 +271,7 @@ def _entry_from_result(result: Any) -> dict[str, Any]:
 def _load_state(cache: ResultCache, key: str) -> Any:
     """The converged state stored for reading ``key`` (``physics.scenario_start``), or
     None if there is none or it cannot be read."""
+    from physics.checkpoint import UNREADABLE_NPZ
     from physics.scenario_start import ConvergedState
 
     path = cache.state_path(key)
@@ -279,7 +279,7 @@ def _load_state(cache: ResultCache, key: str) -> Any:
         return None
     try:
         return ConvergedState.load(path)
-    except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile):
+    except UNREADABLE_NPZ:
         return None
 
 

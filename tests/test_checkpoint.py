@@ -14,13 +14,13 @@ from physics.checkpoint import Checkpoint, atomic_savez, problem_key
 
 def test_problem_key_follows_every_part_and_array() -> None:
     tissue = presets.tissue("suction-3d")
-    base = problem_key((tissue, {"a": 1.0}), (np.arange(4.0),))
-    assert base == problem_key((tissue, {"a": 1.0}), (np.arange(4.0),))  # deterministic
+    base = problem_key([tissue, {"a": 1.0}], (np.arange(4.0),))
+    assert base == problem_key([tissue, {"a": 1.0}], (np.arange(4.0),))  # deterministic
     stiffer = dataclasses.replace(tissue, skin=dataclasses.replace(tissue.skin, E_MPa=2.0))
-    assert problem_key((stiffer, {"a": 1.0}), (np.arange(4.0),)) != base
-    assert problem_key((tissue, {"a": 1.5}), (np.arange(4.0),)) != base
-    assert problem_key((tissue, {"a": 1.0}), (np.arange(4.0) + 1e-12,)) != base
-    assert problem_key((tissue, {"a": 1.0}), (np.arange(4),)) != base  # dtype counts
+    assert problem_key([stiffer, {"a": 1.0}], (np.arange(4.0),)) != base
+    assert problem_key([tissue, {"a": 1.5}], (np.arange(4.0),)) != base
+    assert problem_key([tissue, {"a": 1.0}], (np.arange(4.0) + 1e-12,)) != base
+    assert problem_key([tissue, {"a": 1.0}], (np.arange(4),)) != base  # dtype counts
 
 
 def test_checkpoint_round_trip_and_refusals(tmp_path: Path) -> None:
