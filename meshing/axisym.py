@@ -12,13 +12,38 @@ about ``grading``), capped by ``h_far_mm``:
 - the skin under the plate, out past the plate edge, at ``min(h_contact_mm,
   t_skin / skin_elements)`` (resolves the plate contact and the skin through its thickness);
 - each layer at most its own thickness (no flat elements in thin layers far away).
+
+Past ``plate_radius + structured_far_mm`` the layers are meshed structured
+(:func:`_far_zone`): rows through each layer as tall as the unstructured mesh beside the
+zone's first line (so they grade like it, fine next to a thin neighbour), and columns that
+grow geometrically outwards (ratio at most ``grading``) from the thinnest row up to
+``h_far_mm`` (cells of side ratio at most :data:`FAR_MAX_ASPECT`), each cell cut in two
+right triangles. There the field is smooth and decays over the block's depth, but an
+isotropic mesh of a thin layer needs elements no larger than the layer is thick all the
+way to the block's edge: on the as-built stiffness meter 43 % of the triangles lay past
+r = 40 mm, and 9,000-10,700 of the published grid's DOFs were in its thin-layer
+scenarios. Measured (as-built meter, ``indent-3d``, the 9 published thickness
+scenarios, reading and finite metrics of E_skin, E_adipose, E_muscle and eps0):
+
+- DOFs 3,774-10,686 (68,558 over the grid) -> 3,800-6,780 (48,316);
+- the far zone is converged: with every far-zone size halved (``far_zone_refinement=2``)
+  the readings move by at most 3.2e-5 relative and the metrics by at most 0.006 points;
+- against the isotropic far field the readings move by -0.06 % to +0.19 % and the
+  metrics by up to 0.75 points, within the spread of nearby unstructured meshes
+  (:attr:`AxisymMeshSizes.h_fine_mm`); where they moved most (skin 50 % / adipose 200 %)
+  the new mesh is the nearer to the finer meshes: E_skin 16.36 % against 16.13-16.27 %
+  at h_fine 0.1 and 0.05 mm (the isotropic one 15.70 %), E_adipose 7.74 % against
+  7.84-7.91 % (8.41 %), E_muscle 1.21 % against 1.04-1.14 % (0.46 %).
 """
 
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass
 from typing import Any
+
+import numpy as np
 
 from designspace.errors import DesignError, check_range
 from designspace.tissue import TissueStack
@@ -31,6 +56,9 @@ from meshing.tagged import (
 PLATE_EDGE_ZONE_MM = 1.0
 """Radial reach (mm) inside the plate radius of the refined zone at the plate's edge
 (:attr:`AxisymMeshSizes.h_plate_edge_mm`)."""
+
+FAR_MAX_ASPECT = 20.0
+"""Largest side ratio of the right triangles of the structured far zone."""
 
 MAX_ESTIMATED_ELEMENTS = 1_000_000
 """Refuse size settings whose pin zone alone would need more triangles than this."""
@@ -71,6 +99,11 @@ class AxisymMeshSizes:
             by ``grading - 1`` mm per mm of distance (neighbour size ratio about
             ``grading``).
         skin_elements: at least this many elements through the skin under the plate.
+        structured_far_mm: the structured far zone starts this far outside the plate
+            radius, mm (none if that is within ``h_far_mm`` of the block's edge).
+        far_zone_refinement: divides every size of the structured far zone (rows through
+            each layer ``refinement * ceil(t / min(t, h_far_mm))``, largest column
+            ``h_far_mm / refinement``): its convergence check.
     """
 
     h_fine_mm: float = 0.2
@@ -81,6 +114,8 @@ class AxisymMeshSizes:
     fine_radius_mm: float = 1.0
     grading: float = 1.25
     skin_elements: int = 2
+    structured_far_mm: float = 20.0
+    far_zone_refinement: int = 1
 
     def __post_init__(self) -> None:
         fine = check_range("h_fine_mm", self.h_fine_mm, 1e-3, 5.0, "mm")
@@ -93,6 +128,13 @@ class AxisymMeshSizes:
         if isinstance(self.skin_elements, bool) or not isinstance(self.skin_elements, int):
             raise DesignError("skin_elements", self.skin_elements, "an integer in [1, 10]")
         check_range("skin_elements", self.skin_elements, 1, 10)
+        check_range("structured_far_mm", self.structured_far_mm, 2.0 * PLATE_EDGE_ZONE_MM,
+                    2000.0, "mm")
+        if isinstance(self.far_zone_refinement, bool) or not isinstance(
+                self.far_zone_refinement, int):
+            raise DesignError("far_zone_refinement", self.far_zone_refinement,
+                              "an integer in [1, 8]")
+        check_range("far_zone_refinement", self.far_zone_refinement, 1, 8)
 
 
 DEFAULT_AXISYM_SIZES = AxisymMeshSizes()
@@ -151,15 +193,43 @@ def build_axisym_mesh(stack: TissueStack, sizes: AxisymMeshSizes = DEFAULT_AXISY
         "Mesh.MeshSizeFromCurvature": 0, "Mesh.Algorithm": 6,
         "Mesh.MeshSizeMax": sizes.h_far_mm,
         "Mesh.MeshSizeMin": min(sizes.h_fine_mm, sizes.h_plate_edge_mm)}
+    far_r = plate + sizes.structured_far_mm
+    structured = far_r < R - sizes.h_far_mm
+    tops = (0.0, -ts, -ts - ta)
+    rows: list[list[float]] = []  # per layer, the far zone's row lines from the top down
+    columns: list[float] = []
+    if structured:
+        k = sizes.far_zone_refinement
+        rows = [_far_rows(lambda z: _box_field(boxes, slope, sizes.h_far_mm, far_r, z), top,
+                          t, k) for top, t in zip(tops, (ts, ta, tm))]
+        first = min(float(np.min(-np.diff(z))) for z in rows)
+        columns = _far_columns(R - far_r, first, sizes.grading,
+                               min(sizes.h_far_mm / k, FAR_MAX_ASPECT * first))
+        info["structured_far"] = {"start_r_mm": far_r,
+                                  "rows": {n: len(z) - 1 for n, z in zip(LAYERS, rows)},
+                                  "columns": len(columns),
+                                  "column_mm": [columns[0], columns[-1]]}
+    else:
+        info["structured_far"] = None
     with gmsh_model("axisym", options) as model:
         occ = model.occ
-        rects = [occ.addRectangle(0.0, -ts, 0.0, R, ts),
-                 occ.addRectangle(0.0, -ts - ta, 0.0, R, ta),
-                 occ.addRectangle(0.0, -total, 0.0, R, tm)]
-        _, pieces = occ.fragment([(2, rects[0])], [(2, rects[1]), (2, rects[2])])
+        owners: list[int] = []  # layer index of each rectangle
+        rects = []
+        for i, (top, t) in enumerate(zip(tops, (ts, ta, tm))):
+            rects.append(occ.addRectangle(0.0, top - t, 0.0, far_r if structured else R, t))
+            owners.append(i)
+            for z_hi, z_lo in zip(rows[i][:-1], rows[i][1:]) if structured else ():
+                rects.append(occ.addRectangle(far_r, z_lo, 0.0, R - far_r, z_hi - z_lo))
+                owners.append(i)
+        _, pieces = occ.fragment([(2, rects[0])], [(2, r) for r in rects[1:]])
         occ.synchronize()
-        for name, piece in zip(LAYERS, pieces):
-            add_group(model, 2, [tag for _, tag in piece], name)
+        for i, name in enumerate(LAYERS):
+            add_group(model, 2, [tag for piece, owner in zip(pieces, owners) if owner == i
+                                 for _, tag in piece], name)
+        if structured:
+            strips = [tag for j, piece in enumerate(pieces) for _, tag in piece
+                      if j and owners[j] == owners[j - 1]]
+            _far_zone(model, strips, R, columns)
         eps = 1e-6 * max(R, total)
         lines = {
             SURFACE: (-eps, -eps, R + eps, eps),
@@ -180,3 +250,69 @@ def _box_size(h: float, xs: tuple[float, float], ys: tuple[float, float], slope:
     dx = f"max(0,{mathex_float(xs[0])}-x,x-{mathex_float(xs[1])})"
     dy = f"max(0,{mathex_float(ys[0])}-y,y-{mathex_float(ys[1])})"
     return f"{mathex_float(h)}+{mathex_float(slope)}*sqrt({dx}*{dx}+{dy}*{dy})"
+
+
+def _box_field(boxes: list[tuple[float, tuple[float, float], tuple[float, float]]],
+               slope: float, largest: float, r: float, z: float) -> float:
+    """The size field of :func:`_box_size` boxes (capped by ``largest``) at ``(r, z)``, mm."""
+    out = largest
+    for h, (xa, xb), (ya, yb) in boxes:
+        dx, dy = max(0.0, xa - r, r - xb), max(0.0, ya - z, z - yb)
+        out = min(out, h + slope * math.hypot(dx, dy))
+    return out
+
+
+def _far_rows(size: Any, top: float, thickness: float, refinement: int) -> list[float]:
+    """Row lines (z, mm, from ``top`` down to ``top - thickness``) of one layer of the
+    structured far zone: rows as tall as the unstructured mesh beside the zone's first
+    line (``size(z)``, mm; so the rows grade like it, fine next to a thin neighbour),
+    divided by ``refinement``, then stretched evenly to end on the layer's bottom."""
+    z, lines = top, [top]
+    while top - z < thickness * (1 - 1e-9):
+        h = min(size(z), size(z - size(z)), thickness) / refinement
+        z -= h
+        lines.append(z)
+    if len(lines) > 2 and (top - lines[-2]) > 0.999 * thickness:  # a sliver row at the end
+        lines.pop(-2)
+    stretch = thickness / (top - lines[-1])
+    return [top - (top - zi) * stretch for zi in lines]
+
+
+def _far_columns(length: float, first: float, grading: float, largest: float) -> list[float]:
+    """Column widths (mm) of the structured far zone, ``length`` mm long: a geometric
+    progression from ``first`` whose ratio is at most ``grading`` and whose last width is
+    at most ``largest`` (the fewest columns that allow both)."""
+    n = 1
+    while True:
+        # the ratio q of n columns that sum to length: first (q^n - 1) / (q - 1) = length
+        lo, hi = 1.0, max(grading, 1.0 + 1e-9)
+        total = (lambda q: first * n if q == 1.0 else first * (q ** n - 1) / (q - 1))
+        if total(hi) >= length and total(lo) <= length:
+            for _ in range(200):
+                mid = 0.5 * (lo + hi)
+                lo, hi = (mid, hi) if total(mid) < length else (lo, mid)
+            q = 0.5 * (lo + hi)
+            widths = [first * q ** i for i in range(n)]
+            if widths[-1] <= largest * (1 + 1e-9):
+                scale = length / sum(widths)
+                return [w * scale for w in widths]
+        elif total(lo) > length:  # shorter than one column of ``first``: equal columns
+            return [length / n] * n
+        n += 1
+
+
+def _far_zone(model: Any, strips: list[int], r1: float, columns: list[float]) -> None:
+    """Make the far-zone ``strips`` (one row each, out to ``r1``) transfinite: one cell
+    through each strip, ``columns`` (mm, outwards) along every radial line, two right
+    triangles a cell."""
+    ratio = columns[1] / columns[0] if len(columns) > 1 else 1.0
+    for strip in strips:
+        for _, curve in model.getBoundary([(2, strip)], oriented=False):
+            lo, hi = model.getParametrizationBounds(1, curve)
+            a, b = model.getValue(1, curve, [lo[0]]), model.getValue(1, curve, [hi[0]])
+            if abs(a[0] - b[0]) < 1e-9 * max(r1, 1.0):  # radial position fixed: across the row
+                model.mesh.setTransfiniteCurve(curve, 2)
+            else:  # grows outwards: the progression runs along the curve's direction
+                model.mesh.setTransfiniteCurve(curve, len(columns) + 1, "Progression",
+                                               ratio if a[0] < b[0] else 1.0 / ratio)
+        model.mesh.setTransfiniteSurface(strip)

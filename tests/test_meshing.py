@@ -19,7 +19,7 @@ from designspace import presets
 from designspace.errors import DesignError
 from designspace.forearm import ForearmGeometry
 from designspace.tissue import Layer, TissueStack
-from meshing.axisym import AxisymMeshSizes, build_axisym_mesh
+from meshing.axisym import FAR_MAX_ASPECT, AxisymMeshSizes, build_axisym_mesh
 from meshing.forearm3d import BUDGET_FOREARM_SIZES, ForearmMeshSizes, build_forearm_mesh
 from meshing.tagged import (
     ADIPOSE, AXIS, BONE_RADIUS, BONE_ULNA, BOTTOM, ENDS, FAR, LAYERS, MUSCLE, SKIN, SURFACE,
@@ -124,7 +124,30 @@ def _check_axisym(tm: TaggedMesh, stack: TissueStack, sizes: AxisymMeshSizes) ->
     # Frontal-Delaunay on a size field with gradient <= grading - 1 = 0.25 gives nearly
     # equilateral triangles; the worst sit where zone and layer caps meet (>= 0.52 seen
     # over the whole hypothesis range).
-    assert radius_ratio(mesh).min() >= 0.45
+    far = tm.info["structured_far"]
+    in_far = (np.zeros(mesh.t.shape[1], dtype=bool) if far is None
+              else r_c > far["start_r_mm"])
+    assert radius_ratio(mesh)[~in_far].min() >= 0.45
+    if far is not None:
+        # The structured far zone: right triangles (legs radial and axial) of side ratio
+        # at most FAR_MAX_ASPECT, columns growing by at most `grading` outwards.
+        assert in_far.any()
+        x = mesh.p[:, mesh.t[:, in_far]]  # (2, 3, n)
+        legs = np.abs(x[:, [1, 2, 0]] - x)  # (2, 3, n): |dr|, |dz| of each edge
+        radial = legs[0][legs[1] < 1e-6 * R]  # edges along r (gmsh: ~1e-8 mm off)
+        axial = legs[1][legs[0] < 1e-6 * R]
+        n_edges = 3 * int(in_far.sum())
+        assert radial.size + axial.size == 2 * n_edges / 3, "each triangle: two legs"
+        width = legs[0].max(axis=0)
+        height = legs[1].max(axis=0)
+        aspect = np.maximum(width / height, height / width)
+        assert aspect.max() <= FAR_MAX_ASPECT * (1 + 1e-9)
+        cols = np.unique(mesh.p[0, mesh.p[0] >= far["start_r_mm"] - 1e-9])
+        w = np.diff(cols)
+        w = w[w > 1e-6 * R]  # gmsh places a line's nodes to ~1e-8 mm of the others'
+        assert w.size == far["columns"]
+        assert np.all(w[1:] <= sizes.grading * w[:-1] * (1 + 1e-9))
+        assert w.max() <= sizes.h_far_mm * (1 + 1e-9)
     # At least skin_elements across the skin under the plate: element edges there are at
     # most 1.5 (gmsh's overshoot) x min(h_contact, t_skin / skin_elements), and no element
     # touches both skin faces.
