@@ -71,12 +71,15 @@ class AxisymMeshSizes:
     Attributes:
         h_fine_mm: element size in the pin zone (contact front and pin edge), mm. The
             default 0.2 mm (with ``h_contact_mm`` 2.0, capped by the skin thickness, and
-            ``h_plate_edge_mm`` 0.4) reads the as-built corner tip within 0.013 % and the
-            hemispherical 2 mm pin within 0.037 % of the finest mesh run, 0.025 mm (50,270
-            DOFs; every size scaled with h_fine), on ``indent-3d``; the levels 0.2-0.025
-            mm agree within 0.04 % (``studies.convergence_indentation`` with ``{"cases":
-            [["stiffness-meter", "indent-3d"], ["grid-d2.0-L1.0-sphere", "indent-3d"]],
-            "h_fine_mm": [0.4, 0.2, 0.1, 0.05, 0.025], "truncation_radii_mm": []}``, 1 min).
+            ``h_plate_edge_mm`` 0.4) reads the as-built corner tip within +0.075 % and the
+            hemispherical 2 mm pin within -0.155 % of the finest mesh run, 0.025 mm
+            (49,060 DOFs; every size scaled with h_fine), on ``indent-3d``; the levels
+            0.1-0.025 mm agree within 0.044 % / 0.027 % (``studies.convergence_indentation``
+            with ``{"cases": [["stiffness-meter", "indent-3d"], ["grid-d2.0-L1.0-sphere",
+            "indent-3d"]], "h_fine_mm": [0.4, 0.2, 0.1, 0.05, 0.025],
+            "truncation_radii_mm": []}``, 3 min). Before the structured far zone (same
+            study, 50,270 DOFs at 0.025 mm): within 0.013 % and 0.037 %. Both are inside
+            the 0.13 % spread of the as-built reading over nearby meshes (below).
         h_contact_mm: element size in the skin under the plate, out past its edge, mm.
         h_plate_edge_mm: element size at the plate's outer edge, mm: in the box from
             :data:`PLATE_EDGE_ZONE_MM` inside the plate radius to half that outside it,

@@ -98,10 +98,12 @@ def test_design_grid_config_is_checked_before_any_solve() -> None:
 def test_tiny_design_grid_reads_sensitivities_and_resumes_from_cache(tmp_path: Path) -> None:
     """One corner-tip design, nominal thickness, E_skin at 50 %/200 %, coarse mesh.
 
-    Measured on this config: reading 0.3264 N, S_E_skin 37.76 % with the perturbations
-    solved cold and 37.79 % warm-started (changes -31.8 % and +43.7 %). The 1 % bounds
-    cover that 0.1 % path difference and the solver tolerances, and catch a wrong
-    perturbation or a reading taken at the wrong force.
+    Measured on this config: reading 0.3281 N, S_E_skin 38.30 % warm-started (changes
+    -32.4 % and +44.2 %); the default mesh reads 0.3281 N and 38.90 %. Before the
+    structured far zone (meshing.axisym) this coarse mesh read 0.3264 N and 37.76 % with
+    the perturbations solved cold, 37.79 % warm-started. The 1 % bounds cover that 0.1 %
+    path difference and the solver tolerances, and catch a wrong perturbation or a
+    reading taken at the wrong force.
     """
     cfg = {"designs": ["grid-d2.0-L1.0-corner0.2"], "tissue": "indent-axisym",
            "parameters": ["skin.E_MPa"], "thickness": [],
@@ -110,8 +112,8 @@ def test_tiny_design_grid_reads_sensitivities_and_resumes_from_cache(tmp_path: P
            "verbose": False}
     summary = design_grid.main(cfg)
     row = summary.iloc[0]
-    assert row.reading_N == pytest.approx(0.3264, rel=0.01)
-    assert row.S_E_skin_pct == pytest.approx(37.78, rel=0.01)
+    assert row.reading_N == pytest.approx(0.3281, rel=0.01)
+    assert row.S_E_skin_pct == pytest.approx(38.30, rel=0.01)
     readings = pd.read_csv(tmp_path / "out" / "readings.csv")
     assert len(readings) == 3 and (readings.status == "ok").all()
     assert not readings.cached.any()
@@ -161,8 +163,10 @@ def test_parameter_table_config_and_groups() -> None:
 
 @pytest.mark.fe
 def test_tiny_parameter_table_on_the_stiffness_meter(tmp_path: Path) -> None:
-    """E_skin on the coarse mesh: S 37.8 % (as in the design-grid test), the local
-    elasticity 0.532 (0.5306 by a tight finite difference, see test_sensitivity)."""
+    """E_skin on the coarse mesh: S 38.3 % (as in the design-grid test), the local
+    elasticity 0.5490 (a central difference of full solves at E * exp(+-0.02), gap
+    tolerance 1e-4 mm: 0.5517; the local one at that tolerance 0.5506; see
+    test_sensitivity for the 3 % bound)."""
     from studies import parameter_table as pt
 
     tab = pt.main({"suction": None, "parameters": ["skin.E_MPa"],
@@ -171,8 +175,8 @@ def test_tiny_parameter_table_on_the_stiffness_meter(tmp_path: Path) -> None:
                    "cache_dir": str(tmp_path / "c"), "output_dir": str(tmp_path / "o"),
                    "verbose": False})
     row = tab.iloc[0]
-    assert row.sensitivity_pct == pytest.approx(37.78, rel=0.01)
-    assert row.dlnR_dlnp == pytest.approx(0.531, rel=0.03)
+    assert row.sensitivity_pct == pytest.approx(38.30, rel=0.01)
+    assert row.dlnR_dlnp == pytest.approx(0.5517, rel=0.03)
     assert row.change_50pct_pct < 0 < row.change_200pct_pct
     assert (tmp_path / "o" / "parameter_table.parquet").is_file()
 
