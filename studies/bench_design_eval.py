@@ -19,7 +19,38 @@ wall time; CPU time of all processes (spawn, imports, meshing and model set-up i
 and worker time, the solves' own ``wall_s`` (references, perturbed readings, local
 derivatives).
 
-Measured (2 workers, nothing else running; medians of 3), at fb5a2e2 with the plate edge
+Measured at 543d508, with the structured far zone of the axisymmetric block
+(``meshing.axisym``; 2 workers, nothing else running; medians of 3, the host in a slow
+phase):
+
+- finite metric cold: 62.7 s wall (60.5-65.7), 114.6 s CPU, 2,142 Newton iterations,
+  3,800-6,780 DOFs (48,316 over the grid, against 68,558);
+- local mode cold: 22.1 s wall (18.0-22.5), 36.5 s CPU, 356 Newton iterations;
+- whole evaluation, local against finite: 2.9x wall, 3.1x CPU, 3.9x worker time;
+- worker time: references 18.6 s, 72 perturbed readings 84.6 s, 36 local derivatives
+  6.0 s.
+
+The far zone's own effect, the code before and after it run back to back (one repeat
+each, twice, the host's speed drifting between the pairs): finite metric 56.3 -> 42.7 s
+wall and 104.6 -> 80.3 s CPU; then 82.8 -> 60.7 s and 151.9 -> 108.0 s (-24 to -27 %
+wall, -23 to -29 % CPU); local mode 21.0 -> 12.6 s, then 29.4 -> 19.9 s. The Newton
+iterations stay at 2,114-2,142.
+
+The host's speed. 3edfa2a, whose own figures are below (26.4 s / 31.5 s wall, 59.9 s
+CPU), was run again on 2026-12-20: 70.0 s wall, 133.7 s CPU for the same 2,116
+iterations. The same code, the same work, 2.2x the CPU time: the wall times of
+different days compare only through such a rerun.
+
+Tried on the nominal group (8 perturbations, 180 Newton iterations) and not kept, each
+within 10 iterations of it: the material predictor's step chosen by the lowest potential
+or residual of 1, 0.75, 0.5, 0.25, 0 (180 / 194 iterations), no predictor (194), a line
+search that keeps halving while the potential falls (179) or takes the minimum of a
+quadratic fit (171), the contact ramp's smoothing 1e-3 or 3e-3 MPa (181 / 193). The
+Newton iterations of a perturbed reading are spent where the strain-limiting fibres
+(E_f = 4.4 GPa) under the plate edge engage and let go (|R| of 1-5 N on degrees of
+freedom at r = 12-15 mm, steps halved 2-4 times), not at the contact.
+
+Earlier (2 workers, nothing else running; medians of 3), at fb5a2e2 with the plate edge
 refined and the local derivatives at the polished contact (``LOCAL_GAP_TOL_MM``); the
 host was slow that day: the finite metric's CPU time is 2.0x that of the second set
 below for the same iterations and 3.5 % more DOFs:
