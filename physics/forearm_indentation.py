@@ -32,7 +32,8 @@ does not yet reach 3.93 N: on the default mesh it stopped at 1.350 N, 2.695 mm (
 1735 s; the load step fell below 1e-4 mm, the line search finding no admissible descent at
 |R| = 5e-5 N), its pin force there 0.1927 N against the flat block's 0.1808 N at the same
 total force (+6.6 %); the coarse mesh's steps shrank to 0.04 mm near 2 mm descent. The
-flat block read 0.3011 N then, 0.29623 N with its plate edge refined.
+flat block read 0.3011 N then, 0.29623 N with its plate edge refined, 0.29640 N with its
+structured far zone (``meshing.axisym``).
 
 With the force-controlled jump (``IndentationSettings.force_jump_fraction``) the fibre set
 reaches 3.93 N on a 60 mm segment, coarse sizes: 0.32844 N at 4.106 mm, 153 Newton
@@ -41,10 +42,10 @@ coarse sizes (28,665 DOFs), it stalled at 1.24 N, 2.60 mm (line search with no a
 descent) until Newton got its Levenberg-Marquardt fallback (``physics.newton``) and
 force control 80 iterations: it now reads 0.3324 N at 4.158 mm (plate 3.598 N), 14
 steps, 710 Newton iterations, 520 s on one core (``tissuebench indent --model forearm3d
---tissue indent-3d --mesh coarse``), against the flat block's 0.29623 N (default mesh).
+--tissue indent-3d --mesh coarse``), against the flat block's 0.29640 N (default mesh).
 On the default 3D mesh (55,284 DOFs) the jump from 0.040 N goes straight through: 0.3302 N
 at 4.162 mm (plate 3.600 N), 7 steps, 193 Newton iterations, 437 s; so with both models
-on their default meshes the curved arm reads 11.5 % above the flat block with fibres, and
+on their default meshes the curved arm reads 11.4 % above the flat block with fibres, and
 3.1 % above it without (``indent-axisym``, above). Mesh convergence of that fibre-set
 reading (``--mesh coarse / default / fine``): 0.3324 / 0.3302 / 0.3314 N at 28,665 /
 55,284 / 133,635 DOFs (710 / 193 / 227 Newton iterations, 520 / 437 / 2010 s), the default

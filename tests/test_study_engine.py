@@ -210,7 +210,7 @@ def test_design_grid_on_the_curved_forearm(tmp_path: Path) -> None:
     0.32988 N at 4.1058 mm, the plate carrying 3.600 N, 107 Newton iterations, 67 s
     (session 8 read 0.32844 N on its path; 0.32953 N with the fibre toe smoothed over 1e-2
     instead of 1e-3: end points of different paths 0.45 % apart). The flat block reads
-    0.29623 N at its nominal thicknesses and 0.25960 N at this forearm's (skin 1.6,
+    0.29640 N at its nominal thicknesses and 0.26003 N at this forearm's (skin 1.6,
     adipose 3.1 mm), so the curved arm reads 11 % and 27 % higher: the plate lands on a
     line along the arm and loads the pin more.
 
