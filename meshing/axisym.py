@@ -284,7 +284,12 @@ def _far_rows(size: Any, top: float, thickness: float, refinement: int) -> list[
 def _far_columns(length: float, first: float, grading: float, largest: float) -> list[float]:
     """Column widths (mm) of the structured far zone, ``length`` mm long: a geometric
     progression from ``first`` whose ratio is at most ``grading`` and whose last width is
-    at most ``largest`` (the fewest columns that allow both)."""
+    at most ``largest`` (the fewest columns that allow both); equal columns no wider than
+    ``largest`` where that is below ``first`` or the zone is shorter than such a
+    progression."""
+    if largest <= first:
+        n = math.ceil(length / largest - 1e-9)
+        return [length / n] * n
     n = 1
     while True:
         # the ratio q of n columns that sum to length: first (q^n - 1) / (q - 1) = length
@@ -299,7 +304,7 @@ def _far_columns(length: float, first: float, grading: float, largest: float) ->
             if widths[-1] <= largest * (1 + 1e-9):
                 scale = length / sum(widths)
                 return [w * scale for w in widths]
-        elif total(lo) > length:  # shorter than one column of ``first``: equal columns
+        elif total(lo) > length:  # shorter than n columns of ``first``: equal columns
             return [length / n] * n
         n += 1
 

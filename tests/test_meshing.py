@@ -559,3 +559,20 @@ def test_mirrored_refuses_a_boundary_off_the_plane() -> None:
         mirrored(_box(), 0, SURFACE)
     with pytest.raises(MeshingError, match="no boundary 'nope'"):
         mirrored(_box(), 0, "nope")
+
+
+@pytest.mark.parametrize("length, first, largest", [
+    (114.75, 2.06, 10.0),   # as built: from the skin's row to h_far
+    (114.75, 0.2, 4.0),     # a 0.2 mm layer: capped at FAR_MAX_ASPECT rows
+    (114.75, 4.2, 1.25),    # far_zone_refinement 8 on a thick layer: below the first row
+    (3.0, 2.0, 10.0),       # a zone shorter than the progression
+])
+def test_far_zone_columns_fill_the_zone_grow_gently_and_stay_capped(
+        length: float, first: float, largest: float) -> None:
+    from meshing.axisym import _far_columns
+
+    w = np.array(_far_columns(length, first, 1.25, largest))
+    assert w.sum() == pytest.approx(length, rel=1e-12)
+    assert np.all(w > 0) and w.max() <= largest * (1 + 1e-9)
+    assert np.all(w[1:] <= 1.25 * w[:-1] * (1 + 1e-9))
+    assert np.all(w[1:] >= w[:-1] * (1 - 1e-9)), "columns never shrink outwards"
