@@ -65,6 +65,7 @@ os.environ.setdefault("MKL_NUM_THREADS", "1")
 
 from designspace import presets  # noqa: E402
 from designspace.suction import SuctionHeadDesign  # noqa: E402
+from physics.hostspeed import host_reference_ms  # noqa: E402
 from physics.suction import SuctionSettings, suction_model  # noqa: E402
 
 
@@ -88,6 +89,8 @@ def main(argv: list[str] | None = None) -> dict[str, float]:
     design, tissue = presets.device(args.preset), presets.tissue(args.tissue)
     if not isinstance(design, SuctionHeadDesign):
         raise SystemExit(f"--preset {args.preset} is not a suction head")
+    host_before = host_reference_ms()
+    print(f"host reference before: {host_before:.1f} ms (physics.hostspeed)", flush=True)
     t0 = time.perf_counter()
     model = suction_model(design, tissue, presets.forearm(args.forearm), SuctionSettings())
     setup_s = time.perf_counter() - t0
@@ -103,6 +106,9 @@ def main(argv: list[str] | None = None) -> dict[str, float]:
            "increments": st["increments"], "newton_iterations": st["newton_iterations"],
            "factorisations": st["factorisations"], "assembly_s": st["assembly_s"],
            "solve_s": st["solve_s"], "rise_mm": last.rise_mm}
+    host_after = host_reference_ms()
+    out["host_reference_ms"] = 0.5 * (host_before + host_after)
+    print(f"host reference after: {host_after:.1f} ms (before: {host_before:.1f} ms)")
     print(f"median {out['median_wall_s']:.2f} s over {args.runs} runs (mesh+basis set-up "
           f"{setup_s:.2f} s, once); {int(st['dofs'])} DOFs, {int(st['increments'])} pressure "
           f"increments, {int(st['newton_iterations'])} Newton iterations, "

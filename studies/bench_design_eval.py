@@ -17,7 +17,8 @@ Each mode runs ``--repeats`` times on an empty cache, interleaved (the host's sp
 by up to 20 % within minutes), and the medians are printed. Three measures of cost:
 wall time; CPU time of all processes (spawn, imports, meshing and model set-up included);
 and worker time, the solves' own ``wall_s`` (references, perturbed readings, local
-derivatives).
+derivatives). The host's speed drifts (below): the time of a fixed reference workload
+(:mod:`physics.hostspeed`) is printed before and after the runs.
 
 Measured at 543d508, with the structured far zone of the axisymmetric block
 (``meshing.axisym``; 2 workers, nothing else running; medians of 3, the host in a slow
@@ -114,6 +115,7 @@ os.environ.setdefault("MKL_NUM_THREADS", "1")
 
 from designspace import presets  # noqa: E402
 from designspace.scenario import published_grid  # noqa: E402
+from physics.hostspeed import host_reference_ms  # noqa: E402
 from physics.indentation import IndentationSettings, replace_settings  # noqa: E402
 from physics.sensitivity import FINITE_FACTORS  # noqa: E402
 from studies.engine import (  # noqa: E402
@@ -206,6 +208,8 @@ def main(argv: list[str] | None = None) -> dict[str, float]:
         ap.error(f"--repeats {args.repeats}: must be >= 1")
     settings = replace_settings(IndentationSettings(), mesh__h_fine_mm=args.h_fine_mm,
                                 mesh__h_contact_mm=10 * args.h_fine_mm)
+    host_before = host_reference_ms()
+    print(f"host reference before: {host_before:.1f} ms (physics.hostspeed)", flush=True)
     tmp = tempfile.mkdtemp(prefix="tb-bench-")
     walls: dict[str, list[float]] = {}
     cpus: dict[str, list[float]] = {}
@@ -245,7 +249,10 @@ def main(argv: list[str] | None = None) -> dict[str, float]:
               f"{loc['reference']:.2f} s (local run); sensitivities: 72 perturbed readings "
               f"{fin['perturbed']:.2f} s against 36 local derivatives {loc['local']:.2f} s "
               f"({fin['perturbed'] / max(loc['local'], 1e-9):.0f}x)")
+        host_after = host_reference_ms()
+        print(f"host reference after: {host_after:.1f} ms (before: {host_before:.1f} ms)")
         out = dict(med)
+        out["host_reference_ms"] = 0.5 * (host_before + host_after)
         out["finite_perturbed_worker_s"] = fin["perturbed"]
         out["local_derivatives_worker_s"] = loc["local"]
         if "finite, cold, no warm starts" in med:

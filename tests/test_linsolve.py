@@ -81,3 +81,13 @@ def test_free_block_matches_scipy_slicing_and_follows_a_new_pattern() -> None:
         assert np.array_equal(got.data, want.data)
     other = free[::2]
     assert (s.free_block(A, other) != A[other][:, other]).nnz == 0
+
+
+def test_host_reference_workload_times_itself_and_refuses_no_repeats() -> None:
+    from physics.hostspeed import _workload, host_reference_ms
+
+    # deterministic: the same numbers every run (its time is what varies)
+    assert _workload() == _workload()
+    assert host_reference_ms(repeats=1) > 0.0
+    with pytest.raises(ValueError, match="repeats"):
+        host_reference_ms(repeats=0)

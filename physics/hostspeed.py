@@ -1,0 +1,56 @@
+"""A fixed reference workload, timed beside the benchmarks, to compare runs of different days.
+
+The project machine is a shared virtual machine whose speed drifts: the design benchmark's
+commit 3edfa2a measured 59.9 s of CPU on its day and 133.7 s on 2026-12-20 for the same
+2,116 Newton iterations. A benchmark's wall time is therefore quoted with the median time
+of this workload, measured in the same process just before: a ratio of two benchmark
+times is only meaningful beside the ratio of their reference times.
+
+The workload mixes what a Newton iteration here spends its time on: a sparse direct
+factorisation (SuperLU of a fixed 2D five-point Laplacian, 120 x 120 unknowns, natural
+input, the library's default ordering), a dense product (BLAS, 300 x 300) and an
+interpreted loop over small numpy arrays (the Python-side bookkeeping). It does not
+depend on the project's code, so it stays comparable when that changes.
+"""
+
+from __future__ import annotations
+
+import statistics
+import time
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+
+def _workload() -> float:
+    n = 120
+    one = sp.diags([-1.0, 2.0, -1.0], [-1, 0, 1], shape=(n, n))
+    lap = sp.csc_matrix(sp.kron(one, sp.identity(n)) + sp.kron(sp.identity(n), one))
+    lu = spla.splu(lap)
+    x = lu.solve(np.ones(n * n))
+    a = np.linspace(0.0, 1.0, 300 * 300).reshape(300, 300)
+    b = a @ a.T
+    acc = 0.0
+    v = np.arange(9.0)
+    for k in range(3000):
+        acc += float(np.dot(v, v)) * 1e-9 + k * 0.0
+    return float(x[0] + b[0, 0] + acc)
+
+
+def host_reference_ms(repeats: int = 5) -> float:
+    """Median wall time (ms) of the reference workload over ``repeats`` runs (after one
+    warm-up run)."""
+    if repeats < 1:
+        raise ValueError(f"repeats = {repeats}; allowed: >= 1")
+    _workload()
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        _workload()
+        times.append(time.perf_counter() - t0)
+    return 1e3 * statistics.median(times)
+
+
+if __name__ == "__main__":
+    print(f"host reference: {host_reference_ms():.1f} ms (median of 5)")
