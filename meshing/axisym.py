@@ -16,18 +16,20 @@ about ``grading``), capped by ``h_far_mm``:
 Past ``plate_radius + structured_far_mm`` the layers are meshed structured
 (:func:`_far_zone`): rows through each layer as tall as the unstructured mesh beside the
 zone's first line (so they grade like it, fine next to a thin neighbour), and columns that
-grow geometrically outwards (ratio at most ``grading``) from the thinnest row up to
-``h_far_mm`` (cells of side ratio at most :data:`FAR_MAX_ASPECT`), each cell cut in two
-right triangles. There the field is smooth and decays over the block's depth, but an
+grow outwards by ``grading`` from the thinnest row up to ``h_far_mm`` (cells of side ratio
+at most :data:`FAR_MAX_ASPECT`) and then keep that width (:func:`_far_columns`), each cell
+cut in two right triangles. There the field is smooth and decays over the block's depth, but an
 isotropic mesh of a thin layer needs elements no larger than the layer is thick all the
 way to the block's edge: on the as-built stiffness meter 43 % of the triangles lay past
 r = 40 mm, and 9,000-10,700 of the published grid's DOFs were in its thin-layer
 scenarios. Measured (as-built meter, ``indent-3d``, the 9 published thickness
 scenarios, reading and finite metrics of E_skin, E_adipose, E_muscle and eps0):
 
-- DOFs 3,774-10,686 (68,558 over the grid) -> 3,800-6,780 (48,316);
+- DOFs 3,774-10,686 (68,558 over the grid) -> 3,536-5,716 (42,392); 48,316 with one
+  geometric progression of columns over the whole zone (23 columns as built, against 16),
+  which read the same to 3e-6 (metrics to 0.002 points);
 - the far zone is converged: with every far-zone size halved (``far_zone_refinement=2``)
-  the readings move by at most 3.2e-5 relative and the metrics by at most 0.006 points;
+  the readings move by at most 3.5e-5 relative and the metrics by at most 0.007 points;
 - against the isotropic far field the readings move by -0.06 % to +0.19 % and the
   metrics by up to 0.75 points, within the spread of nearby unstructured meshes
   (:attr:`AxisymMeshSizes.h_fine_mm`); where they moved most (skin 50 % / adipose 200 %)
@@ -214,25 +216,29 @@ def build_axisym_mesh(stack: TissueStack, sizes: AxisymMeshSizes = DEFAULT_AXISY
                                   "column_mm": [columns[0], columns[-1]]}
     else:
         info["structured_far"] = None
+    blocks = _column_blocks(columns)
     with gmsh_model("axisym", options) as model:
         occ = model.occ
         owners: list[int] = []  # layer index of each rectangle
+        block_of: list[int] = []  # its block of columns (-1: the unstructured inner part)
         rects = []
         for i, (top, t) in enumerate(zip(tops, (ts, ta, tm))):
             rects.append(occ.addRectangle(0.0, top - t, 0.0, far_r if structured else R, t))
             owners.append(i)
+            block_of.append(-1)
             for z_hi, z_lo in zip(rows[i][:-1], rows[i][1:]) if structured else ():
-                rects.append(occ.addRectangle(far_r, z_lo, 0.0, R - far_r, z_hi - z_lo))
-                owners.append(i)
+                for b, (r0, r1, _, _) in enumerate(blocks):
+                    rects.append(occ.addRectangle(far_r + r0, z_lo, 0.0, r1 - r0, z_hi - z_lo))
+                    owners.append(i)
+                    block_of.append(b)
         _, pieces = occ.fragment([(2, rects[0])], [(2, r) for r in rects[1:]])
         occ.synchronize()
         for i, name in enumerate(LAYERS):
             add_group(model, 2, [tag for piece, owner in zip(pieces, owners) if owner == i
                                  for _, tag in piece], name)
-        if structured:
-            strips = [tag for j, piece in enumerate(pieces) for _, tag in piece
-                      if j and owners[j] == owners[j - 1]]
-            _far_zone(model, strips, R, columns)
+        for piece, b in zip(pieces, block_of):
+            if b >= 0:
+                _far_zone(model, [tag for _, tag in piece], R, *blocks[b][2:])
         eps = 1e-6 * max(R, total)
         lines = {
             SURFACE: (-eps, -eps, R + eps, eps),
@@ -282,14 +288,24 @@ def _far_rows(size: Any, top: float, thickness: float, refinement: int) -> list[
 
 
 def _far_columns(length: float, first: float, grading: float, largest: float) -> list[float]:
-    """Column widths (mm) of the structured far zone, ``length`` mm long: a geometric
-    progression from ``first`` whose ratio is at most ``grading`` and whose last width is
-    at most ``largest`` (the fewest columns that allow both); equal columns no wider than
-    ``largest`` where that is below ``first`` or the zone is shorter than such a
-    progression."""
+    """Column widths (mm) of the structured far zone, ``length`` mm long, outwards: from
+    ``first`` growing by ``grading`` while no wider than ``largest``, then at that width,
+    all scaled down together (by less than one column's share) to fill the zone; where
+    even the growing part is longer than the zone, the fewest columns of one geometric
+    progression from ``first`` (ratio at most ``grading``, last at most ``largest``); equal
+    columns no wider than ``largest`` where that is below ``first``."""
     if largest <= first:
         n = math.ceil(length / largest - 1e-9)
         return [length / n] * n
+    # Grow by ``grading`` up to ``largest``, then stay there; all scaled to fill the zone.
+    grow = [first]
+    while grow[-1] * grading <= largest * (1 + 1e-9):
+        grow.append(grow[-1] * grading)
+    if sum(grow) < length:
+        flat = math.ceil((length - sum(grow)) / largest - 1e-9)
+        widths = grow + [largest] * flat
+        scale = length / sum(widths)
+        return [w * scale for w in widths]
     n = 1
     while True:
         # the ratio q of n columns that sum to length: first (q^n - 1) / (q - 1) = length
@@ -309,11 +325,26 @@ def _far_columns(length: float, first: float, grading: float, largest: float) ->
         n += 1
 
 
-def _far_zone(model: Any, strips: list[int], r1: float, columns: list[float]) -> None:
-    """Make the far-zone ``strips`` (one row each, out to ``r1``) transfinite: one cell
-    through each strip, ``columns`` (mm, outwards) along every radial line, two right
-    triangles a cell."""
-    ratio = columns[1] / columns[0] if len(columns) > 1 else 1.0
+def _column_blocks(columns: list[float]) -> list[tuple[float, float, int, float]]:
+    """The runs of ``columns`` (mm) of one constant ratio (at most two: growing, then
+    flat), as ``(start, end (mm from the zone's start), columns, ratio)``."""
+    blocks: list[tuple[float, float, int, float]] = []
+    start, k = 0.0, 0
+    while k < len(columns):
+        ratio = columns[k + 1] / columns[k] if k + 1 < len(columns) else 1.0
+        j = k + 1
+        while j < len(columns) and abs(columns[j] / columns[j - 1] - ratio) < 1e-9 * ratio:
+            j += 1
+        end = start + sum(columns[k:j])
+        blocks.append((start, end, j - k, ratio))
+        start, k = end, j
+    return blocks
+
+
+def _far_zone(model: Any, strips: list[int], r1: float, n_columns: int, ratio: float) -> None:
+    """Make the far-zone ``strips`` (one row each, ``r <= r1``) transfinite: one cell
+    through each strip, ``n_columns`` along it, each ``ratio`` times the one before
+    outwards; two right triangles a cell."""
     for strip in strips:
         for _, curve in model.getBoundary([(2, strip)], oriented=False):
             lo, hi = model.getParametrizationBounds(1, curve)
@@ -321,6 +352,6 @@ def _far_zone(model: Any, strips: list[int], r1: float, columns: list[float]) ->
             if abs(a[0] - b[0]) < 1e-9 * max(r1, 1.0):  # radial position fixed: across the row
                 model.mesh.setTransfiniteCurve(curve, 2)
             else:  # grows outwards: the progression runs along the curve's direction
-                model.mesh.setTransfiniteCurve(curve, len(columns) + 1, "Progression",
+                model.mesh.setTransfiniteCurve(curve, n_columns + 1, "Progression",
                                                ratio if a[0] < b[0] else 1.0 / ratio)
         model.mesh.setTransfiniteSurface(strip)

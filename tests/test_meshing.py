@@ -146,7 +146,7 @@ def _check_axisym(tm: TaggedMesh, stack: TissueStack, sizes: AxisymMeshSizes) ->
         w = np.diff(cols)
         w = w[w > 1e-6 * R]  # gmsh places a line's nodes to ~1e-8 mm of the others'
         assert w.size == far["columns"]
-        assert np.all(w[1:] <= sizes.grading * w[:-1] * (1 + 1e-9))
+        assert np.all(w[1:] <= sizes.grading * w[:-1] * (1 + 1e-6))  # nodes to ~1e-8 mm
         assert w.max() <= sizes.h_far_mm * (1 + 1e-9)
     # At least skin_elements across the skin under the plate: element edges there are at
     # most 1.5 (gmsh's overshoot) x min(h_contact, t_skin / skin_elements), and no element
