@@ -20,22 +20,24 @@ and worker time, the solves' own ``wall_s`` (references, perturbed readings, loc
 derivatives). The host's speed drifts (below): the time of a fixed reference workload
 (:mod:`physics.hostspeed`) is printed before and after the runs.
 
-Measured at 543d508, with the structured far zone of the axisymmetric block
-(``meshing.axisym``; 2 workers, nothing else running; medians of 3, the host in a slow
-phase):
+Measured at 4590efe, with the structured far zone of the axisymmetric block
+(``meshing.axisym``; 2 workers, nothing else running; medians of 3; host reference
+168-176 ms):
 
-- finite metric cold: 62.7 s wall (60.5-65.7), 114.6 s CPU, 2,142 Newton iterations,
-  3,800-6,780 DOFs (48,316 over the grid, against 68,558);
-- local mode cold: 22.1 s wall (18.0-22.5), 36.5 s CPU, 356 Newton iterations;
-- whole evaluation, local against finite: 2.9x wall, 3.1x CPU, 3.9x worker time;
-- worker time: references 18.6 s, 72 perturbed readings 84.6 s, 36 local derivatives
-  6.0 s.
+- finite metric cold: 50.6 s wall (48.6-52.0), 93.8 s CPU, 2,152 Newton iterations,
+  3,536-5,716 DOFs (42,392 over the grid, against 68,558);
+- local mode cold: 17.1 s wall (15.7-18.6), 30.7 s CPU, 365 Newton iterations;
+- whole evaluation, local against finite: 3.0x wall, 3.1x CPU, 3.9x worker time;
+- worker time: references 15.9 s, 72 perturbed readings 67.7 s, 36 local derivatives
+  5.0 s (14x).
 
-The far zone's own effect, the code before and after it run back to back (one repeat
-each, twice, the host's speed drifting between the pairs): finite metric 56.3 -> 42.7 s
-wall and 104.6 -> 80.3 s CPU; then 82.8 -> 60.7 s and 151.9 -> 108.0 s (-24 to -27 %
-wall, -23 to -29 % CPU); local mode 21.0 -> 12.6 s, then 29.4 -> 19.9 s. The Newton
-iterations stay at 2,114-2,142.
+The far zone's own effect, the code before it (47e1262) and after it run back to back
+(one repeat each, the host's speed drifting between the pairs): with its first version
+(one progression of columns, 48,316 DOFs) the finite metric took 56.3 -> 42.7 s wall and
+104.6 -> 80.3 s CPU, then 82.8 -> 60.7 s and 151.9 -> 108.0 s; with the final one
+(4590efe) 71.7 -> 51.5 s wall and 136.1 -> 91.5 s CPU (host reference 182 ms): -28 %
+wall, -33 % CPU. The local mode: 21.0 -> 12.6, 29.4 -> 19.9, 24.4 -> 17.6 s. The Newton
+iterations stay at 2,114-2,152.
 
 The host's speed. 3edfa2a, whose own figures are below (26.4 s / 31.5 s wall, 59.9 s
 CPU), was run again on 2026-12-20: 70.0 s wall, 133.7 s CPU for the same 2,116
