@@ -278,7 +278,8 @@ def _far_rows(size: Any, top: float, thickness: float, refinement: int) -> list[
     divided by ``refinement``, then stretched evenly to end on the layer's bottom."""
     z, lines = top, [top]
     while top - z < thickness * (1 - 1e-9):
-        h = min(size(z), size(z - size(z)), thickness) / refinement
+        here = size(z)
+        h = min(here, size(z - here), thickness) / refinement
         z -= h
         lines.append(z)
     if len(lines) > 2 and (top - lines[-2]) > 0.999 * thickness:  # a sliver row at the end
@@ -290,39 +291,17 @@ def _far_rows(size: Any, top: float, thickness: float, refinement: int) -> list[
 def _far_columns(length: float, first: float, grading: float, largest: float) -> list[float]:
     """Column widths (mm) of the structured far zone, ``length`` mm long, outwards: from
     ``first`` growing by ``grading`` while no wider than ``largest``, then at that width,
-    all scaled down together (by less than one column's share) to fill the zone; where
-    even the growing part is longer than the zone, the fewest columns of one geometric
-    progression from ``first`` (ratio at most ``grading``, last at most ``largest``); equal
-    columns no wider than ``largest`` where that is below ``first``."""
+    as many as reach the zone's end, all scaled down together (by less than one column's
+    share) to fill it exactly; equal columns no wider than ``largest`` where that is below
+    ``first``."""
     if largest <= first:
         n = math.ceil(length / largest - 1e-9)
         return [length / n] * n
-    # Grow by ``grading`` up to ``largest``, then stay there; all scaled to fill the zone.
-    grow = [first]
-    while grow[-1] * grading <= largest * (1 + 1e-9):
-        grow.append(grow[-1] * grading)
-    if sum(grow) < length:
-        flat = math.ceil((length - sum(grow)) / largest - 1e-9)
-        widths = grow + [largest] * flat
-        scale = length / sum(widths)
-        return [w * scale for w in widths]
-    n = 1
-    while True:
-        # the ratio q of n columns that sum to length: first (q^n - 1) / (q - 1) = length
-        lo, hi = 1.0, max(grading, 1.0 + 1e-9)
-        total = (lambda q: first * n if q == 1.0 else first * (q ** n - 1) / (q - 1))
-        if total(hi) >= length and total(lo) <= length:
-            for _ in range(200):
-                mid = 0.5 * (lo + hi)
-                lo, hi = (mid, hi) if total(mid) < length else (lo, mid)
-            q = 0.5 * (lo + hi)
-            widths = [first * q ** i for i in range(n)]
-            if widths[-1] <= largest * (1 + 1e-9):
-                scale = length / sum(widths)
-                return [w * scale for w in widths]
-        elif total(lo) > length:  # shorter than n columns of ``first``: equal columns
-            return [length / n] * n
-        n += 1
+    widths = [first]
+    while sum(widths) < length:
+        widths.append(min(widths[-1] * grading, largest))
+    scale = length / sum(widths)
+    return [w * scale for w in widths]
 
 
 def _column_blocks(columns: list[float]) -> list[tuple[float, float, int, float]]:

@@ -33,8 +33,8 @@ def _workload() -> float:
     b = a @ a.T
     acc = 0.0
     v = np.arange(9.0)
-    for k in range(3000):
-        acc += float(np.dot(v, v)) * 1e-9 + k * 0.0
+    for _ in range(3000):
+        acc += float(np.dot(v, v))
     return float(x[0] + b[0, 0] + acc)
 
 

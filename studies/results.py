@@ -184,12 +184,12 @@ def bundle_tables(study: optuna.Study, s: StudySpec, numbers: list[int],
     sens_col = "dlnR_dlnp" if s["sensitivity"] == "local" else "sensitivity_pct"
     tornado, robust, curves, dims = [], [], [], []
     designs = [_design(by_number[n]) for n in numbers]
-    # Two mesh groups a design (its tornado and its loading curve, studies.evaluate):
-    # one design's two run side by side (main job, one Pareto design: 9.2 s in series).
-    workers = max(1, min(int(s["workers"]), 2 * len(designs)))
+    # evaluate_groups spawns no more workers than it has groups to solve (an indenter
+    # design has two: its tornado and its loading curve).
+    workers = max(1, int(s["workers"]))
     if designs:
         say(f"details of {len(designs)} Pareto design(s) (tornado and loading curve) on "
-            f"{workers} worker(s): " + ", ".join(f"trial {n} {d.label}"
+            f"up to {workers} worker(s): " + ", ".join(f"trial {n} {d.label}"
                                                   for n, d in zip(numbers, designs)))
     all_details = design_details(s, designs, workers=workers, say=say)
     for n, design, details in zip(numbers, designs, all_details):

@@ -136,8 +136,7 @@ def _check_axisym(tm: TaggedMesh, stack: TissueStack, sizes: AxisymMeshSizes) ->
         legs = np.abs(x[:, [1, 2, 0]] - x)  # (2, 3, n): |dr|, |dz| of each edge
         radial = legs[0][legs[1] < 1e-6 * R]  # edges along r (gmsh: ~1e-8 mm off)
         axial = legs[1][legs[0] < 1e-6 * R]
-        n_edges = 3 * int(in_far.sum())
-        assert radial.size + axial.size == 2 * n_edges / 3, "each triangle: two legs"
+        assert radial.size + axial.size == 2 * int(in_far.sum()), "each triangle: two legs"
         width = legs[0].max(axis=0)
         height = legs[1].max(axis=0)
         aspect = np.maximum(width / height, height / width)
