@@ -14,6 +14,7 @@ from physics.indentation import (
     TARGET_TOTAL_FORCE_N, AxisymIndentationModel, IndentationResult, IndentationSettings, indent,
     replace_settings,
 )
+from physics.injectivity import SurfaceCurve, polyline_crosses_itself
 from physics.kernel import AXISYM_SKIN_FIBRES, HyperelasticKernel
 from physics.newton import NewtonFailure, NewtonSettings
 from physics.materials import (
@@ -61,9 +62,11 @@ __all__ = [
     "NotIdentifiable",
     "RigidContact",
     "SolverDivergence",
+    "SurfaceCurve",
     "TARGET_TOTAL_FORCE_N",
     "calibrate_indentation",
     "fit",
+    "polyline_crosses_itself",
     "indent",
     "replace_settings",
     "DEFAULT_SMOOTHING",

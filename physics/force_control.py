@@ -201,6 +201,7 @@ def force_equilibrium(model: Any, u0: np.ndarray, d0: float, stats: NewtonStats,
                     raise
                 # The refinement after an update failed: the state before it was within
                 # the gap tolerance, so it is a converged end point.
+                model.check_unfolded(within[0])
                 u, d, state, model.converged_lam, model.contact.lam = within
                 return u, d, state
             u, d = z[:n].copy(), float(z[n])
@@ -214,14 +215,15 @@ def force_equilibrium(model: Any, u0: np.ndarray, d0: float, stats: NewtonStats,
             # One multiplier update at least: the first Newton starts from the previous
             # state's pressures, and its end point alone is a plain penalty solution
             # (the local sensitivity test caught a 3.8 % bias in a finite difference).
-            if pen <= tol:
+            if state.max_violation_mm <= tol:
                 if update >= FORCE_MIN_UPDATES:
+                    model.check_unfolded(u)  # a folded end point is no equilibrium of skin
                     model.converged_lam = lam_state
                     return u, d, state
                 within = (u, d, state, lam_state, model.contact.lam.copy())
             pen_prev = pen
-        raise NewtonFailure(f"penetration {state.max_penetration_mm:.2e} mm above gap_tol_mm "
-                            f"after {s.contact.max_updates} multiplier updates")
+        raise NewtonFailure(f"contact gap {state.max_violation_mm:.2e} mm above gap_tol_mm at a "
+                            f"pressed point after {s.contact.max_updates} multiplier updates")
     except NewtonFailure:
         model.contact.lam = lam0
         raise

@@ -254,6 +254,9 @@ class ForearmIndentationModel(AxisymIndentationModel):
         self._sensing = PIN_LABELS + (ROD_LABELS if rod else ())
         self._plate = PLATE_LABELS + (() if rod else ROD_LABELS)
         self._h_ref = ms.pin_h_mm
+        # The surface-fold test of the axisymmetric model is a curve test; a 3D surface
+        # fold is not checked (the elements' Jacobians are).
+        self._surface = None
         self.with_tissue(tissue)
 
     def _skin_fibres(self) -> Any:

@@ -37,6 +37,7 @@ from meshing.tagged import AXIS, BOTTOM, LAYERS, SURFACE, TaggedMesh
 from physics.contact import ContactSettings, ContactState, RigidContact, remember_last
 from physics.errors import SolverDivergence
 from physics.force_control import force_equilibrium, material_predictor
+from physics.injectivity import FoldedState, SurfaceCurve
 from physics.kernel import AXISYM_SKIN_FIBRES, HyperelasticKernel
 from physics.linsolve import SymmetricSolver
 from physics.materials import DEFAULT_SMOOTHING
@@ -248,6 +249,7 @@ class AxisymIndentationModel:
         self.basis = CellBasis(m, element, intorder=self.settings.intorder)
         self.ndofs = int(self.basis.N)
         facets = self.mesh.boundaries[SURFACE]
+        self._surface: SurfaceCurve | None = SurfaceCurve(self.basis, facets)
         mid_r = m.p[0, m.facets[:, facets]].mean(axis=0)
         facets = facets[mid_r <= plate_r + self.settings.contact_margin_mm]
         self.facet_basis = FacetBasis(m, element, facets=facets,
@@ -353,6 +355,36 @@ class AxisymIndentationModel:
     def _admissible(self, u: np.ndarray) -> bool:
         return bool(self.kernel.min_jacobian(u) > 0.0)
 
+    def check_unfolded(self, u: np.ndarray) -> None:
+        """Refuse a converged state whose skin surface folds over itself
+        (:mod:`physics.injectivity`; axisymmetric only). Every equilibrium calls it at
+        its end point: load steps, material stages and the force-controlled jumps.
+
+        Without self-contact a folded state can be a converged equilibrium of the
+        equations. Measured (``tests/test_injectivity.py``): a 1.55 mm flat pin with a
+        0.2 mm corner, ``indent-axisym``, default mesh, E_skin at 50 %. The warm start
+        from the stiffer reference folded the skin over the pin's corner: 0.1646 N
+        against 0.1871 N from zero (-12.0 %). Loading from zero folded too when numpy ran
+        on 2 threads instead of 1 (0.1704 N; the jump to the target took another Newton
+        path). Refused, the warm start loads from zero, and the load stepping halves its
+        step or the jump is retried at 4 times the force, as for any failed
+        equilibrium; the 2-thread path then ends at 0.1902 N. Unfolded end points of
+        different paths spread that much (1.7 %) on this soft, fold-prone stack; on the
+        fibre set the readings surveyed agreed within 0.15 % (see :meth:`solve_warm`).
+        A design whose skin folds however small the step raises ``SolverDivergence``
+        naming the fold.
+
+        Only end states are tested, not Newton iterates: refusing folded iterates in the
+        line search made the jump to the target fail and retry (788 Newton iterations
+        against 205), while the state it converged to was unfolded anyway.
+
+        Raises:
+            FoldedState: a ``NewtonFailure``.
+        """
+        if self._surface is not None and self._surface.folded(u):
+            raise FoldedState("converged to a state with the skin surface folded over "
+                              "itself (no self-contact in the model)")
+
     def forces(self, state: ContactState) -> tuple[float, float, float]:
         """(total, plate, indenter) force on the device, N, upward positive."""
         fz = -state.force[:, self._axis] * self._force_factor
@@ -392,7 +424,8 @@ class AxisymIndentationModel:
                     tol, self.settings.path_rtol, tight)
                 state = self.contact.evaluate(u, gap_fn, False)
                 pen = state.max_penetration_mm
-                if pen <= tol:
+                if state.max_violation_mm <= tol:
+                    self.check_unfolded(u)
                     self.converged_lam = self.contact.lam.copy()  # the state's multipliers
                     self.contact.update_multipliers(state.gap)  # carry pressures forward
                     return u, state
@@ -402,8 +435,9 @@ class AxisymIndentationModel:
             self.contact.lam = lam0
             raise
         self.contact.lam = lam0
-        raise NewtonFailure(f"penetration {state.max_penetration_mm:.2e} mm above gap_tol_mm "
-                            f"after {self.settings.contact.max_updates} multiplier updates")
+        raise NewtonFailure(f"contact gap {state.max_violation_mm:.2e} mm above gap_tol_mm at a "
+                            f"pressed point after {self.settings.contact.max_updates} "
+                            "multiplier updates")
 
     def _record(self, u: np.ndarray, descent: float, state: ContactState, iters: int
                 ) -> dict[str, float]:
@@ -436,9 +470,12 @@ class AxisymIndentationModel:
                 cannot continue (step below ``min_step_mm``) or the target is not reached
                 by ``max_descent_mm``.
         """
-        s = self.settings
         t_start = time.perf_counter()
         stats = NewtonStats(linear=self._linear)
+        # From zero, whatever came before: a warm start that failed may have stiffened
+        # the penalty (measured on the fold case of tests/test_injectivity.py: the
+        # fallback took 671 Newton iterations with it, 205 on a new model).
+        self.contact.reset_penalty()
         return self._load(np.zeros(self.ndofs), np.zeros(self.contact.n_points), None,
                           stats, t_start, descent_mm, progress)
 
@@ -460,6 +497,7 @@ class AxisymIndentationModel:
         jump = s.force_jump_fraction
         jump_at = None if jump is None else max(jump * target, f_total * (1 + 1e-9))
         step = s.first_step_mm
+        folded_at: float | None = None  # the last descent whose equilibrium folded
         if start is not None:  # continuing from an equilibrium: predict from its rates
             rate = self.rates(u, d, stats)
             dfz = -self.contact.force_variation(u, rate[0], 1.0, self._gap_fn(d),
@@ -484,10 +522,14 @@ class AxisymIndentationModel:
                 self.contact.lam = lam0
                 u_try, state = self.equilibrium(u0, d_try, stats, intermediate=not final)
             except NewtonFailure as exc:
+                folded_at = d_try if isinstance(exc, FoldedState) else folded_at
                 step *= 0.5
                 if step < s.min_step_mm:
-                    raise SolverDivergence(f"load step below {s.min_step_mm} mm ({exc})",
-                                           f_total, d) from exc
+                    why = f"load step below {s.min_step_mm} mm ({exc})"
+                    if folded_at is not None:
+                        why += (f"; the skin surface folded over itself at descent "
+                                f"{folded_at:.4g} mm (no self-contact in the model)")
+                    raise SolverDivergence(why, f_total, d) from exc
                 continue
             iters = stats.iterations - it0
             rec = self._record(u_try, d_try, state, iters)
@@ -544,6 +586,7 @@ class AxisymIndentationModel:
             "assembly_s": stats.assembly_s, "solve_s": stats.solve_s,
             "warm_start": float(warm),
         }
+
         return IndentationResult(
             indenter_force_N=rec["indenter_force_N"], total_force_N=rec["total_force_N"],
             plate_force_N=rec["plate_force_N"], descent_mm=rec["descent_mm"], curve=curve,
@@ -574,7 +617,8 @@ class AxisymIndentationModel:
         intermediate stage behind). The end points agree with :meth:`solve`'s within
         the fibre set's path spread (``tests/test_force_control.py``). The curve holds
         only the final points. Falls back to :meth:`solve` when there is no earlier
-        reading or every attempt fails.
+        reading, every attempt fails, or one converges to a folded skin surface
+        (:meth:`check_unfolded`; the other attempts start in the same basin).
         """
         if getattr(self, "u", None) is None or getattr(self, "converged_lam", None) is None:
             return self.solve()
@@ -604,13 +648,28 @@ class AxisymIndentationModel:
         def on_descent() -> IndentationResult | None:
             return self._warm_to_target(u, lam, d, stats, t_start, max_updates)
 
+        result = self._first_warm(target_tissue, (predicted, straight, staged, on_descent))
+        return result if result is not None else self.solve()
+
+    def _first_warm(self, target_tissue: TissueStack,
+                    attempts: tuple[Callable[[], IndentationResult | None], ...]
+                    ) -> IndentationResult | None:
+        """The first of ``attempts`` that converges (see :meth:`solve_warm`), each begun
+        with ``target_tissue``'s materials; None if none does or one folds."""
         result = None
         try:
-            for attempt in (predicted, straight, staged, on_descent):
+            for attempt in attempts:
                 if self.tissue is not target_tissue:
                     self.with_tissue(target_tissue)
                 try:
                     result = attempt()
+                except FoldedState:
+                    # The warm start's basin holds a folded surface. The other attempts
+                    # start in the same basin (measured on the fold case of
+                    # tests/test_injectivity.py: two folded, one no convergence in 80
+                    # iterations, 18 s in all against 7 s from zero): load from zero.
+                    result = None
+                    break
                 except NewtonFailure:
                     result = None
                 if result is not None:
@@ -618,7 +677,7 @@ class AxisymIndentationModel:
         finally:
             if self.tissue is not target_tissue:
                 self.with_tissue(target_tissue)
-        return result if result is not None else self.solve()
+        return result
 
     def converged_state(self) -> ConvergedState:
         """The last reading's state, to seed the same design on another thickness
@@ -665,6 +724,8 @@ class AxisymIndentationModel:
         for scale in [s for s in SCALES if self._admissible(s * u)][:attempts]:
             try:
                 return self._at_force(scale * u, scale * lam, scale * d, stats, t_start, [])
+            except FoldedState:
+                break  # as in solve_warm: the carried-over state leads to a fold
             except NewtonFailure:
                 continue
         return self.solve()

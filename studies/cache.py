@@ -30,14 +30,15 @@ _COMMON = ("physics/kernel.py", "physics/fused.py", "physics/materials.py", "phy
            "meshing/tagged.py", "meshing/session.py", "designspace/tissue.py")
 SOURCES: dict[str, tuple[str, ...]] = {
     "indentation-axisym": _COMMON + ("physics/indentation.py", "physics/force_control.py",
+                                     "physics/injectivity.py",
                                      "physics/sensitivity.py", "physics/scenario_start.py",
                                      "meshing/axisym.py", "meshing/profile.py",
                                      "meshing/profile_fused.py", "designspace/indenter.py"),
     "indentation-forearm3d": _COMMON + (
         "physics/indentation.py", "physics/forearm_indentation.py", "physics/force_control.py",
-        "physics/sensitivity.py", "physics/suction.py", "physics/surface_probe.py",
-        "meshing/forearm3d.py", "meshing/profile.py", "meshing/profile_fused.py",
-        "designspace/indenter.py", "designspace/forearm.py"),
+        "physics/injectivity.py", "physics/sensitivity.py", "physics/suction.py",
+        "physics/surface_probe.py", "meshing/forearm3d.py", "meshing/profile.py",
+        "meshing/profile_fused.py", "designspace/indenter.py", "designspace/forearm.py"),
     "suction-3d": _COMMON + ("physics/suction.py", "physics/rim.py", "physics/surface_probe.py",
                              "physics/suction_sensitivity.py", "physics/sensitivity.py",
                              "meshing/forearm3d.py", "designspace/suction.py",

@@ -204,3 +204,40 @@ def test_add_to_matches_the_sparse_sum_inside_and_outside_the_pattern() -> None:
     assert np.allclose(c.add_to(full.copy(), C).toarray(), full.toarray() + C.toarray())
     diag = sp.identity(n, format="csr")  # C's couplings lie outside: scipy's sum
     assert np.allclose(c.add_to(diag.copy(), C).toarray(), diag.toarray() + C.toarray())
+
+
+def test_a_pressed_open_point_violates_the_contact_end_test() -> None:
+    from physics.contact import ContactState
+    gap = np.array([-0.001, 0.0005, 0.066, 0.3])
+    pressure = np.array([0.2, 0.1, 0.14, 0.0])  # the third pushes across an open gap
+    z = np.zeros(4)
+    state = ContactState(0.0, z, None, gap, pressure, np.zeros((4, 2)), z.astype(int),
+                         np.zeros((4, 2)))
+    assert state.max_penetration_mm == pytest.approx(0.001)
+    assert state.max_violation_mm == pytest.approx(0.066)
+    closed = ContactState(0.0, z, None, gap, np.array([0.2, 0.1, 0.0, 0.0]),
+                          np.zeros((4, 2)), z.astype(int), np.zeros((4, 2)))
+    assert closed.max_violation_mm == pytest.approx(0.001)
+
+
+@pytest.mark.fe
+def test_a_warm_start_does_not_keep_a_push_across_an_open_gap() -> None:
+    """The case that showed it (session 13): 1 mm pin, 0.1 mm corner, ``indent-3d``,
+    default mesh, eps0 to 50 % from the reference state. With the penetration alone as
+    the end test the warm start kept the reference's pressure under the pin face with
+    the skin 0.066 mm below it: 0.3887 N against 0.3653 N from zero (+6.4 %). With the
+    pressed points required closed they agree to 1.1e-4 (the end points of different
+    load paths spread by 4e-4: 0.36545-0.36560 N with and without the jump to the
+    target, and with 0.05 mm steps), so 1e-3 is the bound."""
+    from designspace.indenter import CornerTip, IndenterDesign
+    design = IndenterDesign(pin_diameter_mm=1.0, pin_length_mm=1.2, tip=CornerTip(0.1))
+    base = presets.tissue("indent-3d")
+    soft = base.with_parameter("skin.eps0", 0.5 * base.skin.eps0)
+    m = AxisymIndentationModel(design, base)
+    m.solve()
+    warm = m.with_tissue(soft).solve_warm(start=base)
+    cold = AxisymIndentationModel(design, soft, mesh=m.mesh).solve()
+    assert warm.indenter_force_N == pytest.approx(cold.indenter_force_N, rel=1e-3)
+    m.contact.lam = m.converged_lam.copy()
+    state = m.contact.evaluate(m.u, m._gap_fn(m.descent_mm), False)
+    assert state.max_violation_mm <= m.settings.contact.gap_tol_mm
