@@ -615,7 +615,13 @@ class AxisymIndentationModel:
 
         Each attempt starts with the target materials (a failed material path leaves an
         intermediate stage behind). The end points agree with :meth:`solve`'s within
-        the fibre set's path spread (``tests/test_force_control.py``). The curve holds
+        the fibre set's path spread (``tests/test_force_control.py``). Surveyed in
+        session 13 (default mesh, nominal scenario, the 8 finite perturbations of E_skin,
+        E_adipose, E_muscle and eps0 against a solve from zero each): within 0.16 % for
+        the as-built meter and pins of 1.0-2.0 mm on ``indent-3d``, and for pins of
+        1.55-3.0 mm on ``indent-axisym``; before the contact and fold end tests
+        (:meth:`check_unfolded`, ``ContactState.max_violation_mm``) up to +6.4 % and
+        -13.9 %. The curve holds
         only the final points. Falls back to :meth:`solve` when there is no earlier
         reading, every attempt fails, or one converges to a folded skin surface
         (:meth:`check_unfolded`; the other attempts start in the same basin).
