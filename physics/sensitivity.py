@@ -248,7 +248,8 @@ def hard_contact(contact: Any, lam: np.ndarray, gap: np.ndarray,
 def polished_contact(model: Any, gap_tol_mm: float = LOCAL_GAP_TOL_MM
                      ) -> tuple[np.ndarray, float, np.ndarray]:
     """The converged reading of ``model`` with its contact multipliers updated until no
-    point penetrates by more than ``gap_tol_mm`` (mm), at the same descent: (displacement
+    pressed point is open or penetrates by more than ``gap_tol_mm`` (mm), at the same
+    descent: (displacement
     mm, descent mm, multipliers MPa). The model's own state is left as it was; the
     reading's state itself is returned if it is within the tolerance already.
 
@@ -269,8 +270,9 @@ def polished_contact(model: Any, gap_tol_mm: float = LOCAL_GAP_TOL_MM
     saved = model.contact.lam
     model.contact.lam = lam.copy()
     try:
-        pen = model.contact.evaluate(u, model._gap_fn(d), False).max_penetration_mm
-        if pen <= gap_tol_mm:
+        # the end test of the equilibria themselves: no penetration, and no pressure
+        # across an open gap (ContactState.max_violation_mm)
+        if model.contact.evaluate(u, model._gap_fn(d), False).max_violation_mm <= gap_tol_mm:
             return u, d, lam
         settings = model.settings
         model.settings = dataclasses.replace(settings, contact=dataclasses.replace(
