@@ -370,7 +370,7 @@ class AxisymIndentationModel:
         step or the jump is retried at 4 times the force, as for any failed
         equilibrium; the 2-thread path then ends at 0.1902 N. Unfolded end points of
         different paths spread that much (1.7 %) on this soft, fold-prone stack; on the
-        fibre set the readings surveyed agreed within 0.15 % (see :meth:`solve_warm`).
+        fibre set the readings surveyed agreed within 0.16 % (see :meth:`solve_warm`).
         A design whose skin folds however small the step raises ``SolverDivergence``
         naming the fold.
 
@@ -586,7 +586,6 @@ class AxisymIndentationModel:
             "assembly_s": stats.assembly_s, "solve_s": stats.solve_s,
             "warm_start": float(warm),
         }
-
         return IndentationResult(
             indenter_force_N=rec["indenter_force_N"], total_force_N=rec["total_force_N"],
             plate_force_N=rec["plate_force_N"], descent_mm=rec["descent_mm"], curve=curve,
