@@ -9,14 +9,14 @@ It is a true equilibrium of the equations, but not of the tissue.
 Measured (``tests/test_injectivity.py``, session 13): a 1.55 mm flat pin with a 0.2 mm
 corner, ``indent-axisym``, default mesh, E_skin at 50 %. The warm start from the reference
 reading converged to a fold: surface points from R = 0.46 and 0.78 mm met at the pin's
-side wall. That reading was 0.1645 N, against 0.1902 N on the unfolded load path
-(-13.9 %).
+side wall. That reading was 0.1646 N, against 0.1871 N from zero (-12.0 %).
 
 On a mesh whose elements all keep ``J > 0``, two pieces of the domain can overlap only
-where the boundary crosses itself. The axis, the bottom and the outer edge are held, so
-the free surface is the one boundary that can do that. The deformation is globally
-one-to-one when the surface curve (P2 nodes in order of reference radius, deformed) is
-simple and stays at ``r >= 0``.
+where the boundary crosses itself. The axis (``u_r = 0``) and the bottom (``u_z = 0``)
+are held, and the outer edge, 150 mm from the device, barely moves. That leaves the free
+surface as the boundary that can fold. The deformation is globally one-to-one when the
+surface curve (P2 nodes in order of reference radius, deformed) is simple and stays at
+``r >= 0``.
 """
 
 from __future__ import annotations
