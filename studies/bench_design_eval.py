@@ -20,6 +20,12 @@ and worker time, the solves' own ``wall_s`` (references, perturbed readings, loc
 derivatives). The host's speed drifts (below): the time of a fixed reference workload
 (:mod:`physics.hostspeed`) is printed before and after the runs.
 
+Measured at a785455, with the contact and fold end tests on every equilibrium
+(``ContactState.max_violation_mm``, ``physics.injectivity``; one repeat, host reference
+163-170 ms): finite metric cold 53.6 s wall, 97.7 s CPU, 2,261 Newton iterations (+5 %
+on 755bc29's 2,152); local mode 19.0 s wall, 365 iterations; worker time: references
+16.0 s, 72 perturbed readings 71.4 s, 36 local derivatives 6.9 s.
+
 Measured at 4590efe, with the structured far zone of the axisymmetric block
 (``meshing.axisym``; 2 workers, nothing else running; medians of 3; host reference
 168-176 ms):
