@@ -14,7 +14,7 @@ from physics.indentation import (
     TARGET_TOTAL_FORCE_N, AxisymIndentationModel, IndentationResult, IndentationSettings, indent,
     replace_settings,
 )
-from physics.injectivity import SurfaceCurve, polyline_crosses_itself
+from physics.injectivity import FoldedState, SurfaceCurve, polyline_crosses_itself
 from physics.kernel import AXISYM_SKIN_FIBRES, HyperelasticKernel
 from physics.newton import NewtonFailure, NewtonSettings
 from physics.materials import (
@@ -51,6 +51,7 @@ __all__ = [
     "FOREARM_INDENT_MESHES",
     "FOREARM_INDENT_SETTINGS",
     "ForearmIndentationMesh",
+    "FoldedState",
     "ForearmIndentationModel",
     "RevolvedProfileGap",
     "forearm_indent",

@@ -16,7 +16,9 @@ where the boundary crosses itself. The axis (``u_r = 0``) and the bottom (``u_z 
 are held, and the outer edge, 150 mm from the device, barely moves. That leaves the free
 surface as the boundary that can fold. The deformation is globally one-to-one when the
 surface curve (P2 nodes in order of reference radius, deformed) is simple and stays at
-``r >= 0``.
+``r >= 0``. The test is of the chain through the nodes: a crossing made only by the
+quadratic bulge of an edge between its nodes is not seen. That would need a fold shorter
+than one element, far below the folds measured, which spanned several nodes.
 """
 
 from __future__ import annotations
@@ -87,6 +89,8 @@ class SurfaceCurve:
         X = basis.doflocs
         order = np.lexsort((X[1, ur], X[0, ur]))
         self._ur, self._uz = ur[order], uz[order]
+        if not np.array_equal(X[:, self._ur], X[:, self._uz]):
+            raise ValueError("the radial and axial surface dofs must pair node by node")
         self._R, self._Z = X[0, self._ur], X[1, self._uz]
         if np.any(np.diff(self._R) <= 0.0):
             raise ValueError("the surface must be a graph z(R) in the reference state")

@@ -49,13 +49,13 @@ DEFAULT_CONFIG: dict[str, Any] = {
 
 
 def _settings(mesh: str) -> Any:
-    from physics.indentation import IndentationSettings, replace_settings
+    """The design grid's own solver settings at this mesh level."""
     from studies.cli import MESH_LEVELS
+    from studies.design_grid import study_settings
 
     if mesh not in MESH_LEVELS:
         raise ValueError(f"mesh = {mesh!r}; allowed: {sorted(MESH_LEVELS)}")
-    return replace_settings(IndentationSettings(),
-                            **{f"mesh__{k}": v for k, v in MESH_LEVELS[mesh].items()})
+    return study_settings({"model": "axisym", "mesh": MESH_LEVELS[mesh]})
 
 
 def _scenario(name: str) -> Any:

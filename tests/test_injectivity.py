@@ -33,9 +33,13 @@ def test_a_tucked_fold_crosses() -> None:
 
 
 def test_touching_is_not_crossing() -> None:
-    # the curve comes back to touch an earlier vertex without passing through
-    pts = np.array([[0.0, 0.0], [1.0, 0.0], [2.0, 1.0], [1.0, 1.0], [1.0, 0.0 + 1e-9]])
-    assert not polyline_crosses_itself(pts[:-1])
+    # out, up, back and down onto an earlier vertex: the skin meets itself (the onset of
+    # self-contact) without passing through
+    pts = np.array([[0.0, 0.0], [1.0, 0.0], [2.0, 0.0], [2.0, 1.0], [1.0, 1.0], [1.0, 0.0]])
+    assert not polyline_crosses_itself(pts)
+    # a little further on and down, it passes through the first stretch
+    pts[-1] = [1.2, -0.1]
+    assert polyline_crosses_itself(pts)
 
 
 def test_bad_shape_is_refused() -> None:
