@@ -35,7 +35,7 @@ import scipy.sparse as sp
 
 from physics.contact import ContactState
 from physics.linsolve import pattern_of, same_pattern
-from physics.newton import NewtonFailure, NewtonStats, factorise, uzawa_stage
+from physics.newton import NewtonFailure, NewtonStats, factorise, newton, uzawa_stage
 
 
 FORCE_MAX_ITERATIONS = 80
@@ -187,22 +187,38 @@ def force_equilibrium(model: Any, u0: np.ndarray, d0: float, stats: NewtonStats,
     settings = dataclasses.replace(s.newton, max_iterations=max(s.newton.max_iterations,
                                                                 FORCE_MAX_ITERATIONS))
     tight = False  # inexact Uzawa (physics.newton.uzawa_stage)
+    loose = dataclasses.replace(settings, rtol=max(s.path_rtol, settings.rtol))
     sub = dataclasses.replace(stats, linear=model._linear_force, history=[], last_solve=None)
     tol, pen_prev = s.contact.gap_tol_mm, np.inf
     within: tuple[np.ndarray, float, ContactState, np.ndarray, np.ndarray] | None = None
     try:
         for update in range(s.contact.max_updates):
+            forced = update < FORCE_MIN_UPDATES
             try:
-                z, tight = uzawa_stage(z, free, evaluate, admissible, scale, settings, sub,
-                                       lambda v: _penetration(model, v, n), tol, s.path_rtol,
-                                       tight)
+                if forced and not tight:
+                    # No end point before the forced update, so no polish either: the
+                    # stage stops at the loose tolerance whatever the gap.
+                    z = newton(z, free, evaluate, admissible, scale, loose, sub)
+                else:
+                    z, tight = uzawa_stage(z, free, evaluate, admissible, scale, settings,
+                                           sub, lambda v: _penetration(model, v, n), tol,
+                                           s.path_rtol, tight)
             except NewtonFailure:
                 if within is None:
                     raise
                 # The refinement after an update failed: the state before it was within
-                # the gap tolerance, so it is a converged end point.
-                model.check_unfolded(within[0])
-                u, d, state, model.converged_lam, model.contact.lam = within
+                # the gap tolerance, so it is an end point once polished at its own
+                # multipliers (it stopped at the loose tolerance).
+                u_w, d_w, _, lam_w, lam_next = within
+                model.contact.lam = lam_w.copy()
+                z = newton(np.concatenate([u_w, [d_w]]), free, evaluate, admissible, scale,
+                           settings, sub)
+                u, d = z[:n].copy(), float(z[n])
+                state = model.contact.evaluate(u, model._gap_fn(d), False)
+                if not (d > 0.0 and state.max_violation_mm <= tol):
+                    raise
+                model.check_unfolded(u)
+                model.converged_lam, model.contact.lam = lam_w, lam_next
                 return u, d, state
             u, d = z[:n].copy(), float(z[n])
             if not d > 0.0:
