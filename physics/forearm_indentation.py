@@ -68,9 +68,10 @@ from designspace.indenter import IndenterDesign
 from designspace.tissue import TissueStack
 from meshing.forearm3d import ForearmMeshSizes, build_forearm_mesh
 from meshing.profile import PIN_LABELS, PLATE_LABELS, ROD_LABELS, Profile, indenter_profile
-from meshing.tagged import LAYERS, SURFACE, TaggedMesh
+from meshing.tagged import LAYERS, SURFACE, SYM_X, SYM_Y, TaggedMesh
 from physics.contact import ContactSettings
 from physics.indentation import AxisymIndentationModel, IndentationResult, IndentationSettings
+from physics.injectivity import SurfacePatch
 from physics.linsolve import SymmetricSolver
 from physics.suction import forearm_body, forearm_fibres
 from physics.surface_probe import layer_peaks
@@ -254,9 +255,12 @@ class ForearmIndentationModel(AxisymIndentationModel):
         self._sensing = PIN_LABELS + (ROD_LABELS if rod else ())
         self._plate = PLATE_LABELS + (() if rod else ROD_LABELS)
         self._h_ref = ms.pin_h_mm
-        # The surface-fold test of the axisymmetric model is a curve test; a 3D surface
-        # fold is not checked (the elements' Jacobians are).
-        self._surface = None
+        # The fold test of every converged state (check_unfolded): the skin under the
+        # device, seen along its axis, on the model's side of each symmetry plane.
+        X = self.basis.doflocs
+        half = tuple((k, 1.0 if X[k].min() >= -1e-9 else -1.0)
+                     for k, tag in ((0, SYM_X), (1, SYM_Y)) if tag in self.mesh.boundaries)
+        self._surface = SurfacePatch(self.basis, facets, axis=self._axis, half_spaces=half)
         self.with_tissue(tissue)
 
     def _skin_fibres(self) -> Any:

@@ -21,7 +21,7 @@ import dataclasses
 import math
 import time
 from dataclasses import dataclass, field
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from typing import Any
 
 import numpy as np
@@ -37,7 +37,7 @@ from meshing.tagged import AXIS, BOTTOM, LAYERS, SURFACE, TaggedMesh
 from physics.contact import ContactSettings, ContactState, RigidContact, remember_last
 from physics.errors import SolverDivergence
 from physics.force_control import force_equilibrium, material_predictor
-from physics.injectivity import FoldedState, SurfaceCurve
+from physics.injectivity import FoldedState, SurfaceCurve, SurfacePatch
 from physics.kernel import AXISYM_SKIN_FIBRES, HyperelasticKernel
 from physics.linsolve import SymmetricSolver
 from physics.materials import DEFAULT_SMOOTHING
@@ -249,7 +249,7 @@ class AxisymIndentationModel:
         self.basis = CellBasis(m, element, intorder=self.settings.intorder)
         self.ndofs = int(self.basis.N)
         facets = self.mesh.boundaries[SURFACE]
-        self._surface: SurfaceCurve | None = SurfaceCurve(self.basis, facets)
+        self._surface: SurfaceCurve | SurfacePatch | None = SurfaceCurve(self.basis, facets)
         mid_r = m.p[0, m.facets[:, facets]].mean(axis=0)
         facets = facets[mid_r <= plate_r + self.settings.contact_margin_mm]
         self.facet_basis = FacetBasis(m, element, facets=facets,
@@ -357,8 +357,9 @@ class AxisymIndentationModel:
 
     def check_unfolded(self, u: np.ndarray) -> None:
         """Refuse a converged state whose skin surface folds over itself
-        (:mod:`physics.injectivity`; axisymmetric only). Every equilibrium calls it at
-        its end point: load steps, material stages and the force-controlled jumps.
+        (:mod:`physics.injectivity`: the surface curve here, the skin patch under the
+        device on the 3D forearm). Every equilibrium calls it at its end point: load
+        steps, material stages and the force-controlled jumps.
 
         Without self-contact a folded state can be a converged equilibrium of the
         equations. Measured (``tests/test_injectivity.py``): a 1.55 mm flat pin with a
@@ -1007,3 +1008,11 @@ def replace_settings(settings: IndentationSettings, **changes: Any) -> Indentati
     for outer, inner_changes in nested.items():
         flat[outer] = dataclasses.replace(getattr(settings, outer), **inner_changes)
     return dataclasses.replace(settings, **flat)
+
+
+def settings_with_mesh(sizes: Mapping[str, Any],
+                       settings: IndentationSettings | None = None) -> IndentationSettings:
+    """``settings`` (default: the defaults) with the mesh sizes in ``sizes`` (field name
+    of ``AxisymMeshSizes`` -> value, mm) replaced: a study's or the CLI's mesh level."""
+    return replace_settings(settings or IndentationSettings(),
+                            **{f"mesh__{k}": v for k, v in sizes.items()})

@@ -182,3 +182,38 @@ def test_full_forearm_meter_with_skin_fibres_reaches_the_protocol_force() -> Non
     assert result.total_force_N == pytest.approx(3.93, rel=1e-6)
     assert result.indenter_force_N == pytest.approx(0.3324, rel=0.02)
     assert result.descent_mm == pytest.approx(4.158, rel=0.02)
+
+
+def test_the_curved_forearm_model_refuses_a_folded_skin() -> None:
+    """The 3D model tests every converged state for a fold of the skin under the device
+    (``physics.injectivity.SurfacePatch``; the flat block tests its surface curve): the
+    skin tucked through itself across the pin, or pushed through the mid-length
+    symmetry plane, is refused; the unloaded skin is not."""
+    from physics.forearm_indentation import FOREARM_INDENT_MESHES, ForearmIndentationModel
+    from physics.injectivity import FoldedState, SurfacePatch
+
+    forearm = dataclasses.replace(presets.forearm("forearm-nominal"), length_mm=60.0)
+    model = ForearmIndentationModel(presets.device("stiffness-meter"), presets.tissue("indent-3d"),
+                                    forearm, mesh_sizes=FOREARM_INDENT_MESHES["coarse"])
+    patch = model._surface
+    assert isinstance(patch, SurfacePatch)
+    model.check_unfolded(np.zeros(model.ndofs))
+    X, dofs = model.basis.doflocs, patch._dofs  # (3, nodes) x, y, z dofs of the patch
+
+    # a tuck along x across the pin (the measured 2D fold's shape, 4 mm long)
+    tuck = np.array([[0.0, 0.0], [0.4, 0.0], [0.9, 0.3], [0.6, -0.1], [0.5, 0.4], [1.2, 0.6]])
+    cum = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(tuck, axis=0), axis=1))]
+    x = X[0, dofs[0]]
+    frac = np.clip((x + 2.0) / 4.0, 0.0, 1.0) * cum[-1]
+    u = np.zeros(model.ndofs)
+    u[dofs[0]] = np.where(np.abs(x) <= 2.0, -2.0 + np.interp(frac, cum, tuck[:, 0]) / 0.3 - x, 0.0)
+    u[dofs[2]] = np.interp(frac, cum, tuck[:, 1]) / 0.3
+    with pytest.raises(FoldedState, match="folded over itself"):
+        model.check_unfolded(u)
+
+    # a skin node pushed through the mid-length plane y = 0 (the model is the half y >= 0)
+    v = np.zeros(model.ndofs)
+    k = np.argmin(np.where(X[1, dofs[1]] > 0.1, X[1, dofs[1]], np.inf))
+    v[dofs[1][k]] = -1.5 * X[1, dofs[1][k]]
+    with pytest.raises(FoldedState):
+        model.check_unfolded(v)

@@ -3,12 +3,15 @@ that would fold loads from zero instead (AxisymIndentationModel.check_unfolded).
 
 import numpy as np
 import pytest
+from skfem import CellBasis, ElementTetP2, ElementVector, MeshTet
 
 from designspace import presets
 from designspace.indenter import CornerTip, IndenterDesign
 from meshing.tagged import SURFACE
 from physics.indentation import AxisymIndentationModel, IndentationSettings, replace_settings
-from physics.injectivity import FoldedState, SurfaceCurve, polyline_crosses_itself
+from physics.injectivity import (
+    FoldedState, SurfaceCurve, SurfacePatch, polyline_crosses_itself, triangles_cross,
+)
 
 COARSE = replace_settings(IndentationSettings(), mesh__h_fine_mm=0.4, mesh__h_contact_mm=4.0)
 
@@ -127,3 +130,82 @@ def test_a_folded_end_state_is_refused(coarse_model: AxisymIndentationModel) -> 
     u[curve._ur[1]] = -1.5 * p0[1, 0]
     with pytest.raises(FoldedState, match="folded over itself"):
         m.check_unfolded(u)
+
+
+# -- the 3D patch (the forearm models) -----------------------------------------------------
+def _box_patch() -> tuple[CellBasis, SurfacePatch]:
+    """The top (z = 1) of a 2 x 1 x 1 mm box of P2 tetrahedra, seen along z, the model's
+    side of the symmetry plane y = 0 being y >= 0."""
+    mesh = MeshTet.init_tensor(np.linspace(0, 2, 17), np.linspace(0, 1, 5), np.linspace(0, 1, 3))
+    basis = CellBasis(mesh, ElementVector(ElementTetP2()), intorder=2)
+    top = mesh.facets_satisfying(lambda x: x[2] > 1 - 1e-9, boundaries_only=True)
+    return basis, SurfacePatch(basis, top, axis=2, half_spaces=((1, 1.0),))
+
+
+def _ridge(basis: CellBasis, pts: list[list[float]]) -> np.ndarray:
+    """The top surface bent into a ridge along y: the point at x goes to the point of the
+    polyline ``pts`` ((x, z - 1), mm) at the fraction x / 2 of its length."""
+    p = np.asarray(pts, dtype=float)
+    cum = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(p, axis=0), axis=1))]
+    cum /= cum[-1]
+    X, u = basis.doflocs, np.zeros(basis.N)
+    for c, col, lift in ((0, 0, 0.0), (2, 1, 1.0)):
+        dofs = np.arange(c, basis.N, 3)
+        dofs = dofs[np.isclose(X[2, dofs], 1.0)]
+        u[dofs] = np.interp(X[0, dofs] / 2.0, cum, p[:, col]) + lift - X[c, dofs]
+    return u
+
+
+def test_patch_of_flat_triangles_through_the_p2_nodes() -> None:
+    basis, patch = _box_patch()
+    assert patch.n_triangles == 4 * 2 * 16 * 4  # 4 per P2 facet, 2 facets per square
+    x = patch.points(np.zeros(basis.N))
+    assert np.allclose(x[:, 2], 1.0) and x.shape[0] == 33 * 9
+    assert not patch.folded(np.zeros(basis.N))
+
+
+def test_patch_bent_without_folding_is_no_fold() -> None:
+    basis, patch = _box_patch()
+    # a graph, and an overhang (out, up and back over itself, then on: the skin wrapped
+    # over a ledge) whose triangles turn over in projection without passing through
+    assert not patch.folded(_ridge(basis, [[0, 0], [1, 0.2], [2, -0.1]]))
+    overhang = [[0, 0], [0.4, 0], [0.6, 0.2], [0.45, 0.45], [0.4, 0.6], [1.0, 0.7], [1.5, 0.7]]
+    assert not patch.folded(_ridge(basis, overhang))
+
+
+def test_patch_tucked_through_itself_is_a_fold() -> None:
+    basis, patch = _box_patch()
+    tucked = [[0.0, 0.0], [0.4, 0.0], [0.9, 0.3], [0.6, -0.1], [0.5, 0.4], [1.2, 0.6]]
+    assert patch.folded(_ridge(basis, tucked))
+
+
+def test_patch_pushed_across_its_symmetry_plane_is_a_fold() -> None:
+    basis, patch = _box_patch()
+    X, u = basis.doflocs, np.zeros(basis.N)
+    dof = np.flatnonzero((np.arange(basis.N) % 3 == 1) & np.isclose(X[2], 1.0)
+                         & np.isclose(X[1], 0.25))[0]
+    u[dof] = -0.1  # a surface node 0.25 mm from the plane y = 0 moved towards it
+    assert not patch.folded(u)
+    u[dof] = -0.3  # and through it: it overlaps the mirror image
+    assert patch.folded(u)
+
+
+def test_triangles_that_pass_through_each_other_cross_and_touching_ones_do_not() -> None:
+    t = np.array([[[0, 0, 0], [1, 0, 0], [0, 1, 0]]], dtype=float)
+    through = np.array([[[0.2, 0.2, -1], [0.3, 0.2, 1], [0.2, 0.3, 1]]], dtype=float)
+    above = through + [0, 0, 1.5]
+    touching = np.array([[[1, 0, 0], [1, 1, 1], [1, 0, 1]]], dtype=float)  # shares a vertex
+    assert triangles_cross(t, through)[0] and triangles_cross(through, t)[0]
+    assert not triangles_cross(t, above)[0]
+    assert not triangles_cross(t, touching)[0]
+
+
+def test_patch_that_is_not_a_graph_is_refused() -> None:
+    mesh = MeshTet.init_tensor(np.linspace(0, 1, 3), np.linspace(0, 1, 3), np.linspace(0, 1, 3))
+    basis = CellBasis(mesh, ElementVector(ElementTetP2()), intorder=2)
+    top_and_side = mesh.facets_satisfying(lambda x: (x[2] > 1 - 1e-9) | (x[0] > 1 - 1e-9),
+                                          boundaries_only=True)
+    with pytest.raises(ValueError, match="graph over the plane"):
+        SurfacePatch(basis, top_and_side, axis=2)
+    with pytest.raises(ValueError, match="axis"):
+        SurfacePatch(basis, top_and_side, axis=3)
