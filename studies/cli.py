@@ -123,12 +123,11 @@ def _tissue_from_args(args: argparse.Namespace) -> TissueStack:
 
 
 def _settings_from_args(args: argparse.Namespace, total_force_N: float) -> Any:
-    from physics.indentation import IndentationSettings, replace_settings
+    from physics.indentation import IndentationSettings, settings_with_mesh
 
-    changes = {f"mesh__{k}": v for k, v in MESH_LEVELS[args.mesh].items()}
     # The command writes the loading curve: descent steps all the way (no force jump).
-    return replace_settings(IndentationSettings(total_force_N=total_force_N),
-                            force_jump_fraction=None, **changes)
+    return settings_with_mesh(MESH_LEVELS[args.mesh], IndentationSettings(
+        total_force_N=total_force_N, force_jump_fraction=None))
 
 
 def _out_from_args(args: argparse.Namespace) -> Path | None:

@@ -37,7 +37,7 @@ from designspace import presets
 from designspace.forearm import ForearmGeometry
 from designspace.indenter import IndenterDesign
 from designspace.scenario import NOMINAL, ThicknessScenario
-from physics.indentation import IndentationSettings, replace_settings
+from physics.indentation import settings_with_mesh
 from physics.sensitivity import FINITE_FACTORS, check_parameter, finite_metric_pct
 from studies.engine import (
     FOREARM_INDENTATION, MeshGroup, default_workers, evaluate_groups, perturbations,
@@ -119,7 +119,7 @@ def validate_config(config: dict[str, Any] | None) -> dict[str, Any]:
         if any(layer == "muscle" for layer, _ in cfg["thickness"]):
             raise ValueError("thickness: muscle scenarios do not apply to model = 'forearm3d' "
                              "(the bones fix the muscle radius); allowed layers: skin, adipose")
-    replace_settings(IndentationSettings(), **{f"mesh__{k}": v for k, v in cfg["mesh"].items()})
+    settings_with_mesh(cfg["mesh"])
     if not isinstance(cfg["scenario_warm_start"], bool):
         raise ValueError(f"scenario_warm_start = {cfg['scenario_warm_start']!r}; allowed: "
                          f"true or false")
@@ -149,8 +149,7 @@ def study_settings(cfg: dict[str, Any]) -> Any:
         from physics.forearm_indentation import FOREARM_INDENT_MESHES, ForearmIndentationSettings
 
         return ForearmIndentationSettings(mesh=FOREARM_INDENT_MESHES[cfg["forearm_mesh"]])
-    return replace_settings(IndentationSettings(),
-                            **{f"mesh__{k}": v for k, v in cfg["mesh"].items()})
+    return settings_with_mesh(cfg["mesh"])
 
 
 def thickness_scenario(layer: str, scale: float) -> ThicknessScenario:

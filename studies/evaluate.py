@@ -49,10 +49,9 @@ def solver_settings(spec: StudySpec) -> Any:
     from studies.cli import MESH_LEVELS, SUCTION_MESH_LEVELS
 
     if spec["device"] == "indenter":
-        from physics.indentation import IndentationSettings, replace_settings
+        from physics.indentation import settings_with_mesh
 
-        changes = {f"mesh__{k}": v for k, v in MESH_LEVELS[spec["mesh"]].items()}
-        return replace_settings(IndentationSettings(), **changes)
+        return settings_with_mesh(MESH_LEVELS[spec["mesh"]])
     from physics.suction import SuctionSettings
 
     base = SuctionSettings()

@@ -26,7 +26,7 @@ import pandas as pd
 from designspace import presets
 from designspace.indenter import IndenterDesign
 from designspace.suction import SuctionHeadDesign
-from physics.indentation import IndentationSettings, replace_settings
+from physics.indentation import settings_with_mesh
 from physics.sensitivity import (
     FINITE_FACTORS, applicable_parameters, check_parameter, finite_metric_pct,
 )
@@ -69,7 +69,7 @@ def validate_config(config: dict[str, Any] | None) -> dict[str, Any]:
         for p in cfg["parameters"] or []:
             check_parameter(tissue, p)
     presets.forearm(cfg["forearm"])
-    replace_settings(IndentationSettings(), **{f"mesh__{k}": v for k, v in cfg["mesh"].items()})
+    settings_with_mesh(cfg["mesh"])
     return cfg
 
 
@@ -143,8 +143,7 @@ def main(config: dict[str, Any] | None = None) -> pd.DataFrame:
     out_dir = check_out_dir(cfg["output_dir"])
     say = progress_printer(cfg["verbose"])
     groups = build_groups(cfg)
-    settings_by_kind: dict[str, Any] = {INDENTATION: replace_settings(
-        IndentationSettings(), **{f"mesh__{k}": v for k, v in cfg["mesh"].items()})}
+    settings_by_kind: dict[str, Any] = {INDENTATION: settings_with_mesh(cfg["mesh"])}
     t0 = time.perf_counter()
     frames = []
     for kind in (INDENTATION, SUCTION):
