@@ -12,9 +12,11 @@ from physics.forearm_indentation import (
 )
 from physics.indentation import (
     TARGET_TOTAL_FORCE_N, AxisymIndentationModel, IndentationResult, IndentationSettings, indent,
-    replace_settings,
+    replace_settings, settings_with_mesh,
 )
-from physics.injectivity import FoldedState, SurfaceCurve, polyline_crosses_itself
+from physics.injectivity import (
+    FoldedState, SurfaceCurve, SurfacePatch, polyline_crosses_itself, triangles_cross,
+)
 from physics.kernel import AXISYM_SKIN_FIBRES, HyperelasticKernel
 from physics.newton import NewtonFailure, NewtonSettings
 from physics.materials import (
@@ -64,12 +66,15 @@ __all__ = [
     "RigidContact",
     "SolverDivergence",
     "SurfaceCurve",
+    "SurfacePatch",
     "TARGET_TOTAL_FORCE_N",
     "calibrate_indentation",
     "fit",
     "polyline_crosses_itself",
+    "triangles_cross",
     "indent",
     "replace_settings",
+    "settings_with_mesh",
     "DEFAULT_SMOOTHING",
     "HyperelasticKernel",
     "c10_d1",
