@@ -48,7 +48,11 @@ cold fallback ran: 40 s for one reading, against 82 iterations from the predicti
 """
 
 FORCE_MIN_UPDATES = 1
-"""Multiplier updates a force-controlled end point always takes (see force_equilibrium)."""
+"""Multiplier updates a force-controlled end point always takes (see force_equilibrium).
+The stages before them stop at the loose ``path_rtol``, however small the gap: their
+states are moved by the update. Measured (as-built meter, ``indent-3d``, reference and 8
+perturbed readings): polishing them as ``uzawa_stage`` does took 277 Newton iterations
+against 262, for the same readings to 1e-6 N."""
 
 
 def augmented_evaluate(model: Any, force_N: float,  # type: ignore[no-untyped-def]

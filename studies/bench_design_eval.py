@@ -20,6 +20,28 @@ and worker time, the solves' own ``wall_s`` (references, perturbed readings, loc
 derivatives). The host's speed drifts (below): the time of a fixed reference workload
 (:mod:`physics.hostspeed`) is printed before and after the runs.
 
+Where the perturbed readings' Newton iterations go (session 14; the as-built meter's
+reference and 8 perturbed readings, nominal scenario, one process: 277 iterations). In
+the tails, full Newton steps cut |R| by a steady factor of about 4 an iteration, though
+the tangent matches a finite difference along each step to 1e-4. That is Newton on the
+fibres' smoothed toe: a fibre that ends barely engaged sits in the quadratic part of the
+C1 ramp (force ``E_f x^2 / 2 delta`` for a strain ``0 < x < delta`` past eps0, delta =
+1e-3), where a Newton step halves ``x``. Measured, and not kept:
+
+- a wider band, delta 3e-3 / 1e-2: 249 / 194 iterations, readings -0.07 / -0.20 %, the
+  eps0 metric -0.1 / -0.3 points (the others within 0.01): it changes the tissue law's
+  toe for speed;
+- the band centred on eps0: 252 / 213 / 201 / 178 iterations at delta 1e-3 / 3e-3 / 1e-2
+  / 2e-2, readings +0.2 / +0.5 / +1.8 / +3.8 %: the engaged fibres of strain-limiting
+  skin then carry load from eps0 - delta / 2;
+- continuation in delta (each reading solved at 1e-2, then at 1e-3 from there): 289;
+- a line search that tries a step past the full one, to the root of a double-root model
+  of the slope (``1 / (1 - sqrt(s1 / s0))``, at most 4): 262 -> 252, but each accepted
+  extension (21 of 65 tried) costs a tangent, and the time did not fall.
+
+Kept: no polish before the forced multiplier update of a force-controlled end point
+(``physics.force_control``): 277 -> 262 iterations, the readings the same to 1e-6 N.
+
 Measured at a785455, with the contact and fold end tests on every equilibrium
 (``ContactState.max_violation_mm``, ``physics.injectivity``; one repeat, host reference
 163-170 ms): finite metric cold 53.6 s wall, 97.7 s CPU, 2,261 Newton iterations (+5 %
