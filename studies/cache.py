@@ -2,8 +2,10 @@
 
 A key is the content hash (``designspace.serial.content_hash``: labels stripped, keys
 sorted) of the design, the tissue stack with its thicknesses applied, the solver
-settings, the model kind, and a fingerprint of the sources that model's readings depend
-on (:data:`SOURCES`), so a changed solver never serves an old number (the fingerprint
+settings, the model kind, the key of the reading it starts from if it does not start
+from the unloaded tissue (a scenario warm start's hub, an indentation variant's
+reference: where equilibria are not unique the start can decide the reading), and a
+fingerprint of the sources that model's readings depend on (:data:`SOURCES`), so a changed solver never serves an old number (the fingerprint
 is of the code itself, :func:`source_code_hash`: a docstring or comment that records a
 measurement keeps the readings it describes). Each entry is one small JSON file written
 atomically (temporary file, then ``os.replace``): a study killed at any moment leaves

@@ -12,6 +12,10 @@ reading cached on disk, groups spread over worker processes. On the flat block e
 design's thickness scenarios start from its nominal-thickness reading
 (``scenario_warm_start``, ``physics.scenario_start``; readings within the fibre set's
 end-point spread of cold ones, about 40 % fewer Newton iterations for those references).
+``material_warm_start = false`` solves every perturbed reading from the unloaded state
+instead, as the protocol loads a device: about twice the iterations, for designs whose
+readings depend on the start (long pins on thin skin moved up to 3.2 % in
+``studies.audit_warm_starts``); such readings are cached under their own keys.
 
 Run ``tissuebench study design-grid [--config FILE.toml] [--out DIR] [--workers K]`` or
 call :func:`main` with a config dict. Writes ``readings.csv`` (one row per solve),
@@ -64,6 +68,7 @@ DEFAULT_CONFIG: dict[str, Any] = {
     "mode": "finite",  # "finite" (50 %/200 %), "local" (d ln R / d ln p) or "both"
     "mesh": {},  # AxisymMeshSizes overrides, e.g. {"h_fine_mm": 0.4}
     "scenario_warm_start": True,  # axisym: thickness scenarios start from the nominal reading
+    "material_warm_start": True,  # perturbed readings start from their scenario's reading
     "workers": None,  # None: one per core
     "cache_dir": "tissuebench-out/cache",
     "output_dir": "tissuebench-out/design-grid",
@@ -120,9 +125,9 @@ def validate_config(config: dict[str, Any] | None) -> dict[str, Any]:
             raise ValueError("thickness: muscle scenarios do not apply to model = 'forearm3d' "
                              "(the bones fix the muscle radius); allowed layers: skin, adipose")
     settings_with_mesh(cfg["mesh"])
-    if not isinstance(cfg["scenario_warm_start"], bool):
-        raise ValueError(f"scenario_warm_start = {cfg['scenario_warm_start']!r}; allowed: "
-                         f"true or false")
+    for key in ("scenario_warm_start", "material_warm_start"):
+        if not isinstance(cfg[key], bool):
+            raise ValueError(f"{key} = {cfg[key]!r}; allowed: true or false")
     if cfg["workers"] is not None and not (isinstance(cfg["workers"], int) and cfg["workers"] >= 1):
         raise ValueError(f"workers = {cfg['workers']!r}; allowed: an integer >= 1 or None")
     return cfg
@@ -181,11 +186,14 @@ def build_groups(cfg: dict[str, Any]) -> list[MeshGroup]:
             variants = perturbations(ref, cfg["parameters"] if finite else [], cfg["factors"])
             local = tuple(cfg["parameters"]) if cfg["mode"] in ("local", "both") else ()
             labels = {"design": name, "state": state, "scenario": sc.name}
+            cold = not cfg["material_warm_start"]
             if cfg["model"] == "forearm3d":
                 own.append(MeshGroup(design, ref, variants, labels, model=FOREARM_INDENTATION,
-                                     local=local, forearm=sc.apply_forearm(base_forearm(cfg))))
+                                     local=local, forearm=sc.apply_forearm(base_forearm(cfg)),
+                                     variants_from_zero=cold))
             else:
-                own.append(MeshGroup(design, ref, variants, labels, local=local))
+                own.append(MeshGroup(design, ref, variants, labels, local=local,
+                                     variants_from_zero=cold))
         if cfg["model"] == "axisym" and cfg["scenario_warm_start"]:
             own = scenario_warm_starts(own, NOMINAL.apply(base))
         groups += own

@@ -109,6 +109,10 @@ class MeshGroup:
             and kept in the cache; every key of the group records the hub, so a
             warm-started reading never answers for a cold one. None: the reference is
             solved from the unloaded state.
+        variants_from_zero: indentation only: solve every variant from the unloaded state
+            on the group's mesh, as the reference is, instead of from the reference's
+            converged state (``solve_warm``). About twice the Newton iterations; for
+            designs whose readings depend on the start (``studies.audit_warm_starts``).
     """
 
     design: Any
@@ -119,6 +123,7 @@ class MeshGroup:
     local: tuple[str, ...] = ()
     forearm: ForearmGeometry | None = None
     warm_from: TissueStack | None = None
+    variants_from_zero: bool = False
 
     def __post_init__(self) -> None:
         if self.model not in MODEL_KINDS:
@@ -129,6 +134,9 @@ class MeshGroup:
         if self.model == SUCTION and not isinstance(self.design, SuctionHeadDesign):
             raise ValueError(f"model {self.model!r} needs a suction head design, got "
                              f"{type(self.design).__name__}")
+        if self.variants_from_zero and self.model not in INDENTATION_KINDS:
+            raise ValueError(f"variants_from_zero: indentation groups only, not "
+                             f"{self.model!r} (suction variants are solved from zero)")
         if self.model in FOREARM_KINDS and self.forearm is None:
             raise ValueError(f"model {self.model!r} needs a forearm geometry")
         ref_t = self.reference.thicknesses_mm
@@ -409,7 +417,7 @@ def run_group(group: MeshGroup, settings: Any, cache_root: str | None,
         if entry is None:
             t0 = time.perf_counter()
             try:
-                if k == 0 or ref_failed:
+                if k == 0 or ref_failed or group.variants_from_zero:
                     if model is None:
                         model = new_model(group.reference)
                     model.with_tissue(tissue)
@@ -443,8 +451,17 @@ def _keys(group: MeshGroup, settings: Any) -> tuple[list[str], str | None]:
     hub = group.hub()
     if hub is not None:  # every reading of the group starts, through the reference, there
         more += ({"scenario_start": _keys(hub, settings)[0][0]},)
-    keys = [reading_key(group.model, group.design, t, settings, *more)
-            for t, _ in group.tissues()]
+    tissues = [t for t, _ in group.tissues()]
+    keys = [reading_key(group.model, group.design, tissues[0], settings, *more)]
+    # An indentation group's variants start from its reference's converged state
+    # (solve_warm). Where equilibria are not unique that can be another reading than the
+    # same tissue loaded from zero (long pins on thin skin: up to 3 %,
+    # studies.audit_warm_starts), so a variant's key records its start, as a scenario
+    # warm start's does, and never answers for a reference.
+    warm = group.model in INDENTATION_KINDS and not group.variants_from_zero
+    start = ({"material_start": keys[0]},) if warm else ()
+    keys += [reading_key(group.model, group.design, t, settings, *more, *start)
+             for t in tissues[1:]]
     local = (reading_key(f"{group.model}:local:{','.join(group.local)}", group.design,
                          group.reference, settings, *more) if group.local else None)
     return keys, local

@@ -49,6 +49,24 @@ def test_keys_follow_what_decides_a_reading_and_ignore_labels() -> None:
     assert k != reading_key("indentation-axisym", DESIGN, thick, s)
 
 
+def test_a_variant_key_records_its_start() -> None:
+    """A warm-started variant never answers for the same tissue loaded from zero; one
+    solved from zero does."""
+    from studies.engine import _keys
+
+    soft = TISSUE.with_parameter("skin.E_MPa", 0.5 * TISSUE.skin.E_MPa)
+    s = IndentationSettings()
+    alone = _keys(MeshGroup(DESIGN, soft), s)[0][0]
+    warm = _keys(MeshGroup(DESIGN, TISSUE, (Variant(soft),)), s)[0]
+    cold = _keys(MeshGroup(DESIGN, TISSUE, (Variant(soft),), variants_from_zero=True), s)[0]
+    assert warm[1] != alone and cold[1] == alone
+    assert warm[0] == cold[0] == _keys(MeshGroup(DESIGN, TISSUE), s)[0][0]
+    with pytest.raises(ValueError, match="variants_from_zero"):
+        MeshGroup(presets.device("lymphatouch-head"), presets.tissue("suction-3d"),
+                  model="suction-3d", forearm=presets.forearm("forearm-nominal"),
+                  variants_from_zero=True)
+
+
 def test_a_group_keeps_one_mesh() -> None:
     thick = ThicknessScenario(skin_scale=2.0).apply(TISSUE)
     with pytest.raises(ValueError, match="thicknesses"):
@@ -66,6 +84,8 @@ def test_design_grid_config_is_checked_before_any_solve() -> None:
         design_grid.validate_config({"desings": "grid"})
     with pytest.raises(ValueError, match="layer"):
         design_grid.validate_config({"thickness": [["bone", 2.0]]})
+    with pytest.raises(ValueError, match="material_warm_start"):
+        design_grid.validate_config({"material_warm_start": "no"})
     cfg = design_grid.validate_config({})
     assert len(cfg["designs"]) == 36 and cfg["tissue"] == "indent-3d"
     assert len(design_grid.build_groups(cfg)) == 36 * 5
@@ -132,6 +152,22 @@ def test_tiny_design_grid_reads_sensitivities_and_resumes_from_cache(tmp_path: P
     assert main(["study", "design-grid", "--config", str(tmp_path / "grid.toml"), "-q"]) == 0
     page = (tmp_path / "out" / "dashboard.html").read_text(encoding="utf-8")
     assert "grid-d2.0-L1.0-corner0.2" in page and page.count("<script") <= 4
+
+    # material_warm_start = false: the perturbed readings are loaded from zero, as a
+    # reference is, and cached under their own keys (the reference is reused)
+    cold_cfg = {**cfg, "material_warm_start": False}
+    design_grid.main(cold_cfg)
+    cold = pd.read_csv(tmp_path / "out" / "readings.csv")
+    assert list(cold.cached) == [True, False, False]
+    from physics.indentation import AxisymIndentationModel
+
+    settings = design_grid.study_settings(design_grid.validate_config(cold_cfg))
+    design, tissue = presets.device("grid-d2.0-L1.0-corner0.2"), presets.tissue("indent-axisym")
+    for row_cold, row_warm in zip(cold.iloc[1:].itertuples(), readings.iloc[1:].itertuples()):
+        alone = AxisymIndentationModel(design, tissue.with_parameter(
+            "skin.E_MPa", row_cold.value), settings).solve()
+        assert row_cold.indenter_force_N == pytest.approx(alone.indenter_force_N, rel=1e-9)
+        assert row_cold.indenter_force_N == pytest.approx(row_warm.indenter_force_N, rel=5e-3)
 
 
 def test_study_cli_refuses_bad_input_and_writes_nothing(tmp_path: Path) -> None:
