@@ -193,6 +193,10 @@ class SurfacePatch:
         half_spaces: symmetry planes of the model as ``(component, sign)``: the surface
             must stay where ``sign * x[component] >= 0`` (crossing a symmetry plane
             overlaps the mirror image).
+
+    As in 2D, the test is of the flat triangles through the nodes, and triangles that
+    share a node are not tested against each other (adjacent segments in 2D): a fold
+    pinched at one node, or made by a facet's quadratic bulge alone, is not seen.
     """
 
     def __init__(self, basis: CellBasis, facets: np.ndarray, axis: int = 2,
