@@ -569,7 +569,10 @@ class SuctionModel:
                     lambda v: contact.evaluate(v, gap_fn, False).max_penetration_mm,
                     gap_tol, self.settings.path_rtol, tight, convexify)
                 state = contact.evaluate(u, gap_fn, False)
-                if state.max_penetration_mm <= gap_tol:
+                # The reading's state: no pressed rim point penetrating or held open
+                # (ContactState.max_violation_mm, as in indentation); the path's states
+                # only seed the next increment, and only their penetration is tested.
+                if (state.max_violation_mm if final else state.max_penetration_mm) <= gap_tol:
                     self.converged_lam = contact.lam.copy()  # the state's multipliers
                     contact.update_multipliers(state.gap)  # carry the pressures forward
                     return u, float(-(state.force @ N0).sum()), state.max_penetration_mm
@@ -589,8 +592,10 @@ class SuctionModel:
             contact.lam = lam0
             raise
         contact.lam = lam0
-        raise NewtonFailure(f"penetration {state.max_penetration_mm:.2e} mm above {gap_tol:.2e} mm "
-                            f"after {self.settings.contact.max_updates} multiplier updates")
+        worst = state.max_violation_mm if final else state.max_penetration_mm
+        raise NewtonFailure(f"rim {'gap at a pressed point' if final else 'penetration'} "
+                            f"{worst:.2e} mm above {gap_tol:.2e} mm after "
+                            f"{self.settings.contact.max_updates} multiplier updates")
 
     def _slide_equilibrium(self, u0: np.ndarray, descent: float, pressure: float,
                            stats: NewtonStats, floor: float, newton_settings: NewtonSettings
