@@ -560,6 +560,12 @@ class SuctionModel:
                     + floor)
 
         tight = not final  # inexact Uzawa (physics.newton.uzawa_stage) at the end point
+        # The reading's state, at the target pressure: no pressed rim point penetrating
+        # or held open (ContactState.max_violation_mm, as in indentation). The path's
+        # states, a branch switch below the target among them, only seed the next
+        # increment: their penetration alone is tested (the held-open test on the
+        # as-built switch at 12.3 kPa took 86 Newton iterations against 55).
+        reading = final and pressure >= self.pressure_MPa * (1.0 - 1e-12)
         u = u0
         pen_prev = np.inf
         try:
@@ -569,10 +575,7 @@ class SuctionModel:
                     lambda v: contact.evaluate(v, gap_fn, False).max_penetration_mm,
                     gap_tol, self.settings.path_rtol, tight, convexify)
                 state = contact.evaluate(u, gap_fn, False)
-                # The reading's state: no pressed rim point penetrating or held open
-                # (ContactState.max_violation_mm, as in indentation); the path's states
-                # only seed the next increment, and only their penetration is tested.
-                if (state.max_violation_mm if final else state.max_penetration_mm) <= gap_tol:
+                if (state.max_violation_mm if reading else state.max_penetration_mm) <= gap_tol:
                     self.converged_lam = contact.lam.copy()  # the state's multipliers
                     contact.update_multipliers(state.gap)  # carry the pressures forward
                     return u, float(-(state.force @ N0).sum()), state.max_penetration_mm
@@ -592,8 +595,8 @@ class SuctionModel:
             contact.lam = lam0
             raise
         contact.lam = lam0
-        worst = state.max_violation_mm if final else state.max_penetration_mm
-        raise NewtonFailure(f"rim {'gap at a pressed point' if final else 'penetration'} "
+        worst = state.max_violation_mm if reading else state.max_penetration_mm
+        raise NewtonFailure(f"rim {'gap at a pressed point' if reading else 'penetration'} "
                             f"{worst:.2e} mm above {gap_tol:.2e} mm after "
                             f"{self.settings.contact.max_updates} multiplier updates")
 
