@@ -11,6 +11,16 @@ Measured (one core, default 3 mm mesh, ``suction-3d``, as built): 936.5 s, 60,43
 8 pressure increments, 248 Newton iterations, 250 factorisations; factorise + solve 837 s
 (89 %), assembly 52 s; rise 4.68414 mm.
 
+Rerun in session 14 (60bea73..3c9cc72, the reading's state now also free of rim points
+held open, ``ContactState.max_violation_mm``; host reference 185 -> 123 ms during the
+run): 1,154 s, 275 Newton iterations, 287 factorisations (factorise + solve 979 s,
+assembly 113 s), rise 4.68407 mm (-0.0015 %). The increments: 8 + 8 Newton iterations
+of pre-compression, then 5 / 19 / 21 / 22 / 17 / 25, 86 to 12.3 kPa with the branch
+switch, 21 to 13.3 kPa. The switch took 86 iterations with the held-open test at every
+tight state and 86 with it at the target only (3c9cc72): the 31 more than session 9's
+55 came with the code between (round-off decides the path along the nearly neutral
+mode), not with the test; the final increment took 21 against 25.
+
 Tried and not kept: chord steps (Newton on the last factorised tangent, carried across
 multiplier updates and increments, while full steps halved the residual; refactorise
 otherwise). An increment cost about half as much, but the path changed: the increments

@@ -563,8 +563,7 @@ class SuctionModel:
         # The reading's state, at the target pressure: no pressed rim point penetrating
         # or held open (ContactState.max_violation_mm, as in indentation). The path's
         # states, a branch switch below the target among them, only seed the next
-        # increment: their penetration alone is tested (the held-open test on the
-        # as-built switch at 12.3 kPa took 86 Newton iterations against 55).
+        # increment: their penetration alone is tested.
         reading = final and pressure >= self.pressure_MPa * (1.0 - 1e-12)
         u = u0
         pen_prev = np.inf
