@@ -263,10 +263,8 @@ class AxisymIndentationModel:
         fixed_bottom = bottom_dofs.all() if bottom == "bonded" else bottom_dofs.all("u^2")
         self.fixed = np.unique(np.concatenate([axis, fixed_bottom]))
         self.free = np.setdiff1d(np.arange(self.ndofs), self.fixed)
-        # One per mesh, so its symbolic analysis is reused; 2D: minimum degree
-        # (physics.linsolve.ORDERINGS).
-        self._linear = SymmetricSolver("minimum-degree")
-        self._linear_force = SymmetricSolver("minimum-degree")  # physics.force_control's
+        self._linear = SymmetricSolver()  # one per mesh: its symbolic analysis is reused
+        self._linear_force = SymmetricSolver()  # the bordered system of physics.force_control
         self._sensing = PIN_LABELS + (ROD_LABELS if rod else ())
         self._plate = PLATE_LABELS + (() if rod else ROD_LABELS)
         self._h_ref = float(self.mesh.info.get("sizes", {}).get("h_fine_mm",

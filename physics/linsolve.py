@@ -106,9 +106,8 @@ def pattern_of(K: sp.csr_matrix) -> tuple[np.ndarray, np.ndarray]:
 class _Pardiso:
     """One PARDISO handle: analysis of a pattern, numeric factorisations, solves."""
 
-    def __init__(self, lib: ctypes.CDLL, ordering: str = "metis") -> None:
+    def __init__(self, lib: ctypes.CDLL) -> None:
         self.lib = lib
-        self.ordering = ordering
         self.pt = np.zeros(64, dtype=np.int64)
         self.n = 0
         self.mtype = 0
@@ -120,7 +119,7 @@ class _Pardiso:
     def _iparm(self, mtype: int) -> np.ndarray:
         ip = np.zeros(64, dtype=np.int32)
         ip[0] = 1  # iparm given
-        ip[1] = ORDERINGS[self.ordering]  # fill-reducing ordering (SymmetricSolver)
+        ip[1] = 2  # nested dissection (METIS) ordering
         # Iterative refinement: two steps for LDL^T, whose pivots may be perturbed; none
         # for Cholesky, where PARDISO otherwise ran both steps on every solve for nothing
         # (default as-built tangent, 5,400 DOFs: solve 3.07 -> 1.03 ms, relative residual
@@ -172,31 +171,14 @@ class _Pardiso:
             pass
 
 
-ORDERINGS = {"metis": 2, "minimum-degree": 0}
-"""PARDISO's fill-reducing orderings (``iparm[1]``). Nested dissection (METIS) for 3D
-tangents: on the default suction tangent (52,641 free DOFs) a factorisation took 2.45 s
-against 5.90 s with minimum degree. Minimum degree for the small 2D (axisymmetric)
-ones: on the as-built meter's (3,776 free DOFs, 82,712 non-zeros) it fills 148,975
-entries against 164,824 (7 against 10 MFlop), and the reference with 8 perturbed
-readings took 7.7-8.9 s against 8.9-10.8 s (grid-d2.0-L1.0-sphere: 7.6 s against 10.2
-s), the same Newton iterations and readings to 1e-6 N."""
-
-
 class SymmetricSolver:
     """Factorise a sequence of symmetric sparse matrices of (mostly) one pattern.
 
     Use one instance per mesh; :meth:`factorise` returns a solve function valid until the
     next call. ``analyses`` and ``factorisations`` count the phases run.
-
-    Args:
-        ordering: PARDISO's fill-reducing ordering (:data:`ORDERINGS`): ``metis`` (3D),
-            ``minimum-degree`` (small 2D tangents). SuperLU keeps its own.
     """
 
-    def __init__(self, ordering: str = "metis") -> None:
-        if ordering not in ORDERINGS:
-            raise ValueError(f"ordering = {ordering!r}; allowed: {', '.join(ORDERINGS)}")
-        self.ordering = ordering
+    def __init__(self) -> None:
         self._handles: dict[int, _Pardiso] = {}
         self._pattern: tuple[int, np.ndarray, np.ndarray] = (0, np.zeros(1), np.zeros(0))
         self._n = -1
@@ -272,7 +254,7 @@ class SymmetricSolver:
         (the indefinite one only when a tangent turns out not to be SPD)."""
         if mtype not in self._handles:
             assert _MKL is not None
-            h = _Pardiso(_MKL, self.ordering)
+            h = _Pardiso(_MKL)
             h.analyse(*self._pattern, mtype)
             self._handles[mtype] = h
         return self._handles[mtype]

@@ -54,16 +54,6 @@ def test_pardiso_agrees_with_superlu() -> None:
     assert np.allclose(x1, x2, rtol=1e-10, atol=1e-12)
 
 
-def test_both_orderings_solve_alike_and_a_bad_one_is_refused() -> None:
-    A = _spd(500, 5)
-    b = np.random.default_rng(1).normal(size=500)
-    x_nd = SymmetricSolver("metis").factorise(A)(b)
-    x_md = SymmetricSolver("minimum-degree").factorise(A)(b)
-    assert _residual(A, lambda r: x_md, b) < 1e-12
-    assert np.allclose(x_md, x_nd, rtol=1e-10, atol=1e-12)
-    with pytest.raises(ValueError, match="ordering"):
-        SymmetricSolver("amd")
-
 
 @pytest.mark.skipif(linsolve.backend() != "pardiso", reason="the inertia needs MKL PARDISO")
 def test_inertia_counts_the_negative_eigenvalues() -> None:
