@@ -21,16 +21,19 @@ derivatives). The host's speed drifts (below): the time of a fixed reference wor
 (:mod:`physics.hostspeed`) is printed before and after the runs.
 
 Where the perturbed readings' Newton iterations go (session 14; the as-built meter's
-reference and 8 perturbed readings, nominal scenario, one process: 277 iterations). In
-the tails, full Newton steps cut |R| by a steady factor of about 4 an iteration, though
-the tangent matches a finite difference along each step to 1e-4. That is Newton on the
-fibres' smoothed toe: a fibre that ends barely engaged sits in the quadratic part of the
-C1 ramp (force ``E_f x^2 / 2 delta`` for a strain ``0 < x < delta`` past eps0, delta =
-1e-3), where a Newton step halves ``x``. Measured, and not kept:
+reference and 8 perturbed readings, nominal scenario, one process: 277 iterations before
+the change kept below, 262 after; ``python -m physics.probe_newton [--fd]`` prints them
+step by step). In the tails, full Newton steps cut |R| by a steady factor of about 4 an
+iteration (the probe's median ratio below 1 N: 0.23-0.30 for six of the eight perturbed
+readings), though the tangent matches a finite difference along each step to 1e-4
+(``--fd``). That is Newton on the fibres' smoothed toe: a fibre that ends barely engaged
+sits in the quadratic part of the C1 ramp (force ``E_f x^2 / 2 delta`` for a strain ``0 <
+x < delta`` past eps0, delta = 1e-3), where a Newton step halves ``x``. Measured, and not
+kept:
 
-- a wider band, delta 3e-3 / 1e-2: 249 / 194 iterations, readings -0.07 / -0.20 %, the
-  eps0 metric -0.1 / -0.3 points (the others within 0.01): it changes the tissue law's
-  toe for speed;
+- a wider band, delta 3e-3 / 1e-2: 249 / 194 iterations (239 / 184 after the change kept
+  below; ``--fibre-smoothing``), readings -0.07 / -0.20 %, the eps0 metric -0.1 / -0.3
+  points (the others within 0.01): it changes the tissue law's toe for speed;
 - the band centred on eps0: 252 / 213 / 201 / 178 iterations at delta 1e-3 / 3e-3 / 1e-2
   / 2e-2, readings +0.2 / +0.5 / +1.8 / +3.8 %: the engaged fibres of strain-limiting
   skin then carry load from eps0 - delta / 2;

@@ -78,3 +78,24 @@ def test_convexified_newton_leaves_a_saddle_along_its_unstable_mode() -> None:
     assert 5 <= stats.shifted_steps <= 9  # measured 7: 0.01 -> ~0.6 by doubling, then plain
     energy = [(x * x - 1) ** 2 / 4 for x in (0.0, z[0])]
     assert energy[1] < energy[0]
+
+
+@pytest.mark.fe
+def test_the_newton_probe_sees_every_iteration_of_the_finite_metric(
+        capsys: pytest.CaptureFixture[str]) -> None:
+    """``physics.probe_newton`` on a coarse as-built meter: it reads the reference and the
+    8 perturbations, records one line search per Newton iteration (plus any retries), and
+    tangent it checks along each step agrees with a finite difference of the residual.
+    Measured: errors 3e-6 to 6e-4 (the step of 1e-4 adds its curvature term, and round-off
+    grows as |R| falls); 1e-3 on the median would still fail a tangent missing any real
+    term, whose error is of order 1."""
+    from physics.probe_newton import main
+
+    out = main(["--h-fine-mm", "0.4", "--fd", "--quiet"])
+    rows = out["rows"]
+    assert [r["reading"] for r in rows][:3] == ["reference", "skin.E_MPa x0.5", "skin.E_MPa x2"]
+    assert len(rows) == 9 and out["newton_iterations"] == sum(r["newton_iterations"] for r in rows)
+    assert all(r["line_searches"] >= r["newton_iterations"] for r in rows)
+    assert all(0.0 < r["indenter_force_N"] < 1.0 for r in rows)
+    assert all(r["tangent_error_median"] < 1e-3 for r in rows)
+    assert "Newton iterations" in capsys.readouterr().out
