@@ -213,7 +213,7 @@ def force_equilibrium(model: Any, u0: np.ndarray, d0: float, stats: NewtonStats,
                 # The refinement after an update failed: the state before it was within
                 # the gap tolerance, so it is an end point once polished at its own
                 # multipliers (it stopped at the loose tolerance).
-                u_w, d_w, _, lam_w, lam_next = within
+                u_w, d_w, _, lam_w, _ = within
                 model.contact.lam = lam_w.copy()
                 z = newton(np.concatenate([u_w, [d_w]]), free, evaluate, admissible, scale,
                            settings, sub)
@@ -222,7 +222,8 @@ def force_equilibrium(model: Any, u0: np.ndarray, d0: float, stats: NewtonStats,
                 if not (d > 0.0 and state.max_violation_mm <= tol):
                     raise
                 model.check_unfolded(u)
-                model.converged_lam, model.contact.lam = lam_w, lam_next
+                model.converged_lam = lam_w
+                model.contact.update_multipliers(state.gap)  # carry the pressures forward
                 return u, d, state
             u, d = z[:n].copy(), float(z[n])
             if not d > 0.0:

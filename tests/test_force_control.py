@@ -82,6 +82,35 @@ def test_force_controlled_end_point_is_the_descent_controlled_equilibrium(
 
 
 @pytest.mark.fe
+def test_a_failed_refinement_after_the_forced_update_returns_the_polished_state_before_it(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    """The first stage stops at the loose tolerance (no polish before the forced
+    multiplier update). If the Newton after the update fails, the state before it, within
+    the gap tolerance, is polished at its own multipliers and returned: at the target
+    force and every pressed point closed. Its pressures have not had the update, so it
+    is the penalty solution: measured 8.8e-5 below the normal end point's reading on this
+    coarse mesh. 1e-3 holds that and fails a state at another force or descent."""
+    import physics.force_control as fc
+    from physics.newton import NewtonFailure
+
+    m = solved_stiffness_meter(FIBRES)  # its own: the module's model is moved by others
+    ref = (m.u.copy(), m.converged_lam.copy(), m.descent_mm)
+    m.contact.lam = ref[1].copy()
+    _, _, normal = force_equilibrium(m, ref[0], ref[2], NewtonStats(linear=m._linear))
+
+    def fail(*args, **kwargs):  # type: ignore[no-untyped-def]
+        raise NewtonFailure("refinement failed (test)")
+
+    monkeypatch.setattr(fc, "uzawa_stage", fail)
+    m.contact.lam = ref[1].copy()
+    u, d, state = force_equilibrium(m, ref[0], ref[2], NewtonStats(linear=m._linear))
+    assert m.forces(state)[0] == pytest.approx(3.93, rel=1e-6)
+    assert state.max_violation_mm <= m.settings.contact.gap_tol_mm
+    assert m.forces(state)[2] == pytest.approx(m.forces(normal)[2], rel=1e-3)
+    assert d == pytest.approx(ref[2], rel=1e-2)
+
+
+@pytest.mark.fe
 @pytest.mark.parametrize("name,factor", [("adipose.E_MPa", 2.0), ("skin.E_MPa", 0.5)])
 def test_warm_reading_matches_a_cold_solve(loaded: AxisymIndentationModel, name: str,
                                            factor: float) -> None:
