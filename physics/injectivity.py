@@ -171,7 +171,7 @@ def _box_pairs(lo: np.ndarray, hi: np.ndarray, chunk: int = 512
                ) -> tuple[np.ndarray, np.ndarray]:
     """The pairs ``i < j`` of boxes (rows of ``lo``, ``hi``) that overlap, found a block of
     ``chunk`` rows at a time (the full n x n mask of a large patch would not fit)."""
-    out_i, out_j = [], []
+    out_i, out_j = [np.zeros(0, dtype=np.int64)], [np.zeros(0, dtype=np.int64)]
     for s in range(0, lo.shape[0], chunk):
         e = min(s + chunk, lo.shape[0])
         i, j = np.nonzero(_overlap(lo[s:e], hi[s:e], lo[s:], hi[s:]))

@@ -198,6 +198,21 @@ def test_triangles_that_pass_through_each_other_cross_and_touching_ones_do_not()
     assert triangles_cross(t, through)[0] and triangles_cross(through, t)[0]
     assert not triangles_cross(t, above)[0]
     assert not triangles_cross(t, touching)[0]
+    assert triangles_cross(np.zeros((0, 3, 3)), np.zeros((0, 3, 3))).shape == (0,)
+
+
+def test_box_pairs_are_the_overlapping_pairs_in_any_chunking() -> None:
+    from physics.injectivity import _box_pairs
+
+    rng = np.random.default_rng(3)
+    lo = rng.uniform(0, 10, size=(300, 2))
+    hi = lo + rng.uniform(0, 1, size=(300, 2))
+    full = {(i, j) for i in range(300) for j in range(i + 1, 300)
+            if np.all(lo[i] <= hi[j]) and np.all(lo[j] <= hi[i])}
+    for chunk in (7, 512):
+        i, j = _box_pairs(lo, hi, chunk)
+        assert set(zip(i.tolist(), j.tolist())) == full
+    assert _box_pairs(np.zeros((0, 2)), np.zeros((0, 2)))[0].size == 0
 
 
 def test_patch_that_is_not_a_graph_is_refused() -> None:
