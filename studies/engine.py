@@ -447,7 +447,8 @@ def run_group(group: MeshGroup, settings: Any, cache_root: str | None,
 
 def _keys(group: MeshGroup, settings: Any) -> tuple[list[str], str | None]:
     """Cache keys of the group's readings (reference first) and of its local entry."""
-    more: tuple[Any, ...] = (group.forearm,) if group.model in FOREARM_KINDS else ()
+    base: tuple[Any, ...] = (group.forearm,) if group.model in FOREARM_KINDS else ()
+    more = base
     hub = group.hub()
     if hub is not None:  # every reading of the group starts, through the reference, there
         more += ({"scenario_start": _keys(hub, settings)[0][0]},)
@@ -458,9 +459,11 @@ def _keys(group: MeshGroup, settings: Any) -> tuple[list[str], str | None]:
     # same tissue loaded from zero (long pins on thin skin: up to 3 %,
     # studies.audit_warm_starts), so a variant's key records its start, as a scenario
     # warm start's does, and never answers for a reference.
+    # Variants solved from zero start from nothing the group read: their keys are those
+    # of the same tissues read alone.
     warm = group.model in INDENTATION_KINDS and not group.variants_from_zero
-    start = ({"material_start": keys[0]},) if warm else ()
-    keys += [reading_key(group.model, group.design, t, settings, *more, *start)
+    start = (*more, {"material_start": keys[0]}) if warm else base
+    keys += [reading_key(group.model, group.design, t, settings, *start)
              for t in tissues[1:]]
     local = (reading_key(f"{group.model}:local:{','.join(group.local)}", group.design,
                          group.reference, settings, *more) if group.local else None)

@@ -61,6 +61,14 @@ def test_a_variant_key_records_its_start() -> None:
     cold = _keys(MeshGroup(DESIGN, TISSUE, (Variant(soft),), variants_from_zero=True), s)[0]
     assert warm[1] != alone and cold[1] == alone
     assert warm[0] == cold[0] == _keys(MeshGroup(DESIGN, TISSUE), s)[0][0]
+    # with a scenario warm start's hub too: the reference records the hub, a variant
+    # solved from zero does not
+    thick = ThicknessScenario(skin_scale=2.0)
+    hubbed = MeshGroup(DESIGN, thick.apply(TISSUE), (Variant(thick.apply(soft)),),
+                       warm_from=TISSUE, variants_from_zero=True)
+    keys = _keys(hubbed, s)[0]
+    assert keys[0] != _keys(MeshGroup(DESIGN, thick.apply(TISSUE)), s)[0][0]
+    assert keys[1] == _keys(MeshGroup(DESIGN, thick.apply(soft)), s)[0][0]
     with pytest.raises(ValueError, match="variants_from_zero"):
         MeshGroup(presets.device("lymphatouch-head"), presets.tissue("suction-3d"),
                   model="suction-3d", forearm=presets.forearm("forearm-nominal"),
