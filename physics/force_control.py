@@ -191,29 +191,23 @@ def force_equilibrium(model: Any, u0: np.ndarray, d0: float, stats: NewtonStats,
     settings = dataclasses.replace(s.newton, max_iterations=max(s.newton.max_iterations,
                                                                 FORCE_MAX_ITERATIONS))
     tight = False  # inexact Uzawa (physics.newton.uzawa_stage)
-    loose = dataclasses.replace(settings, rtol=max(s.path_rtol, settings.rtol))
     sub = dataclasses.replace(stats, linear=model._linear_force, history=[], last_solve=None)
     tol, pen_prev = s.contact.gap_tol_mm, np.inf
-    within: tuple[np.ndarray, float, ContactState, np.ndarray, np.ndarray] | None = None
+    within: tuple[np.ndarray, float, np.ndarray] | None = None  # (u, d, multipliers)
     try:
         for update in range(s.contact.max_updates):
-            forced = update < FORCE_MIN_UPDATES
             try:
-                if forced and not tight:
-                    # No end point before the forced update, so no polish either: the
-                    # stage stops at the loose tolerance whatever the gap.
-                    z = newton(z, free, evaluate, admissible, scale, loose, sub)
-                else:
-                    z, tight = uzawa_stage(z, free, evaluate, admissible, scale, settings,
-                                           sub, lambda v: _penetration(model, v, n), tol,
-                                           s.path_rtol, tight)
+                # No end point before the forced updates, so no polish either.
+                z, tight = uzawa_stage(z, free, evaluate, admissible, scale, settings, sub,
+                                       lambda v: _penetration(model, v, n), tol, s.path_rtol,
+                                       tight, polish=update >= FORCE_MIN_UPDATES)
             except NewtonFailure:
                 if within is None:
                     raise
                 # The refinement after an update failed: the state before it was within
                 # the gap tolerance, so it is an end point once polished at its own
                 # multipliers (it stopped at the loose tolerance).
-                u_w, d_w, _, lam_w, _ = within
+                u_w, d_w, lam_w = within
                 model.contact.lam = lam_w.copy()
                 z = newton(np.concatenate([u_w, [d_w]]), free, evaluate, admissible, scale,
                            settings, sub)
@@ -241,7 +235,7 @@ def force_equilibrium(model: Any, u0: np.ndarray, d0: float, stats: NewtonStats,
                     model.check_unfolded(u)  # a folded end point is no equilibrium of skin
                     model.converged_lam = lam_state
                     return u, d, state
-                within = (u, d, state, lam_state, model.contact.lam.copy())
+                within = (u, d, lam_state)
             pen_prev = pen
         raise NewtonFailure(f"contact gap {state.max_violation_mm:.2e} mm above gap_tol_mm at a "
                             f"pressed point after {s.contact.max_updates} multiplier updates")

@@ -53,6 +53,13 @@ def _orient(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
             - (b[..., 1] - a[..., 1]) * (c[..., 0] - a[..., 0]))
 
 
+def _segments_cross_2d(a: np.ndarray, b: np.ndarray, c: np.ndarray, d: np.ndarray
+                       ) -> np.ndarray:
+    """Whether the 2D segments ``ab`` and ``cd`` (rows of (..., 2) arrays) cross properly."""
+    return ((_orient(a, b, c) * _orient(a, b, d) < 0.0)
+            & (_orient(c, d, a) * _orient(c, d, b) < 0.0))
+
+
 def polyline_crosses_itself(points: np.ndarray) -> bool:
     """True if the open polyline through ``points`` ((N, 2), (r, z) in mm) has two
     non-adjacent segments that cross properly (touching is not crossing).
@@ -80,10 +87,7 @@ def polyline_crosses_itself(points: np.ndarray) -> bool:
     i, j = cand[i], cand[j]
     keep = j > i + 1  # adjacent segments share an end point
     i, j = i[keep], j[keep]
-    a, b, c, d = p[i], p[i + 1], p[j], p[j + 1]
-    crosses = ((_orient(a, b, c) * _orient(a, b, d) < 0.0)
-               & (_orient(c, d, a) * _orient(c, d, b) < 0.0))
-    return bool(np.any(crosses))
+    return bool(np.any(_segments_cross_2d(p[i], p[i + 1], p[j], p[j + 1])))
 
 
 class SurfaceCurve:
@@ -126,13 +130,6 @@ class SurfaceCurve:
         return polyline_crosses_itself(p)
 
 
-def _segments_cross_2d(a: np.ndarray, b: np.ndarray, c: np.ndarray, d: np.ndarray
-                       ) -> np.ndarray:
-    """Whether the 2D segments ``ab`` and ``cd`` (rows of (..., 2) arrays) cross properly."""
-    return ((_orient(a, b, c) * _orient(a, b, d) < 0.0)
-            & (_orient(c, d, a) * _orient(c, d, b) < 0.0))
-
-
 def _volume(a: np.ndarray, b: np.ndarray, c: np.ndarray, d: np.ndarray) -> np.ndarray:
     """Six times the signed volume of the tetrahedra (a, b, c, d), rows of (..., 3) arrays."""
     return np.einsum("...i,...i->...", np.cross(b - a, c - a), d - a)
@@ -167,10 +164,31 @@ def _overlap(lo_a: np.ndarray, hi_a: np.ndarray, lo_b: np.ndarray, hi_b: np.ndar
                   axis=-1)
 
 
-def _box_pairs(lo: np.ndarray, hi: np.ndarray, chunk: int = 512
+_CHUNK = 512
+"""Rows of boxes tested against all others at a time (the full n x n mask of a large
+patch would not fit)."""
+
+
+def _overlaps_any(lo: np.ndarray, hi: np.ndarray, lo_b: np.ndarray, hi_b: np.ndarray
+                  ) -> np.ndarray:
+    """Which boxes ``(lo, hi)`` overlap at least one of ``(lo_b, hi_b)``, a block of
+    ``_CHUNK`` of the latter at a time."""
+    out = np.zeros(lo.shape[0], dtype=bool)
+    for s in range(0, lo_b.shape[0], _CHUNK):
+        out |= _overlap(lo, hi, lo_b[s:s + _CHUNK], hi_b[s:s + _CHUNK]).any(axis=1)
+    return out
+
+
+def _share_a_node(cells: np.ndarray, i: np.ndarray, j: np.ndarray) -> np.ndarray:
+    """Whether cells ``i`` and ``j`` (rows of node indices: segments or triangles) have a
+    node in common."""
+    return (cells[i][:, :, None] == cells[j][:, None, :]).any(axis=(1, 2))
+
+
+def _box_pairs(lo: np.ndarray, hi: np.ndarray, chunk: int = _CHUNK
                ) -> tuple[np.ndarray, np.ndarray]:
     """The pairs ``i < j`` of boxes (rows of ``lo``, ``hi``) that overlap, found a block of
-    ``chunk`` rows at a time (the full n x n mask of a large patch would not fit)."""
+    ``chunk`` rows at a time."""
     out_i, out_j = [np.zeros(0, dtype=np.int64)], [np.zeros(0, dtype=np.int64)]
     for s in range(0, lo.shape[0], chunk):
         e = min(s + chunk, lo.shape[0])
@@ -281,9 +299,8 @@ class SurfacePatch:
         e = self._outline
         a, b = q[e[:, 0]], q[e[:, 1]]
         i, j = _box_pairs(np.minimum(a, b), np.maximum(a, b))
-        shared = ((e[i, 0] == e[j, 0]) | (e[i, 0] == e[j, 1]) | (e[i, 1] == e[j, 0])
-                  | (e[i, 1] == e[j, 1]))
-        i, j = i[~shared], j[~shared]
+        keep = ~_share_a_node(e, i, j)
+        i, j = i[keep], j[keep]
         return bool(np.any(_segments_cross_2d(a[i], b[i], a[j], b[j])))
 
     def folded(self, u: np.ndarray) -> bool:
@@ -304,17 +321,12 @@ class SurfacePatch:
         if outline_simple:
             # every point covered twice lies under a turned-over triangle
             p = self._plane
-            near = np.zeros(tri.shape[0], dtype=bool)
-            f = np.flatnonzero(flipped)
-            for s in range(0, f.size, 512):
-                g = f[s:s + 512]
-                near |= _overlap(lo[:, p], hi[:, p], lo[g][:, p], hi[g][:, p]).any(axis=1)
-            cand = np.flatnonzero(near)
+            cand = np.flatnonzero(_overlaps_any(lo[:, p], hi[:, p], lo[flipped][:, p],
+                                                hi[flipped][:, p]))
         else:
             cand = np.arange(tri.shape[0])  # the degree argument does not hold: test all
         i, j = _box_pairs(lo[cand], hi[cand])
         i, j = cand[i], cand[j]
-        t = self._tri
-        shared = (t[i][:, :, None] == t[j][:, None, :]).any(axis=(1, 2))
-        i, j = i[~shared], j[~shared]
+        keep = ~_share_a_node(self._tri, i, j)
+        i, j = i[keep], j[keep]
         return bool(np.any(triangles_cross(tri[i], tri[j])))

@@ -240,7 +240,8 @@ def uzawa_stage(u: np.ndarray, free: np.ndarray, evaluate: Evaluate,
                 reaction_scale: Callable[[np.ndarray], float], settings: NewtonSettings,
                 stats: NewtonStats, penetration: Callable[[np.ndarray], float],
                 gap_tol_mm: float, loose_rtol: float, tight: bool,
-                convexify: float | None = None) -> tuple[np.ndarray, bool]:
+                convexify: float | None = None, polish: bool = True
+                ) -> tuple[np.ndarray, bool]:
     """One Newton solve of an inexact augmented-Lagrangian (Uzawa) loop; the caller
     updates the multipliers.
 
@@ -250,7 +251,9 @@ def uzawa_stage(u: np.ndarray, free: np.ndarray, evaluate: Evaluate,
     same multipliers, and every later solve is tight. ``convexify``: see :func:`newton`.
     Measured: a mesh group of the design
     benchmark 289 -> 254 Newton iterations (readings within 2.2e-6), the coarse suction
-    solve 151 -> 133.
+    solve 151 -> 133. ``polish=False``: a stage whose state cannot be the end point (the
+    caller updates the multipliers whatever its gap) stops at ``loose_rtol`` regardless
+    (``physics.force_control.FORCE_MIN_UPDATES``).
 
     Returns:
         ``(u, tight)``.
@@ -258,7 +261,7 @@ def uzawa_stage(u: np.ndarray, free: np.ndarray, evaluate: Evaluate,
     loose = settings if tight else dataclasses.replace(
         settings, rtol=max(loose_rtol, settings.rtol))
     u = newton(u, free, evaluate, admissible, reaction_scale, loose, stats, convexify)
-    if not tight and penetration(u) <= gap_tol_mm:
+    if not tight and polish and penetration(u) <= gap_tol_mm:
         return newton(u, free, evaluate, admissible, reaction_scale, settings, stats,
                       convexify), True
     return u, tight

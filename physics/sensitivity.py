@@ -249,9 +249,9 @@ def polished_contact(model: Any, gap_tol_mm: float = LOCAL_GAP_TOL_MM
                      ) -> tuple[np.ndarray, float, np.ndarray]:
     """The converged reading of ``model`` with its contact multipliers updated until no
     pressed point is open or penetrates by more than ``gap_tol_mm`` (mm), at the same
-    descent: (displacement
-    mm, descent mm, multipliers MPa). The model's own state is left as it was; the
-    reading's state itself is returned if it is within the tolerance already.
+    descent: (displacement mm, descent mm, multipliers MPa). The model's own state is left
+    as it was; the reading's state itself is returned if it is within the tolerance
+    already.
 
     At a fixed descent, not force: the descent-controlled equilibrium is the load
     steps' own, robust where a force-controlled one from the same state failed (a coarse

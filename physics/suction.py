@@ -565,6 +565,10 @@ class SuctionModel:
         # states, a branch switch below the target among them, only seed the next
         # increment: their penetration alone is tested.
         reading = final and pressure >= self.pressure_MPa * (1.0 - 1e-12)
+
+        def worst(st: Any) -> float:  # the end test's measure, mm
+            return float(st.max_violation_mm if reading else st.max_penetration_mm)
+
         u = u0
         pen_prev = np.inf
         try:
@@ -574,7 +578,7 @@ class SuctionModel:
                     lambda v: contact.evaluate(v, gap_fn, False).max_penetration_mm,
                     gap_tol, self.settings.path_rtol, tight, convexify)
                 state = contact.evaluate(u, gap_fn, False)
-                if (state.max_violation_mm if reading else state.max_penetration_mm) <= gap_tol:
+                if worst(state) <= gap_tol:
                     self.converged_lam = contact.lam.copy()  # the state's multipliers
                     contact.update_multipliers(state.gap)  # carry the pressures forward
                     return u, float(-(state.force @ N0).sum()), state.max_penetration_mm
@@ -594,9 +598,8 @@ class SuctionModel:
             contact.lam = lam0
             raise
         contact.lam = lam0
-        worst = state.max_violation_mm if reading else state.max_penetration_mm
         raise NewtonFailure(f"rim {'gap at a pressed point' if reading else 'penetration'} "
-                            f"{worst:.2e} mm above {gap_tol:.2e} mm after "
+                            f"{worst(state):.2e} mm above {gap_tol:.2e} mm after "
                             f"{self.settings.contact.max_updates} multiplier updates")
 
     def _slide_equilibrium(self, u0: np.ndarray, descent: float, pressure: float,

@@ -95,9 +95,11 @@ def main(config: dict[str, Any] | None = None) -> pd.DataFrame:
                              "the indentation model's warm starts)")
         designs.append(device)
     names = cfg["parameters"]
-    if names is None:
-        names = ["skin.E_MPa", "adipose.E_MPa", "muscle.E_MPa"] + (
-            ["skin.eps0"] if base.skin.eps0 is not None else [])
+    if names is None:  # the design grid's, where they apply (no eps0 without fibres)
+        from physics.sensitivity import applicable_parameters
+        from studies.design_grid import DEFAULT_CONFIG as GRID
+
+        names = [p for p in GRID["parameters"] if p in applicable_parameters(base)]
     variants = perturbations(base, names, cfg["factors"])
     rows = []
     for name, design in zip(cfg["designs"], designs):

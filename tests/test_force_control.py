@@ -98,12 +98,18 @@ def test_a_failed_refinement_after_the_forced_update_returns_the_polished_state_
     m.contact.lam = ref[1].copy()
     _, _, normal = force_equilibrium(m, ref[0], ref[2], NewtonStats(linear=m._linear))
 
-    def fail(*args, **kwargs):  # type: ignore[no-untyped-def]
-        raise NewtonFailure("refinement failed (test)")
+    real, calls = fc.uzawa_stage, []
 
-    monkeypatch.setattr(fc, "uzawa_stage", fail)
+    def fail_after_the_first(*args, **kwargs):  # type: ignore[no-untyped-def]
+        calls.append(kwargs.get("polish", True))
+        if len(calls) > 1:  # every stage after the forced update
+            raise NewtonFailure("refinement failed (test)")
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(fc, "uzawa_stage", fail_after_the_first)
     m.contact.lam = ref[1].copy()
     u, d, state = force_equilibrium(m, ref[0], ref[2], NewtonStats(linear=m._linear))
+    assert calls == [False, True]  # the forced update's stage is not polished
     assert m.forces(state)[0] == pytest.approx(3.93, rel=1e-6)
     assert state.max_violation_mm <= m.settings.contact.gap_tol_mm
     assert m.forces(state)[2] == pytest.approx(m.forces(normal)[2], rel=1e-3)

@@ -152,6 +152,7 @@ def test_forearm_meter_pin_only_matches_the_flat_block() -> None:
                                     mesh_sizes=FOREARM_INDENT_MESHES["coarse"])
     result = model.solve(descent_mm=0.3)
     curve = result.curve
+    assert model._surface is not None and not model._surface.folded(model.u)
     assert result.descent_mm == pytest.approx(0.3)
     assert result.plate_force_N == 0.0
     assert result.indenter_force_N == pytest.approx(result.total_force_N)
@@ -201,16 +202,27 @@ def test_the_curved_forearm_model_refuses_a_folded_skin() -> None:
     model.check_unfolded(np.zeros(model.ndofs))
     X, dofs = model.basis.doflocs, patch._dofs  # (3, nodes) x, y, z dofs of the patch
 
-    # a tuck along x across the pin (the measured 2D fold's shape, 4 mm long)
-    tuck = np.array([[0.0, 0.0], [0.4, 0.0], [0.9, 0.3], [0.6, -0.1], [0.5, 0.4], [1.2, 0.6]])
-    cum = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(tuck, axis=0), axis=1))]
-    x = X[0, dofs[0]]
-    frac = np.clip((x + 2.0) / 4.0, 0.0, 1.0) * cum[-1]
-    u = np.zeros(model.ndofs)
-    u[dofs[0]] = np.where(np.abs(x) <= 2.0, -2.0 + np.interp(frac, cum, tuck[:, 0]) / 0.3 - x, 0.0)
-    u[dofs[2]] = np.interp(frac, cum, tuck[:, 1]) / 0.3
+    def ridge(curve: list[list[float]]) -> np.ndarray:
+        """The skin for |x| <= 2 mm bent along x into ``curve`` ((x, z), ending at
+        x = 1.2, scaled to 4 mm), the rest carried with its ends."""
+        c = np.asarray(curve)
+        cum = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(c, axis=0), axis=1))]
+        x = X[0, dofs[0]]
+        frac = np.clip((x + 2.0) / 4.0, 0.0, 1.0) * cum[-1]
+        u = np.zeros(model.ndofs)
+        u[dofs[0]] = np.where(np.abs(x) <= 2.0,
+                              -2.0 + np.interp(frac, cum, c[:, 0]) / 0.3 - x, 0.0)
+        u[dofs[2]] = np.interp(frac, cum, c[:, 1]) / 0.3
+        return u
+
+    # an overhang (out, up and back over itself, then on) turns triangles over in
+    # projection without crossing: not a fold
+    model.check_unfolded(ridge([[0, 0], [0.4, 0], [0.6, 0.2], [0.45, 0.45], [0.4, 0.6],
+                                [1.0, 0.7], [1.2, 0.7]]))
+    # a tuck through itself (the measured 2D fold's shape) is
     with pytest.raises(FoldedState, match="folded over itself"):
-        model.check_unfolded(u)
+        model.check_unfolded(ridge([[0.0, 0.0], [0.4, 0.0], [0.9, 0.3], [0.6, -0.1],
+                                    [0.5, 0.4], [1.2, 0.6]]))
 
     # a skin node pushed through the mid-length plane y = 0 (the model is the half y >= 0)
     v = np.zeros(model.ndofs)
