@@ -67,8 +67,21 @@ set, and at 2e-3 mm the points at the pin's contact edge are not settled: on the
 as-built model with fibres (``indent-3d``) d ln R / d ln E_skin read 0.4829 at 2e-3 mm,
 0.4544 at 5e-4, 0.4501 at 1e-4 and 0.4514 at 2e-5, against 0.4386-0.4490 from central
 differences of full solves at 2e-5 mm (steps 0.005-0.02 in ln E; 0.4550 at the default
-tolerance); polished, 0.4556. The polish costs one descent-controlled equilibrium from
+tolerance); polished, 0.4524 (:data:`POLISH_PENALTY_FACTOR`). The polish costs one descent-controlled equilibrium from
 the reading's state (:func:`polished_contact`)."""
+
+
+POLISH_PENALTY_FACTOR = 10.0
+"""The penalty of the contact polish (:func:`polished_contact`) relative to the solve's.
+At the solve's own penalty the updates stall where a pressure holds a point across an
+open gap (each update lowers it by ``eps g`` of a gap of 1e-4 mm). Measured on the default
+mesh, as-built meter, ``indent-3d``, the 9 published thickness scenarios (one polish each
+from the reading, 1.1e-3 - 2.0e-3 mm to 2e-4 mm): at 1x none of the 9 converged in the 12
+updates (2.4e-4 - 8.0e-4 mm left), so every local derivative fell back to the reading's
+own state (d ln R / d ln E_skin +6.5 % on the nominal scenario, +14 % at skin 100 % /
+adipose 200 %), 2.4 s for the nine; at 10x all 9 converged, 1.7 s (30x: 1.6 s, the
+derivatives within 1 %). On the tests' coarse mesh 4 of 9 failed at 1x, on
+grid-d2.0-L2.0-corner0.1 3 of 9; none at 10x (``tests/test_sensitivity.py``)."""
 
 
 def check_parameter(tissue: TissueStack, name: str) -> float:
@@ -259,6 +272,12 @@ def polished_contact(model: Any, gap_tol_mm: float = LOCAL_GAP_TOL_MM
     the total force moves by the penalty's share only (as built: 3.930 -> 3.932 N at 2e-4
     mm), which changes the derivative by far less than the bias the polish removes.
 
+    The multiplier updates run on a penalty :data:`POLISH_PENALTY_FACTOR` times the
+    solve's, the multipliers shifted so that the pressures at the reading's gaps are
+    unchanged (as in :func:`hard_contact`): the augmented Lagrangian converges to the same
+    contact state for any penalty, in fewer updates for a stiffer one. The multipliers
+    returned are those of the same pressures at the solve's own penalty.
+
     Raises:
         NewtonFailure: the tighter equilibrium did not converge.
     """
@@ -267,23 +286,28 @@ def polished_contact(model: Any, gap_tol_mm: float = LOCAL_GAP_TOL_MM
     from physics.newton import NewtonStats
 
     u, d, lam = model.u, float(model.descent_mm), model.converged_lam
-    saved = model.contact.lam
-    model.contact.lam = lam.copy()
+    contact = model.contact
+    saved_lam, eps = contact.lam, contact.eps.copy()
+    contact.lam = lam.copy()
+    gap_fn = model._gap_fn(d)
     try:
         # the end test of the equilibria themselves: no penetration, and no pressure
         # across an open gap (ContactState.max_violation_mm)
-        if model.contact.evaluate(u, model._gap_fn(d), False).max_violation_mm <= gap_tol_mm:
+        if contact.evaluate(u, gap_fn, False).max_violation_mm <= gap_tol_mm:
             return u, d, lam
         settings = model.settings
         model.settings = dataclasses.replace(settings, contact=dataclasses.replace(
             settings.contact, gap_tol_mm=gap_tol_mm))
+        contact.eps = eps * POLISH_PENALTY_FACTOR
+        contact.lam = lam + (contact.eps - eps) * gap_fn(contact.positions(u))[0]
         try:
-            u_p, _ = model.equilibrium(u, d, NewtonStats(linear=model._linear))
-            return u_p, d, model.converged_lam.copy()
+            u_p, state = model.equilibrium(u, d, NewtonStats(linear=model._linear))
+            # equilibrium may have stiffened the penalty further at some points
+            return u_p, d, model.converged_lam + (eps - contact.eps) * state.gap
         finally:
             model.settings, model.converged_lam = settings, lam
     finally:
-        model.contact.lam = saved
+        contact.lam, contact.eps = saved_lam, eps
 
 
 def indentation_local_sensitivities(model: Any, names: Sequence[str],
@@ -313,7 +337,7 @@ def indentation_local_sensitivities(model: Any, names: Sequence[str],
         u, d, lam = model.u, float(model.descent_mm), model.converged_lam
         note = (f"contact not polished to {LOCAL_GAP_TOL_MM:g} mm ({exc}): linearised at "
                 f"the reading's gap tolerance (on the default as-built model that biased "
-                f"d ln R / d ln E_skin by +8.5 %)")
+                f"d ln R / d ln E_skin by +6.5 %)")
     free = model.free
     contact = model.contact
     gap_fn = model._gap_fn(d)

@@ -143,11 +143,19 @@ def test_local_sensitivity_with_fibres_at_the_polished_contact() -> None:
     """
     model = solved_stiffness_meter(FIBRES)
     u, lam, d = model.u.copy(), model.converged_lam.copy(), model.descent_mm
+    eps, lam_now = model.contact.eps.copy(), model.contact.lam.copy()
     u_p, d_p, lam_p = polished_contact(model)
     assert model.contact.evaluate(u_p, model._gap_fn(d_p), False).max_penetration_mm \
         <= LOCAL_GAP_TOL_MM
     assert np.array_equal(model.u, u) and np.array_equal(model.converged_lam, lam)
     assert model.descent_mm == d
+    # the polish's stiffer penalty is undone, and the returned multipliers give the
+    # polished pressures at the solve's own penalty
+    assert np.array_equal(model.contact.eps, eps) and np.array_equal(model.contact.lam, lam_now)
+    model.contact.lam = lam_p
+    polished = model.contact.evaluate(u_p, model._gap_fn(d_p), False)
+    model.contact.lam = lam_now
+    assert polished.max_violation_mm <= LOCAL_GAP_TOL_MM
     names = ["skin.E_MPa", "adipose.E_MPa", "skin.eps0"]
     local = {s.parameter: s.elasticity for s in indentation_local_sensitivities(model, names)}
     tight = replace_settings(coarse_settings(), contact__gap_tol_mm=2e-5, force_rtol=1e-7,
@@ -158,3 +166,42 @@ def test_local_sensitivity_with_fibres_at_the_polished_contact() -> None:
              .indenter_force_N for sign in (1, -1)]
         fd = (math.log(r[0]) - math.log(r[1])) / 0.02
         assert local[name] == pytest.approx(fd, rel=0.03), name
+
+
+@pytest.mark.fe
+def test_the_polish_converges_where_the_solves_own_penalty_stalls(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    """Skin 100 % / adipose 200 % on the coarse mesh, fibre set: at the solve's own
+    penalty the 12 multiplier updates of the polish stall above LOCAL_GAP_TOL_MM (a
+    pressure held across an open gap falls by ``eps g`` an update), and the derivatives
+    fell back to the reading's state with a note; on POLISH_PENALTY_FACTOR times the
+    penalty the polish converges and they match central differences (ln p +- 0.01) of
+    full solves at gap tolerance 2e-5 mm.
+
+    Measured: E_skin 0.3986 against 0.3983 (0.4030 at +- 0.02), eps0 -0.2644 against
+    -0.2629 (-0.2621); linearised at the reading's state instead, 0.4634 and -0.2863
+    (+16 % and +9 %). The 3 % tolerance is 2.5x the spread of the two finite-difference
+    steps; the unpolished state fails it.
+    """
+    import physics.sensitivity as sens
+
+    design = presets.device("stiffness-meter")
+    tissue = (FIBRES.with_parameter("adipose.thickness_mm",
+                                    2 * FIBRES.get("adipose.thickness_mm")))
+    model = AxisymIndentationModel(design, tissue, coarse_settings())
+    model.solve()
+    names = ["skin.E_MPa", "skin.eps0"]
+    with monkeypatch.context() as m:
+        m.setattr(sens, "POLISH_PENALTY_FACTOR", 1.0)
+        stalled = indentation_local_sensitivities(model, names)
+    assert all("not polished" in s.note for s in stalled)
+    local = {s.parameter: s for s in indentation_local_sensitivities(model, names)}
+    assert not any(s.note for s in local.values())
+    tight = coarse_settings(contact__gap_tol_mm=2e-5, force_rtol=1e-7, path_rtol=1e-6)
+    for name in names:
+        r = [AxisymIndentationModel(design, tissue.with_parameter(
+                 name, tissue.get(name) * math.exp(sign * 0.01)), tight).solve()
+             .indenter_force_N for sign in (1, -1)]
+        fd = (math.log(r[0]) - math.log(r[1])) / 0.02
+        assert local[name].elasticity == pytest.approx(fd, rel=0.03), name
+        assert stalled[names.index(name)].elasticity != pytest.approx(fd, rel=0.03), name

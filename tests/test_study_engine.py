@@ -258,9 +258,10 @@ def test_design_grid_on_the_curved_forearm(tmp_path: Path) -> None:
     adipose 3.1 mm), so the curved arm reads 11 % and 27 % higher: the plate lands on a
     line along the arm and loads the pin more.
 
-    The derivative at the contact polished to ``LOCAL_GAP_TOL_MM``: 0.41974 (4.6 s).
+    The derivative at the contact polished to ``LOCAL_GAP_TOL_MM``: 0.41850 (5.8 s; 0.41974
+    with the polish on the solve's own penalty, before ``POLISH_PENALTY_FACTOR``).
     Central differences of two warm solves at E x exp(+-h) give 0.40857 / 0.40928 /
-    0.40955 for h = 0.04 / 0.01 / 0.005: the local value is 2.6 % above them (on the flat
+    0.40955 for h = 0.04 / 0.01 / 0.005: the local value is 2.3 % above them (on the flat
     block's fibre set the largest gap is 1.9 %, tests/test_sensitivity.py; with
     indent-axisym on this model it was 0.3 %, 0.4981 against 0.4998). The 2 % bounds are
     a regression of the measured numbers, wider than the path spread (0.45 %); a reading
@@ -275,7 +276,7 @@ def test_design_grid_on_the_curved_forearm(tmp_path: Path) -> None:
     summary = design_grid.main(cfg)
     row = summary.iloc[0]
     assert row.reading_N == pytest.approx(0.32988, rel=0.02)
-    assert row.dlnR_dln_E_skin == pytest.approx(0.41974, rel=0.02)
+    assert row.dlnR_dln_E_skin == pytest.approx(0.41850, rel=0.02)
     readings = pd.read_csv(tmp_path / "out" / "readings.csv")
     assert list(readings.variant) == ["reference", "local"]
     assert (readings.status == "ok").all()
