@@ -21,6 +21,17 @@ tight state and 86 with it at the target only (3c9cc72): the 31 more than sessio
 55 came with the code between (round-off decides the path along the nearly neutral
 mode), not with the test; the final increment took 21 against 25.
 
+Where an increment's iterations go (session 15, the coarse CLI mesh, h_fine 4 mm, 50,886
+DOFs, 139 Newton iterations, 318 s: 2.3 s an iteration, 87 % of it factorising and solving;
+|R| and step of every iteration recorded): each pressure increment starts at |R| 60-160 N
+after the secant predictor and takes 10-15 mostly full steps whose |R| falls by a factor
+of only 0.3-0.7 an iteration, not quadratically, as where the tangent nears singular
+(the skin's sideways mode under the rim, which goes unstable near 10 kPa on the default
+mesh). At the target pressure 5 of the 25 Newton solves were converged on entry and cost
+a factorisation each for their polishing step (1.8 s); returning them without it made
+the multiplier updates stop absorbing into the state, the end test failed and the last
+increment was halved: not kept.
+
 Tried and not kept: chord steps (Newton on the last factorised tangent, carried across
 multiplier updates and increments, while full steps halved the residual; refactorise
 otherwise). An increment cost about half as much, but the path changed: the increments

@@ -20,6 +20,48 @@ and worker time, the solves' own ``wall_s`` (references, perturbed readings, loc
 derivatives). The host's speed drifts (below): the time of a fixed reference workload
 (:mod:`physics.hostspeed`) is printed before and after the runs.
 
+Measured at 6d49cf3 (session 15; 2 workers, nothing else running, medians of 3, host
+reference 53-55 ms, about 3x faster than the 150-185 ms of the sets below):
+
+- finite metric cold: 17.7 s wall (17.6-18.2), 32.0 s CPU, 2,209 Newton iterations;
+  from the cache 0.021 s;
+- local mode cold: 6.50 s wall, 11.5 s CPU, 365 Newton iterations;
+- whole evaluation, local against finite: 2.8x wall, 2.9x CPU, 3.8x worker time;
+- worker time: references 5.19 s, 72 perturbed readings 22.30 s, 36 local derivatives
+  2.11 s (11x).
+
+6d49cf3 fixed the local derivatives: their contact polish (``physics.sensitivity.
+polished_contact``) had not converged in any of the 9 scenarios (12 multiplier updates on
+the solve's own penalty), so every derivative had fallen back to the reading's unpolished
+state, with a note in ``reason`` (d ln R / d ln E_skin +6.5 % at the nominal scenario,
++14 % at skin 100 % / adipose 200 %), and the 2.4 s of failed polishes were counted; on 10x
+the penalty all 9 converge. The same mistake reached the optimiser, whose objectives are
+local by default: 10 of the 10 trials of the README's main job carried the note before,
+0 or 1 after.
+
+The bound on the whole-evaluation ratio: both modes pay for the 9 references, so it is at
+most (references + perturbed) / references = (5.19 + 22.30) / 5.19 = 5.3 in worker time
+with derivatives that cost nothing, and lower in wall time, where both modes also pay
+about 2 s of worker start-up (imports) and the hub's solve holds one core idle. A
+perturbed reading warm-started on its scenario's mesh costs 0.31 s against 0.57 s for a
+reference; the references would have to get cheaper than that for 5x. Where a
+reference's iterations go (the 8 scenario readings started from the nominal hub, one
+process): started from each admissible scale of the carried-over state (``physics.
+scenario_start.SCALES``) they took 19-64 Newton iterations, from the best scale of each
+19-43 and from the one taken 19-52, however good or bad the start (|R| 0.8 N at a total
+force of 3.930 N for skin 100 % / adipose 200 %, 978 N at 3.878 N for skin 50 %, 4 N at
+0.13 N for adipose 50 %, where only scales 0.6 and below keep every element upright).
+Most go to line-searched steps (factors 1/256-1/4, |R| up to 250 N, largest at the plate
+edge) before full steps take over, as in a reading from zero; skin 50 % / adipose 50 %
+took 43 with fibres, 21 without (``indent-axisym``).
+
+Tried in session 15 and not kept: returning a Newton solve that is converged on entry
+without its polishing step (``physics.newton.newton``). No indentation solve of this
+benchmark enters converged (the same 2,209 iterations and factorisations); on the coarse
+suction solve 5 of 25 Newton solves do, all in the multiplier updates at the target
+pressure, and without the step that absorbs each update the end test failed and the
+last increment was halved.
+
 Where the perturbed readings' Newton iterations go (session 14; the as-built meter's
 reference and 8 perturbed readings, nominal scenario, one process: 277 iterations before
 the change kept below, 262 after; ``python -m physics.probe_newton [--fd]`` prints them
