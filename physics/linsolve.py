@@ -45,6 +45,26 @@ class SingularTangent(RuntimeError):
     """The tangent could not be factorised (zero pivot in every factorisation tried)."""
 
 
+MKL_CBWR_AUTO = 2
+"""MKL's conditional numerical reproducibility mode set before its first use (unless the
+environment sets ``MKL_CBWR``): the same results run after run on one machine. Without
+it PARDISO's results depended on what the process had done before (on an AMD EPYC host,
+MKL 2026.2.2: the fold case of ``tests/test_injectivity.py`` read 0.18608 N from zero
+when run alone and 0.19028 N in the full suite, its warm start falling back to the same
+solve 0.19061 N; with it 0.19047 N everywhere). The cost, measured there: the 2D
+tangent's factorisation 2.9 ms either way, a solve 0.2 -> 0.5 ms; the 3D suction
+tangent (52,641 DOFs) 2.2-2.4 -> 2.4-2.7 s a factorisation, 0.03 -> 0.04-0.06 s a solve.
+It does not make results equal across processor types."""
+
+
+def reproducibility_mode() -> int | None:
+    """MKL's conditional numerical reproducibility setting (``MKL_CBWR_Get``), None
+    without MKL."""
+    if _MKL is None:
+        return None
+    return int(_MKL.MKL_CBWR_Get(ctypes.c_int(-1)))
+
+
 def _load_mkl() -> ctypes.CDLL | None:
     if os.environ.get("TISSUEBENCH_SOLVER", "").lower() == "superlu":
         return None
@@ -59,6 +79,11 @@ def _load_mkl() -> ctypes.CDLL | None:
             lib.pardiso  # noqa: B018 - the symbol must exist
         except (OSError, AttributeError):
             continue
+        if "MKL_CBWR" not in os.environ:  # a user's own setting stands
+            try:
+                lib.MKL_CBWR_Set(ctypes.c_int(MKL_CBWR_AUTO))
+            except AttributeError:
+                pass
         threads = int(os.environ.get("MKL_NUM_THREADS", "1"))
         try:
             lib.MKL_Set_Num_Threads(ctypes.c_int(threads))

@@ -60,7 +60,14 @@ without its polishing step (``physics.newton.newton``). No indentation solve of 
 benchmark enters converged (the same 2,209 iterations and factorisations); on the coarse
 suction solve 5 of 25 Newton solves do, all in the multiplier updates at the target
 pressure, and without the step that absorbs each update the end test failed and the
-last increment was halved.
+last increment was halved. Also an adaptive Levenberg-Marquardt damping of the Newton
+step (the shift raised 3-10x after a step cut below 1/8 - 1/128, lowered after a full
+step), for the line-searched stretches above: the nominal group took 275-368 Newton
+iterations against 262 (the reference from zero 81-171 against 68). And a tangent that
+lends slack fibres within 1e-3 or 1e-2 of eps0 a stiffness of 0.1-1 E_f (the residual
+unchanged), in case the cut steps came from fibres stretched past the toe by a step
+that did not see them: on every iterate it stalled Newton at |R| 8e-5 N; only after a
+cut step, 298-361 iterations against 262.
 
 Where the perturbed readings' Newton iterations go (session 14; the as-built meter's
 reference and 8 perturbed readings, nominal scenario, one process: 277 iterations before

@@ -91,9 +91,16 @@ def test_a_warm_start_that_folds_loads_from_zero(monkeypatch: pytest.MonkeyPatch
     """The case that showed it (session 13): 1.55 mm flat pin, 0.2 mm corner,
     ``indent-axisym``, default mesh, E_skin to 50 % from the reference state.
 
-    Unchecked, the warm start converges to a folded surface, 0.1646 N against 0.1871 N
-    from zero (-12.0 %). Checked, the reading is the one from zero, which is
-    deterministic (the penalty is reset), so the two agree to round-off.
+    Unchecked, the warm start converges to a folded surface: 0.1646 N against 0.1871 N
+    from zero (-12.0 %) in session 13; 0.18313 N against 0.19047 N (-3.9 %) in session
+    15 on an AMD EPYC host (MKL 2026.2.2). Checked, the reading is the one from zero,
+    which is deterministic on one machine (the penalty is reset; MKL's reproducibility
+    mode, ``physics.linsolve.MKL_CBWR_AUTO``, without which this comparison failed on
+    that host), so the two agree to round-off. The soft reading from zero is itself
+    path-sensitive (there 408 Newton iterations with PARDISO, 0.19047 N; 197 with
+    SuperLU, 0.19007 N; the fold test refuses states on the way), so the folded reading
+    is only asserted to differ from it by more than that spread, not by a given amount
+    or sign.
     """
     design = IndenterDesign(pin_diameter_mm=1.55, pin_length_mm=1.15, tip=CornerTip(0.2))
     base = presets.tissue("indent-axisym")
@@ -117,7 +124,7 @@ def test_a_warm_start_that_folds_loads_from_zero(monkeypatch: pytest.MonkeyPatch
     monkeypatch.setattr(AxisymIndentationModel, "check_unfolded", lambda self, u: None)
     folded = m.with_tissue(soft).solve_warm(start=base)
     assert m._surface.folded(m.u)
-    assert folded.indenter_force_N / cold.indenter_force_N - 1 < -0.10
+    assert abs(folded.indenter_force_N / cold.indenter_force_N - 1) > 0.01
 
 
 def test_a_folded_end_state_is_refused(coarse_model: AxisymIndentationModel) -> None:

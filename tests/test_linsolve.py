@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 import pytest
 import scipy.sparse as sp
@@ -42,6 +44,17 @@ def test_solves_spd_and_indefinite_and_reuses_the_analysis() -> None:
     if s.backend == "pardiso":
         assert s.analyses == 2
     assert s.factorisations == 5
+
+
+def test_mkl_runs_in_its_reproducible_mode() -> None:
+    """MKL's conditional numerical reproducibility is on (``MKL_CBWR_AUTO``) unless the
+    environment chooses a mode: without it a path-sensitive solve read 2 % apart in two
+    processes of the same code (``tests/test_injectivity.py``, the fold case)."""
+    if linsolve.backend() != "pardiso":
+        pytest.skip("MKL not available on this platform: SuperLU is the only backend")
+    if "MKL_CBWR" in os.environ:
+        pytest.skip("MKL_CBWR is set in the environment, which the solver leaves alone")
+    assert linsolve.reproducibility_mode() == linsolve.MKL_CBWR_AUTO
 
 
 def test_pardiso_agrees_with_superlu() -> None:
