@@ -67,8 +67,8 @@ set, and at 2e-3 mm the points at the pin's contact edge are not settled: on the
 as-built model with fibres (``indent-3d``) d ln R / d ln E_skin read 0.4829 at 2e-3 mm,
 0.4544 at 5e-4, 0.4501 at 1e-4 and 0.4514 at 2e-5, against 0.4386-0.4490 from central
 differences of full solves at 2e-5 mm (steps 0.005-0.02 in ln E; 0.4550 at the default
-tolerance); polished, 0.4524 (:data:`POLISH_PENALTY_FACTOR`). The polish costs one descent-controlled equilibrium from
-the reading's state (:func:`polished_contact`)."""
+tolerance); polished, 0.4524 (:data:`POLISH_PENALTY_FACTOR`). The polish costs one
+descent-controlled equilibrium from the reading's state (:func:`polished_contact`)."""
 
 
 POLISH_PENALTY_FACTOR = 10.0
