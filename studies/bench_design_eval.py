@@ -23,7 +23,8 @@ derivatives). The host's speed drifts (below): the time of a fixed reference wor
 Measured at 6d49cf3 (session 15; 2 workers, nothing else running, medians of 3, host
 reference 53-55 ms, about 3x faster than the 150-185 ms of the sets below):
 
-- finite metric cold: 17.7 s wall (17.6-18.2), 32.0 s CPU, 2,209 Newton iterations;
+- finite metric cold: 17.7 s wall (17.6-18.2), 32.0 s CPU, 2,209 Newton iterations (2,216
+  after 788450b, MKL's reproducible mode, another round-off path);
   from the cache 0.021 s;
 - local mode cold: 6.50 s wall, 11.5 s CPU, 365 Newton iterations;
 - whole evaluation, local against finite: 2.8x wall, 2.9x CPU, 3.8x worker time;
@@ -266,9 +267,13 @@ def _run(label: str, mode: str, args: argparse.Namespace, settings: IndentationS
     solved = table[~table.cached.astype(bool)]
     its = solved.newton_iterations.sum() if "newton_iterations" in solved else 0
     dofs = table.dofs.dropna().unique() if "dofs" in table else []
+    # A reading that succeeded with a reason is a degraded one (a local derivative taken
+    # at the unpolished contact, physics.sensitivity): say how many, so it shows here.
+    reasons = table.reason.fillna("").astype(str) if "reason" in table else None
+    noted = 0 if reasons is None else int(((table.status == "ok") & (reasons != "")).sum())
     print(f"{label}: {wall:.2f} s wall, {cpu:.2f} s CPU, {len(table)} rows, {len(solved)} computed, "
-          f"{int((table.status != 'ok').sum())} failed, {int(its)} Newton iterations, "
-          f"DOFs {sorted(int(d) for d in dofs)}", flush=True)
+          f"{int((table.status != 'ok').sum())} failed, {noted} with a note, {int(its)} Newton "
+          f"iterations, DOFs {sorted(int(d) for d in dofs)}", flush=True)
     return wall, table
 
 
