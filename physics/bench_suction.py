@@ -21,7 +21,7 @@ tight state and 86 with it at the target only (3c9cc72): the 31 more than sessio
 55 came with the code between (round-off decides the path along the nearly neutral
 mode), not with the test; the final increment took 21 against 25.
 
-Rerun in session 15 (7cd311a, MKL in its reproducible mode, ``physics.linsolve``; AMD
+Rerun in session 15 (734023c, MKL in its reproducible mode, ``physics.linsolve``; AMD
 EPYC host, host reference 54 -> 44 ms): 920 s, the same 275 Newton iterations and 287
 factorisations and the same rise, 4.68407 mm (factorise + solve 839 s, assembly 43 s).
 
