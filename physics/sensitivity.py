@@ -247,7 +247,9 @@ def hard_contact(contact: Any, lam: np.ndarray, gap: np.ndarray,
     ``factor`` times stiffer and the multipliers shifted so that the pressures at the
     converged gaps ``gap`` (mm) are unchanged (``lam' - eps' g = lam - eps g``): the
     linearisation of the contact in the limit of hard contact with the converged active
-    set. The contact's own multipliers and penalty are restored on exit."""
+    set (:func:`indentation_local_sensitivities`), and the start of the polish's
+    multiplier updates on a stiffer penalty (:func:`polished_contact`). The contact's own
+    multipliers and penalty are restored on exit."""
     saved = contact.lam, contact.eps
     stiff = contact.eps * factor
     contact.lam = lam + (stiff - contact.eps) * gap
@@ -286,11 +288,10 @@ def polished_contact(model: Any, gap_tol_mm: float = LOCAL_GAP_TOL_MM
     from physics.newton import NewtonStats
 
     u, d, lam = model.u, float(model.descent_mm), model.converged_lam
-    contact = model.contact
-    saved_lam, eps = contact.lam, contact.eps.copy()
-    contact.lam = lam.copy()
-    gap_fn = model._gap_fn(d)
-    try:
+    contact, gap_fn = model.contact, model._gap_fn(d)
+    eps = contact.eps.copy()
+    # The shifted multipliers leave the reading's pressures, so its end test, unchanged.
+    with hard_contact(contact, lam, gap_fn(contact.positions(u))[0], POLISH_PENALTY_FACTOR):
         # the end test of the equilibria themselves: no penetration, and no pressure
         # across an open gap (ContactState.max_violation_mm)
         if contact.evaluate(u, gap_fn, False).max_violation_mm <= gap_tol_mm:
@@ -298,16 +299,12 @@ def polished_contact(model: Any, gap_tol_mm: float = LOCAL_GAP_TOL_MM
         settings = model.settings
         model.settings = dataclasses.replace(settings, contact=dataclasses.replace(
             settings.contact, gap_tol_mm=gap_tol_mm))
-        contact.eps = eps * POLISH_PENALTY_FACTOR
-        contact.lam = lam + (contact.eps - eps) * gap_fn(contact.positions(u))[0]
         try:
             u_p, state = model.equilibrium(u, d, NewtonStats(linear=model._linear))
             # equilibrium may have stiffened the penalty further at some points
             return u_p, d, model.converged_lam + (eps - contact.eps) * state.gap
         finally:
             model.settings, model.converged_lam = settings, lam
-    finally:
-        contact.lam, contact.eps = saved_lam, eps
 
 
 def indentation_local_sensitivities(model: Any, names: Sequence[str],

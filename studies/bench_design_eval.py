@@ -269,8 +269,7 @@ def _run(label: str, mode: str, args: argparse.Namespace, settings: IndentationS
     dofs = table.dofs.dropna().unique() if "dofs" in table else []
     # A reading that succeeded with a reason is a degraded one (a local derivative taken
     # at the unpolished contact, physics.sensitivity): say how many, so it shows here.
-    reasons = table.reason.fillna("").astype(str) if "reason" in table else None
-    noted = 0 if reasons is None else int(((table.status == "ok") & (reasons != "")).sum())
+    noted = int(((table.status == "ok") & (table.reason.fillna("") != "")).sum())
     print(f"{label}: {wall:.2f} s wall, {cpu:.2f} s CPU, {len(table)} rows, {len(solved)} computed, "
           f"{int((table.status != 'ok').sum())} failed, {noted} with a note, {int(its)} Newton "
           f"iterations, DOFs {sorted(int(d) for d in dofs)}", flush=True)
