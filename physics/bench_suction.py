@@ -36,6 +36,38 @@ a factorisation each for their polishing step (1.8 s); returning them without it
 the multiplier updates stop absorbing into the state, the end test failed and the last
 increment was halved: not kept.
 
+Measured in session 16 (coarse CLI mesh, 50,886 DOFs, as built; most runs two at a time
+on the 2 cores, so compare iterations and factorisations, not seconds):
+
+- The tangent is consistent: along each Newton step of the pre-compression and the first
+  two increments it matches a finite difference of the residual (step 1e-4 of the
+  Newton step) to 2e-6 - 2e-3 relative, 0.16 once, on a 1.6 mm step. The slow tails are
+  not a wrong tangent; the residual's largest entries move between the rim's and the
+  dome's DOFs from one iterate to the next (the contact set and the fibres changing).
+- Nor the fibres' toe (unlike indentation, ``studies.bench_design_eval``): fibre smoothing
+  1e-2 instead of 1e-3 took 14 / 9 / 12 / 15 / 15 / 13 Newton iterations for the
+  increments to 8 kPa against 14 / 11 / 13 / 10 / 15 / 12.
+- The secant predictor starts each increment at |R| 60-160 N against 0.04-0.6 N from the
+  last converged state (the load increment alone). Without it: 128 Newton iterations
+  against 139 (first step 0.1), 99 with a first step of 0.25 (first steps of 0.25 / 0.5
+  with the predictor: 122 / 148, the increments near the target failing and halved);
+  rises within 4e-4 mm (4.57268-4.57325). Not taken to the default mesh, where the
+  increments near the instability, not these, set the cost.
+- Inexact Newton steps on the last factor (GMRES on the tangent right-preconditioned by
+  the last factorised one, forcing term 0.1, at most 12 iterations, refactorised
+  otherwise; unlike session 11's GMRES to 1e-8 below, only as accurate as an inexact
+  Newton needs). Coarse mesh, no predictor, first step 0.25: 111 Newton iterations on 36
+  factorisations (88 of 117 GMRES tries kept, 1,027 GMRES iterations), 180 s, against 99
+  iterations and 113 factorisations, 277 s (forcing 0.01: 100 / 36, 221 s; 0.3: 177 / 35,
+  173 s); the rise the same to 1e-5 mm. On the default mesh (default stepping, the
+  other core busy): 323 Newton iterations on 183 factorisations (140 steps reused, 2,034
+  GMRES iterations), 969 s, rise 4.68426 mm, against 275 / 287 and 920 s alone. The
+  increments from 5 kPa on, near the instability, failed and were halved where plain
+  Newton finished them (14 increments against 8): the inexact steps spent their 25
+  iterations. Reusing only after a full step that halved |R|, with a reused step counted
+  as half an iteration, did not mend it (a branch switch of 77 iterations at 12.0 kPa,
+  1,319 s to 13.1 kPa). Not kept.
+
 Tried and not kept: chord steps (Newton on the last factorised tangent, carried across
 multiplier updates and increments, while full steps halved the residual; refactorise
 otherwise). An increment cost about half as much, but the path changed: the increments
