@@ -51,8 +51,12 @@ on the 2 cores, so compare iterations and factorisations, not seconds):
   last converged state (the load increment alone). Without it: 128 Newton iterations
   against 139 (first step 0.1), 99 with a first step of 0.25 (first steps of 0.25 / 0.5
   with the predictor: 122 / 148, the increments near the target failing and halved);
-  rises within 4e-4 mm (4.57268-4.57325). Not taken to the default mesh, where the
-  increments near the instability, not these, set the cost.
+  rises within 4e-4 mm (4.57268-4.57325). On the default mesh without it (first step
+  0.1): 243 Newton iterations and 244 factorisations against 275 / 287, the increments
+  8 + 8, then 5 / 16 / 15 / 9 / 19 / 17, 64 to 12.3 kPa with the branch switch, 20 to
+  13.3 kPa; rise 4.68435 mm (+0.006 %); 959 s alone on a host 57 ms slow (3.5 s a
+  factorisation against 2.9 s in session 15's run). Kept: the predictor is off by
+  default since then (``SuctionSettings.secant_predictor``).
 - Inexact Newton steps on the last factor (GMRES on the tangent right-preconditioned by
   the last factorised one, forcing term 0.1, at most 12 iterations, refactorised
   otherwise; unlike session 11's GMRES to 1e-8 below, only as accurate as an inexact

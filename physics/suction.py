@@ -23,7 +23,7 @@ over the unit disc, ``f = (sqrt(R^2 - rho^2) - (R - h)) / h`` with ``R = (1 + h^
 conservative dead load with potential ``-p F.u``: the tangent stays symmetric (no
 follower terms) and Newton minimises one potential. The pressure rises to its target in
 adaptive increments (grown after quick Newton solves, halved on failure), each started
-from a secant extrapolation of the last two converged states.
+from the last converged state (``SuctionSettings.secant_predictor``).
 
 Reading. The rise is the displacement along ``n0`` of the skin's material point at the
 aperture centre (interpolated in the P2 field), at full pressure; the curve is the rise
@@ -182,6 +182,16 @@ class SuctionSettings:
             with it, once each, in 304 / 275 / 322 iterations, reading 4.7245 / 4.6841 /
             4.6777 mm at 13.3 kPa (4.7723 / 4.6848 / 4.6780 before;
             ``studies.convergence_suction``).
+        secant_predictor: start each pressure increment from the secant extrapolation of
+            the last two converged states (and their rim multipliers) instead of from the
+            last converged state. Off: with fibres of 4.4 GPa the extrapolation starts
+            an increment at |R| 60-160 N where the load increment alone leaves 0.04-0.6 N
+            (coarse CLI mesh), and Newton spends iterations undoing it. Measured as built
+            (session 16): the default mesh 275 -> 243 Newton iterations and 287 -> 244
+            factorisations, rise 4.68407 -> 4.68435 mm (+0.006 %, the branch switch at
+            12.3 kPa either way, 86 -> 64 iterations); the coarse CLI mesh 139 -> 128
+            iterations, 4.57306 -> 4.57282 mm. ``studies.convergence_suction``'s table
+            above was computed with the predictor.
     """
 
     pressure_MPa: float | None = None
@@ -208,6 +218,7 @@ class SuctionSettings:
     branch_amplitude_mm: float = 0.05
     branch_iterations: int = 80
     branch_follow: bool = True
+    secant_predictor: bool = False
 
     def __post_init__(self) -> None:
         if self.pressure_MPa is not None:
@@ -908,7 +919,7 @@ class SuctionModel:
             step = min(step, 1.0 - lam_p)
             u0 = u
             mult = None if self.contact is None else self.contact.lam.copy()
-            if step_prev > 0:  # secant predictor from the last two converged states
+            if s.secant_predictor and step_prev > 0:  # from the last two converged states
                 ratio = step / step_prev
                 guess = u + ratio * (u - u_prev)
                 if self._admissible(guess):
