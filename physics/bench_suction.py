@@ -56,7 +56,10 @@ on the 2 cores, so compare iterations and factorisations, not seconds):
   8 + 8, then 5 / 16 / 15 / 9 / 19 / 17, 64 to 12.3 kPa with the branch switch, 20 to
   13.3 kPa; rise 4.68435 mm (+0.006 %); 959 s alone on a host 57 ms slow (3.5 s a
   factorisation against 2.9 s in session 15's run). Kept: the predictor is off by
-  default since then (``SuctionSettings.secant_predictor``).
+  default since 9d05b2e (``SuctionSettings.secant_predictor``). This benchmark on 9d05b2e
+  (``--runs 1``; the test suite on the other core for its first 9 minutes, host reference
+  98.7 -> 40.2 ms): 816.7 s, 243 Newton iterations, 244 factorisations (factorise + solve
+  729 s, assembly 46 s), rise 4.68435 mm.
 - Inexact Newton steps on the last factor (GMRES on the tangent right-preconditioned by
   the last factorised one, forcing term 0.1, at most 12 iterations, refactorised
   otherwise; unlike session 11's GMRES to 1e-8 below, only as accurate as an inexact
