@@ -346,3 +346,28 @@ def test_a_killed_suction_solve_resumes_from_its_checkpoint_and_ends_where_it_wo
     pd.testing.assert_frame_equal(resumed.profiles, full.profiles)
     assert resumed.stats["newton_iterations"] == full.stats["newton_iterations"]
     assert not checkpoint.path.exists()  # removed when the solve ended
+
+
+@pytest.mark.fe
+def test_the_secant_predictor_changes_the_path_not_the_reading() -> None:
+    """``SuctionSettings.secant_predictor`` (off by default since session 16): the same
+    large-strain solve (10 mm aperture on a 10 kPa block, 13.3 kPa in four increments,
+    no rim) started from the extrapolation of the last two states or from the last one
+    ends at one equilibrium, by different Newton paths. Measured: 12.040949 mm both
+    (relative difference 6e-10), 16 Newton iterations with the predictor, 14 without;
+    1e-6 is the Newton rtol."""
+    sizes = BlockMeshSizes(half_width_mm=30.0, depth_mm=30.0, h_fine_mm=3.0,
+                           fine_radius_mm=10.0, h_far_mm=10.0)
+    design = SuctionHeadDesign(major_axis_mm=10.0, minor_axis_mm=10.0, rim_width_mm=3.0,
+                               rim_precompression_mm=0.0, pressure_MPa=0.0133)
+    assert SuctionSettings().secant_predictor is False
+    results = []
+    for predictor in (False, True):
+        settings = SuctionSettings(rim="none", first_step=0.25, max_step=0.25,
+                                   secant_predictor=predictor)
+        body = block_body(build_block_mesh(sizes), Layer(30.0, 0.01, 0.4))
+        results.append(SuctionModel(design, body, settings).solve())
+    plain, predicted = results
+    assert predicted.rise_mm == pytest.approx(plain.rise_mm, rel=1e-6)
+    assert list(predicted.curve.pressure_kPa) == list(plain.curve.pressure_kPa)
+    assert predicted.stats["newton_iterations"] != plain.stats["newton_iterations"]
