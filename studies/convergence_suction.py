@@ -40,11 +40,11 @@ on the symmetric branch.)
 
 From cc7ae52 to session 15 the suction code changed in docstrings only;
 ``designspace/tissue.py`` (common to every model's fingerprint) gained
-``TissueStack.thicknesses_mm``, so a rerun recomputes the levels. Session 16 turned the secant predictor off
-(``SuctionSettings.secant_predictor``): the table above is of the predictor's path. The
-default level then read 4.68435 mm (243 Newton iterations, the switch at 12.30 kPa
-again), 0.006 % from its 4.6841 and still 0.14 % above the 2 mm level's 4.6777; the
-other levels were not rerun.
+``TissueStack.thicknesses_mm``, so a rerun recomputes the levels. Session 16 turned the
+secant predictor off (``SuctionSettings.secant_predictor``): the table above is of the
+predictor's path. The default level then read 4.68435 mm (243 Newton iterations, the
+switch at 12.30 kPa again), 0.006 % from its 4.6841 and still 0.14 % above the 2 mm
+level's 4.6777; the other levels were not rerun.
 """
 
 from __future__ import annotations

@@ -361,11 +361,11 @@ def test_the_secant_predictor_changes_the_path_not_the_reading() -> None:
     design = SuctionHeadDesign(major_axis_mm=10.0, minor_axis_mm=10.0, rim_width_mm=3.0,
                                rim_precompression_mm=0.0, pressure_MPa=0.0133)
     assert SuctionSettings().secant_predictor is False
+    body = block_body(build_block_mesh(sizes), Layer(30.0, 0.01, 0.4))  # one mesh for both
     results = []
     for predictor in (False, True):
         settings = SuctionSettings(rim="none", first_step=0.25, max_step=0.25,
                                    secant_predictor=predictor)
-        body = block_body(build_block_mesh(sizes), Layer(30.0, 0.01, 0.4))
         results.append(SuctionModel(design, body, settings).solve())
     plain, predicted = results
     assert predicted.rise_mm == pytest.approx(plain.rise_mm, rel=1e-6)
