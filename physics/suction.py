@@ -662,6 +662,29 @@ class SuctionModel:
                                            self._free_q)
         return self._linear.free_block(K, self.free)
 
+    def free_tangent(self) -> sp.csr_matrix:
+        """The free-dof tangent (N/mm) at the last solved state (its rim descent, the target
+        pressure and the multipliers it converged with), as Newton factorises it.
+
+        Raises:
+            RuntimeError: before a solve.
+        """
+        if self.u is None:
+            raise RuntimeError("free_tangent: solve the model first")
+        return self._free_tangent(self.u, self.descent_mm, self.pressure_MPa)
+
+    def dof_components(self) -> np.ndarray:
+        """The displacement component (0, 1, 2 for x, y, z) of every DOF: scikit-fem's
+        vector element numbers the components of each node's and edge's DOFs in turn."""
+        comp = np.full(self.ndofs, -1)
+        for name in ("nodal_dofs", "edge_dofs", "facet_dofs", "interior_dofs"):
+            dofs = np.asarray(getattr(self.basis, name, np.zeros((0, 0), dtype=int)))
+            for row in range(dofs.shape[0]):
+                comp[dofs[row]] = row % 3
+        if np.any(comp < 0):
+            raise RuntimeError("dof_components: a DOF of no vertex, edge, facet or cell")
+        return comp
+
     def unstable_mode(self, u: np.ndarray, descent: float, pressure: float, count: int = 1
                       ) -> tuple[float, np.ndarray] | None:
         """The lowest eigenvalue (N/mm) of the free tangent at a converged state with

@@ -63,6 +63,7 @@ from designspace import presets
 from designspace.errors import DesignError
 from designspace.suction import SuctionHeadDesign
 from meshing.session import MeshingError
+from meshing.forearm3d import ForearmMeshSizes
 from physics.errors import SolverDivergence
 from physics.suction import SuctionSettings, suction_model
 from studies.cache import ResultCache, reading_key
@@ -74,6 +75,12 @@ DEFAULT_CONFIG: dict[str, Any] = {
     "tissue": "suction-3d",
     "forearm": "forearm-nominal",
     "h_fine_mm": [4.0, 3.0, 2.0],
+    # Through the thickness, at the default h_fine: elements through the skin (the adipose
+    # layer's follow, ``ForearmMeshSizes.adipose_layers``: 1 / 2 / 3 on the nominal arm).
+    "skin_elements": [1, 2, 3],
+    "thickness_h_fine_mm": None,  # h_fine of the through-thickness series; None: the base's
+    # ForearmMeshSizes fields changed for every level (the base mesh), e.g. {"h_far_mm": 40}.
+    "base_mesh": {},
     "pressure_kPa": None,  # None: the design's (13.3 kPa as built)
     "tolerance": 0.02,
     "output_dir": "tissuebench-out/convergence-suction",
@@ -104,12 +111,28 @@ def validate_config(config: dict[str, Any] | None) -> dict[str, Any]:
             raise ValueError(f"device {cfg['device']!r} is not a suction head")
         presets.tissue(cfg["tissue"])
         presets.forearm(cfg["forearm"])
+        if not isinstance(cfg["base_mesh"], dict):
+            raise ValueError(f"base_mesh must be a dict of ForearmMeshSizes fields, got "
+                             f"{cfg['base_mesh']!r}")
+        try:
+            base = dataclasses.replace(SuctionSettings().mesh, **cfg["base_mesh"])
+        except TypeError as exc:
+            raise ValueError(f"base_mesh: {exc}") from exc
         sizes = [float(h) for h in cfg["h_fine_mm"]]
         if len(sizes) < 2 or any(h <= 0 for h in sizes) or len(set(sizes)) != len(sizes):
             raise ValueError(f"h_fine_mm must hold >= 2 distinct sizes > 0, got {sizes}")
         cfg["h_fine_mm"] = sorted(sizes, reverse=True)
         for h in sizes:
-            dataclasses.replace(SuctionSettings().mesh, h_fine_mm=h)
+            dataclasses.replace(base, h_fine_mm=h)
+        layers = list(cfg["skin_elements"])
+        if len(set(layers)) != len(layers) or len(layers) == 1:
+            raise ValueError(f"skin_elements must hold 0 or >= 2 distinct counts, got {layers}")
+        for n in layers:
+            dataclasses.replace(base, skin_elements=n)
+        cfg["skin_elements"] = sorted(layers)
+        if cfg["thickness_h_fine_mm"] is not None:
+            cfg["thickness_h_fine_mm"] = float(cfg["thickness_h_fine_mm"])
+            dataclasses.replace(base, h_fine_mm=cfg["thickness_h_fine_mm"])
         if cfg["pressure_kPa"] is not None:
             SuctionSettings(pressure_MPa=float(cfg["pressure_kPa"]) * 1e-3)
     except DesignError as exc:
@@ -120,13 +143,36 @@ def validate_config(config: dict[str, Any] | None) -> dict[str, Any]:
     return cfg
 
 
-def _level(cfg: dict[str, Any], h_fine_mm: float
+SERIES = ("in-plane", "through-thickness")
+"""The two refinements: ``h_fine_mm`` at the default elements through the layers, and the
+elements through the skin (and adipose) at the default ``h_fine_mm``."""
+
+
+def levels_of(cfg: dict[str, Any]) -> list[tuple[str, float, int]]:
+    """(series, h_fine_mm, skin_elements) of every level of a validated config (the
+    through-thickness series at ``thickness_h_fine_mm``, the default h_fine if None); the
+    default mesh is in both series (solved once: both rows share its cache key)."""
+    mesh = base_mesh(cfg)
+    h_thick = cfg["thickness_h_fine_mm"] or mesh.h_fine_mm
+    out = [("in-plane", float(h), mesh.skin_elements) for h in cfg["h_fine_mm"]]
+    out += [("through-thickness", h_thick, int(n)) for n in cfg["skin_elements"]]
+    return out
+
+
+def base_mesh(cfg: dict[str, Any]) -> ForearmMeshSizes:
+    """The suction model's default forearm mesh with the config's ``base_mesh`` changes."""
+    return dataclasses.replace(SuctionSettings().mesh, **cfg["base_mesh"])
+
+
+def _level(cfg: dict[str, Any], h_fine_mm: float, skin_elements: int | None = None
            ) -> tuple[SuctionHeadDesign, SuctionSettings, str]:
     """The design, solver settings and cache key of one level."""
     base = SuctionSettings()
     pressure = None if cfg["pressure_kPa"] is None else float(cfg["pressure_kPa"]) * 1e-3
-    settings = dataclasses.replace(base, pressure_MPa=pressure,
-                                   mesh=dataclasses.replace(base.mesh, h_fine_mm=h_fine_mm))
+    start = base_mesh(cfg)
+    mesh = dataclasses.replace(start, h_fine_mm=h_fine_mm,
+                               skin_elements=skin_elements or start.skin_elements)
+    settings = dataclasses.replace(base, pressure_MPa=pressure, mesh=mesh)
     design = presets.device(cfg["device"])
     assert isinstance(design, SuctionHeadDesign)
     key = reading_key("suction-3d:convergence", design, presets.tissue(cfg["tissue"]), settings,
@@ -134,16 +180,21 @@ def _level(cfg: dict[str, Any], h_fine_mm: float
     return design, settings, key
 
 
-def solve_level(cfg: dict[str, Any], h_fine_mm: float) -> dict[str, Any]:
-    """One solve on the mesh of ``h_fine_mm``; a failure becomes a row with its reason.
-    Kept in the output directory's cache (``levels/``), so a rerun or a restarted study
-    takes the levels already solved from there (``cached`` is then True)."""
-    design, settings, key = _level(cfg, h_fine_mm)
+def solve_level(cfg: dict[str, Any], h_fine_mm: float, skin_elements: int | None = None,
+                series: str = "in-plane") -> dict[str, Any]:
+    """One solve on the mesh of ``h_fine_mm`` and ``skin_elements`` (None: the default);
+    a failure becomes a row with its reason. Kept in the output directory's cache
+    (``levels/``), so a rerun or a restarted study takes the levels already solved from
+    there (``cached`` is then True)."""
+    design, settings, key = _level(cfg, h_fine_mm, skin_elements)
     cache = ResultCache(Path(cfg["output_dir"]) / LEVELS_DIR)
     stored = cache.get(key)
     if stored is not None:
-        return {**stored, "cached": True}
-    row: dict[str, Any] = {"h_fine_mm": h_fine_mm}
+        return {**stored, "series": series, "cached": True}
+    mesh = settings.mesh
+    adipose = mesh.adipose_layers(presets.forearm(cfg["forearm"]).adipose_thickness_mm)
+    row: dict[str, Any] = {"h_fine_mm": h_fine_mm, "skin_elements": mesh.skin_elements,
+                           "adipose_elements": adipose}
     t0 = time.perf_counter()
     try:
         model = suction_model(design, presets.tissue(cfg["tissue"]),
@@ -152,7 +203,8 @@ def solve_level(cfg: dict[str, Any], h_fine_mm: float) -> dict[str, Any]:
         def step(r: dict[str, float]) -> None:  # a line per increment: levels take hours
             if cfg["verbose"] and r["phase"] == "pressure":
                 switched = ", branch switch" if r["branch_switch"] else ""
-                print(f"  h_fine {h_fine_mm:g} mm: {r['pressure_kPa']:.3f} kPa, rise "
+                print(f"  h_fine {h_fine_mm:g} mm, {mesh.skin_elements} through the skin: "
+                      f"{r['pressure_kPa']:.3f} kPa, rise "
                       f"{r['rise_mm']:.4f} mm, {int(r['newton_iterations'])} Newton "
                       f"iterations{switched}, {time.perf_counter() - t0:.0f} s", flush=True)
 
@@ -175,27 +227,47 @@ def solve_level(cfg: dict[str, Any], h_fine_mm: float) -> dict[str, Any]:
                                     if curve.branch_switch.sum() else float("nan")),
                "wall_s": time.perf_counter() - t0}
     cache.put(key, row)
-    return {**row, "cached": False}
+    return {**row, "series": series, "cached": False}
 
 
 def convergence_table(rows: list[dict[str, Any]]) -> pd.DataFrame:
-    """Rows with ``rel_change_vs_finest_pct`` and ``observed_order``, coarse to fine."""
-    g = pd.DataFrame(rows).sort_values("h_fine_mm", ascending=False).reset_index(drop=True)
-    ok = g[g.status == "ok"]
-    finest = ok.rise_mm.iloc[-1] if len(ok) else float("nan")
-    g["rel_change_vs_finest_pct"] = 100.0 * (g.rise_mm - finest) / finest
-    g["observed_order"] = observed_orders(list(g.h_fine_mm), list(g.rise_mm))
-    return g
+    """Rows with ``rel_change_vs_finest_pct`` and ``observed_order``, coarse to fine within
+    each series (:data:`SERIES`; rows without one are in-plane). Through the thickness the
+    element size is the layer's thickness over ``skin_elements``, so the order is defined
+    for counts in a constant ratio (1, 2, 4) and NaN otherwise."""
+    frame = pd.DataFrame(rows)
+    if "series" not in frame:
+        frame["series"] = "in-plane"
+    parts = []
+    for series in SERIES:
+        g = frame[frame.series == series]
+        if g.empty:
+            continue
+        thick = series == "through-thickness"
+        g = (g.sort_values("skin_elements") if thick else
+             g.sort_values("h_fine_mm", ascending=False)).reset_index(drop=True)
+        ok = g[g.status == "ok"]
+        finest = ok.rise_mm.iloc[-1] if len(ok) else float("nan")
+        g["rel_change_vs_finest_pct"] = 100.0 * (g.rise_mm - finest) / finest
+        size = [1.0 / n for n in g.skin_elements] if thick else list(g.h_fine_mm)
+        g["observed_order"] = observed_orders(size, list(g.rise_mm))
+        parts.append(g)
+    return pd.concat(parts, ignore_index=True)
 
 
-def recommend(table: pd.DataFrame, tolerance: float) -> float | None:
-    """Coarsest ``h_fine_mm`` whose reading, and every finer one's, is within ``tolerance``
-    (a fraction) of the finest; None if no level is."""
+def recommend(table: pd.DataFrame, tolerance: float, series: str = "in-plane"
+              ) -> float | None:
+    """The coarsest level of ``series`` whose reading, and every finer one's, is within
+    ``tolerance`` (a fraction) of the series' finest: its ``h_fine_mm`` in-plane, its
+    ``skin_elements`` through the thickness; None if no level is."""
+    if "series" in table:
+        table = table[table.series == series]
+    column = "skin_elements" if series == "through-thickness" else "h_fine_mm"
     best = None
     for _, row in table.iloc[::-1].iterrows():  # fine to coarse
         if row.status != "ok" or abs(row.rel_change_vs_finest_pct) > 100 * tolerance:
             break
-        best = float(row.h_fine_mm)
+        best = float(row[column])
     return best
 
 
@@ -203,7 +275,7 @@ def main(config: dict[str, Any] | None = None) -> pd.DataFrame:
     """Run the study (module docstring), print and write the table; return it."""
     cfg = validate_config(config)
     rows: list[dict[str, Any]] = []
-    columns = ["h_fine_mm", "status", "dofs", "rise_mm", "rel_change_vs_finest_pct",
+    columns = ["series", "h_fine_mm", "skin_elements", "adipose_elements", "status", "dofs", "rise_mm", "rel_change_vs_finest_pct",
                "observed_order", "increments", "newton_iterations", "negative_eigenvalues",
                "branch_switches", "first_switch_kPa", "wall_s", "cached"]
     table = pd.DataFrame()
@@ -213,15 +285,16 @@ def main(config: dict[str, Any] | None = None) -> pd.DataFrame:
         rows.append(r)
         table = convergence_table(rows)
         if cfg["verbose"]:
-            print(f"h_fine {r['h_fine_mm']:g} mm: {r['status']}, rise {r['rise_mm']:.4f} mm, "
+            print(f"h_fine {r['h_fine_mm']:g} mm, {r['skin_elements']} through the skin: "
+                  f"{r['status']}, rise {r['rise_mm']:.4f} mm, "
                   f"{r['wall_s']:.0f} s{' (cached)' if r['cached'] else ''}", flush=True)
         write_files(cfg["output_dir"], {MESH_CSV: table.to_csv(index=False,
                                                                 lineterminator="\n")})
 
-    levels = list(cfg["h_fine_mm"])
+    levels = levels_of(cfg)
     if cfg["workers"] == 1 or len(levels) == 1:
-        for h in levels:
-            done(solve_level(cfg, h))
+        for series, h, n in levels:
+            done(solve_level(cfg, h, n, series))
     else:  # finest (longest) first, one process per level
         for k, v in {"OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1",
                      "OMP_NUM_THREADS": "1"}.items():
@@ -229,18 +302,31 @@ def main(config: dict[str, Any] | None = None) -> pd.DataFrame:
         ctx = multiprocessing.get_context("spawn")
         with ProcessPoolExecutor(max_workers=min(cfg["workers"], len(levels)),
                                  mp_context=ctx) as pool:
-            futures = [pool.submit(solve_level, cfg, h) for h in sorted(levels)]
+            # The default mesh once (both series' rows come from its cache afterwards).
+            first: dict[tuple[float, int], str] = {}
+            for series, h, n in sorted(levels, key=lambda lv: (lv[1], -lv[2])):
+                first.setdefault((h, n), series)
+            futures = [pool.submit(solve_level, cfg, h, n, series)
+                       for (h, n), series in first.items()]
             for fut in as_completed(futures):
                 done(fut.result())
+        for series, h, n in levels:  # the shared level's second row, from the cache
+            if (h, n) in first and first[(h, n)] != series:
+                done(solve_level(cfg, h, n, series))
     h_rec = recommend(table, cfg["tolerance"])
-    default_h = SuctionSettings().mesh.h_fine_mm
+    n_rec = recommend(table, cfg["tolerance"], "through-thickness")
+    default = base_mesh(cfg)
+    default_h = default.h_fine_mm
     summary = {"recommended_h_fine_mm": h_rec, "default_h_fine_mm": default_h,
+               "recommended_skin_elements": None if n_rec is None else int(n_rec),
+               "default_skin_elements": default.skin_elements,
                "tolerance": cfg["tolerance"], "config": cfg}
     write_files(cfg["output_dir"], {SUMMARY_JSON: json_text(summary)})
     print(format_table(f"suction rise, {cfg['device']} on {cfg['forearm']} / {cfg['tissue']}",
                        table, [c for c in columns if c in table.columns]))
-    print(f"recommended h_fine_mm: {h_rec} (default {default_h}; tolerance "
-          f"{100 * cfg['tolerance']:g} % of the finest)")
+    print(f"recommended h_fine_mm: {h_rec} (default {default_h}); skin elements: "
+          f"{summary['recommended_skin_elements']} (default {default.skin_elements}); "
+          f"tolerance {100 * cfg['tolerance']:g} % of each series' finest")
     return table
 
 

@@ -1,0 +1,99 @@
+"""The suction mesh-convergence study: its two refinement series (in-plane ``h_fine_mm``
+and elements through the layers), the table and recommendation of each, and a real run
+of every level on a coarse base mesh at a small pressure."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+from studies import convergence_suction as cs
+
+
+def _row(series: str, h: float, n: int, rise: float, status: str = "ok") -> dict[str, object]:
+    return {"series": series, "h_fine_mm": h, "skin_elements": n, "status": status,
+            "rise_mm": rise}
+
+
+def test_each_series_is_ordered_and_measured_against_its_own_finest() -> None:
+    """Through the thickness the size is 1 / n: rises 4 + 0.8 n^-2 at n = 1, 2, 4 give
+    the observed order 2; in-plane, 4 + 0.1 h at h = 4, 2, 1 gives 1."""
+    rows = [_row("through-thickness", 3.0, n, 4.0 + 0.8 / n ** 2) for n in (4, 1, 2)]
+    rows += [_row("in-plane", h, 2, 4.0 + 0.1 * h) for h in (1.0, 4.0, 2.0)]
+    table = cs.convergence_table(rows)
+    thick = table[table.series == "through-thickness"]
+    plane = table[table.series == "in-plane"]
+    assert list(thick.skin_elements) == [1, 2, 4]
+    assert list(plane.h_fine_mm) == [4.0, 2.0, 1.0]
+    assert thick.observed_order.iloc[-1] == pytest.approx(2.0)
+    assert plane.observed_order.iloc[-1] == pytest.approx(1.0)
+    finest = 4.0 + 0.8 / 16
+    assert thick.rel_change_vs_finest_pct.iloc[0] == pytest.approx(100 * (4.8 - finest) / finest)
+    assert thick.rel_change_vs_finest_pct.iloc[-1] == 0.0
+    assert plane.rel_change_vs_finest_pct.iloc[-1] == 0.0
+    # 1, 2, 3 elements: no constant ratio, so no order.
+    uneven = cs.convergence_table([_row("through-thickness", 3.0, n, 4 + 1 / n) for n in (1, 2, 3)])
+    assert math.isnan(uneven.observed_order.iloc[-1])
+
+
+def test_the_recommendation_is_the_coarsest_level_within_tolerance_of_every_finer() -> None:
+    rows = [_row("through-thickness", 3.0, 1, 4.20), _row("through-thickness", 3.0, 2, 4.05),
+            _row("through-thickness", 3.0, 3, 4.00), _row("in-plane", 4.0, 2, 4.5),
+            _row("in-plane", 3.0, 2, 4.06), _row("in-plane", 2.0, 2, 4.05)]
+    table = cs.convergence_table(rows)
+    assert cs.recommend(table, 0.02, "through-thickness") == 2.0  # 1.25 % and 0 %
+    assert cs.recommend(table, 0.01, "through-thickness") == 3.0  # 2 elements 1.25 % off
+    assert cs.recommend(table, 0.02) == 3.0  # 4 mm is 11 % off
+    failed = cs.convergence_table(rows[:2] + [_row("through-thickness", 3.0, 3, float("nan"),
+                                                   "failed")] + rows[3:])
+    assert cs.recommend(failed, 0.5, "through-thickness") is None  # the finest failed
+
+
+@pytest.mark.parametrize("bad, field", [({"skin_elements": [2]}, "skin_elements"),
+                                        ({"skin_elements": [1, 1]}, "skin_elements"),
+                                        ({"skin_elements": [0, 1]}, "skin_elements"),
+                                        ({"base_mesh": {"h_farr_mm": 3}}, "base_mesh"),
+                                        ({"base_mesh": {"h_far_mm": 1e4}}, "h_far_mm"),
+                                        ({"thickness_h_fine_mm": -1}, "h_fine_mm")])
+def test_a_bad_config_names_the_field_before_any_solve(bad: dict[str, object], field: str,
+                                                       tmp_path: Path) -> None:
+    with pytest.raises(ValueError, match=field):
+        cs.validate_config({**bad, "output_dir": str(tmp_path / "out")})
+    assert not (tmp_path / "out" / cs.MESH_CSV).exists()
+
+
+COARSE = {"h_far_mm": 60.0, "far_shell_min_mm": 60.0, "margin_mm": 2.0, "layer_aspect": 50.0,
+          "circle_elements": 6, "grading": 2.0}
+"""A base mesh of far sizes 60 mm (the test's levels: 14-18k DOFs, about 30 s in all)."""
+
+
+@pytest.mark.fe
+def test_the_study_solves_both_series_once_each_and_a_rerun_solves_nothing(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    cfg = {"h_fine_mm": [12.0, 9.0], "skin_elements": [1, 2], "thickness_h_fine_mm": 9.0,
+           "base_mesh": COARSE, "pressure_kPa": 0.3, "output_dir": str(tmp_path / "conv"),
+           "verbose": False}
+    table = cs.main({**cfg, "workers": 2})  # a process per level, the shared one once
+    assert set(table.series) == set(cs.SERIES) and (table.status == "ok").all()
+    shared = table[(table.h_fine_mm == 9.0) & (table.skin_elements == 2)]
+    assert len(shared) == 2 and shared.rise_mm.nunique() == 1
+    assert sorted(shared.cached) == [False, True]  # solved once, then from its cache
+    one = table[(table.series == "through-thickness") & (table.skin_elements == 1)].iloc[0]
+    assert one.adipose_elements == 1 and one.dofs < shared.dofs.iloc[0]
+    # A small pressure on a coarse arm: the readings are positive and within 10 % of
+    # each other (one element through the skin is the largest departure).
+    assert (table.rise_mm > 0).all()
+    assert table.rel_change_vs_finest_pct.abs().max() < 10.0
+    written = pd.read_csv(tmp_path / "conv" / cs.MESH_CSV)
+    assert len(written) == 4 and {"series", "skin_elements", "adipose_elements"} <= set(written)
+    summary = json.loads((tmp_path / "conv" / cs.SUMMARY_JSON).read_text())
+    assert summary["default_skin_elements"] == 2 and summary["default_h_fine_mm"] == 3.0
+    assert summary["recommended_skin_elements"] in (1, 2)
+    capsys.readouterr()
+    again = cs.main(cfg)  # in this process, every level from the cache
+    assert again.cached.all()
+    pd.testing.assert_series_equal(again.rise_mm, table.rise_mm)
