@@ -8,8 +8,9 @@ and the observed order of three successive levels (``studies.convergence_indenta
 The recommended mesh is the coarsest level whose reading, and every finer one's, is within
 ``tolerance`` of the finest.
 
-Run ``python -m studies.convergence_suction`` (the full study: about two hours on two cores)
-or call :func:`main` with a small config. The table goes to ``output_dir`` as CSV with
+Run ``python -m studies.convergence_suction [--h-fine-mm 4,3,2] [--skin-elements 1,2,4]
+[--workers 2] [--out DIR]`` (the full study: hours; ``--h-fine-mm ''`` runs the
+through-thickness series alone) or call :func:`main` with a config. The table goes to ``output_dir`` as CSV with
 ``summary.json``.
 
 Status (measured at cc7ae52, as built on ``suction-3d``, far sizes 16 mm; ``workers=2`` and
@@ -76,8 +77,9 @@ DEFAULT_CONFIG: dict[str, Any] = {
     "forearm": "forearm-nominal",
     "h_fine_mm": [4.0, 3.0, 2.0],
     # Through the thickness, at the default h_fine: elements through the skin (the adipose
-    # layer's follow, ``ForearmMeshSizes.adipose_layers``: 1 / 2 / 3 on the nominal arm).
-    "skin_elements": [1, 2, 3],
+    # layer's follow, ``ForearmMeshSizes.adipose_layers``: 1 / 2 / 4 on the nominal arm; a
+    # constant ratio, so that the observed order is defined).
+    "skin_elements": [1, 2, 4],
     "thickness_h_fine_mm": None,  # h_fine of the through-thickness series; None: the base's
     # ForearmMeshSizes fields changed for every level (the base mesh), e.g. {"h_far_mm": 40}.
     "base_mesh": {},
@@ -119,8 +121,8 @@ def validate_config(config: dict[str, Any] | None) -> dict[str, Any]:
         except TypeError as exc:
             raise ValueError(f"base_mesh: {exc}") from exc
         sizes = [float(h) for h in cfg["h_fine_mm"]]
-        if len(sizes) < 2 or any(h <= 0 for h in sizes) or len(set(sizes)) != len(sizes):
-            raise ValueError(f"h_fine_mm must hold >= 2 distinct sizes > 0, got {sizes}")
+        if len(sizes) == 1 or any(h <= 0 for h in sizes) or len(set(sizes)) != len(sizes):
+            raise ValueError(f"h_fine_mm must hold 0 or >= 2 distinct sizes > 0, got {sizes}")
         cfg["h_fine_mm"] = sorted(sizes, reverse=True)
         for h in sizes:
             dataclasses.replace(base, h_fine_mm=h)
@@ -130,6 +132,8 @@ def validate_config(config: dict[str, Any] | None) -> dict[str, Any]:
         for n in layers:
             dataclasses.replace(base, skin_elements=n)
         cfg["skin_elements"] = sorted(layers)
+        if not sizes and not layers:
+            raise ValueError("h_fine_mm and skin_elements are both empty: no level to solve")
         if cfg["thickness_h_fine_mm"] is not None:
             cfg["thickness_h_fine_mm"] = float(cfg["thickness_h_fine_mm"])
             dataclasses.replace(base, h_fine_mm=cfg["thickness_h_fine_mm"])
@@ -330,5 +334,26 @@ def main(config: dict[str, Any] | None = None) -> pd.DataFrame:
     return table
 
 
+def _cli(argv: list[str] | None = None) -> pd.DataFrame:
+    import argparse
+
+    def numbers(kind: type) -> Any:
+        return lambda text: [kind(v) for v in text.split(",") if v.strip()]
+
+    ap = argparse.ArgumentParser(description=(__doc__ or "").splitlines()[0])
+    ap.add_argument("--h-fine-mm", type=numbers(float), default=DEFAULT_CONFIG["h_fine_mm"],
+                    help="in-plane levels, comma-separated mm ('' for none)")
+    ap.add_argument("--skin-elements", type=numbers(int),
+                    default=DEFAULT_CONFIG["skin_elements"],
+                    help="through-thickness levels, comma-separated ('' for none)")
+    ap.add_argument("--pressure-kPa", type=float, default=None)
+    ap.add_argument("--workers", type=int, default=1)
+    ap.add_argument("--out", default=DEFAULT_CONFIG["output_dir"])
+    args = ap.parse_args(argv)
+    return main({"h_fine_mm": args.h_fine_mm, "skin_elements": args.skin_elements,
+                 "pressure_kPa": args.pressure_kPa, "workers": args.workers,
+                 "output_dir": args.out})
+
+
 if __name__ == "__main__":
-    main()
+    _cli()

@@ -97,3 +97,13 @@ def test_the_study_solves_both_series_once_each_and_a_rerun_solves_nothing(
     again = cs.main(cfg)  # in this process, every level from the cache
     assert again.cached.all()
     pd.testing.assert_series_equal(again.rise_mm, table.rise_mm)
+
+
+def test_the_command_line_passes_its_levels_and_refuses_an_empty_study(tmp_path: Path) -> None:
+    with pytest.raises(ValueError, match="no level"):
+        cs._cli(["--h-fine-mm", "", "--skin-elements", "", "--out", str(tmp_path / "x")])
+    with pytest.raises(ValueError, match="h_fine_mm must hold"):
+        cs._cli(["--h-fine-mm", "3", "--out", str(tmp_path / "x")])
+    levels = cs.levels_of(cs.validate_config({"h_fine_mm": [], "skin_elements": [4, 1],
+                                              "output_dir": str(tmp_path / "y")}))
+    assert levels == [("through-thickness", 3.0, 1), ("through-thickness", 3.0, 4)]
