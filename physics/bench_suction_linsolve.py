@@ -21,6 +21,31 @@ here asserts a time (``tests/test_bench_suction_linsolve.py`` tests the near-nul
 
 Run: ``bash .ci/setup --bench && .venv/bin/python -m physics.bench_suction_linsolve
 [--pressure-kPa 1.33] [--runs 3]``
+
+Measured in session 17 (default mesh, 52,641 free DOFs, 4.07M non-zeros, one core; the
+other core ran a suction solve throughout, so the seconds move by up to 2x between runs;
+host reference 108 -> 63 ms in the last):
+
+- PARDISO Cholesky (as built): analysis 0.55-0.65 s, numeric 2.5-3.4 s (48.6 GFLOP,
+  34.7M factor non-zeros), solve 0.04-0.06 s. Minimum degree: 6.2-7.8 s (124.9 GFLOP).
+  VBSR storage (``iparm[36] = -80``) and parallel METIS (``iparm[1] = 3``) on the same
+  tangent: 2.9 and 2.5 s, no gain.
+- CHOLMOD supernodal, METIS (Debian SuiteSparse 5.12, OpenBLAS pthreads, one thread):
+  33.6M factor non-zeros; numeric 1.4-2.3 s in a process of its own against PARDISO's
+  2.5-3.0 s run just before or after (1.3-1.9x), but 2.2-3.0 s in a process that has
+  loaded MKL first (1.1-1.2x), and 4.3 s against 3.4 s in this benchmark's last run. By
+  size (principal blocks of the reading's tangent): CHOLMOD slower below about 20k DOFs
+  (13.7 against 29.3 ms at 4.8k, 184 against 215 ms at 15k), faster above (945 against
+  690 ms at 29k). Not adopted: at most 1.9x a factorisation, against the 14x that the
+  60 s target needs, for a dependency built from source against system libraries.
+- SA-AMG + CG (pyamg 5.4, the six rigid-body modes as near-nullspace): set-up 1.0-1.4 s;
+  the hierarchy 52,641 -> 1,110 -> 12 unknowns (standard aggregation takes whole P2
+  neighbourhoods: operator complexity 1.06). On the load vector CG did not reach 1e-3 in
+  400 iterations (36-40 s); on a smooth right-hand side (``K`` times a random vector, the
+  reading's tangent at 13.3 kPa) 17 iterations to 1e-3 (2.9-3.2 s) and not 1e-8 in 400
+  (36-42 s). Neither an exact solve nor an inexact-Newton step at the cost of one PARDISO
+  factorisation; the stiffness contrast (skin 1130 kPa on adipose 0.8 kPa), the 25:1
+  shells and the contact penalty are what a better hierarchy would have to handle.
 """
 
 from __future__ import annotations
