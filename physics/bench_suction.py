@@ -75,6 +75,23 @@ on the 2 cores, so compare iterations and factorisations, not seconds):
   as half an iteration, did not mend it (a branch switch of 77 iterations at 12.0 kPa,
   1,319 s to 13.1 kPa). Not kept.
 
+Measured in session 17 (default mesh, one pressure increment, 3.325 -> 5.32 kPa, re-solved
+from the converged state of the as-built run; 15 Newton iterations as built):
+
+- Not the rim: through the slow tail (|R| 0.44 -> 0.107 -> 0.024 -> 0.004 N, a factor of
+  about 0.23 an iteration, full steps) the rim's active set (43 contact points) did not
+  change at all. Nor the tangent: along the tail's Newton step ``d`` (largest entry 8e-4
+  mm) it matches a central difference of the residual to 1e-8 (step 1e-3 ``d``) and 1e-7
+  (1e-4 ``d``); at 1e-2 ``d`` (8e-6 mm) the body's difference is already 5e-3 off, i.e.
+  the residual bends at a scale of microns: the skin fibres (``E_f`` 4.4 GPa) engaged
+  within their smoothing band, whose stress grows with the square of the strain past the
+  toe, so Newton from above the root halves that strain each step.
+- A line search that extrapolates past the full step when the energy still falls there
+  (the root of a fold-like ``phi'``, ``1 / (1 - sqrt(rho))`` with ``rho = phi'(1) /
+  phi'(0)``, at most 3): 14 iterations against 15; the step it took over-shot the next.
+- A narrower fibre band (``fibre_smoothing`` 1e-4 / 1e-5 against 1e-3, from the same
+  state, which is then not quite an equilibrium): 13 / 15 iterations. Neither kept.
+
 Tried and not kept: chord steps (Newton on the last factorised tangent, carried across
 multiplier updates and increments, while full steps halved the residual; refactorise
 otherwise). An increment cost about half as much, but the path changed: the increments

@@ -664,7 +664,8 @@ class SuctionModel:
 
     def free_tangent(self) -> sp.csr_matrix:
         """The free-dof tangent (N/mm) at the last solved state (its rim descent, the target
-        pressure and the multipliers it converged with), as Newton factorises it.
+        pressure and the multipliers it converged with), as Newton factorises it (on the
+        slide rim's reduced DOFs with ``rim="slide"``).
 
         Raises:
             RuntimeError: before a solve.

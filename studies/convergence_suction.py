@@ -1,17 +1,19 @@
 """Mesh convergence of the as-built suction reading (skin rise at 13.3 kPa, BRIEF section 2).
 
-The lymphatouch head is solved on the nominal forearm on a sequence of meshes whose size
-under the aperture, ``h_fine_mm``, shrinks level by level (the other sizes of
-:data:`physics.suction.SUCTION_FOREARM_SIZES` fixed). The table gives each level's DOFs,
-reading, Newton iterations and wall time, its relative change against the finest level
-and the observed order of three successive levels (``studies.convergence_indentation``).
-The recommended mesh is the coarsest level whose reading, and every finer one's, is within
-``tolerance`` of the finest.
+The lymphatouch head is solved on the nominal forearm in two series of meshes: in-plane,
+the size under the aperture, ``h_fine_mm``, shrinks level by level; through the thickness,
+the elements through the skin (and the adipose, which follows) grow at the default
+``h_fine_mm``. The other sizes of :data:`physics.suction.SUCTION_FOREARM_SIZES` stay fixed,
+and the default mesh is a level of both series (solved once). The table gives each level's
+DOFs, reading, Newton iterations and wall time, its relative change against its series'
+finest level and the observed order of three successive levels
+(``studies.convergence_indentation``). The recommended mesh of a series is its coarsest
+level whose reading, and every finer one's, is within ``tolerance`` of the finest.
 
 Run ``python -m studies.convergence_suction [--h-fine-mm 4,3,2] [--skin-elements 1,2,4]
 [--workers 2] [--out DIR]`` (the full study: hours; ``--h-fine-mm ''`` runs the
-through-thickness series alone) or call :func:`main` with a config. The table goes to ``output_dir`` as CSV with
-``summary.json``.
+through-thickness series alone) or call :func:`main` with a config. The table goes to
+``output_dir`` as CSV with ``summary.json``.
 
 Status (measured at cc7ae52, as built on ``suction-3d``, far sizes 16 mm; ``workers=2`` and
 the cores shared with other jobs all along, so the wall times are inflated). Past about
@@ -46,6 +48,50 @@ secant predictor off (``SuctionSettings.secant_predictor``): the table above is 
 predictor's path. The default level then read 4.68435 mm (243 Newton iterations, the
 switch at 12.30 kPa again), 0.006 % from its 4.6841 and still 0.14 % above the 2 mm
 level's 4.6777; the other levels were not rerun.
+
+Through the thickness (session 17, at the default h_fine 3 mm, the elements through the
+adipose following those through the skin; the same solves as this study's levels, run
+one per core with another on the other core). The rise at four pressures of the same
+increments, by elements through the skin (DOFs):
+
+=========  ==========  ==========  ==========  ==========  ==========================
+pressure   1 (43,458)  2 (60,438)  3 (77,418)  4 (94,398)  engaged on 2 el. (max)  
+=========  ==========  ==========  ==========  ==========  ==========================
+1.33 kPa   1.23275     1.23846     1.23930     1.23959     0 of 32,880 (max 2.22 %)
+3.325 kPa  2.46390     2.42656     2.40928     2.39983     201 (max 2.80 %)
+9.31 kPa   4.12273     4.00994     3.97315     3.95567
+13.3 kPa   4.80317     4.68435     4.64370     (running)
+=========  ==========  ==========  ==========  ==========  ==========================
+
+(mm; 13.3 kPa is the reading, each level past its branch switch: at 11.8, 12.3 and 11.3
+kPa for 1 / 2 / 3 elements; the 4-element solve was in its branch switch after 11.3 kPa
+when this was written. The fibres' toe is at 2.78 % strain; at 13.3 kPa 996 points are
+engaged, all within the 0.1 % smoothing band.) Before the skin's fibres engage the series
+converges fast (1.33 kPa: observed order 2.3 from 1 / 2 / 4 elements); once they engage
+it converges slowly and from above (3.325 kPa: order 0.48; 9.31 kPa: 1.06). The default
+(2 elements) reads 1.11 % / 1.37 % above 4 elements at 3.325 / 9.31 kPa and 0.88 % above
+3 elements at 13.3 kPa.
+
+The cause is the quadrature of the fibres' law. It is a stiff tension-only strain limiter
+(``E_f`` 4.4 GPa on a 1.13 MPa matrix), enforced only at the quadrature points, so the
+reading depends on how many there are through the skin. At 3.325 kPa, solved directly to
+that pressure:
+
+- 1 element, ``intorder`` 2 / 4 / 6: 2.46176 / 2.41075 / 2.36510 mm;
+- 2 elements, ``intorder`` 4: 2.39227 mm (2.42656 at 2, the default);
+- ``E_f`` 50 MPa (the brief: the source found the response insensitive above about 50 MPa),
+  1 / 2 elements at ``intorder`` 2: 2.46641 / 2.43867 mm. A softer network does not make
+  the series converge faster.
+
+More points lower the reading on a coarse skin as more elements do. With 6 points it
+falls below every refined level of the default rule, where a coarse skin over-constrained
+by its limit (the analogue of volumetric locking) would be too stiff. The default's
+discretisation error at the reading is therefore not shown to be below 2 %: it is at least
+its 0.9-1.4 % difference from the finest level, and plausibly 2-3 %. Not resolved here. The
+next step is the fibres' formulation, not a finer default mesh: an element-averaged fibre
+stretch, as a B-bar method treats incompressibility, or a mixed fibre field. Any of these
+has to be shown to converge through the thickness. Three elements took 2,377 s against
+826 s.
 """
 
 from __future__ import annotations
@@ -279,7 +325,8 @@ def main(config: dict[str, Any] | None = None) -> pd.DataFrame:
     """Run the study (module docstring), print and write the table; return it."""
     cfg = validate_config(config)
     rows: list[dict[str, Any]] = []
-    columns = ["series", "h_fine_mm", "skin_elements", "adipose_elements", "status", "dofs", "rise_mm", "rel_change_vs_finest_pct",
+    columns = ["series", "h_fine_mm", "skin_elements", "adipose_elements", "status", "dofs",
+               "rise_mm", "rel_change_vs_finest_pct",
                "observed_order", "increments", "newton_iterations", "negative_eigenvalues",
                "branch_switches", "first_switch_kPa", "wall_s", "cached"]
     table = pd.DataFrame()
