@@ -92,7 +92,10 @@ SUCTION_FOREARM_SIZES = ForearmMeshSizes(h_fine_mm=3.0, h_far_mm=16.0, margin_mm
 ``studies.convergence_suction`` whose as-built reading has been the same in every run
 (60,438 DOFs, 4.6841 mm at 13.3 kPa, 0.14 % above h_fine 2 mm; session 7 read 4.6848 mm
 on it, 0.15 %). h_fine 4 mm is within 2 % too (+1.00 %), but its reading depends on the
-branch path: 4.7723 mm (+2.0 %) with three branch switches before branch following."""
+branch path: 4.7723 mm (+2.0 %) with three branch switches before branch following.
+Through the thickness (2 elements in the skin here) it is 0.88 % above 3 elements at 13.3
+kPa, but that refinement converges slowly once the fibres engage (``studies.convergence_
+suction``): its error is not yet shown below 2 %."""
 
 
 @dataclass(frozen=True)
