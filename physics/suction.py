@@ -94,8 +94,8 @@ SUCTION_FOREARM_SIZES = ForearmMeshSizes(h_fine_mm=3.0, h_far_mm=16.0, margin_mm
 on it, 0.15 %). h_fine 4 mm is within 2 % too (+1.00 %), but its reading depends on the
 branch path: 4.7723 mm (+2.0 %) with three branch switches before branch following.
 Through the thickness (2 elements in the skin here) it is 0.88 % above 3 elements at 13.3
-kPa, but that refinement converges slowly once the fibres engage (``studies.convergence_
-suction``): its error is not yet shown below 2 %."""
+kPa, but that refinement converges slowly once the fibres engage
+(``studies.convergence_suction``): its error is not yet shown below 2 %."""
 
 
 @dataclass(frozen=True)
