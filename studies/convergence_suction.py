@@ -78,16 +78,18 @@ reading depends on how many there are through the skin. At 3.325 kPa, solved dir
 that pressure:
 
 - 1 element, ``intorder`` 2 / 4 / 6: 2.46176 / 2.41075 / 2.36510 mm;
-- 2 elements, ``intorder`` 4: 2.39227 mm (2.42656 at 2, the default);
+- 2 elements, ``intorder`` 4 / 6: 2.39227 / 2.37561 mm (2.42656 at 2, the default);
 - ``E_f`` 50 MPa (the brief: the source found the response insensitive above about 50 MPa),
   1 / 2 elements at ``intorder`` 2: 2.46641 / 2.43867 mm. A softer network does not make
   the series converge faster.
 
-More points lower the reading on a coarse skin as more elements do. With 6 points it
-falls below every refined level of the default rule, where a coarse skin over-constrained
-by its limit (the analogue of volumetric locking) would be too stiff. The default's
-discretisation error at the reading is therefore not shown to be below 2 %: it is at least
-its 0.9-1.4 % difference from the finest level, and plausibly 2-3 %. Not resolved here. The
+More points lower the reading on a coarse skin as more elements do. With the 6th-order
+rule the series rises with refinement instead (2.36510 -> 2.37561 mm): a coarse skin over-
+constrained by its limit at many points (the analogue of volumetric locking) is too stiff.
+The two rules bracket the limit at 3.325 kPa between 2.3756 and 2.3998 mm, so the
+default's 2.42656 mm is 1.1-2.1 % above it there. The default's discretisation error at
+the reading is therefore not shown to be below 2 %: it is at least its 0.9-1.4 %
+difference from the finest level, and plausibly 2-3 %. Not resolved here. The
 next step is the fibres' formulation, not a finer default mesh: an element-averaged fibre
 stretch, as a B-bar method treats incompressibility, or a mixed fibre field. Any of these
 has to be shown to converge through the thickness. Three elements took 2,377 s against
