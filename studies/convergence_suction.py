@@ -84,8 +84,8 @@ that pressure:
   the series converge faster.
 
 More points lower the reading on a coarse skin as more elements do. With the 6th-order
-rule the series rises with refinement instead (2.36510 -> 2.37561 mm): a coarse skin over-
-constrained by its limit at many points (the analogue of volumetric locking) is too stiff.
+rule the series rises with refinement instead (2.36510 -> 2.37561 mm): a coarse skin
+whose limit is enforced at many points (the analogue of volumetric locking) is too stiff.
 The two rules bracket the limit at 3.325 kPa between 2.3756 and 2.3998 mm, so the
 default's 2.42656 mm is 1.1-2.1 % above it there. The default's discretisation error at
 the reading is therefore not shown to be below 2 %: it is at least its 0.9-1.4 %
