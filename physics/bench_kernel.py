@@ -15,16 +15,8 @@ from typing import Callable
 import numpy as np
 from skfem import CellBasis, ElementTetP2, ElementTriP2, ElementVector, MeshTet, MeshTri
 
+from physics.hostspeed import median_time
 from physics.kernel import AXISYM_SKIN_FIBRES, BACKENDS, HyperelasticKernel
-
-
-def _median_time(call: Callable[[], object], repeats: int) -> float:
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        call()
-        times.append(time.perf_counter() - t0)
-    return float(np.median(times))
 
 
 def _report(name: str, build: Callable[[str], HyperelasticKernel], repeats: int
@@ -39,8 +31,8 @@ def _report(name: str, build: Callable[[str], HyperelasticKernel], repeats: int
         t0 = time.perf_counter()
         kernel.tangent(u)
         first_s = time.perf_counter() - t0
-        t_tan = _median_time(lambda: kernel.tangent(u), repeats)
-        t_res = _median_time(lambda: kernel.residual(u), repeats)
+        t_tan = median_time(lambda: kernel.tangent(u), repeats)[0]
+        t_res = median_time(lambda: kernel.residual(u), repeats)[0]
         print(
             f"{name} [{backend}]: {kernel.ndofs} DOFs, nnz {kernel.nnz}, {kernel.nelems} "
             f"elements x {kernel.nqp} qp; set-up {setup_s:.2f} s, first tangent "

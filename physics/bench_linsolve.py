@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import argparse
 import os
-import statistics
 import time
 
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
@@ -23,6 +22,7 @@ import numpy as np  # noqa: E402
 from designspace import presets  # noqa: E402
 from designspace.indenter import IndenterDesign  # noqa: E402
 from physics import linsolve  # noqa: E402
+from physics.hostspeed import median_time  # noqa: E402
 from physics.indentation import (  # noqa: E402
     AxisymIndentationModel, IndentationSettings, replace_settings,
 )
@@ -46,12 +46,7 @@ def main(argv: list[str] | None = None) -> dict[str, float]:
     out: dict[str, float] = {"n": Kf.shape[0], "nnz": Kf.nnz}
 
     def timed(fn):  # type: ignore[no-untyped-def]
-        ts = []
-        for _ in range(args.runs):
-            t0 = time.perf_counter()
-            res = fn()
-            ts.append(time.perf_counter() - t0)
-        return statistics.median(ts), res
+        return median_time(fn, args.runs)
 
     out["superlu_factor_s"], lu = timed(lambda: linsolve.superlu(Kf))
     out["superlu_solve_s"], x_ref = timed(lambda: lu(b))

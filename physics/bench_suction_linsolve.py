@@ -52,9 +52,7 @@ from __future__ import annotations
 
 import argparse
 import os
-import statistics
 import time
-from collections.abc import Callable
 from typing import Any
 
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
@@ -67,7 +65,7 @@ import scipy.sparse as sp  # noqa: E402
 from designspace import presets  # noqa: E402
 from designspace.suction import SuctionHeadDesign  # noqa: E402
 from physics import linsolve  # noqa: E402
-from physics.hostspeed import host_reference_ms  # noqa: E402
+from physics.hostspeed import host_reference_ms, median_time  # noqa: E402
 from physics.suction import KPA, SuctionSettings, suction_model  # noqa: E402
 
 
@@ -103,15 +101,6 @@ def rigid_body_modes(points_mm: np.ndarray, components: np.ndarray) -> np.ndarra
     return B
 
 
-def _median_of(runs: int, fn: Callable[[], Any]) -> tuple[float, Any]:
-    times, out = [], None
-    for _ in range(runs):
-        t0 = time.perf_counter()
-        out = fn()
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times), out
-
-
 def _residual(K: sp.csr_matrix, x: np.ndarray, b: np.ndarray) -> float:
     return float(np.linalg.norm(K @ x - b) / np.linalg.norm(b))
 
@@ -126,24 +115,17 @@ def pardiso_rows(K: sp.csr_matrix, b: np.ndarray, runs: int) -> list[dict[str, A
     for label, ordering in (("PARDISO Cholesky, METIS (as built)", 2),
                             ("PARDISO Cholesky, minimum degree", 0)):
         h = linsolve._Pardiso(linsolve._MKL)  # type: ignore[arg-type]
-        h.n, h.mtype = K.shape[0], 2
-        h.indptr = upper.indptr.astype(np.int32)
-        h.indices = upper.indices.astype(np.int32)
-        h.data = upper.data.astype(np.float64)
-        ip = h._iparm(2)
-        ip[1] = ordering
-        ip[17], ip[18] = -1, -1  # report the factor's non-zeros and MFLOP
-        h.iparm = ip
-        t0 = time.perf_counter()
-        err, _ = h.call(11)
+        t0 = time.perf_counter()  # iparm 17 / 18 < 0: report factor non-zeros and MFLOP
+        h.analyse(K.shape[0], upper.indptr, upper.indices, 2, {1: ordering, 17: -1, 18: -1})
         analysis = time.perf_counter() - t0
-        factor_s, _ = _median_of(runs, lambda: h.call(22))
-        solve_s, out = _median_of(runs, lambda: h.call(33, b))
-        x = out[1]
+        h.data[:] = upper.data
+        factor_s, (err, _) = median_time(lambda: h.call(22), runs)
+        solve_s, (_, x) = median_time(lambda: h.call(33, b), runs)
+        assert x is not None
         rows.append({"solver": label, "setup_s": analysis, "numeric_s": factor_s,
                      "solve_s": solve_s, "factor_nnz": float(h.iparm[17]),
                      "gflop": float(h.iparm[18]) / 1e3, "rel_residual": _residual(K, x, b),
-                     "note": "" if err == 0 else f"error {err}"})
+                     "note": "" if err == 0 else f"numeric phase error {err}"})
         h.release()
     return rows
 
@@ -161,8 +143,8 @@ def cholmod_rows(K: sp.csr_matrix, b: np.ndarray, runs: int) -> list[dict[str, A
         t0 = time.perf_counter()
         factor = analyze(Kc, mode="supernodal", ordering_method=ordering)
         analysis = time.perf_counter() - t0
-        numeric_s, _ = _median_of(runs, lambda: factor.cholesky_inplace(Kc))
-        solve_s, x = _median_of(runs, lambda: factor(b))
+        numeric_s, _ = median_time(lambda: factor.cholesky_inplace(Kc), runs)
+        solve_s, x = median_time(lambda: factor(b), runs)
         rows.append({"solver": f"CHOLMOD supernodal, {ordering.upper()}", "setup_s": analysis,
                      "numeric_s": numeric_s, "solve_s": solve_s,
                      "factor_nnz": float(factor.L().nnz), "rel_residual": _residual(Kc, x, b),

@@ -17,6 +17,8 @@ from __future__ import annotations
 
 import statistics
 import time
+from collections.abc import Callable
+from typing import TypeVar
 
 import numpy as np
 import scipy.sparse as sp
@@ -38,18 +40,32 @@ def _workload() -> float:
     return float(x[0] + b[0, 0] + acc)
 
 
+T = TypeVar("T")
+
+
+def median_time(call: Callable[[], T], repeats: int) -> tuple[float, T]:
+    """Median wall time (s) of ``repeats`` calls of ``call``, with the last call's result.
+
+    Raises:
+        ValueError: ``repeats`` below 1.
+    """
+    if repeats < 1:
+        raise ValueError(f"repeats = {repeats}; allowed: >= 1")
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        out = call()
+        times.append(time.perf_counter() - t0)
+    return statistics.median(times), out
+
+
 def host_reference_ms(repeats: int = 5) -> float:
     """Median wall time (ms) of the reference workload over ``repeats`` runs (after one
     warm-up run)."""
     if repeats < 1:
         raise ValueError(f"repeats = {repeats}; allowed: >= 1")
     _workload()
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        _workload()
-        times.append(time.perf_counter() - t0)
-    return 1e3 * statistics.median(times)
+    return 1e3 * median_time(_workload, repeats)[0]
 
 
 if __name__ == "__main__":

@@ -178,13 +178,18 @@ class _Pardiso:
         self.pt[:] = 0
         self.mtype = 0
 
-    def analyse(self, n: int, indptr: np.ndarray, indices: np.ndarray, mtype: int) -> None:
+    def analyse(self, n: int, indptr: np.ndarray, indices: np.ndarray, mtype: int,
+                iparm: dict[int, int] | None = None) -> None:
+        """Symbolic analysis of the upper-triangle CSR pattern; ``iparm``: entries that
+        replace the production settings (:meth:`_iparm`), for the solver benchmarks."""
         self.release()
         self.n, self.mtype = n, mtype
         self.indptr = np.ascontiguousarray(indptr, dtype=np.int32)
         self.indices = np.ascontiguousarray(indices, dtype=np.int32)
         self.data = np.zeros(len(indices))
         self.iparm = self._iparm(mtype)
+        for k, v in (iparm or {}).items():
+            self.iparm[k] = v
         err, _ = self.call(11)
         if err != 0:
             raise SingularTangent(f"PARDISO analysis failed (error {err})")

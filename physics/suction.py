@@ -276,6 +276,23 @@ class SuctionBody:
     symmetry_factor: float = 1.0
 
 
+def vector_dof_components(basis: CellBasis) -> np.ndarray:
+    """The component (0, 1, 2 for x, y, z) of every DOF of a 3D vector basis: scikit-fem's
+    vector element numbers the components of each vertex's, edge's, facet's and cell's
+    DOFs in turn (rows of ``nodal_dofs`` etc.).
+
+    Raises:
+        RuntimeError: a DOF on none of them.
+    """
+    comp = np.full(basis.N, -1)
+    for dofs in (basis.nodal_dofs, basis.edge_dofs, basis.facet_dofs, basis.interior_dofs):
+        for row in range(dofs.shape[0]):
+            comp[dofs[row]] = row % 3
+    if np.any(comp < 0):
+        raise RuntimeError("vector_dof_components: a DOF of no vertex, edge, facet or cell")
+    return comp
+
+
 def forearm_fibres(x: np.ndarray) -> np.ndarray:
     """Axial and circumferential unit fibre directions at reference points ``x`` (mm,
     ``(3, ...)``), shape ``(..., 2, 3)``."""
@@ -678,16 +695,9 @@ class SuctionModel:
         return self._free_tangent(self.u, self.descent_mm, self.pressure_MPa)
 
     def dof_components(self) -> np.ndarray:
-        """The displacement component (0, 1, 2 for x, y, z) of every DOF: scikit-fem's
-        vector element numbers the components of each node's and edge's DOFs in turn."""
-        comp = np.full(self.ndofs, -1)
-        for name in ("nodal_dofs", "edge_dofs", "facet_dofs", "interior_dofs"):
-            dofs = np.asarray(getattr(self.basis, name, np.zeros((0, 0), dtype=int)))
-            for row in range(dofs.shape[0]):
-                comp[dofs[row]] = row % 3
-        if np.any(comp < 0):
-            raise RuntimeError("dof_components: a DOF of no vertex, edge, facet or cell")
-        return comp
+        """The displacement component (0, 1, 2 for x, y, z) of every DOF
+        (:func:`vector_dof_components` of the model's basis)."""
+        return vector_dof_components(self.basis)
 
     def unstable_mode(self, u: np.ndarray, descent: float, pressure: float, count: int = 1
                       ) -> tuple[float, np.ndarray] | None:

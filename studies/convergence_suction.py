@@ -284,12 +284,10 @@ def solve_level(cfg: dict[str, Any], h_fine_mm: float, skin_elements: int | None
 
 def convergence_table(rows: list[dict[str, Any]]) -> pd.DataFrame:
     """Rows with ``rel_change_vs_finest_pct`` and ``observed_order``, coarse to fine within
-    each series (:data:`SERIES`; rows without one are in-plane). Through the thickness the
+    each series (:data:`SERIES`). Through the thickness the
     element size is the layer's thickness over ``skin_elements``, so the order is defined
     for counts in a constant ratio (1, 2, 4) and NaN otherwise."""
     frame = pd.DataFrame(rows)
-    if "series" not in frame:
-        frame["series"] = "in-plane"
     parts = []
     for series in SERIES:
         g = frame[frame.series == series]
@@ -312,8 +310,7 @@ def recommend(table: pd.DataFrame, tolerance: float, series: str = "in-plane"
     """The coarsest level of ``series`` whose reading, and every finer one's, is within
     ``tolerance`` (a fraction) of the series' finest: its ``h_fine_mm`` in-plane, its
     ``skin_elements`` through the thickness; None if no level is."""
-    if "series" in table:
-        table = table[table.series == series]
+    table = table[table.series == series]
     column = "skin_elements" if series == "through-thickness" else "h_fine_mm"
     best = None
     for _, row in table.iloc[::-1].iterrows():  # fine to coarse

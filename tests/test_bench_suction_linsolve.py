@@ -13,15 +13,7 @@ from designspace.suction import SuctionHeadDesign
 from designspace.tissue import Layer
 from meshing.block3d import BlockMeshSizes, build_block_mesh
 from physics.bench_suction_linsolve import rigid_body_modes
-from physics.suction import SuctionModel, SuctionSettings, block_body
-
-
-def _components(basis: Basis) -> np.ndarray:
-    comp = np.full(basis.N, -1)
-    for dofs in (basis.nodal_dofs, basis.edge_dofs):
-        for row in range(dofs.shape[0]):
-            comp[dofs[row]] = row % 3
-    return comp
+from physics.suction import SuctionModel, SuctionSettings, block_body, vector_dof_components
 
 
 def test_rigid_body_modes_span_the_nullspace_of_an_unsupported_elastic_body() -> None:
@@ -32,12 +24,12 @@ def test_rigid_body_modes_span_the_nullspace_of_an_unsupported_elastic_body() ->
                                np.linspace(0.5, 2.5, 3))
     basis = Basis(mesh, ElementVector(ElementTetP2()))
     K = asm(linear_elasticity(*lame_parameters(1.0, 0.3)), basis)
-    B = rigid_body_modes(basis.doflocs, _components(basis))
+    B = rigid_body_modes(basis.doflocs, vector_dof_components(basis))
     scale = float(abs(K).sum(axis=1).max()) * float(np.abs(B).max())
     assert np.abs(K @ B).max() < 1e-10 * scale
     assert np.linalg.matrix_rank(B) == 6
     # One strain mode is not in the nullspace: the test can fail.
-    stretch = np.where(_components(basis) == 0, basis.doflocs[0], 0.0)
+    stretch = np.where(vector_dof_components(basis) == 0, basis.doflocs[0], 0.0)
     assert np.abs(K @ stretch).max() > 1e-3 * scale
 
 

@@ -85,7 +85,8 @@ def test_the_study_solves_both_series_once_each_and_a_rerun_solves_nothing(
     one = table[(table.series == "through-thickness") & (table.skin_elements == 1)].iloc[0]
     assert one.adipose_elements == 1 and one.dofs < shared.dofs.iloc[0]
     # A small pressure on a coarse arm: the readings are positive and within 10 % of
-    # each other (one element through the skin is the largest departure).
+    # each other (measured: 2.4 %, one element through the skin against two; 0.26 %
+    # between the h_fine levels); the bound only catches a broken level, not accuracy.
     assert (table.rise_mm > 0).all()
     assert table.rel_change_vs_finest_pct.abs().max() < 10.0
     written = pd.read_csv(tmp_path / "conv" / cs.MESH_CSV)
