@@ -28,7 +28,7 @@ import numpy as np
 import pandas as pd
 from skfem import CellBasis, ElementTriP2, ElementVector, FacetBasis
 
-from designspace.errors import check_choice, check_range
+from designspace.errors import check_range
 from designspace.indenter import IndenterDesign
 from designspace.tissue import TISSUE_PARAMETERS, TissueStack
 from meshing.axisym import AxisymMeshSizes, build_axisym_mesh
@@ -41,7 +41,6 @@ from physics.injectivity import FoldedState, SurfaceCurve, SurfacePatch
 from physics.kernel import AXISYM_SKIN_FIBRES, HyperelasticKernel
 from physics.linsolve import SymmetricSolver
 from physics.materials import DEFAULT_SMOOTHING
-from physics.mean_fibres import FIBRE_STRETCHES
 from physics.newton import NewtonFailure, NewtonSettings, NewtonStats, factorise, uzawa_stage
 from physics.scenario_start import SCALES, ConvergedState, carry_over
 from physics.sensitivity import residual_derivative
@@ -81,9 +80,6 @@ class IndentationSettings:
             contact points at a pin corner).
         fibre_smoothing: width of the C1 band that rounds the fibre toe, a strain (see
             ``physics.materials``); the effective toe shifts by half of it.
-        fibre_stretch: where the fibre law reads its stretch: ``point`` (each quadrature
-            point) or ``element`` (each element's mean stretch, the mixed P2 / P0 fibre
-            law of ``physics.mean_fibres``).
         path_rtol: Newton tolerance (relative, as ``newton.rtol``) on the intermediate
             load steps and material stages. The problem is path-independent, so only the
             end point needs ``newton.rtol``; intermediate states seed the next
@@ -127,7 +123,6 @@ class IndentationSettings:
     intorder: int = 4
     contact_intorder: int = 7
     fibre_smoothing: float = DEFAULT_SMOOTHING
-    fibre_stretch: str = "point"
     path_rtol: float = 1e-3
     force_jump_fraction: float | None = 1e-4
     contact_margin_mm: float = 3.0
@@ -135,7 +130,6 @@ class IndentationSettings:
 
     def __post_init__(self) -> None:
         check_range("total_force_N", self.total_force_N, 0.0, 100.0, "N", low_open=True)
-        check_choice("fibre_stretch", self.fibre_stretch, FIBRE_STRETCHES)
         check_range("first_step_mm", self.first_step_mm, 1e-5, 5.0, "mm")
         check_range("max_step_mm", self.max_step_mm, self.first_step_mm, 10.0, "mm")
         check_range("min_step_mm", self.min_step_mm, 1e-9, self.first_step_mm, "mm")
@@ -296,8 +290,7 @@ class AxisymIndentationModel:
             return self.kernel.with_materials(E, nu, eps0=eps0, E_f=E_f, fibre_directions=dirs)
         return HyperelasticKernel(self.basis, E, nu, axisymmetric=self._axisymmetric, eps0=eps0,
                                   E_f=E_f, fibre_directions=dirs,
-                                  smoothing=self.settings.fibre_smoothing,
-                                  fibre_stretch=self.settings.fibre_stretch)
+                                  smoothing=self.settings.fibre_smoothing)
 
     def _skin_fibres(self) -> Any:
         """The skin's fibre directions (``physics.kernel``): radial and hoop."""

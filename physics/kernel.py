@@ -15,10 +15,8 @@ Two kinematic models:
   integrated with the weight ``2 pi r``. Only the five non-zero components (rr, rz, zr, zz,
   theta theta) enter a small constant B matrix. Forces are over the full revolution.
 
-Materials: compressible neo-Hookean everywhere plus tension-only fibres where ``E_f > 0``
-(see :mod:`physics.materials`), their law read either at each quadrature point
-(``fibre_stretch="point"``) or on each element's mean stretch (``"element"``, the mixed
-P2 / P0 fibre law of :mod:`physics.mean_fibres`, added to either backend's pass).
+Materials: compressible neo-Hookean everywhere plus tension-only fibres at the quadrature
+points where ``E_f > 0`` (see :mod:`physics.materials`).
 
 Two backends compute the same law and the same sums: ``"numba"`` (default) runs the
 compiled fused passes of :mod:`physics.fused`, one loop over elements and points that adds
@@ -37,7 +35,6 @@ from numpy.typing import ArrayLike, NDArray
 from skfem import CellBasis, ElementVector, Mesh
 
 from physics import fused
-from physics.mean_fibres import FIBRE_STRETCHES, ElementMeanFibres, element_sets
 from physics.materials import (
     DEFAULT_SMOOTHING,
     c10_d1,
@@ -82,9 +79,6 @@ class HyperelasticKernel:
             reference quadrature coordinates ``x`` (mm, shape ``(dim, nelems, nqp)``)
             returning such an array. Required when any ``E_f > 0``.
         smoothing: width of the fibre ramp smoothing band (-, a strain).
-        fibre_stretch: ``"point"``: the fibre law at each quadrature point; ``"element"``:
-            on the element-mean stretch of each family (:mod:`physics.mean_fibres`; the
-            fibres must then cover whole elements with one ``E_f`` and ``eps0`` each).
         chunk_elements: elements per batch of the numpy backend; bounds its temporary
             memory (the numba backend has no per-point temporaries).
         backend: ``"numba"`` (compiled fused passes) or ``"numpy"`` (batched reference);
@@ -103,7 +97,6 @@ class HyperelasticKernel:
         E_f: ArrayLike = 0.0,
         fibre_directions: Directions | None = None,
         smoothing: float = DEFAULT_SMOOTHING,
-        fibre_stretch: str = "point",
         chunk_elements: int = 2048,
         backend: str = "numba",
     ) -> None:
@@ -119,10 +112,6 @@ class HyperelasticKernel:
             raise ValueError(f"`smoothing > 0` must hold, but got {smoothing=}")
         if backend not in BACKENDS:
             raise ValueError(f"`backend` must be one of {BACKENDS}, but got {backend=}")
-        if fibre_stretch not in FIBRE_STRETCHES:
-            raise ValueError(f"`fibre_stretch` must be one of {FIBRE_STRETCHES}, but got "
-                             f"{fibre_stretch=}")
-        self.fibre_stretch = fibre_stretch
         self.backend = backend
         self.basis = basis
         self.axisymmetric = bool(axisymmetric)
@@ -287,22 +276,6 @@ class HyperelasticKernel:
                     f"[{norm.min()}, {norm.max()}]"
                 )
             self._fib_dirs = np.ascontiguousarray(d)
-        self._mean: ElementMeanFibres | None = None
-        if idx.size and self.fibre_stretch == "element":
-            elements, Ef_e = element_sets("E_f", Ef.ravel(), self._nel, self._nq)
-            e0e = e0[elements]
-            if np.any(np.ptp(e0e, axis=1) > 1e-12):
-                bad = elements[np.argmax(np.ptp(e0e, axis=1))]
-                raise ValueError(f"`eps0` of the element-mean fibres must be constant on "
-                                 f"each element, but element {bad} has values in "
-                                 f"[{e0[bad].min()}, {e0[bad].max()}]")
-            dirs = self._fib_dirs.reshape(elements.size, self._nq, -1, 3)
-            self._mean = ElementMeanFibres(elements, dirs, e0e[:, 0], Ef_e,
-                                           self._w[elements], self.smoothing, self._comps)
-            # The point passes then see no fibres.
-            self._fib_idx = np.zeros(0, dtype=idx.dtype)
-            self._fib_Ef, self._fib_eps0 = np.zeros(0), np.zeros(0)
-            self._fib_dirs = np.zeros((0, dirs.shape[2], 3))
 
     def _build_pattern(self) -> None:
         """CSR structure of the global matrix and each element entry's slot in its data."""
@@ -355,60 +328,14 @@ class HyperelasticKernel:
 
     def _F(self, ul: Array, e0: int, e1: int) -> Array:
         """Deformation gradients (m, q, 3, 3) of elements e0:e1 from local DOFs ul (m, k)."""
-        return self._F_at(ul, slice(e0, e1))
-
-    def _F_at(self, ul: Array, sel: slice | NDArray[np.intp]) -> Array:
-        """Deformation gradients (m, q, 3, 3) of the elements ``sel`` (a slice or indices)
-        from their local DOFs ul (m, k)."""
-        m = ul.shape[0]
+        m = e1 - e0
         if self.axisymmetric:
-            Fc = (ul[:, None, None, :] @ self._B[sel])[:, :, 0, :] + _AXI_ID  # (m, q, 5)
+            Fc = (ul[:, None, None, :] @ self._B[e0:e1])[:, :, 0, :] + _AXI_ID  # (m, q, 5)
             F = np.zeros((m, self._nq, 9))
             F[..., _AXI] = Fc
             return F.reshape(m, self._nq, 3, 3)
         u3 = ul.reshape(m, self._nnode, 3).transpose(0, 2, 1)[:, None]  # (m, 1, i, a)
-        return u3 @ self._G[sel] + np.eye(3)
-
-    def _dF_du(self, elements: NDArray[np.intp]) -> Array:
-        """Dense ``dF_c / du_l`` (1/mm) of ``elements``, ``(m, q, nd, ncomp)`` over the
-        kernel's tangent components (local DOF ``l = dim a + i``)."""
-        if self.axisymmetric:
-            return cast(Array, self._B[elements])
-        G = self._G[elements]  # (m, q, a, J)
-        B = np.zeros(G.shape[:3] + (3, 3, 3))  # (m, q, a, i, i', J)
-        for i in range(3):
-            B[:, :, :, i, i, :] = G
-        return B.reshape(G.shape[:2] + (self._nd, 9))
-
-    def _standard_slots(self, elements: NDArray[np.intp]) -> NDArray[np.integer[Any]]:
-        """CSR data slots of ``elements`` in local DOF order, ``(m, nd, nd)``."""
-        slot = self._slot[elements]
-        if self.backend == "numpy" and not self.axisymmetric:  # stored in (a, i, j, b) order
-            na = self._nnode
-            slot = slot.reshape(-1, na, 3, 3, na).transpose(0, 1, 2, 4, 3)
-        return slot.reshape(-1, self._nd, self._nd)
-
-    def _mean_fibres(self, u: ArrayLike, R: Array | None, data: Array | None) -> float:
-        """Energy (N mm) of the element-mean fibres; adds their residual into ``R`` and
-        their tangent into ``data`` where those are given."""
-        mf = self._mean
-        if mf is None:
-            return 0.0
-        ul = self._displacement(u)[self._edofs[mf.elements]]
-        F = self._F_at(ul, mf.elements)
-        if R is None:
-            return mf.energy(F)
-        sel = mf.engaged(F)
-        if sel.size == 0:
-            return 0.0
-        elements = mf.elements[sel]
-        energy, vec, K = mf.local(F[sel], self._dF_du(elements), sel, data is not None)
-        R += np.bincount(self._edofs[elements].ravel(), weights=vec.ravel(),
-                         minlength=self.ndofs)
-        if K is not None and data is not None:
-            data += np.bincount(self._standard_slots(elements).ravel(), weights=K.ravel(),
-                                minlength=self.nnz)
-        return energy
+        return u3 @ self._G[e0:e1] + np.eye(3)
 
     def deformation_gradient(self, u: ArrayLike) -> Array:
         """Deformation gradients (-) at all quadrature points, shape ``(nelems, nqp, 3, 3)``.
@@ -485,7 +412,6 @@ class HyperelasticKernel:
         if self.backend == "numba":
             R = np.zeros(self.ndofs)
             energy, _ = self._fused(fused.RESIDUAL, u, R, _NOTHING)
-            energy += self._mean_fibres(u, R, None)
             self._remember(u, energy)
             return R
         ul = self._local(u)
@@ -498,10 +424,8 @@ class HyperelasticKernel:
             energy += float(np.sum(W.reshape(m, self._nq) * self._w[e0:e1]))
             Pw = P.reshape(m, self._nq, 3, 3) * self._w[e0:e1, :, None, None]
             Rloc[e0:e1] = self._element_vectors(e0, e1, Pw)
-        R = self._assemble_vector(Rloc)
-        energy += self._mean_fibres(u, R, None)
         self._remember(u, energy)
-        return R
+        return self._assemble_vector(Rloc)
 
     def tangent(self, u: ArrayLike) -> tuple[sp.csr_matrix, Array]:
         """Consistent tangent (N/mm, CSR, fixed pattern) and internal force vector (N).
@@ -514,7 +438,6 @@ class HyperelasticKernel:
             energy, _ = self._fused(fused.TANGENT, u, R, data)
         else:
             energy, R, data = self._tangent_numpy(u)
-        energy += self._mean_fibres(u, R, data)
         self._remember(u, energy)
         # Fresh index arrays: a caller's in-place edit (eliminate_zeros, ...) must not
         # corrupt the pattern shared by later calls.
@@ -549,10 +472,9 @@ class HyperelasticKernel:
         if recalled is not None:  # assembled at this very u a moment ago
             return recalled
         if self.backend == "numba":
-            return self._fused(fused.ENERGY, u, _NOTHING, _NOTHING)[0] + self._mean_fibres(
-                u, None, None)
+            return self._fused(fused.ENERGY, u, _NOTHING, _NOTHING)[0]
         ul = self._local(u)
-        total = self._mean_fibres(u, None, None)
+        total = 0.0
         for e0, e1 in self._chunks():
             F = self._F(ul[e0:e1], e0, e1)
             W, _, _ = self._material(F.reshape(-1, 3, 3), e0, e1, tangent=False)
@@ -590,11 +512,6 @@ class HyperelasticKernel:
         """
         F = self.deformation_gradient(u).reshape(-1, 3, 3)
         _, P, _ = self._material(F, 0, self._nel, tangent=False)
-        if self._mean is not None:
-            fe = self._mean.elements
-            P = P.reshape(self._nel, self._nq, 3, 3)
-            P[fe] += self._mean.point_stress(F.reshape(P.shape)[fe])
-            P = P.reshape(-1, 3, 3)
         sigma = cauchy(F, P)
         shape = (self._nel, self._nq)
         return {

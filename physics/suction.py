@@ -74,7 +74,6 @@ from physics.errors import SolverDivergence, UnstableEquilibrium
 from physics.kernel import HyperelasticKernel
 from physics.linsolve import SymmetricSolver
 from physics.materials import DEFAULT_SMOOTHING
-from physics.mean_fibres import FIBRE_STRETCHES
 from physics.newton import NewtonFailure, NewtonSettings, NewtonStats, newton, uzawa_stage
 from physics.rim import RimGap, SlideRim
 from physics.surface_probe import SurfaceProbe, layer_peaks
@@ -128,9 +127,6 @@ class SuctionSettings:
         intorder: quadrature order of the P2 tetrahedra.
         surface_intorder: quadrature order on the skin facets (contact and load).
         fibre_smoothing: width of the C1 band rounding the fibre toe, a strain.
-        fibre_stretch: where the fibre law reads its stretch: ``point`` (each quadrature
-            point) or ``element`` (each element's mean stretch, the mixed P2 / P0 fibre
-            law of ``physics.mean_fibres``).
         contact_margin_mm: skin within this plan distance of the rim is a contact
             candidate, mm.
         profile_points: points of the dome profile along each axis.
@@ -217,7 +213,6 @@ class SuctionSettings:
     intorder: int = 2
     surface_intorder: int = 4
     fibre_smoothing: float = DEFAULT_SMOOTHING
-    fibre_stretch: str = "point"
     contact_margin_mm: float = 2.0
     profile_points: int = 11
     increment_gap_factor: float = 10.0
@@ -234,7 +229,6 @@ class SuctionSettings:
         check_choice("profile", self.profile, PROFILES)
         check_range("cap_height", self.cap_height, 0.0, 1.0, low_open=True)
         check_choice("rim", self.rim, RIM_CONDITIONS)
-        check_choice("fibre_stretch", self.fibre_stretch, FIBRE_STRETCHES)
         check_range("rim_edge_radius_mm", self.rim_edge_radius_mm, 0.01, 5.0, "mm")
         check_range("first_step", self.first_step, 1e-4, 1.0)
         check_range("max_step", self.max_step, self.first_step, 1.0)
@@ -283,18 +277,17 @@ class SuctionBody:
 
 
 def vector_dof_components(basis: CellBasis) -> np.ndarray:
-    """The component (0, 1, 2 for x, y, z; 0, 1 for r, z in 2D) of every DOF of a vector
-    basis: scikit-fem's vector element numbers the components of each vertex's, edge's,
-    facet's and cell's DOFs in turn (rows of ``nodal_dofs`` etc.).
+    """The component (0, 1, 2 for x, y, z) of every DOF of a 3D vector basis: scikit-fem's
+    vector element numbers the components of each vertex's, edge's, facet's and cell's
+    DOFs in turn (rows of ``nodal_dofs`` etc.).
 
     Raises:
         RuntimeError: a DOF on none of them.
     """
     comp = np.full(basis.N, -1)
-    dim = basis.mesh.dim()
     for dofs in (basis.nodal_dofs, basis.edge_dofs, basis.facet_dofs, basis.interior_dofs):
         for row in range(dofs.shape[0]):
-            comp[dofs[row]] = row % dim
+            comp[dofs[row]] = row % 3
     if np.any(comp < 0):
         raise RuntimeError("vector_dof_components: a DOF of no vertex, edge, facet or cell")
     return comp
@@ -489,8 +482,7 @@ class SuctionModel:
         if hasattr(self, "kernel"):
             return self.kernel.with_materials(E, nu, eps0=eps0, E_f=E_f, fibre_directions=dirs)
         return HyperelasticKernel(self.basis, E, nu, eps0=eps0, E_f=E_f, fibre_directions=dirs,
-                                  smoothing=self.settings.fibre_smoothing,
-                                  fibre_stretch=self.settings.fibre_stretch)
+                                  smoothing=self.settings.fibre_smoothing)
 
     def with_materials(self, materials: Mapping[str, Layer]) -> "SuctionModel":
         """Set the materials per subdomain (same mesh and sparsity pattern). Returns self.
