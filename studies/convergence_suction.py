@@ -129,6 +129,9 @@ DEFAULT_CONFIG: dict[str, Any] = {
     # constant ratio, so that the observed order is defined).
     "skin_elements": [1, 2, 4],
     "thickness_h_fine_mm": None,  # h_fine of the through-thickness series; None: the base's
+    # Quadrature orders of the P2 tetrahedra: every level is solved at each (each order's
+    # levels are a series of their own; the fibre limiter's rules bracket the limit).
+    "intorder": [SuctionSettings().intorder],
     # ForearmMeshSizes fields changed for every level (the base mesh), e.g. {"h_far_mm": 40}.
     "base_mesh": {},
     "pressure_kPa": None,  # None: the design's (13.3 kPa as built)
@@ -187,6 +190,13 @@ def validate_config(config: dict[str, Any] | None) -> dict[str, Any]:
             dataclasses.replace(base, h_fine_mm=cfg["thickness_h_fine_mm"])
         if cfg["pressure_kPa"] is not None:
             SuctionSettings(pressure_MPa=float(cfg["pressure_kPa"]) * 1e-3)
+        orders = list(cfg["intorder"])
+        if not orders or len(set(orders)) != len(orders) or not all(
+                isinstance(q, int) for q in orders):
+            raise ValueError(f"intorder must hold >= 1 distinct integer orders, got {orders}")
+        for q in orders:
+            SuctionSettings(intorder=q)
+        cfg["intorder"] = sorted(orders)
     except DesignError as exc:
         raise ValueError(str(exc)) from exc
     if not isinstance(cfg["workers"], int) or cfg["workers"] < 1:
@@ -200,14 +210,17 @@ SERIES = ("in-plane", "through-thickness")
 elements through the skin (and adipose) at the default ``h_fine_mm``."""
 
 
-def levels_of(cfg: dict[str, Any]) -> list[tuple[str, float, int]]:
-    """(series, h_fine_mm, skin_elements) of every level of a validated config (the
-    through-thickness series at ``thickness_h_fine_mm``, the default h_fine if None); the
-    default mesh is in both series (solved once: both rows share its cache key)."""
+def levels_of(cfg: dict[str, Any]) -> list[tuple[str, float, int, int]]:
+    """(series, h_fine_mm, skin_elements, intorder) of every level of a validated config
+    (the through-thickness series at ``thickness_h_fine_mm``, the default h_fine if None;
+    both series at every ``intorder``); the default mesh is in both series (solved once
+    per order: both rows share its cache key)."""
     mesh = base_mesh(cfg)
     h_thick = cfg["thickness_h_fine_mm"] or mesh.h_fine_mm
-    out = [("in-plane", float(h), mesh.skin_elements) for h in cfg["h_fine_mm"]]
-    out += [("through-thickness", h_thick, int(n)) for n in cfg["skin_elements"]]
+    out = []
+    for q in cfg["intorder"]:
+        out += [("in-plane", float(h), mesh.skin_elements, q) for h in cfg["h_fine_mm"]]
+        out += [("through-thickness", h_thick, int(n), q) for n in cfg["skin_elements"]]
     return out
 
 
@@ -216,10 +229,12 @@ def base_mesh(cfg: dict[str, Any]) -> ForearmMeshSizes:
     return dataclasses.replace(SuctionSettings().mesh, **cfg["base_mesh"])
 
 
-def _level(cfg: dict[str, Any], h_fine_mm: float, skin_elements: int | None = None
-           ) -> tuple[SuctionHeadDesign, SuctionSettings, str]:
-    """The design, solver settings and cache key of one level."""
+def _level(cfg: dict[str, Any], h_fine_mm: float, skin_elements: int | None = None,
+           intorder: int | None = None) -> tuple[SuctionHeadDesign, SuctionSettings, str]:
+    """The design, solver settings and cache key of one level (None: the defaults)."""
     base = SuctionSettings()
+    if intorder is not None:
+        base = dataclasses.replace(base, intorder=intorder)
     pressure = None if cfg["pressure_kPa"] is None else float(cfg["pressure_kPa"]) * 1e-3
     start = base_mesh(cfg)
     mesh = dataclasses.replace(start, h_fine_mm=h_fine_mm,
@@ -233,12 +248,12 @@ def _level(cfg: dict[str, Any], h_fine_mm: float, skin_elements: int | None = No
 
 
 def solve_level(cfg: dict[str, Any], h_fine_mm: float, skin_elements: int | None = None,
-                series: str = "in-plane") -> dict[str, Any]:
-    """One solve on the mesh of ``h_fine_mm`` and ``skin_elements`` (None: the default);
-    a failure becomes a row with its reason. Kept in the output directory's cache
+                series: str = "in-plane", intorder: int | None = None) -> dict[str, Any]:
+    """One solve on the mesh of ``h_fine_mm`` and ``skin_elements`` at quadrature order
+    ``intorder`` (None: the defaults); a failure becomes a row with its reason. Kept in the output directory's cache
     (``levels/``), so a rerun or a restarted study takes the levels already solved from
     there (``cached`` is then True)."""
-    design, settings, key = _level(cfg, h_fine_mm, skin_elements)
+    design, settings, key = _level(cfg, h_fine_mm, skin_elements, intorder)
     cache = ResultCache(Path(cfg["output_dir"]) / LEVELS_DIR)
     stored = cache.get(key)
     if stored is not None:
@@ -246,7 +261,7 @@ def solve_level(cfg: dict[str, Any], h_fine_mm: float, skin_elements: int | None
     mesh = settings.mesh
     adipose = mesh.adipose_layers(presets.forearm(cfg["forearm"]).adipose_thickness_mm)
     row: dict[str, Any] = {"h_fine_mm": h_fine_mm, "skin_elements": mesh.skin_elements,
-                           "adipose_elements": adipose}
+                           "adipose_elements": adipose, "intorder": settings.intorder}
     t0 = time.perf_counter()
     try:
         model = suction_model(design, presets.tissue(cfg["tissue"]),
@@ -255,7 +270,8 @@ def solve_level(cfg: dict[str, Any], h_fine_mm: float, skin_elements: int | None
         def step(r: dict[str, float]) -> None:  # a line per increment: levels take hours
             if cfg["verbose"] and r["phase"] == "pressure":
                 switched = ", branch switch" if r["branch_switch"] else ""
-                print(f"  h_fine {h_fine_mm:g} mm, {mesh.skin_elements} through the skin: "
+                print(f"  h_fine {h_fine_mm:g} mm, {mesh.skin_elements} through the skin, "
+                      f"intorder {settings.intorder}: "
                       f"{r['pressure_kPa']:.3f} kPa, rise "
                       f"{r['rise_mm']:.4f} mm, {int(r['newton_iterations'])} Newton "
                       f"iterations{switched}, {time.perf_counter() - t0:.0f} s", flush=True)
@@ -284,15 +300,12 @@ def solve_level(cfg: dict[str, Any], h_fine_mm: float, skin_elements: int | None
 
 def convergence_table(rows: list[dict[str, Any]]) -> pd.DataFrame:
     """Rows with ``rel_change_vs_finest_pct`` and ``observed_order``, coarse to fine within
-    each series (:data:`SERIES`). Through the thickness the
+    each series (:data:`SERIES`) and quadrature order. Through the thickness the
     element size is the layer's thickness over ``skin_elements``, so the order is defined
     for counts in a constant ratio (1, 2, 4) and NaN otherwise."""
     frame = pd.DataFrame(rows)
     parts = []
-    for series in SERIES:
-        g = frame[frame.series == series]
-        if g.empty:
-            continue
+    for (series, _), g in frame.groupby(["series", "intorder"], sort=True):
         thick = series == "through-thickness"
         g = (g.sort_values("skin_elements") if thick else
              g.sort_values("h_fine_mm", ascending=False)).reset_index(drop=True)
@@ -302,15 +315,19 @@ def convergence_table(rows: list[dict[str, Any]]) -> pd.DataFrame:
         size = [1.0 / n for n in g.skin_elements] if thick else list(g.h_fine_mm)
         g["observed_order"] = observed_orders(size, list(g.rise_mm))
         parts.append(g)
-    return pd.concat(parts, ignore_index=True)
+    order = {name: k for k, name in enumerate(SERIES)}
+    return pd.concat(sorted(parts, key=lambda g: (order[g.series.iloc[0]],
+                                                  g.intorder.iloc[0])), ignore_index=True)
 
 
-def recommend(table: pd.DataFrame, tolerance: float, series: str = "in-plane"
-              ) -> float | None:
-    """The coarsest level of ``series`` whose reading, and every finer one's, is within
-    ``tolerance`` (a fraction) of the series' finest: its ``h_fine_mm`` in-plane, its
-    ``skin_elements`` through the thickness; None if no level is."""
-    table = table[table.series == series]
+def recommend(table: pd.DataFrame, tolerance: float, series: str = "in-plane",
+              intorder: int | None = None) -> float | None:
+    """The coarsest level of ``series`` at quadrature order ``intorder`` (None: the
+    model's default) whose reading, and every finer one's, is within ``tolerance`` (a
+    fraction) of the series' finest: its ``h_fine_mm`` in-plane, its ``skin_elements``
+    through the thickness; None if no level is."""
+    q = SuctionSettings().intorder if intorder is None else intorder
+    table = table[(table.series == series) & (table.intorder == q)]
     column = "skin_elements" if series == "through-thickness" else "h_fine_mm"
     best = None
     for _, row in table.iloc[::-1].iterrows():  # fine to coarse
@@ -324,7 +341,8 @@ def main(config: dict[str, Any] | None = None) -> pd.DataFrame:
     """Run the study (module docstring), print and write the table; return it."""
     cfg = validate_config(config)
     rows: list[dict[str, Any]] = []
-    columns = ["series", "h_fine_mm", "skin_elements", "adipose_elements", "status", "dofs",
+    columns = ["series", "intorder", "h_fine_mm", "skin_elements", "adipose_elements",
+               "status", "dofs",
                "rise_mm", "rel_change_vs_finest_pct",
                "observed_order", "increments", "newton_iterations", "negative_eigenvalues",
                "branch_switches", "first_switch_kPa", "wall_s", "cached"]
@@ -335,7 +353,8 @@ def main(config: dict[str, Any] | None = None) -> pd.DataFrame:
         rows.append(r)
         table = convergence_table(rows)
         if cfg["verbose"]:
-            print(f"h_fine {r['h_fine_mm']:g} mm, {r['skin_elements']} through the skin: "
+            print(f"h_fine {r['h_fine_mm']:g} mm, {r['skin_elements']} through the skin, "
+                  f"intorder {r['intorder']}: "
                   f"{r['status']}, rise {r['rise_mm']:.4f} mm, "
                   f"{r['wall_s']:.0f} s{' (cached)' if r['cached'] else ''}", flush=True)
         write_files(cfg["output_dir"], {MESH_CSV: table.to_csv(index=False,
@@ -343,8 +362,8 @@ def main(config: dict[str, Any] | None = None) -> pd.DataFrame:
 
     levels = levels_of(cfg)
     if cfg["workers"] == 1 or len(levels) == 1:
-        for series, h, n in levels:
-            done(solve_level(cfg, h, n, series))
+        for series, h, n, q in levels:
+            done(solve_level(cfg, h, n, series, q))
     else:  # finest (longest) first, one process per level
         for k, v in {"OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1",
                      "OMP_NUM_THREADS": "1"}.items():
@@ -353,30 +372,35 @@ def main(config: dict[str, Any] | None = None) -> pd.DataFrame:
         with ProcessPoolExecutor(max_workers=min(cfg["workers"], len(levels)),
                                  mp_context=ctx) as pool:
             # The default mesh once (both series' rows come from its cache afterwards).
-            first: dict[tuple[float, int], str] = {}
-            for series, h, n in sorted(levels, key=lambda lv: (lv[1], -lv[2])):
-                first.setdefault((h, n), series)
-            futures = [pool.submit(solve_level, cfg, h, n, series)
-                       for (h, n), series in first.items()]
+            first: dict[tuple[float, int, int], str] = {}
+            for series, h, n, q in sorted(levels, key=lambda lv: (lv[1], -lv[2], -lv[3])):
+                first.setdefault((h, n, q), series)
+            futures = [pool.submit(solve_level, cfg, h, n, series, q)
+                       for (h, n, q), series in first.items()]
             for fut in as_completed(futures):
                 done(fut.result())
-        for series, h, n in levels:  # the shared level's second row, from the cache
-            if (h, n) in first and first[(h, n)] != series:
-                done(solve_level(cfg, h, n, series))
-    h_rec = recommend(table, cfg["tolerance"])
-    n_rec = recommend(table, cfg["tolerance"], "through-thickness")
+        for series, h, n, q in levels:  # the shared level's second row, from the cache
+            if (h, n, q) in first and first[(h, n, q)] != series:
+                done(solve_level(cfg, h, n, series, q))
     default = base_mesh(cfg)
-    default_h = default.h_fine_mm
-    summary = {"recommended_h_fine_mm": h_rec, "default_h_fine_mm": default_h,
-               "recommended_skin_elements": None if n_rec is None else int(n_rec),
+    recommended: dict[str, dict[str, float | int | None]] = {}
+    for q in cfg["intorder"]:
+        n_rec = recommend(table, cfg["tolerance"], "through-thickness", q)
+        recommended[str(q)] = {
+            "h_fine_mm": recommend(table, cfg["tolerance"], intorder=q),
+            "skin_elements": None if n_rec is None else int(n_rec)}
+    summary = {"recommended_by_intorder": recommended, "default_h_fine_mm": default.h_fine_mm,
                "default_skin_elements": default.skin_elements,
+               "default_intorder": SuctionSettings().intorder,
                "tolerance": cfg["tolerance"], "config": cfg}
     write_files(cfg["output_dir"], {SUMMARY_JSON: json_text(summary)})
     print(format_table(f"suction rise, {cfg['device']} on {cfg['forearm']} / {cfg['tissue']}",
                        table, [c for c in columns if c in table.columns]))
-    print(f"recommended h_fine_mm: {h_rec} (default {default_h}); skin elements: "
-          f"{summary['recommended_skin_elements']} (default {default.skin_elements}); "
-          f"tolerance {100 * cfg['tolerance']:g} % of each series' finest")
+    for order, rec in recommended.items():
+        print(f"intorder {order}: recommended h_fine_mm {rec['h_fine_mm']} (default "
+              f"{default.h_fine_mm}); skin elements {rec['skin_elements']} (default "
+              f"{default.skin_elements}); tolerance {100 * cfg['tolerance']:g} % of each "
+              f"series' finest")
     return table
 
 
@@ -392,12 +416,14 @@ def _cli(argv: list[str] | None = None) -> pd.DataFrame:
     ap.add_argument("--skin-elements", type=numbers(int),
                     default=DEFAULT_CONFIG["skin_elements"],
                     help="through-thickness levels, comma-separated ('' for none)")
+    ap.add_argument("--intorder", type=numbers(int), default=DEFAULT_CONFIG["intorder"],
+                    help="quadrature orders, comma-separated (each level at each)")
     ap.add_argument("--pressure-kPa", type=float, default=None)
     ap.add_argument("--workers", type=int, default=1)
     ap.add_argument("--out", default=DEFAULT_CONFIG["output_dir"])
     args = ap.parse_args(argv)
     return main({"h_fine_mm": args.h_fine_mm, "skin_elements": args.skin_elements,
-                 "pressure_kPa": args.pressure_kPa, "workers": args.workers,
+                 "intorder": args.intorder, "pressure_kPa": args.pressure_kPa, "workers": args.workers,
                  "output_dir": args.out})
 
 

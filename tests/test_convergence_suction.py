@@ -14,9 +14,13 @@ import pytest
 from studies import convergence_suction as cs
 
 
-def _row(series: str, h: float, n: int, rise: float, status: str = "ok") -> dict[str, object]:
+Q = cs.SuctionSettings().intorder
+
+
+def _row(series: str, h: float, n: int, rise: float, status: str = "ok", q: int = Q
+         ) -> dict[str, object]:
     return {"series": series, "h_fine_mm": h, "skin_elements": n, "status": status,
-            "rise_mm": rise}
+            "rise_mm": rise, "intorder": q}
 
 
 def test_each_series_is_ordered_and_measured_against_its_own_finest() -> None:
@@ -51,6 +55,21 @@ def test_the_recommendation_is_the_coarsest_level_within_tolerance_of_every_fine
     failed = cs.convergence_table(rows[:2] + [_row("through-thickness", 3.0, 3, float("nan"),
                                                    "failed")] + rows[3:])
     assert cs.recommend(failed, 0.5, "through-thickness") is None  # the finest failed
+
+
+def test_each_quadrature_order_is_a_series_of_its_own() -> None:
+    """Rules that bracket the limit from both sides: each order against its own finest."""
+    rows = [_row("through-thickness", 3.0, n, 4.0 + 0.4 / n, q=2) for n in (1, 2, 4)]
+    rows += [_row("through-thickness", 3.0, n, 4.0 - 0.2 / n ** 2, q=6) for n in (4, 2, 1)]
+    table = cs.convergence_table(rows)
+    assert list(table.intorder) == [2, 2, 2, 6, 6, 6]
+    low, high = table[table.intorder == 2], table[table.intorder == 6]
+    assert list(high.skin_elements) == [1, 2, 4]
+    assert low.observed_order.iloc[-1] == pytest.approx(1.0)
+    assert high.observed_order.iloc[-1] == pytest.approx(2.0)
+    assert high.rel_change_vs_finest_pct.iloc[-1] == 0.0
+    assert cs.recommend(table, 0.02, "through-thickness", 6) == 2.0  # -0.94 %; 1: -4.7 %
+    assert cs.recommend(table, 0.02, "through-thickness", 2) == 4.0  # 2 elements +2.4 %
 
 
 @pytest.mark.parametrize("bad, field", [({"skin_elements": [2]}, "skin_elements"),
@@ -90,10 +109,11 @@ def test_the_study_solves_both_series_once_each_and_a_rerun_solves_nothing(
     assert (table.rise_mm > 0).all()
     assert table.rel_change_vs_finest_pct.abs().max() < 10.0
     written = pd.read_csv(tmp_path / "conv" / cs.MESH_CSV)
-    assert len(written) == 4 and {"series", "skin_elements", "adipose_elements"} <= set(written)
+    assert len(written) == 4 and {"series", "skin_elements", "adipose_elements",
+                                  "intorder"} <= set(written)
     summary = json.loads((tmp_path / "conv" / cs.SUMMARY_JSON).read_text())
     assert summary["default_skin_elements"] == 2 and summary["default_h_fine_mm"] == 3.0
-    assert summary["recommended_skin_elements"] in (1, 2)
+    assert summary["recommended_by_intorder"][str(Q)]["skin_elements"] in (1, 2)
     capsys.readouterr()
     again = cs.main(cfg)  # in this process, every level from the cache
     assert again.cached.all()
@@ -107,4 +127,12 @@ def test_the_command_line_passes_its_levels_and_refuses_an_empty_study(tmp_path:
         cs._cli(["--h-fine-mm", "3", "--out", str(tmp_path / "x")])
     levels = cs.levels_of(cs.validate_config({"h_fine_mm": [], "skin_elements": [4, 1],
                                               "output_dir": str(tmp_path / "y")}))
-    assert levels == [("through-thickness", 3.0, 1), ("through-thickness", 3.0, 4)]
+    assert levels == [("through-thickness", 3.0, 1, Q), ("through-thickness", 3.0, 4, Q)]
+    levels = cs.levels_of(cs.validate_config({"h_fine_mm": [4, 3], "skin_elements": [],
+                                              "intorder": [4, 2],
+                                              "output_dir": str(tmp_path / "y")}))
+    assert levels == [("in-plane", h, 2, q) for q in (2, 4) for h in (4.0, 3.0)]
+    with pytest.raises(ValueError, match="intorder"):
+        cs.validate_config({"intorder": [], "output_dir": str(tmp_path / "z")})
+    with pytest.raises(ValueError, match="intorder"):
+        cs.validate_config({"intorder": [1], "output_dir": str(tmp_path / "z")})
