@@ -59,6 +59,15 @@ def check_positive(field: str, value: Any, unit: str = "") -> float:
     return check_range(field, value, 0.0, math.inf, unit, low_open=True, high_open=True)
 
 
+def check_order(field: str, value: Any, orders: tuple[int, ...]) -> int:
+    """Check that a quadrature order ``value`` is one of ``orders`` (the rules whose
+    weights are all positive, ``physics.kernel.positive_rule_orders``)."""
+    if isinstance(value, bool) or not isinstance(value, int) or value not in orders:
+        raise DesignError(field, value, "one of " + ", ".join(map(str, orders))
+                          + " (the quadrature rules with positive weights only)")
+    return value
+
+
 def check_choice(field: str, value: Any, choices: tuple[str, ...]) -> str:
     """Check that ``value`` is one of ``choices``."""
     if value not in choices:

@@ -62,7 +62,7 @@ import numpy as np
 import pandas as pd
 from skfem import CellBasis, ElementTetP2, ElementVector, FacetBasis
 
-from designspace.errors import check_range
+from designspace.errors import check_order, check_range
 from designspace.forearm import ForearmGeometry
 from designspace.indenter import IndenterDesign
 from designspace.tissue import TissueStack
@@ -72,6 +72,7 @@ from meshing.tagged import LAYERS, SURFACE, SYM_X, SYM_Y, TaggedMesh
 from physics.contact import ContactSettings
 from physics.indentation import AxisymIndentationModel, IndentationResult, IndentationSettings
 from physics.injectivity import SurfacePatch
+from physics.kernel import TET_ORDERS, TRI_ORDERS
 from physics.linsolve import SymmetricSolver
 from physics.suction import forearm_body, forearm_fibres
 from physics.surface_probe import layer_peaks
@@ -219,6 +220,9 @@ class ForearmIndentationModel(AxisymIndentationModel):
                  mesh: TaggedMesh | None = None) -> None:
         self.design, self.forearm = design, forearm
         self.settings = settings or FOREARM_INDENT_SETTINGS
+        # Here the cells are tetrahedra and the contact facets triangles.
+        check_order("intorder", self.settings.intorder, TET_ORDERS)
+        check_order("contact_intorder", self.settings.contact_intorder, TRI_ORDERS)
         self.mesh_sizes = mesh_sizes or FOREARM_INDENT_MESHES["default"]
         self.profile = indenter_profile(design)
         plate_r = design.plate_diameter_mm / 2

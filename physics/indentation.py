@@ -28,7 +28,7 @@ import numpy as np
 import pandas as pd
 from skfem import CellBasis, ElementTriP2, ElementVector, FacetBasis
 
-from designspace.errors import check_range
+from designspace.errors import check_order, check_range
 from designspace.indenter import IndenterDesign
 from designspace.tissue import TISSUE_PARAMETERS, TissueStack
 from meshing.axisym import AxisymMeshSizes, build_axisym_mesh
@@ -38,7 +38,7 @@ from physics.contact import ContactSettings, ContactState, RigidContact, remembe
 from physics.errors import SolverDivergence
 from physics.force_control import force_equilibrium, material_predictor
 from physics.injectivity import FoldedState, SurfaceCurve, SurfacePatch
-from physics.kernel import AXISYM_SKIN_FIBRES, HyperelasticKernel
+from physics.kernel import AXISYM_SKIN_FIBRES, TRI_ORDERS, HyperelasticKernel
 from physics.linsolve import SymmetricSolver
 from physics.materials import DEFAULT_SMOOTHING
 from physics.newton import NewtonFailure, NewtonSettings, NewtonStats, factorise, uzawa_stage
@@ -134,7 +134,7 @@ class IndentationSettings:
         check_range("max_step_mm", self.max_step_mm, self.first_step_mm, 10.0, "mm")
         check_range("min_step_mm", self.min_step_mm, 1e-9, self.first_step_mm, "mm")
         check_range("force_rtol", self.force_rtol, 1e-10, 1e-2)
-        check_range("intorder", self.intorder, 2, 10)
+        check_order("intorder", self.intorder, TRI_ORDERS)
         check_range("path_rtol", self.path_rtol, self.newton.rtol, 0.1)
         if self.force_jump_fraction is not None:
             check_range("force_jump_fraction", self.force_jump_fraction, 0.0, 1.0,

@@ -33,6 +33,7 @@ import numpy as np
 import scipy.sparse as sp
 from numpy.typing import ArrayLike, NDArray
 from skfem import CellBasis, ElementVector, Mesh
+from skfem.refdom import RefTet, RefTri
 
 from physics import fused
 from physics.materials import (
@@ -60,6 +61,35 @@ BACKENDS = ("numba", "numpy")
 """Kernel backends: the compiled fused passes and the batched numpy reference."""
 
 _NOTHING = np.zeros(0)  # the output a fused pass of a lower mode does not write
+
+
+def positive_rule_orders(refdom: type, highest: int = 19) -> tuple[int, ...]:
+    """Quadrature orders from 2 to ``highest`` of scikit-fem's rules on ``refdom``
+    (``skfem.refdom.RefTet``, ``RefTri``) that exist and have only positive weights.
+
+    A rule with a negative weight (scikit-fem's tetrahedron orders 3, 4, 8 and 9, its
+    triangle orders 3 and 7) makes the discrete strain energy a difference of point
+    energies: a tension-only fibre law can then lower the energy by stretching a fibre at
+    the negative point, the tangent of a stable state need not be positive definite, and
+    the stability check's inertia no longer means stability.
+    """
+    from skfem.quadrature import get_quadrature
+
+    out = []
+    for order in range(2, highest + 1):
+        try:
+            _, weights = get_quadrature(refdom, order)
+        except NotImplementedError:
+            continue
+        if np.all(weights > 0.0):
+            out.append(order)
+    return tuple(out)
+
+
+TET_ORDERS = positive_rule_orders(RefTet)
+"""Quadrature orders of tetrahedra with positive weights only: 2, 5, 6, 7."""
+TRI_ORDERS = positive_rule_orders(RefTri)
+"""Quadrature orders of triangles with positive weights only: 2 and 4-19 but for 7."""
 
 
 class HyperelasticKernel:

@@ -58,7 +58,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 from skfem import CellBasis, ElementTetP2, ElementVector, FacetBasis, LinearForm
 
-from designspace.errors import DesignError, check_choice, check_range
+from designspace.errors import DesignError, check_choice, check_order, check_range
 from designspace.forearm import ForearmGeometry
 from designspace.suction import SuctionHeadDesign
 from designspace.tissue import Layer, TissueStack
@@ -71,7 +71,7 @@ from meshing.tagged import (
 from physics.checkpoint import Checkpoint, problem_key
 from physics.contact import ContactSettings, RigidContact
 from physics.errors import SolverDivergence, UnstableEquilibrium
-from physics.kernel import HyperelasticKernel
+from physics.kernel import TET_ORDERS, TRI_ORDERS, HyperelasticKernel
 from physics.linsolve import SymmetricSolver
 from physics.materials import DEFAULT_SMOOTHING
 from physics.newton import NewtonFailure, NewtonSettings, NewtonStats, newton, uzawa_stage
@@ -234,8 +234,8 @@ class SuctionSettings:
         check_range("max_step", self.max_step, self.first_step, 1.0)
         check_range("min_step", self.min_step, 1e-8, self.first_step)
         check_range("precompression_steps", self.precompression_steps, 1, 100)
-        check_range("intorder", self.intorder, 2, 10)
-        check_range("surface_intorder", self.surface_intorder, 2, 19)
+        check_order("intorder", self.intorder, TET_ORDERS)
+        check_order("surface_intorder", self.surface_intorder, TRI_ORDERS)
         check_range("contact_margin_mm", self.contact_margin_mm, 0.0, 50.0, "mm")
         check_range("profile_points", self.profile_points, 2, 200)
         check_range("increment_gap_factor", self.increment_gap_factor, 1.0, 1e3)

@@ -129,9 +129,9 @@ def test_the_command_line_passes_its_levels_and_refuses_an_empty_study(tmp_path:
                                               "output_dir": str(tmp_path / "y")}))
     assert levels == [("through-thickness", 3.0, 1, Q), ("through-thickness", 3.0, 4, Q)]
     levels = cs.levels_of(cs.validate_config({"h_fine_mm": [4, 3], "skin_elements": [],
-                                              "intorder": [4, 2],
+                                              "intorder": [6, 2],
                                               "output_dir": str(tmp_path / "y")}))
-    assert levels == [("in-plane", h, 2, q) for q in (2, 4) for h in (4.0, 3.0)]
+    assert levels == [("in-plane", h, 2, q) for q in (2, 6) for h in (4.0, 3.0)]
     with pytest.raises(ValueError, match="intorder"):
         cs.validate_config({"intorder": [], "output_dir": str(tmp_path / "z")})
     with pytest.raises(ValueError, match="intorder"):

@@ -16,7 +16,10 @@ import pytest
 
 from designspace import presets
 from meshing.profile import indenter_profile
-from physics.forearm_indentation import RevolvedProfileGap
+from designspace.errors import DesignError
+from physics.forearm_indentation import (
+    FOREARM_INDENT_SETTINGS, ForearmIndentationModel, RevolvedProfileGap,
+)
 from studies import cli
 
 APEX_Z = 40.9
@@ -230,3 +233,20 @@ def test_the_curved_forearm_model_refuses_a_folded_skin() -> None:
     v[dofs[1][k]] = -1.5 * X[1, dofs[1][k]]
     with pytest.raises(FoldedState):
         model.check_unfolded(v)
+
+
+@pytest.mark.parametrize("field, value", [("intorder", 4), ("contact_intorder", 7)])
+def test_a_tetrahedron_rule_with_a_negative_weight_is_refused_before_meshing(
+        field: str, value: int, monkeypatch: pytest.MonkeyPatch) -> None:
+    """The settings are shared with the axisymmetric model, whose triangles allow order 4;
+    the 3D model's tetrahedra do not (``physics.kernel.TET_ORDERS``)."""
+    import physics.forearm_indentation as fi
+
+    def no_mesh(*args: Any, **kwargs: Any) -> Any:
+        raise AssertionError("meshed an invalid design")
+
+    monkeypatch.setattr(fi, "build_forearm_mesh", no_mesh)
+    settings = dataclasses.replace(FOREARM_INDENT_SETTINGS, **{field: value})
+    with pytest.raises(DesignError, match=field):
+        ForearmIndentationModel(presets.device("stiffness-meter"), presets.tissue("indent-3d"),
+                                presets.forearm("forearm-nominal"), settings)

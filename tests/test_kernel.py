@@ -13,7 +13,9 @@ from skfem import (
     MeshTri,
 )
 
-from physics.kernel import AXISYM_SKIN_FIBRES, HyperelasticKernel
+from physics.kernel import (
+    AXISYM_SKIN_FIBRES, TET_ORDERS, TRI_ORDERS, HyperelasticKernel, positive_rule_orders,
+)
 from physics.materials import (
     DEFAULT_SMOOTHING, c10_d1, cauchy, deformation_gradient_axisym, fibres, neo_hookean,
     von_mises,
@@ -427,3 +429,23 @@ def test_invalid_inputs_are_rejected() -> None:
     k = HyperelasticKernel(basis, 0.21, NU, axisymmetric=True)
     with pytest.raises(ValueError, match="shape"):
         k.residual(np.zeros(3))
+
+
+def test_only_rules_with_positive_weights_are_offered() -> None:
+    """The orders offered are exactly the rules scikit-fem has whose weights are all
+    positive; each left out has a negative weight (or does not exist)."""
+    from skfem.quadrature import get_quadrature
+    from skfem.refdom import RefTet, RefTri
+
+    for refdom, offered, highest in ((RefTet, TET_ORDERS, 19), (RefTri, TRI_ORDERS, 19)):
+        assert positive_rule_orders(refdom, highest) == offered
+        for order in range(2, highest + 1):
+            try:
+                _, w = get_quadrature(refdom, order)
+            except NotImplementedError:
+                assert order not in offered
+                continue
+            assert (order in offered) == bool(np.all(w > 0)), (refdom, order)
+    # What the models rely on: 2, 5, 6 for tetrahedra, 4 (the axisymmetric default) for
+    # triangles; not the Keast 11-point rule of order 4, whose centre weight is negative.
+    assert {2, 5, 6} <= set(TET_ORDERS) and 4 not in TET_ORDERS and 4 in TRI_ORDERS

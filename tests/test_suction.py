@@ -116,7 +116,8 @@ def test_forearm_fibres_are_unit_axial_and_circumferential() -> None:
 
 
 @pytest.mark.parametrize("bad", [{"profile": "cone"}, {"rim": "glued"}, {"pressure_MPa": -1.0},
-                                 {"cap_height": 0.0}, {"first_step": 0.0}])
+                                 {"cap_height": 0.0}, {"first_step": 0.0},
+                                 {"intorder": 4}, {"intorder": 2.0}, {"surface_intorder": 7}])
 def test_bad_settings_name_the_field(bad: dict[str, object]) -> None:
     with pytest.raises(DesignError, match=next(iter(bad))):
         SuctionSettings(**bad)  # type: ignore[arg-type]
