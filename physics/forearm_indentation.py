@@ -50,6 +50,19 @@ on their default meshes the curved arm reads 11.4 % above the flat block with fi
 reading (``--mesh coarse / default / fine``): 0.3324 / 0.3302 / 0.3314 N at 28,665 /
 55,284 / 133,635 DOFs (710 / 193 / 227 Newton iterations, 520 / 437 / 2010 s), the default
 0.36 % from the fine mesh, within the 0.5 % path spread of the fibre set's end points.
+
+All the figures above are at quadrature order 2 (4 points a tetrahedron). Session 18
+found, on the suction model, that 4 points under-enforce the skin fibres' strain limiter
+where the skin bends, and that order 6 (15 points) converges fast through the thickness
+where order 2 converges slowly from the soft side (``studies.convergence_suction``). This
+model has the same elements and fibre law, so it now uses order 6
+(:data:`FOREARM_INDENT_SETTINGS`). Measured with the fibre set, as built, nominal forearm:
+0.33766 N on the default mesh (382 Newton iterations, 1,488 s with the other core busy;
++2.26 % on order 2's 0.3302 N) and 0.33843 N on the coarse one (437 iterations, 380 s;
++0.23 % on the default); the fine mesh has not been run at order 6. With both models on
+their default meshes the curved arm now reads **13.9 %** above the flat block's 0.29640 N
+with fibres (11.4 % at order 2). Without fibres (``indent-axisym``) the order matters
+little (the suction model without fibres: 0.05 %), so the 3.1 % stands.
 """
 
 from __future__ import annotations
@@ -166,10 +179,12 @@ The far field is graded fast (1 mm per mm at coarse) and sized by the bones' 6 e
 around: the 300 mm segment at the suction model's grading 1.5 alone costs ~45k DOFs."""
 
 FOREARM_INDENT_SETTINGS = IndentationSettings(
-    intorder=2, contact_intorder=4, contact=ContactSettings(penalty_factor=100.0),
+    intorder=6, contact_intorder=4, contact=ContactSettings(penalty_factor=100.0),
     force_jump_fraction=0.01)
-"""Solver settings of the 3D model: P2 tetrahedra at ``intorder=2`` (exact for the linear
-stiffness, PITFALLS: 3x cheaper), six contact points per skin triangle (degree 4), and a
+"""Solver settings of the 3D model: P2 tetrahedra at ``intorder=6`` (15 points: order 2,
+exact for the linear stiffness and 3-4x cheaper to assemble, under-enforces the skin
+fibres' strain limiter and read 2.3 % low, module docstring; scikit-fem's order 4 has a
+negative weight), six contact points per skin triangle (degree 4), and a
 stiffer penalty than the axisymmetric model's 10: on the coarse faceted skin the
 multiplier updates then converge in few passes. Measured on a 60 mm forearm (plate 4 mm,
 pin zone 0.8 mm, grading 1.5: 25.6k DOFs), as-built meter, indent-3d, to 1.2 mm descent:

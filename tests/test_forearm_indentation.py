@@ -174,8 +174,9 @@ def test_full_forearm_meter_with_skin_fibres_reaches_the_protocol_force() -> Non
     """The fibre set on the whole 300 mm nominal forearm, coarse sizes (28,665 DOFs): the
     jumps from 0.045 N fail and the descent steps carry the load past 2 mm, where a
     line search found no admissible descent before Newton's Levenberg-Marquardt fallback.
-    Measured: 0.3324 N at 4.158 mm, 14 steps, 710 Newton iterations, 520 s on one core
-    (slow: run with ``-m slow``). The tolerance is that of the 60 mm segment's solve
+    Measured at quadrature order 6: 0.33843 N, 437 Newton iterations, 380 s on one core
+    (at order 2: 0.3324 N at 4.158 mm, 14 steps, 710 iterations, 520 s; slow: run with
+    ``-m slow``). The tolerance is that of the 60 mm segment's solve
     (``tests/test_study_engine.py::test_design_grid_on_the_curved_forearm``: 2 %, wider
     than the path spread of the fibre set's end points)."""
     from physics.forearm_indentation import FOREARM_INDENT_MESHES, ForearmIndentationModel
@@ -185,7 +186,7 @@ def test_full_forearm_meter_with_skin_fibres_reaches_the_protocol_force() -> Non
                                     mesh_sizes=FOREARM_INDENT_MESHES["coarse"])
     result = model.solve()
     assert result.total_force_N == pytest.approx(3.93, rel=1e-6)
-    assert result.indenter_force_N == pytest.approx(0.3324, rel=0.02)
+    assert result.indenter_force_N == pytest.approx(0.33843, rel=0.02)
     assert result.descent_mm == pytest.approx(4.158, rel=0.02)
 
 

@@ -250,9 +250,11 @@ def test_design_grid_on_the_curved_forearm(tmp_path: Path) -> None:
     the curved-forearm reading at the protocol force and d ln R / d ln E_skin.
 
     The solve: the descent steps stall near 2 mm as the fibres engage, and the
-    force-controlled jump (``physics.force_control``) carries it to 3.93 N. Measured:
-    0.32988 N at 4.1058 mm, the plate carrying 3.600 N, 107 Newton iterations, 67 s
-    (session 8 read 0.32844 N on its path; 0.32953 N with the fibre toe smoothed over 1e-2
+    force-controlled jump (``physics.force_control``) carries it to 3.93 N. Measured at
+    the model's quadrature order 6 (session 18): 0.33326 N at 4.1006 mm, the plate
+    carrying 3.597 N, 109 Newton iterations, 69 s, d ln R / d ln E_skin 0.42294. At order
+    2, before: 0.32988 N at 4.1058 mm, 107 iterations, derivative 0.41850 (the figures
+    below are of order 2; session 8 read 0.32844 N on its path; 0.32953 N with the fibre toe smoothed over 1e-2
     instead of 1e-3: end points of different paths 0.45 % apart). The flat block reads
     0.29640 N at its nominal thicknesses and 0.26003 N at this forearm's (skin 1.6,
     adipose 3.1 mm), so the curved arm reads 11 % and 27 % higher: the plate lands on a
@@ -275,14 +277,14 @@ def test_design_grid_on_the_curved_forearm(tmp_path: Path) -> None:
            "output_dir": str(tmp_path / "out"), "verbose": False}
     summary = design_grid.main(cfg)
     row = summary.iloc[0]
-    assert row.reading_N == pytest.approx(0.32988, rel=0.02)
-    assert row.dlnR_dln_E_skin == pytest.approx(0.41850, rel=0.02)
+    assert row.reading_N == pytest.approx(0.33326, rel=0.02)
+    assert row.dlnR_dln_E_skin == pytest.approx(0.42294, rel=0.02)
     readings = pd.read_csv(tmp_path / "out" / "readings.csv")
     assert list(readings.variant) == ["reference", "local"]
     assert (readings.status == "ok").all()
     ref = readings.iloc[0]
     assert ref.total_force_N == pytest.approx(3.93, rel=1e-6)
-    assert ref.descent_mm == pytest.approx(4.1058, rel=0.02)
+    assert ref.descent_mm == pytest.approx(4.1006, rel=0.02)
     assert ref.plate_force_N > 0.8 * ref.total_force_N  # the plate carries most
     md = (tmp_path / "out" / "summary.md").read_text(encoding="utf-8")
     assert "3D curved forearm" in md and "local sensitivity" in md and "finite" not in md
