@@ -7,6 +7,14 @@ nothing here asserts a time.
 
 Run: ``.venv/bin/python -m physics.bench_suction [--runs 3] [--tissue suction-3d]``
 
+Session 18 changed the default to quadrature order 6 on 1 element through the skin
+(``physics.suction.SuctionSettings.intorder``, ``SUCTION_FOREARM_SIZES``; order 2 read
+1.9 % high). The as-built solve on it (``studies.convergence_suction``'s level, the other
+core busy throughout): 43,458 DOFs, 230 Newton iterations, 425 s, rise 4.60026 mm. On 2
+elements at order 6 (60,438 DOFs) the same solve took 545 iterations and 2,573 s, 1,135 s
+of it in the branch switch at 11.3-11.8 kPa. This benchmark itself has not been rerun on
+the new default. All the figures below are of the old default (order 2, 2 elements).
+
 Measured (one core, default 3 mm mesh, ``suction-3d``, as built): 936.5 s, 60,438 DOFs,
 8 pressure increments, 248 Newton iterations, 250 factorisations; factorise + solve 837 s
 (89 %), assembly 52 s; rise 4.68414 mm.

@@ -2,7 +2,8 @@
 
 Model. The forearm (``meshing.forearm3d``: skin and adipose shells over the muscle, the
 rigid bones as holes) is a finite-strain compressible neo-Hookean solid on P2 tetrahedra
-(``intorder=2``, exact for the linear stiffness; ``physics.kernel``). The skin carries
+(``intorder=6``: the fibres' strain limiter needs it, see :class:`SuctionSettings`;
+``physics.kernel``). The skin carries
 tension-only fibres along the forearm axis and around it (reference directions
 ``(0, 1, 0)`` and ``(z, 0, -x) / r``). The muscle nodes on the bones do not move, the
 muscle ends are fixed (the skin and adipose ends are free), and the symmetry planes are
@@ -86,16 +87,16 @@ N0 = np.array([0.0, 0.0, 1.0])
 """Outward skin normal at the aperture centre (the top of the forearm / block)."""
 
 SUCTION_FOREARM_SIZES = ForearmMeshSizes(h_fine_mm=3.0, h_far_mm=16.0, margin_mm=4.0,
-                                         grading=1.5, layer_aspect=25.0,
+                                         grading=1.5, skin_elements=1, layer_aspect=25.0,
                                          far_shell_min_mm=16.0, circle_elements=8)
-"""Default forearm mesh of the suction model: the coarsest ``h_fine_mm`` of
-``studies.convergence_suction`` whose as-built reading has been the same in every run
-(60,438 DOFs, 4.6841 mm at 13.3 kPa, 0.14 % above h_fine 2 mm; session 7 read 4.6848 mm
-on it, 0.15 %). h_fine 4 mm is within 2 % too (+1.00 %), but its reading depends on the
-branch path: 4.7723 mm (+2.0 %) with three branch switches before branch following.
-Through the thickness (2 elements in the skin here) it is 0.88 % above 3 elements at 13.3
-kPa, but that refinement converges slowly once the fibres engage
-(``studies.convergence_suction``): its error is not yet shown below 2 %."""
+"""Default forearm mesh of the suction model (43,458 DOFs; ``studies.convergence_suction``),
+with the default quadrature order 6. Through the thickness: 1 element through the skin
+and 1 through the adipose; as built it reads 4.60026 mm at 13.3 kPa against 4.60249 /
+4.59900 mm on 2 / 3 elements (60,438 / 77,418 DOFs; +0.03 % on 3), and 2.36510 mm at
+3.325 kPa, 0.55 % below the limit that 1 / 2 / 3 elements fit there (2.378 mm). In-plane,
+at 1 element: h_fine 4 mm reads 4.63427 mm (+0.74 %); 2 mm is not yet measured. (With order 2 and
+2 elements, the default until session 18, the in-plane series read 4.6841 mm at h_fine
+3 mm, 0.14 % above 2 mm, but order 2 reads 1.9 % high through the thickness.)"""
 
 
 @dataclass(frozen=True)
@@ -124,7 +125,18 @@ class SuctionSettings:
         max_step: largest pressure increment, a fraction of the target.
         min_step: smallest increment before giving up, a fraction of the target.
         precompression_steps: equal steps of the rim descent before the pressure.
-        intorder: quadrature order of the P2 tetrahedra.
+        intorder: quadrature order of the P2 tetrahedra: one of
+            ``physics.kernel.TET_ORDERS`` (2, 5, 6, 7; scikit-fem's rules of order 3, 4,
+            8, 9 have negative weights). 6 (15 points): the skin's 4.4 GPa fibres act as
+            a strain limiter, enforced only at the quadrature points, at the aperture edge
+            where the skin bends from under the rim into the dome (axial fibres at the
+            ends of the major axis, circumferential ones at the ends of the minor axis).
+            Order 2 (4 points), exact for the linear stiffness, under-enforces it: as
+            built, 2 elements through the skin, the rise at 3.325 kPa is 2.42434 mm at
+            order 2 against 2.37561 at 6, and the 13.3 kPa reading 4.68435 against
+            4.60249, where the order-6 readings on 1 / 2 / 3 elements agree within 0.08 %
+            (``studies.convergence_suction``). Without the fibres the order does not
+            matter (1 element: 2.49290 / 2.49176 mm at 2 / 4).
         surface_intorder: quadrature order on the skin facets (contact and load).
         fibre_smoothing: width of the C1 band rounding the fibre toe, a strain.
         contact_margin_mm: skin within this plan distance of the rim is a contact
@@ -210,7 +222,7 @@ class SuctionSettings:
     max_step: float = 0.5
     min_step: float = 1e-3
     precompression_steps: int = 2
-    intorder: int = 2
+    intorder: int = 6
     surface_intorder: int = 4
     fibre_smoothing: float = DEFAULT_SMOOTHING
     contact_margin_mm: float = 2.0

@@ -583,9 +583,12 @@ SUCTION_MESH_LEVELS: dict[str, dict[str, Any]] = {
     "fine": {"h_fine_mm": 2.0},
 }
 """``suction --mesh`` levels: changes to the suction model's forearm mesh sizes (mm).
-``fine`` is the finest level of ``studies.convergence_suction`` that has reached 13.3 kPa
-(h_fine 2 mm, 84,015 DOFs, 4.6777 mm; the default 3 mm reads 0.14 % above it); 1.5 mm
-has not (its increments were cut below 0.5 % of the target near 9 kPa)."""
+``fine`` is the finest in-plane level of ``studies.convergence_suction`` that has reached
+13.3 kPa (measured at quadrature order 2 with 2 elements through the skin, the default
+then: h_fine 2 mm, 84,015 DOFs, 4.6777 mm, the 3 mm default 0.14 % above it; 1.5 mm did
+not, its increments cut below 0.5 % of the target near 9 kPa). At the default order 6
+and 1 element, h_fine 4 mm (``coarse``'s h_fine, at the default far sizes) reads 0.74 %
+above 3 mm."""
 
 SUCTION_CHECKPOINT = "checkpoint.npz"
 """``suction --out DIR``: the solve's last converged increment, kept in DIR while it runs

@@ -15,7 +15,8 @@ Run ``python -m studies.convergence_suction [--h-fine-mm 4,3,2] [--skin-elements
 through-thickness series alone) or call :func:`main` with a config. The table goes to
 ``output_dir`` as CSV with ``summary.json``.
 
-Status (measured at cc7ae52, as built on ``suction-3d``, far sizes 16 mm; ``workers=2`` and
+Status of the in-plane series (measured at cc7ae52 at quadrature order 2, the default
+then, as built on ``suction-3d``, far sizes 16 mm; ``workers=2`` and
 the cores shared with other jobs all along, so the wall times are inflated). Past about
 10 kPa the symmetric state is unstable (the skin under the frictionless rim slides
 sideways over the soft adipose); the solve switches to the stable branch
@@ -49,51 +50,54 @@ predictor's path. The default level then read 4.68435 mm (243 Newton iterations,
 switch at 12.30 kPa again), 0.006 % from its 4.6841 and still 0.14 % above the 2 mm
 level's 4.6777; the other levels were not rerun.
 
-Through the thickness (session 17, at the default h_fine 3 mm, the elements through the
-adipose following those through the skin; the same solves as this study's levels, run
-one per core with another on the other core). The rise at four pressures of the same
-increments, by elements through the skin (DOFs):
+Through the thickness and the quadrature (sessions 17-18, at the default h_fine 3 mm, the
+elements through the adipose following those through the skin; each level run one per
+core with another on the other core). Rise in mm by elements through the skin (DOFs
+43,458 / 60,438 / 77,418 / 94,398) and quadrature order of the P2 tetrahedra (points):
 
-=========  ==========  ==========  ==========  ==========  ==========================
-pressure   1 (43,458)  2 (60,438)  3 (77,418)  4 (94,398)  engaged on 2 el. (max)  
-=========  ==========  ==========  ==========  ==========  ==========================
-1.33 kPa   1.23275     1.23846     1.23930     1.23959     0 of 32,880 (max 2.22 %)
-3.325 kPa  2.46390     2.42656     2.40928     2.39983     201 (max 2.80 %)
-9.31 kPa   4.12273     4.00994     3.97315     3.95567
-13.3 kPa   4.80317     4.68435     4.64370     (running)
-=========  ==========  ==========  ==========  ==========  ==========================
+=====================  =========  =========  =========  =========
+pressure, order        1          2          3          4
+=====================  =========  =========  =========  =========
+3.325 kPa, 2 (4)       2.46176    2.42434    2.40928*   2.39983*
+3.325 kPa, 4 (11)      2.41075    2.39227    2.38432    2.38035
+3.325 kPa, 6 (15)      2.36510    2.37561    2.37711
+13.3 kPa, 2 (4)        4.80317    4.68435    4.64370
+13.3 kPa, 6 (15)       4.60026    4.60249    4.59900
+=====================  =========  =========  =========  =========
 
-(mm; 13.3 kPa is the reading, each level past its branch switch: at 11.8, 12.3 and 11.3
-kPa for 1 / 2 / 3 elements; the 4-element solve was in its branch switch after 11.3 kPa
-when this was written. The fibres' toe is at 2.78 % strain; at 13.3 kPa 996 points are
-engaged, all within the 0.1 % smoothing band.) Before the skin's fibres engage the series
-converges fast (1.33 kPa: observed order 2.3 from 1 / 2 / 4 elements); once they engage
-it converges slowly and from above (3.325 kPa: order 0.48; 9.31 kPa: 1.06). The default
-(2 elements) reads 1.11 % / 1.37 % above 4 elements at 3.325 / 9.31 kPa and 0.88 % above
-3 elements at 13.3 kPa.
+(3.325 kPa solved directly to that pressure; * an intermediate increment of a 13.3 kPa
+solve, at the loose ``path_rtol``. 13.3 kPa is the reading, each level past its branch
+switch.) The fibres make the difference: the skin's 4.4 GPa fibres act as a strain
+limiter, enforced only at the quadrature points. They engage at the aperture edge, where
+the skin bends from under the rim into the dome (at 3.325 kPa, 1 element, order 4: 210
+of 45,210 skin points, the axial fibres at the ends of the major axis in the inner half of
+the skin, the circumferential ones at the ends of the minor axis), and 4 points a
+tetrahedron under-enforce the limit there: without the fibres the order does not matter
+(1 element at 3.325 kPa: 2.49290 / 2.49176 mm at order 2 / 4; 2.50398 at 2 elements).
 
-The cause is the quadrature of the fibres' law. It is a stiff tension-only strain limiter
-(``E_f`` 4.4 GPa on a 1.13 MPa matrix), enforced only at the quadrature points, so the
-reading depends on how many there are through the skin. At 3.325 kPa, solved directly to
-that pressure:
+- Order 2 converges slowly from above (observed order 0.48 at 3.325 kPa, 1 / 2 / 4
+  elements): the old default (2 elements, order 2) read 1.9 % above the limit at 3.325
+  kPa (2.42434 against 2.378 mm) and 1.9 % above order 6's 3 elements at 13.3 kPa.
+- Order 6 converges fast from below: 1 / 2 / 3 elements fit order 2.4 at 3.325 kPa, limit
+  2.378 mm (2 elements -0.10 %, 1 element -0.55 %), and at 13.3 kPa 1 and 3 elements
+  agree to 0.03 %. Order 4 (Keast's 11-point rule) approaches the same limit from above,
+  but its centre weight is negative, which a tension-only fibre law must not see
+  (``physics.kernel.positive_rule_orders``): it is no longer offered.
+- The default is therefore order 6 on 1 element through the skin (43,458 DOFs): within
+  0.03 % of 3 elements at 13.3 kPa and 0.55 % below the limit at 3.325 kPa. It solves in
+  230 Newton iterations, 425 s, against 545 iterations and 2,573 s on 2 elements (a branch
+  switch of 1,135 s at 11.3-11.8 kPa) and 243 iterations, 826 s for the old default.
+  In-plane at 1 element: h_fine 4 mm reads 4.63427 mm (+0.74 % on 3 mm); 2 mm is not
+  yet measured (its solve had not finished when this was written).
+- Wall times here are with the other core busy: compare iterations, not seconds.
 
-- 1 element, ``intorder`` 2 / 4 / 6: 2.46176 / 2.41075 / 2.36510 mm;
-- 2 elements, ``intorder`` 4 / 6: 2.39227 / 2.37561 mm (2.42656 at 2, the default);
-- ``E_f`` 50 MPa (the brief: the source found the response insensitive above about 50 MPa),
-  1 / 2 elements at ``intorder`` 2: 2.46641 / 2.43867 mm. A softer network does not make
-  the series converge faster.
-
-More points lower the reading on a coarse skin as more elements do. With the 6th-order
-rule the series rises with refinement instead (2.36510 -> 2.37561 mm): a coarse skin
-whose limit is enforced at many points (the analogue of volumetric locking) is too stiff.
-The two rules bracket the limit at 3.325 kPa between 2.3756 and 2.3998 mm, so the
-default's 2.42656 mm is 1.1-2.1 % above it there. The default's discretisation error at
-the reading is therefore not shown to be below 2 %: it is at least its 0.9-1.4 %
-difference from the finest level, and plausibly 2-3 %. Not resolved here. The
-next step is the fibres' formulation, not a finer default mesh: an element-averaged fibre
-stretch, as a B-bar method treats incompressibility, or a mixed fibre field. Any of these
-has to be shown to converge through the thickness. Three elements took 2,377 s against
-826 s.
+Measured and not kept (session 18): the fibre law on each element's mean stretch (a
+condensed Hu-Washizu form with a constant stretch per element and family, the P2 / P0
+treatment of a constraint) reads 2.48806 / 2.47173 mm at 1 / 2 elements (3.325 kPa): one
+constraint per element under-enforces the limiter further in a bending skin, so it
+converged worse than the point law (reverted in 7c84eed). ``E_f`` 50 MPa instead of 4.4
+GPa (the brief: the response is insensitive above about 50 MPa) read 2.46641 / 2.43867 mm
+at 1 / 2 elements, order 2: no faster.
 """
 
 from __future__ import annotations

@@ -98,21 +98,23 @@ def test_the_study_solves_both_series_once_each_and_a_rerun_solves_nothing(
            "verbose": False}
     table = cs.main({**cfg, "workers": 2})  # a process per level, the shared one once
     assert set(table.series) == set(cs.SERIES) and (table.status == "ok").all()
-    shared = table[(table.h_fine_mm == 9.0) & (table.skin_elements == 2)]
+    n0 = cs.SuctionSettings().mesh.skin_elements  # the default level's, 1
+    shared = table[(table.h_fine_mm == 9.0) & (table.skin_elements == n0)]
     assert len(shared) == 2 and shared.rise_mm.nunique() == 1
     assert sorted(shared.cached) == [False, True]  # solved once, then from its cache
-    one = table[(table.series == "through-thickness") & (table.skin_elements == 1)].iloc[0]
-    assert one.adipose_elements == 1 and one.dofs < shared.dofs.iloc[0]
+    two = table[(table.series == "through-thickness") & (table.skin_elements == 2)].iloc[0]
+    assert n0 == 1 and two.adipose_elements == 2 and two.dofs > shared.dofs.iloc[0]
     # A small pressure on a coarse arm: the readings are positive and within 10 % of
-    # each other (measured: 2.4 %, one element through the skin against two; 0.26 %
-    # between the h_fine levels); the bound only catches a broken level, not accuracy.
+    # each other (measured at order 6: 2.4 %, one element through the skin against two,
+    # on this 9 mm mesh; 1.0 % between the h_fine levels); the bound only catches a
+    # broken level, not accuracy.
     assert (table.rise_mm > 0).all()
     assert table.rel_change_vs_finest_pct.abs().max() < 10.0
     written = pd.read_csv(tmp_path / "conv" / cs.MESH_CSV)
     assert len(written) == 4 and {"series", "skin_elements", "adipose_elements",
                                   "intorder"} <= set(written)
     summary = json.loads((tmp_path / "conv" / cs.SUMMARY_JSON).read_text())
-    assert summary["default_skin_elements"] == 2 and summary["default_h_fine_mm"] == 3.0
+    assert summary["default_skin_elements"] == n0 and summary["default_h_fine_mm"] == 3.0
     assert summary["recommended_by_intorder"][str(Q)]["skin_elements"] in (1, 2)
     capsys.readouterr()
     again = cs.main(cfg)  # in this process, every level from the cache
@@ -131,7 +133,7 @@ def test_the_command_line_passes_its_levels_and_refuses_an_empty_study(tmp_path:
     levels = cs.levels_of(cs.validate_config({"h_fine_mm": [4, 3], "skin_elements": [],
                                               "intorder": [6, 2],
                                               "output_dir": str(tmp_path / "y")}))
-    assert levels == [("in-plane", h, 2, q) for q in (2, 6) for h in (4.0, 3.0)]
+    assert levels == [("in-plane", h, 1, q) for q in (2, 6) for h in (4.0, 3.0)]
     with pytest.raises(ValueError, match="intorder"):
         cs.validate_config({"intorder": [], "output_dir": str(tmp_path / "z")})
     with pytest.raises(ValueError, match="intorder"):
