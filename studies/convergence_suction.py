@@ -254,9 +254,9 @@ def _level(cfg: dict[str, Any], h_fine_mm: float, skin_elements: int | None = No
 def solve_level(cfg: dict[str, Any], h_fine_mm: float, skin_elements: int | None = None,
                 series: str = "in-plane", intorder: int | None = None) -> dict[str, Any]:
     """One solve on the mesh of ``h_fine_mm`` and ``skin_elements`` at quadrature order
-    ``intorder`` (None: the defaults); a failure becomes a row with its reason. Kept in the output directory's cache
-    (``levels/``), so a rerun or a restarted study takes the levels already solved from
-    there (``cached`` is then True)."""
+    ``intorder`` (None: the defaults); a failure becomes a row with its reason. Kept in
+    the output directory's cache (``levels/``), so a rerun or a restarted study takes the
+    levels already solved from there (``cached`` is then True)."""
     design, settings, key = _level(cfg, h_fine_mm, skin_elements, intorder)
     cache = ResultCache(Path(cfg["output_dir"]) / LEVELS_DIR)
     stored = cache.get(key)
@@ -427,8 +427,8 @@ def _cli(argv: list[str] | None = None) -> pd.DataFrame:
     ap.add_argument("--out", default=DEFAULT_CONFIG["output_dir"])
     args = ap.parse_args(argv)
     return main({"h_fine_mm": args.h_fine_mm, "skin_elements": args.skin_elements,
-                 "intorder": args.intorder, "pressure_kPa": args.pressure_kPa, "workers": args.workers,
-                 "output_dir": args.out})
+                 "intorder": args.intorder, "pressure_kPa": args.pressure_kPa,
+                 "workers": args.workers, "output_dir": args.out})
 
 
 if __name__ == "__main__":
