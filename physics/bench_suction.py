@@ -12,8 +12,11 @@ Session 18 changed the default to quadrature order 6 on 1 element through the sk
 1.9 % high). The as-built solve on it (``studies.convergence_suction``'s level, the other
 core busy throughout): 43,458 DOFs, 230 Newton iterations, 425 s, rise 4.60026 mm. On 2
 elements at order 6 (60,438 DOFs) the same solve took 545 iterations and 2,573 s, 1,135 s
-of it in the branch switch at 11.3-11.8 kPa. This benchmark itself has not been rerun on
-the new default. All the figures below are of the old default (order 2, 2 elements).
+of it in the branch switch at 11.3-11.8 kPa. This benchmark on the new default
+(``--runs 1``, 738ff85, the other core solving throughout, host reference 54.6 -> 42.5
+ms): **498.5 s**, 43,458 DOFs, 8 pressure increments, 230 Newton iterations, 244
+factorisations (factorise + solve 394.1 s, assembly 77.4 s), rise 4.60026 mm. All the
+figures below are of the old default (order 2, 2 elements).
 
 Measured (one core, default 3 mm mesh, ``suction-3d``, as built): 936.5 s, 60,438 DOFs,
 8 pressure increments, 248 Newton iterations, 250 factorisations; factorise + solve 837 s
