@@ -587,8 +587,8 @@ SUCTION_MESH_LEVELS: dict[str, dict[str, Any]] = {
 13.3 kPa (measured at quadrature order 2 with 2 elements through the skin, the default
 then: h_fine 2 mm, 84,015 DOFs, 4.6777 mm, the 3 mm default 0.14 % above it; 1.5 mm did
 not, its increments cut below 0.5 % of the target near 9 kPa). At the default order 6
-and 1 element, h_fine 4 mm (``coarse``'s h_fine, at the default far sizes) reads 0.74 %
-above 3 mm."""
+and 1 element: h_fine 4 / 3 / 2 mm read 4.63427 / 4.60026 / 4.58888 mm (``fine``: 71,013
+DOFs, the default 0.25 % above it; 4 mm at the default far sizes, not ``coarse``'s)."""
 
 SUCTION_CHECKPOINT = "checkpoint.npz"
 """``suction --out DIR``: the solve's last converged increment, kept in DIR while it runs

@@ -87,8 +87,9 @@ tetrahedron under-enforce the limit there: without the fibres the order does not
   0.03 % of 3 elements at 13.3 kPa and 0.55 % below the limit at 3.325 kPa. It solves in
   230 Newton iterations, 425 s, against 545 iterations and 2,573 s on 2 elements (a branch
   switch of 1,135 s at 11.3-11.8 kPa) and 243 iterations, 826 s for the old default.
-  In-plane at 1 element: h_fine 4 mm reads 4.63427 mm (+0.74 % on 3 mm); 2 mm is not
-  yet measured (its solve had not finished when this was written).
+  In-plane at 1 element, order 6: h_fine 4 / 3 / 2 mm read 4.63427 / 4.60026 / 4.58888
+  mm (38,604 / 43,458 / 71,013 DOFs; 229 / 230 / 488 Newton iterations), the default
+  0.25 % above 2 mm.
 - Wall times here are with the other core busy: compare iterations, not seconds.
 
 Measured and not kept (session 18): the fibre law on each element's mean stretch (a
