@@ -196,10 +196,9 @@ def validate_config(config: dict[str, Any] | None) -> dict[str, Any]:
         if cfg["pressure_kPa"] is not None:
             SuctionSettings(pressure_MPa=float(cfg["pressure_kPa"]) * 1e-3)
         orders = list(cfg["intorder"])
-        if not orders or len(set(orders)) != len(orders) or not all(
-                isinstance(q, int) for q in orders):
-            raise ValueError(f"intorder must hold >= 1 distinct integer orders, got {orders}")
-        for q in orders:
+        if not orders or len(set(orders)) != len(orders):
+            raise ValueError(f"intorder must hold >= 1 distinct orders, got {orders}")
+        for q in orders:  # each a tetrahedron rule with positive weights, by name
             SuctionSettings(intorder=q)
         cfg["intorder"] = sorted(orders)
     except DesignError as exc:

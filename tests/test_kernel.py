@@ -449,3 +449,4 @@ def test_only_rules_with_positive_weights_are_offered() -> None:
     # What the models rely on: 2, 5, 6 for tetrahedra, 4 (the axisymmetric default) for
     # triangles; not the Keast 11-point rule of order 4, whose centre weight is negative.
     assert {2, 5, 6} <= set(TET_ORDERS) and 4 not in TET_ORDERS and 4 in TRI_ORDERS
+    assert TET_ORDERS == (2, 5, 6, 7)  # scikit-fem's rules as measured (session 18)
