@@ -8,6 +8,7 @@ study dashboard's are built.
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 from typing import Any
 
@@ -158,12 +159,17 @@ def selectivity_points(long: pd.DataFrame, condition: str, target: str = TARGET
 
 
 def rise_curves(table: pd.DataFrame) -> dict[str, pd.DataFrame]:
-    """Aperture tables: aperture -> its rise (mm) at each pressure level (kPa), from 0."""
+    """Aperture tables: aperture -> its rise (mm) at each pressure level (kPa), from the
+    sealed state at zero pressure (``sealed_rise_mm``, the rim's pre-compression; 0 in a
+    table without it)."""
     out: dict[str, pd.DataFrame] = {}
     rises = table.drop_duplicates(["aperture", "pressure_kPa"])
     for aperture, g in rises.groupby("aperture", sort=False):
         pts = g[["pressure_kPa", "rise_mm"]].astype(float).sort_values("pressure_kPa")
-        out[str(aperture)] = pd.concat([pd.DataFrame({"pressure_kPa": [0.0], "rise_mm": [0.0]}),
+        sealed = float(g.sealed_rise_mm.iloc[0]) if "sealed_rise_mm" in g else 0.0
+        sealed = sealed if math.isfinite(sealed) else 0.0
+        out[str(aperture)] = pd.concat([pd.DataFrame({"pressure_kPa": [0.0],
+                                                      "rise_mm": [sealed]}),
                                         pts], ignore_index=True)
     return out
 

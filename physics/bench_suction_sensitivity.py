@@ -51,7 +51,10 @@ def small_settings(rim: str, pressure_kPa: float = 1.0, study_mesh: bool = False
     if not study_mesh:
         mesh = dataclasses.replace(mesh, skin_elements=1)
     step = 1.0 if pressure_kPa <= 2.0 else 0.25
+    # The small model's mesh is the coarse level as given: it checks derivatives and
+    # plumbing on one discretisation, not the aperture's reading (no aperture scaling).
     return dataclasses.replace(base, mesh=mesh, rim=rim, pressure_MPa=pressure_kPa * 1e-3,
+                               mesh_scale_semi_minor_mm=None,
                                first_step=step, max_step=step, precompression_steps=1,
                                contact=ContactSettings(gap_tol_mm=gap_tol_mm),
                                newton=NewtonSettings(rtol=1e-9))

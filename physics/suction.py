@@ -99,6 +99,10 @@ at 1 element: h_fine 4 / 3 / 2 mm read 4.63427 / 4.60026 / 4.58888 mm (38,604 / 
 until session 18, the in-plane series read 4.6841 mm at h_fine 3 mm, 0.14 % above 2 mm,
 but order 2 reads 1.9 % high through the thickness.)"""
 
+AS_BUILT_SEMI_MINOR_MM = 14.0
+"""Semi-minor axis of the as-built head's aperture (28 mm wide), the aperture
+:data:`SUCTION_FOREARM_SIZES` was converged on, mm."""
+
 
 @dataclass(frozen=True)
 class SuctionSettings:
@@ -208,6 +212,14 @@ class SuctionSettings:
             12.3 kPa either way, 86 -> 64 iterations); the coarse CLI mesh 139 -> 128
             iterations, 4.57306 -> 4.57282 mm. ``studies.convergence_suction``'s table
             above was computed with the predictor.
+        mesh_scale_semi_minor_mm: an aperture whose semi-minor axis ``b`` is below this
+            (mm) gets the refined zone of ``mesh`` scaled in-plane by ``b /
+            mesh_scale_semi_minor_mm`` (``h_fine_mm`` and ``margin_mm``; the elements
+            through the skin and the adipose stay those of the unscaled sizes), so that
+            the mesh around it is geometrically similar to the one
+            :data:`SUCTION_FOREARM_SIZES` puts around the as-built head (``b`` = 14 mm),
+            whose reading is converged (:func:`aperture_mesh_sizes`). None: ``mesh`` as
+            given for every aperture.
     """
 
     pressure_MPa: float | None = None
@@ -235,6 +247,7 @@ class SuctionSettings:
     branch_iterations: int = 80
     branch_follow: bool = True
     secant_predictor: bool = False
+    mesh_scale_semi_minor_mm: float | None = AS_BUILT_SEMI_MINOR_MM
 
     def __post_init__(self) -> None:
         if self.pressure_MPa is not None:
@@ -255,6 +268,9 @@ class SuctionSettings:
         check_range("path_rtol", self.path_rtol, self.newton.rtol, 0.1)
         check_range("branch_amplitude_mm", self.branch_amplitude_mm, 1e-4, 5.0, "mm")
         check_range("branch_iterations", self.branch_iterations, 1, 1000)
+        if self.mesh_scale_semi_minor_mm is not None:
+            check_range("mesh_scale_semi_minor_mm", self.mesh_scale_semi_minor_mm, 0.0,
+                        100.0, "mm", low_open=True)
 
 
 def cap_profile(rho: np.ndarray, height: float = 1.0) -> np.ndarray:
@@ -1026,13 +1042,38 @@ class SuctionModel:
                              layers=layers, stats=result_stats)
 
 
+def aperture_mesh_sizes(design: SuctionHeadDesign, forearm: ForearmGeometry,
+                        settings: SuctionSettings) -> ForearmMeshSizes:
+    """The forearm mesh sizes for one aperture (``SuctionSettings.mesh_scale_semi_minor_mm``).
+
+    An aperture with semi-minor axis ``b`` below the scale ``b0`` gets ``h_fine_mm`` and
+    ``margin_mm`` times ``b / b0``, and the adipose the element count the unscaled sizes
+    give it (its automatic count follows ``h_fine_mm`` and would reach 4 everywhere along
+    the forearm). The far field and the layer counts are unchanged, so a 2 mm circle costs
+    about what the as-built head does: 47,148 DOFs against 43,458 on the default sizes
+    (``studies.aperture_sweep``). Without the scaling the default 3 mm elements are wider
+    than the 1 mm radius of such a circle, and its reading is not of the aperture.
+    """
+    b0 = settings.mesh_scale_semi_minor_mm
+    sizes = settings.mesh
+    if b0 is None or design.semi_minor_mm >= b0:
+        return sizes
+    k = design.semi_minor_mm / b0
+    return dataclasses.replace(sizes, h_fine_mm=sizes.h_fine_mm * k,
+                               margin_mm=sizes.margin_mm * k,
+                               adipose_elements=sizes.adipose_layers(
+                                   forearm.adipose_thickness_mm))
+
+
 def suction_model(design: SuctionHeadDesign, tissue: TissueStack, forearm: ForearmGeometry,
                   settings: SuctionSettings | None = None,
                   mesh: TaggedMesh | None = None) -> SuctionModel:
-    """The suction model of a design on a forearm: meshes it (unless ``mesh`` is given)."""
+    """The suction model of a design on a forearm: meshes it (unless ``mesh`` is given) on
+    :func:`aperture_mesh_sizes`."""
     s = settings or SuctionSettings()
     footprint = (design.semi_major_mm, design.semi_minor_mm)
-    tm = mesh or build_forearm_mesh(forearm, footprint, s.mesh, s.symmetry)
+    tm = mesh or build_forearm_mesh(forearm, footprint, aperture_mesh_sizes(design, forearm, s),
+                                    s.symmetry)
     return SuctionModel(design, forearm_body(forearm, tissue, tm), s)
 
 

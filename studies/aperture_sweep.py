@@ -110,35 +110,56 @@ def build_groups(cfg: dict[str, Any]) -> list[MeshGroup]:
     return groups
 
 
+def sealed_rise(row: pd.Series) -> float:
+    """Rise (mm) of one reading when the head has sealed, before the pressure (NaN if the
+    reading lacks it)."""
+    value = row.get("sealed_rise_mm", math.nan)
+    return float(value) if value is not None else math.nan
+
+
 def rise_at(row: pd.Series, level_kPa: float) -> float:
-    """Rise (mm) of one reading at a pressure level, interpolated on its curve."""
+    """Rise (mm, from the undeformed skin: the reading) of one reading at a pressure level,
+    interpolated on its curve, which starts at the sealed state at zero pressure."""
     if row.status != "ok":
         return math.nan
     p = np.asarray(row.curve_pressure_kPa, dtype=float)
     r = np.asarray(row.curve_rise_mm, dtype=float)
     if p.size == 0 or level_kPa > p.max() + 1e-9:
         return math.nan
-    return float(np.interp(level_kPa, np.concatenate([[0.0], p]), np.concatenate([[0.0], r])))
+    r0 = sealed_rise(row)
+    return float(np.interp(level_kPa, np.concatenate([[0.0], p]),
+                           np.concatenate([[0.0 if math.isnan(r0) else r0], r])))
 
 
 def sweep_tables(readings: pd.DataFrame, levels: list[float]) -> tuple[pd.DataFrame,
                                                                         pd.DataFrame]:
-    """(rises: aperture x level at the reference; sweep: + each parameter's sensitivity)."""
+    """(rises: aperture x level at the reference; sweep: + each parameter's sensitivity).
+
+    ``rise_mm`` is the reading (from the undeformed skin); ``suction_rise_mm`` is the rise
+    the pressure produced, from the sealed state (``sealed_rise_mm``, after the rim's
+    pre-compression). The sensitivities are those of ``suction_rise_mm``: a small aperture
+    sinks with the pre-compressed rim by more than the pressure lifts it (the 2 mm circle:
+    sealed at -0.222 mm, -0.188 mm at 13.3 kPa), so the reading's own relative change
+    would measure the rim's indentation, not the suction. On the as-built head the two
+    differ by 0.6 % (sealed at -0.029 mm).
+    """
     rises, rows = [], []
     for aperture, g in readings.groupby("aperture", sort=False):
         ref = g[g.variant == "reference"].iloc[0]
         for level in levels:
-            r0 = rise_at(ref, level)
-            rises.append({"aperture": aperture, "major_mm": ref.major_mm,
-                          "minor_mm": ref.minor_mm, "pressure_kPa": level, "rise_mm": r0})
+            r0, s0 = rise_at(ref, level), sealed_rise(ref)
+            key = {"aperture": aperture, "major_mm": ref.major_mm, "minor_mm": ref.minor_mm,
+                   "pressure_kPa": level}
+            rises.append(key | {"rise_mm": r0, "sealed_rise_mm": s0,
+                                "suction_rise_mm": r0 - s0})
             for p, gp in g[g.variant == "perturbed"].groupby("parameter", sort=False):
-                rs = np.array([rise_at(r, level) for _, r in gp.iterrows()])
-                changes, metric = finite_metric_pct(r0, rs)
-                rows.append({"aperture": aperture, "major_mm": ref.major_mm,
-                             "minor_mm": ref.minor_mm, "pressure_kPa": level, "parameter": p,
-                             "rise_mm": r0, "sensitivity_pct": metric,
-                             **{f"change_{100 * f:.0f}pct_pct": float(c)
-                                for f, c in zip(gp.factor, changes)}})
+                rs = np.array([rise_at(r, level) - sealed_rise(r) for _, r in gp.iterrows()])
+                changes, metric = finite_metric_pct(r0 - s0, rs)
+                rows.append(key | {"parameter": p, "rise_mm": r0, "sealed_rise_mm": s0,
+                                   "suction_rise_mm": r0 - s0,
+                                   "sensitivity_pct": metric,
+                                   **{f"change_{100 * f:.0f}pct_pct": float(c)
+                                      for f, c in zip(gp.factor, changes)}})
     return pd.DataFrame(rises), pd.DataFrame(rows)
 
 
@@ -150,9 +171,12 @@ def markdown_summary(sweep: pd.DataFrame) -> str:
         for aperture, g in top.groupby("aperture", sort=False):
             s = g.set_index("parameter").sensitivity_pct
             order = ", ".join(f"{k} {v:.1f} %" for k, v in s.sort_values(ascending=False).items())
-            lines.append(f"- **{aperture}** (rise {g.rise_mm.iloc[0]:.2f} mm): {order}")
+            lines.append(f"- **{aperture}** (rise {g.rise_mm.iloc[0]:.3f} mm, of it "
+                         f"{g.suction_rise_mm.iloc[0]:.3f} mm from the seal): {order}")
         lines += ["", "A small aperture deforms mostly the skin; a large one reaches adipose and "
-                  "muscle: compare the skin share of the sensitivities down the list.", ""]
+                  "muscle: compare the skin share of the sensitivities down the list. The "
+                  "sensitivities are of the rise from the sealed state (after the rim's "
+                  "pre-compression), the part the pressure produces.", ""]
     return "\n".join(lines)
 
 

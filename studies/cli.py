@@ -651,7 +651,9 @@ def cmd_suction(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     progress(f"meshing {forearm.name} under {design.name or design.label} ({args.mesh} mesh)")
     model = suction_model(design, tissue, forearm, settings)
-    progress(f"solving: {model.ndofs} DOFs, {tissue.name}, to {model.pressure_MPa / KPA:g} kPa")
+    h_fine = model.body.mesh.info["sizes"]["h_fine_mm"]  # scaled to a small aperture
+    progress(f"solving: {model.ndofs} DOFs (h_fine {h_fine:.3g} mm), {tissue.name}, "
+             f"to {model.pressure_MPa / KPA:g} kPa")
     count = [0]
 
     def on_row(row: Mapping[str, Any]) -> None:
@@ -685,8 +687,11 @@ def cmd_suction(args: argparse.Namespace) -> int:
         summary = result.summary()
         for key in ("dofs", "increments", "newton_iterations", "factorisations"):
             summary[key] = int(summary[key])
+        # The sizes the mesh was built on (scaled to a small aperture,
+        # physics.suction.aperture_mesh_sizes), not only the level asked for.
         record = {"pressure_kPa": model.pressure_MPa / KPA, "mesh_level": args.mesh,
-                  "rim": settings.rim, "mesh": dataclasses.asdict(settings.mesh)}
+                  "rim": settings.rim, "mesh": dict(model.body.mesh.info["sizes"]),
+                  "mesh_scale_semi_minor_mm": settings.mesh_scale_semi_minor_mm}
         payload = {"command": "suction", **summary, "design": _json_value(design),
                    "tissue": _json_value(tissue), "forearm": _json_value(forearm),
                    "settings": record,

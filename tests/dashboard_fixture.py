@@ -246,11 +246,11 @@ def sweep_readings() -> pd.DataFrame:
         base = {"aperture": f"aperture-{a:g}x{b:g}", "major_mm": a, "minor_mm": b}
         rise = lambda f, ex: [0.02 * b * q ** 0.8 * f ** ex for q in p]  # noqa: E731
         rows.append(base | {"variant": "reference", "parameter": "", "factor": 1.0,
-                            "status": "ok", "curve_pressure_kPa": p,
+                            "status": "ok", "curve_pressure_kPa": p, "sealed_rise_mm": 0.0,
                             "curve_rise_mm": rise(1.0, 0.0)})
         for param, ex in zip(PARAMS, (-0.4 * 4 / b, -0.1 * b / 28, -0.05)):
             for f in (0.5, 2.0):
                 rows.append(base | {"variant": "perturbed", "parameter": param, "factor": f,
                                     "status": "ok", "curve_pressure_kPa": p,
-                                    "curve_rise_mm": rise(f, ex)})
+                                    "sealed_rise_mm": 0.0, "curve_rise_mm": rise(f, ex)})
     return pd.DataFrame(rows)

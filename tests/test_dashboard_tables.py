@@ -88,6 +88,10 @@ def test_sweep_long_form_and_curves(sweep: tuple[pd.DataFrame, pd.DataFrame]) ->
     c = curves["aperture-21.75x14"]
     assert c.pressure_kPa.tolist() == [0.0, 1.33, 6.65, 13.3]
     assert c.rise_mm.iloc[0] == 0 and c.rise_mm.is_monotonic_increasing
+    # a head that sank with its pre-compressed rim starts its curve there, not at 0
+    sunk = rise_curves(rises.assign(sealed_rise_mm=-0.2))["aperture-21.75x14"]
+    assert sunk.rise_mm.iloc[0] == -0.2 and sunk.rise_mm.iloc[1:].tolist() == \
+        c.rise_mm.iloc[1:].tolist()
 
 
 def _payload(path: Path) -> dict:

@@ -241,6 +241,30 @@ def test_aperture_sweep_config_groups_and_interpolation() -> None:
     assert sw.rise_at(row, 7.5) == pytest.approx(2.0)
     assert sw.rise_at(row, 2.5) == pytest.approx(0.5)  # from the unloaded state
     assert math.isnan(sw.rise_at(row, 12.0))  # beyond the curve: not extrapolated
+    assert math.isnan(sw.sealed_rise(row))  # a reading without its sealed state
+    sealed = pd.concat([row, pd.Series({"sealed_rise_mm": -0.5})])  # sunk with the rim
+    assert sw.rise_at(sealed, 2.5) == pytest.approx(0.25)  # from the sealed state
+    assert sw.rise_at(sealed, 7.5) == pytest.approx(2.0)
+
+
+def test_aperture_sweep_sensitivities_are_of_the_rise_from_the_seal() -> None:
+    """A reading that sinks with the rim: the sensitivity is of what the pressure lifts."""
+    from studies import aperture_sweep as sw
+
+    def reading(variant: str, factor: float, sealed: float, top: float) -> dict[str, object]:
+        return {"aperture": "a", "major_mm": 2.0, "minor_mm": 2.0, "variant": variant,
+                "parameter": "" if variant == "reference" else "skin.E_MPa",
+                "factor": factor, "status": "ok", "sealed_rise_mm": sealed,
+                "curve_pressure_kPa": [13.3], "curve_rise_mm": [top]}
+
+    readings = pd.DataFrame([reading("reference", 1.0, -0.2, -0.1),
+                             reading("perturbed", 0.5, -0.3, -0.1),    # lift 0.2: +100 %
+                             reading("perturbed", 2.0, -0.15, -0.1)])  # lift 0.05: -50 %
+    rises, sweep = sw.sweep_tables(readings, [13.3])
+    assert rises.suction_rise_mm.iloc[0] == pytest.approx(0.1)
+    assert rises.rise_mm.iloc[0] == pytest.approx(-0.1)
+    assert sweep.sensitivity_pct.iloc[0] == pytest.approx(75.0)  # mean |change| of the lift
+    assert sweep.change_50pct_pct.iloc[0] == pytest.approx(100.0)
 
 
 @pytest.mark.fe

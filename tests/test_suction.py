@@ -35,8 +35,8 @@ from physics import linsolve
 from physics.errors import UnstableEquilibrium
 from physics.rim import SEGMENT_FACE, SEGMENT_INNER_EDGE, SEGMENT_WALL, RimGap
 from physics.suction import (
-    SUCTION_FOREARM_SIZES, SuctionModel, SuctionSettings, block_body, cap_profile,
-    forearm_fibres, suction_model,
+    AS_BUILT_SEMI_MINOR_MM, SUCTION_FOREARM_SIZES, SuctionModel, SuctionSettings,
+    aperture_mesh_sizes, block_body, cap_profile, forearm_fibres, suction_model,
 )
 
 E_BLOCK, P_SMALL = 0.1, 1e-4
@@ -121,6 +121,57 @@ def test_forearm_fibres_are_unit_axial_and_circumferential() -> None:
 def test_bad_settings_name_the_field(bad: dict[str, object]) -> None:
     with pytest.raises(DesignError, match=next(iter(bad))):
         SuctionSettings(**bad)  # type: ignore[arg-type]
+
+
+def test_aperture_mesh_sizes_scale_the_refined_zone_below_the_as_built_aperture() -> None:
+    head = presets.device("lymphatouch-head")
+    assert isinstance(head, SuctionHeadDesign) and head.semi_minor_mm == AS_BUILT_SEMI_MINOR_MM
+    forearm = presets.forearm("forearm-nominal")
+    s = SuctionSettings()
+    assert aperture_mesh_sizes(head, forearm, s) is s.mesh  # the converged default, as is
+    wide = dataclasses.replace(head, major_axis_mm=52.2, minor_axis_mm=33.6)
+    assert aperture_mesh_sizes(wide, forearm, s) is s.mesh  # never coarsened
+    small = dataclasses.replace(head, major_axis_mm=4.0, minor_axis_mm=2.0)
+    sizes = aperture_mesh_sizes(small, forearm, s)
+    assert sizes.h_fine_mm == pytest.approx(s.mesh.h_fine_mm / 14.0)
+    assert sizes.margin_mm == pytest.approx(s.mesh.margin_mm / 14.0)
+    # the layer counts are the unscaled ones (the automatic adipose count would reach 4)
+    assert sizes.skin_elements == s.mesh.skin_elements
+    assert sizes.adipose_elements == s.mesh.adipose_layers(forearm.adipose_thickness_mm) == 1
+    assert (sizes.h_far_mm, sizes.grading) == (s.mesh.h_far_mm, s.mesh.grading)
+    off = SuctionSettings(mesh_scale_semi_minor_mm=None)
+    assert aperture_mesh_sizes(small, forearm, off) is off.mesh
+    with pytest.raises(DesignError, match="mesh_scale_semi_minor_mm"):
+        SuctionSettings(mesh_scale_semi_minor_mm=0.0)
+
+
+def _aperture_edges(mesh: object, semi_axis: float) -> np.ndarray:
+    """Lengths (mm) of the skin-surface edges inside a circular aperture of the top."""
+    m = mesh.mesh  # type: ignore[attr-defined]
+    facets = m.facets[:, mesh.boundaries["surface"]]  # type: ignore[attr-defined]
+    edges = np.unique(np.sort(np.concatenate([facets[[0, 1]], facets[[1, 2]],
+                                              facets[[0, 2]]], axis=1), axis=0), axis=1)
+    mid = m.p[:, edges].mean(axis=1)
+    inside = (np.hypot(mid[0], mid[1]) < semi_axis) & (mid[2] > 0)
+    return np.linalg.norm(m.p[:, edges[0, inside]] - m.p[:, edges[1, inside]], axis=0)
+
+
+def test_a_two_mm_aperture_is_meshed_like_the_as_built_head_scaled_down() -> None:
+    """Without the scaling the default 3 mm elements are wider than the 1 mm radius of the
+    sweep's smallest circle, so its 'reading' would not resolve the aperture at all."""
+    head = presets.device("lymphatouch-head")
+    assert isinstance(head, SuctionHeadDesign)
+    small = dataclasses.replace(head, major_axis_mm=2.0, minor_axis_mm=2.0)
+    tissue, forearm = presets.tissue("suction-3d"), presets.forearm("forearm-nominal")
+    scaled = suction_model(small, tissue, forearm).body.mesh
+    plain = suction_model(small, tissue, forearm,
+                          SuctionSettings(mesh_scale_semi_minor_mm=None)).body.mesh
+    h = scaled.info["sizes"]["h_fine_mm"]
+    assert h == pytest.approx(3.0 / 14.0)
+    lengths = _aperture_edges(scaled, 1.0)
+    assert lengths.size >= 20 and np.median(lengths) < 1.3 * h  # ~5 elements per radius
+    assert _aperture_edges(plain, 1.0).size <= 3  # the default mesh: none inside (0 measured)
+    assert scaled.info["layers"] == plain.info["layers"] == {"skin": 1, "adipose": 1}
 
 
 # ----------------------------------------------------------------------------- FE checks
