@@ -8,8 +8,27 @@ stiffness at each level. Each aperture is one mesh group (one 3D mesh, every per
 on it); readings are cached.
 
 The rise at a pressure level is interpolated (linearly) on the converged increments of
-that solve; every level asked for must lie on the loading curve (up to the head's
-pressure).
+that solve, from the sealed state at zero pressure; every level asked for must lie on the
+loading curve (up to the head's pressure).
+
+What is read. ``rise_mm`` is the reading of BRIEF section 2, the upward displacement of
+the skin at the aperture centre from the undeformed skin. The head seals with its rim
+pre-compressed 0.2 mm, and a small aperture sinks with it: the 2 mm circle is at -0.222 mm
+when sealed and at -0.188 mm at 13.3 kPa, so the pressure lifts it by only 0.034 mm. Its
+reading's relative change would then measure the rim's indentation of the tissue, and
+divide by a reading near zero. The sensitivities are therefore those of
+``suction_rise_mm``, the rise from the sealed state (``sealed_rise_mm``), the part the
+pressure produces. On the as-built head the two differ by 0.6 % (sealed at -0.029 mm).
+
+Mesh. Every aperture narrower than the as-built head is meshed on the suction default
+scaled to its semi-minor axis ``b`` (``h_fine_mm`` and ``margin_mm`` times ``b / 14 mm``,
+the layer counts fixed; :func:`physics.suction.aperture_mesh_sizes`); the default's own
+3 mm elements would be wider than the 2 mm circle's 1 mm radius, with no surface edge
+inside it. ``mesh`` overrides are of the unscaled sizes. Measured on the 2 mm circle at
+13.3 kPa (the as-built's in-plane series, scaled; ``/work/s19/ap_run.py`` in session 19):
+base h_fine 4 / 3 / 2 mm (h 0.286 / 0.214 / 0.143 mm; 43,335 / 47,373 / 69,870 DOFs) lift
+it by 0.033796 / 0.033948 / 0.033898 mm from the seal, the default 0.15 % above the
+finest; the readings are -0.188244 / -0.188217 / -0.188352 mm.
 
 Run ``tissuebench study aperture-sweep [--config FILE.toml] [--out DIR]`` or call
 :func:`main`. Writes ``sweep.csv`` / ``.parquet`` (one row per aperture, pressure level

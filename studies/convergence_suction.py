@@ -11,9 +11,14 @@ finest level and the observed order of three successive levels
 level whose reading, and every finer one's, is within ``tolerance`` of the finest.
 
 Run ``python -m studies.convergence_suction [--h-fine-mm 4,3,2] [--skin-elements 1,2,4]
-[--workers 2] [--out DIR]`` (the full study: hours; ``--h-fine-mm ''`` runs the
-through-thickness series alone) or call :func:`main` with a config. The table goes to
-``output_dir`` as CSV with ``summary.json``.
+[--aperture-mm MAJOR,MINOR] [--workers 2] [--out DIR]`` (the full study: hours;
+``--h-fine-mm ''`` runs the through-thickness series alone) or call :func:`main` with a
+config. The table goes to ``output_dir`` as CSV with ``summary.json``; besides the reading
+(``rise_mm``) it gives ``suction_rise_mm``, the rise from the sealed state, which the
+aperture sweep's sensitivities are of. With ``--aperture-mm`` the head's aperture is
+replaced and every level's mesh is scaled to it (``h_fine_used_mm``;
+``physics.suction.aperture_mesh_sizes``); the 2 mm circle of the aperture sweep:
+``--aperture-mm 2,2 --skin-elements 1,2``.
 
 Status of the in-plane series (measured at cc7ae52 at quadrature order 2, the default
 then, as built on ``suction-3d``, far sizes 16 mm; ``workers=2`` and
@@ -119,13 +124,17 @@ from designspace.suction import SuctionHeadDesign
 from meshing.session import MeshingError
 from meshing.forearm3d import ForearmMeshSizes
 from physics.errors import SolverDivergence
-from physics.suction import SuctionSettings, suction_model
+from physics.suction import SuctionSettings, aperture_mesh_sizes, suction_model
 from studies.cache import ResultCache, reading_key
 from studies.convergence_indentation import format_table, observed_orders
 from studies.outputs import check_out_dir, json_text, write_files
 
 DEFAULT_CONFIG: dict[str, Any] = {
     "device": "lymphatouch-head",
+    # [major_mm, minor_mm]: the device's aperture replaced (e.g. the aperture sweep's
+    # [2.0, 2.0]); its mesh is scaled from the levels' sizes as every suction model's is
+    # (physics.suction.aperture_mesh_sizes), so the levels are of the as-built series.
+    "aperture_mm": None,
     "tissue": "suction-3d",
     "forearm": "forearm-nominal",
     "h_fine_mm": [4.0, 3.0, 2.0],
@@ -167,6 +176,12 @@ def validate_config(config: dict[str, Any] | None) -> dict[str, Any]:
     try:
         if not isinstance(presets.device(cfg["device"]), SuctionHeadDesign):
             raise ValueError(f"device {cfg['device']!r} is not a suction head")
+        if cfg["aperture_mm"] is not None:
+            if len(cfg["aperture_mm"]) != 2:
+                raise ValueError(f"aperture_mm = {cfg['aperture_mm']!r}; must be "
+                                 "[major_mm, minor_mm]")
+            cfg["aperture_mm"] = [float(v) for v in cfg["aperture_mm"]]
+            design_of(cfg)
         presets.tissue(cfg["tissue"])
         presets.forearm(cfg["forearm"])
         if not isinstance(cfg["base_mesh"], dict):
@@ -233,6 +248,21 @@ def base_mesh(cfg: dict[str, Any]) -> ForearmMeshSizes:
     return dataclasses.replace(SuctionSettings().mesh, **cfg["base_mesh"])
 
 
+def design_of(cfg: dict[str, Any]) -> SuctionHeadDesign:
+    """The study's design: the device preset, with ``aperture_mm`` if given.
+
+    Raises:
+        DesignError: an aperture the head does not allow (named by its field).
+    """
+    design = presets.device(cfg["device"])
+    assert isinstance(design, SuctionHeadDesign)
+    if cfg["aperture_mm"] is None:
+        return design
+    major, minor = cfg["aperture_mm"]
+    return dataclasses.replace(design, major_axis_mm=major, minor_axis_mm=minor,
+                               name=f"{design.name}-aperture-{major:g}x{minor:g}")
+
+
 def _level(cfg: dict[str, Any], h_fine_mm: float, skin_elements: int | None = None,
            intorder: int | None = None) -> tuple[SuctionHeadDesign, SuctionSettings, str]:
     """The design, solver settings and cache key of one level (None: the defaults)."""
@@ -244,8 +274,7 @@ def _level(cfg: dict[str, Any], h_fine_mm: float, skin_elements: int | None = No
     mesh = dataclasses.replace(start, h_fine_mm=h_fine_mm,
                                skin_elements=skin_elements or start.skin_elements)
     settings = dataclasses.replace(base, pressure_MPa=pressure, mesh=mesh)
-    design = presets.device(cfg["device"])
-    assert isinstance(design, SuctionHeadDesign)
+    design = design_of(cfg)
     key = reading_key("suction-3d:convergence", design, presets.tissue(cfg["tissue"]), settings,
                       presets.forearm(cfg["forearm"]))
     return design, settings, key
@@ -264,7 +293,9 @@ def solve_level(cfg: dict[str, Any], h_fine_mm: float, skin_elements: int | None
         return {**stored, "series": series, "cached": True}
     mesh = settings.mesh
     adipose = mesh.adipose_layers(presets.forearm(cfg["forearm"]).adipose_thickness_mm)
-    row: dict[str, Any] = {"h_fine_mm": h_fine_mm, "skin_elements": mesh.skin_elements,
+    used = aperture_mesh_sizes(design, presets.forearm(cfg["forearm"]), settings)
+    row: dict[str, Any] = {"h_fine_mm": h_fine_mm, "h_fine_used_mm": used.h_fine_mm,
+                           "skin_elements": mesh.skin_elements,
                            "adipose_elements": adipose, "intorder": settings.intorder}
     t0 = time.perf_counter()
     try:
@@ -286,12 +317,18 @@ def solve_level(cfg: dict[str, Any], h_fine_mm: float, skin_elements: int | None
     except (SolverDivergence, MeshingError) as exc:
         unstable = getattr(exc, "negative_eigenvalues", float("nan"))
         row = {**row, "status": "failed", "reason": str(exc), "rise_mm": float("nan"),
+               "suction_rise_mm": float("nan"),
                "negative_eigenvalues": unstable, "wall_s": time.perf_counter() - t0}
     else:
         st = result.stats
         curve = result.curve
+        sealed = curve[curve.phase != "pressure"].rise_mm
         row = {**row, "status": "ok", "reason": "", "dofs": int(st["dofs"]),
-               "rise_mm": result.rise_mm, "increments": int(st["increments"]),
+               "rise_mm": result.rise_mm,
+               # from the sealed state (after the rim's pre-compression): what the
+               # pressure lifts (studies.aperture_sweep reads its sensitivities)
+               "suction_rise_mm": result.rise_mm - float(sealed.iloc[-1]),
+               "increments": int(st["increments"]),
                "newton_iterations": int(st["newton_iterations"]),
                "negative_eigenvalues": float(curve.negative_eigenvalues.iloc[-1]),
                "branch_switches": int(curve.branch_switch.sum()),
@@ -316,6 +353,9 @@ def convergence_table(rows: list[dict[str, Any]]) -> pd.DataFrame:
         ok = g[g.status == "ok"]
         finest = ok.rise_mm.iloc[-1] if len(ok) else float("nan")
         g["rel_change_vs_finest_pct"] = 100.0 * (g.rise_mm - finest) / finest
+        if "suction_rise_mm" in g:
+            lift = ok.suction_rise_mm.iloc[-1] if len(ok) else float("nan")
+            g["suction_rel_change_vs_finest_pct"] = 100.0 * (g.suction_rise_mm - lift) / lift
         size = [1.0 / n for n in g.skin_elements] if thick else list(g.h_fine_mm)
         g["observed_order"] = observed_orders(size, list(g.rise_mm))
         parts.append(g)
@@ -345,9 +385,10 @@ def main(config: dict[str, Any] | None = None) -> pd.DataFrame:
     """Run the study (module docstring), print and write the table; return it."""
     cfg = validate_config(config)
     rows: list[dict[str, Any]] = []
-    columns = ["series", "intorder", "h_fine_mm", "skin_elements", "adipose_elements",
-               "status", "dofs",
-               "rise_mm", "rel_change_vs_finest_pct",
+    columns = ["series", "intorder", "h_fine_mm", "h_fine_used_mm", "skin_elements",
+               "adipose_elements", "status", "dofs",
+               "rise_mm", "rel_change_vs_finest_pct", "suction_rise_mm",
+               "suction_rel_change_vs_finest_pct",
                "observed_order", "increments", "newton_iterations", "negative_eigenvalues",
                "branch_switches", "first_switch_kPa", "wall_s", "cached"]
     table = pd.DataFrame()
@@ -398,7 +439,8 @@ def main(config: dict[str, Any] | None = None) -> pd.DataFrame:
                "default_intorder": SuctionSettings().intorder,
                "tolerance": cfg["tolerance"], "config": cfg}
     write_files(cfg["output_dir"], {SUMMARY_JSON: json_text(summary)})
-    print(format_table(f"suction rise, {cfg['device']} on {cfg['forearm']} / {cfg['tissue']}",
+    print(format_table(f"suction rise, {design_of(cfg).name} on {cfg['forearm']} / "
+                       f"{cfg['tissue']}",
                        table, [c for c in columns if c in table.columns]))
     for order, rec in recommended.items():
         print(f"intorder {order}: recommended h_fine_mm {rec['h_fine_mm']} (default "
@@ -423,11 +465,14 @@ def _cli(argv: list[str] | None = None) -> pd.DataFrame:
     ap.add_argument("--intorder", type=numbers(int), default=DEFAULT_CONFIG["intorder"],
                     help="quadrature orders, comma-separated (each level at each)")
     ap.add_argument("--pressure-kPa", type=float, default=None)
+    ap.add_argument("--aperture-mm", type=numbers(float), default=None,
+                    help="MAJOR,MINOR: the head's aperture replaced (mesh scaled to it)")
     ap.add_argument("--workers", type=int, default=1)
     ap.add_argument("--out", default=DEFAULT_CONFIG["output_dir"])
     args = ap.parse_args(argv)
     return main({"h_fine_mm": args.h_fine_mm, "skin_elements": args.skin_elements,
                  "intorder": args.intorder, "pressure_kPa": args.pressure_kPa,
+                 "aperture_mm": args.aperture_mm,
                  "workers": args.workers, "output_dir": args.out})
 
 

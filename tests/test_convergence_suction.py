@@ -77,7 +77,9 @@ def test_each_quadrature_order_is_a_series_of_its_own() -> None:
                                         ({"skin_elements": [0, 1]}, "skin_elements"),
                                         ({"base_mesh": {"h_farr_mm": 3}}, "base_mesh"),
                                         ({"base_mesh": {"h_far_mm": 1e4}}, "h_far_mm"),
-                                        ({"thickness_h_fine_mm": -1}, "h_fine_mm")])
+                                        ({"thickness_h_fine_mm": -1}, "h_fine_mm"),
+                                        ({"aperture_mm": [2.0]}, "aperture_mm"),
+                                        ({"aperture_mm": [10.0, 80.0]}, "minor_axis_mm")])
 def test_a_bad_config_names_the_field_before_any_solve(bad: dict[str, object], field: str,
                                                        tmp_path: Path) -> None:
     with pytest.raises(ValueError, match=field):
@@ -120,6 +122,22 @@ def test_the_study_solves_both_series_once_each_and_a_rerun_solves_nothing(
     again = cs.main(cfg)  # in this process, every level from the cache
     assert again.cached.all()
     pd.testing.assert_series_equal(again.rise_mm, table.rise_mm)
+
+
+@pytest.mark.fe
+def test_a_small_aperture_is_solved_on_a_mesh_scaled_to_it(tmp_path: Path) -> None:
+    """The aperture sweep's small circles: a level's sizes are of the as-built series,
+    scaled by b / 14 mm; the head sinks with its pre-compressed rim, and the study reads
+    the lift from the seal beside the reading (one level, plumbing; the 2 mm circle's
+    convergence is in studies.aperture_sweep)."""
+    cfg = cs.validate_config({"aperture_mm": [4.0, 4.0], "base_mesh": COARSE,
+                              "pressure_kPa": 0.3, "output_dir": str(tmp_path / "conv"),
+                              "verbose": False})
+    row = cs.solve_level(cfg, 4.0, 1)
+    assert row["status"] == "ok" and row["h_fine_used_mm"] == pytest.approx(4.0 / 7.0)
+    assert row["rise_mm"] < -0.2 < 0 < row["suction_rise_mm"] < 0.01
+    as_built = cs._level(cs.validate_config({"output_dir": str(tmp_path / "b")}), 4.0)[2]
+    assert cs._level(cfg, 4.0)[2] != as_built  # its own cache key
 
 
 def test_the_command_line_passes_its_levels_and_refuses_an_empty_study(tmp_path: Path) -> None:
