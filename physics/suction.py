@@ -399,9 +399,24 @@ class SuctionResult:
     layers: pd.DataFrame
     stats: dict[str, float]
 
+    @property
+    def sealed_rise_mm(self) -> float:
+        """Rise at the aperture centre when the head has sealed (after the rim's
+        pre-compression, before any pressure), mm: negative where the skin sinks with the
+        rim (the 2 mm circle of the aperture sweep: -0.222 mm; as built: -0.029 mm)."""
+        sealed = self.curve[self.curve.phase != "pressure"].rise_mm
+        return float(sealed.iloc[-1]) if len(sealed) else 0.0
+
+    @property
+    def suction_rise_mm(self) -> float:
+        """The rise the pressure produced, from the sealed state, mm."""
+        return self.rise_mm - self.sealed_rise_mm
+
     def summary(self) -> dict[str, Any]:
         """Flat JSON-able summary (result.json)."""
         out: dict[str, Any] = {"rise_mm": self.rise_mm,
+                               "sealed_rise_mm": self.sealed_rise_mm,
+                               "suction_rise_mm": self.suction_rise_mm,
                                "pressure_kPa": self.pressure_MPa / KPA}
         out.update(self.stats)
         out["layers"] = self.layers.to_dict(orient="records")

@@ -25,10 +25,13 @@ scaled to its semi-minor axis ``b`` (``h_fine_mm`` and ``margin_mm`` times ``b /
 the layer counts fixed; :func:`physics.suction.aperture_mesh_sizes`); the default's own
 3 mm elements would be wider than the 2 mm circle's 1 mm radius, with no surface edge
 inside it. ``mesh`` overrides are of the unscaled sizes. Measured on the 2 mm circle at
-13.3 kPa (the as-built's in-plane series, scaled; ``/work/s19/ap_run.py`` in session 19):
-base h_fine 4 / 3 / 2 mm (h 0.286 / 0.214 / 0.143 mm; 43,335 / 47,373 / 69,870 DOFs) lift
+13.3 kPa, the as-built's in-plane series scaled (``python -m studies.convergence_suction
+--aperture-mm 2,2 --skin-elements ''``, session 19): base h_fine 4 / 3 / 2 mm (h 0.286 /
+0.214 / 0.143 mm; 43,335 / 47,373 / 69,870 DOFs; 53 / 103 / 117 Newton iterations) lift
 it by 0.033796 / 0.033948 / 0.033898 mm from the seal, the default 0.15 % above the
-finest; the readings are -0.188244 / -0.188217 / -0.188352 mm.
+finest (at the sweep's lower levels 1.33 / 3.33 / 6.65 kPa: +0.8 / +0.9 / +1.3 %); the
+readings are -0.188244 / -0.188217 / -0.188352 mm, sealed at -0.22204 / -0.22217 /
+-0.22225 mm.
 
 Run ``tissuebench study aperture-sweep [--config FILE.toml] [--out DIR]`` or call
 :func:`main`. Writes ``sweep.csv`` / ``.parquet`` (one row per aperture, pressure level

@@ -623,7 +623,9 @@ def _suction_settings_from_args(args: argparse.Namespace) -> Any:
 def suction_line(result: Any) -> str:
     """The one-line reading of a suction result."""
     st = result.stats
-    return (f"rise {result.rise_mm:.3f} mm at {result.pressure_MPa / KPA:.3g} kPa; "
+    return (f"rise {result.rise_mm:.3f} mm at {result.pressure_MPa / KPA:.3g} kPa "
+            f"({result.suction_rise_mm:.3f} mm from the seal at "
+            f"{result.sealed_rise_mm:.3f} mm); "
             f"{int(st['dofs'])} DOFs, {int(st['increments'])} increments, "
             f"{int(st['newton_iterations'])} Newton iterations, {st['wall_s']:.0f} s")
 

@@ -322,12 +322,11 @@ def solve_level(cfg: dict[str, Any], h_fine_mm: float, skin_elements: int | None
     else:
         st = result.stats
         curve = result.curve
-        sealed = curve[curve.phase != "pressure"].rise_mm
         row = {**row, "status": "ok", "reason": "", "dofs": int(st["dofs"]),
                "rise_mm": result.rise_mm,
                # from the sealed state (after the rim's pre-compression): what the
                # pressure lifts (studies.aperture_sweep reads its sensitivities)
-               "suction_rise_mm": result.rise_mm - float(sealed.iloc[-1]),
+               "suction_rise_mm": result.suction_rise_mm,
                "increments": int(st["increments"]),
                "newton_iterations": int(st["newton_iterations"]),
                "negative_eigenvalues": float(curve.negative_eigenvalues.iloc[-1]),

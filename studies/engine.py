@@ -185,11 +185,9 @@ _FAILED = {"reading": float("nan"), "indenter_force_N": float("nan"), "total_for
 def _suction_entry(result: Any) -> dict[str, Any]:
     st = result.stats
     loading = result.curve[result.curve.phase == "pressure"]
-    # The rise when the head has sealed (after the rim's pre-compression, before any
-    # pressure): the start of the loading curve. Small apertures sink with the rim.
-    sealed = result.curve[result.curve.phase != "pressure"].rise_mm
     return {"status": "ok", "reason": "", "reading": result.rise_mm, "rise_mm": result.rise_mm,
-            "sealed_rise_mm": float(sealed.iloc[-1]) if len(sealed) else 0.0,
+            # the start of the loading curve (small apertures sink with the rim)
+            "sealed_rise_mm": result.sealed_rise_mm,
             "curve_pressure_kPa": [float(v) for v in loading.pressure_kPa],
             "curve_rise_mm": [float(v) for v in loading.rise_mm],
             "pressure_kPa": result.pressure_MPa * 1e3, "dofs": int(st["dofs"]),

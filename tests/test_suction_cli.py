@@ -70,6 +70,9 @@ def test_suction_cli_writes_the_reading_curve_and_profiles(
     assert result["forearm"]["length_mm"] == 120.0
     assert not (out / "checkpoint.npz").exists()  # kept only while the solve runs
     assert result["rise_mm"] == pytest.approx(curve.rise_mm.iloc[-1])
+    assert result["sealed_rise_mm"] == 0.0  # the bonded rim: no pre-compression
+    assert result["suction_rise_mm"] == pytest.approx(result["rise_mm"])
+    assert result["settings"]["mesh"]["h_fine_mm"] == 4.0  # as built: not scaled
     assert result["rise_mm"] > 0 and curve.rise_mm.is_monotonic_increasing
     assert {"pressure_kPa", "rise_mm", "newton_iterations"} <= set(curve.columns)
     last = profiles[profiles.pressure_kPa == profiles.pressure_kPa.max()]
