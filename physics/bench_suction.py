@@ -16,7 +16,20 @@ of it in the branch switch at 11.3-11.8 kPa. This benchmark on the new default
 (``--runs 1``, 738ff85, the other core solving throughout, host reference 54.6 -> 42.5
 ms): **498.5 s**, 43,458 DOFs, 8 pressure increments, 230 Newton iterations, 244
 factorisations (factorise + solve 394.1 s, assembly 77.4 s), rise 4.60026 mm. All the
-figures below are of the old default (order 2, 2 elements).
+figures below the next paragraph are of the old default (order 2, 2 elements).
+
+Measured in session 19 on the new default (the same solve as above with one setting
+changed, the other core busy; its increments: pre-compression 13 + 13, then 5 / 16 / 13 /
+11 / 19 / 21, 48 to 12.3 kPa with the branch switch, 33 to 13.3 kPa):
+
+- ``path_rtol`` 1e-2 instead of 1e-3 (intermediate increments looser): the increments to
+  9.8 kPa took 4 / 12 / 10 / 14 / 4 + 8 Newton iterations, fewer, but from 9.8 kPa, where
+  the symmetric state nears its instability, no increment converged (cut below 1e-3 of
+  the target, ``SolverDivergence``): the loose states seed Newton too far from the branch.
+- ``precompression_steps`` 1 instead of 2: the pre-compression took 15 iterations instead
+  of 26, but the path changed downstream: the increment from 9.31 kPa failed and was
+  halved, the branch switch at 12.8 kPa took 76 iterations: 218 in all against 230, in
+  533 s against 425 s, rise 4.59949 mm (-0.017 %). Neither kept.
 
 Measured (one core, default 3 mm mesh, ``suction-3d``, as built): 936.5 s, 60,438 DOFs,
 8 pressure increments, 248 Newton iterations, 250 factorisations; factorise + solve 837 s
