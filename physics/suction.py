@@ -214,9 +214,9 @@ class SuctionSettings:
             above was computed with the predictor.
         mesh_scale_semi_minor_mm: an aperture whose semi-minor axis ``b`` is below this
             (mm) gets the refined zone of ``mesh`` scaled in-plane by ``b /
-            mesh_scale_semi_minor_mm`` (``h_fine_mm`` and ``margin_mm``; the elements
-            through the skin and the adipose stay those of the unscaled sizes), so that
-            the mesh around it is geometrically similar to the one
+            mesh_scale_semi_minor_mm`` (``h_fine_mm``, and ``margin_mm`` down to the skin's
+            thickness; the elements through the skin and the adipose stay those of the
+            unscaled sizes), so that the mesh around it is similar in-plane to the one
             :data:`SUCTION_FOREARM_SIZES` puts around the as-built head (``b`` = 14 mm),
             whose reading is converged (:func:`aperture_mesh_sizes`). None: ``mesh`` as
             given for every aperture.
@@ -1061,21 +1061,28 @@ def aperture_mesh_sizes(design: SuctionHeadDesign, forearm: ForearmGeometry,
                         settings: SuctionSettings) -> ForearmMeshSizes:
     """The forearm mesh sizes for one aperture (``SuctionSettings.mesh_scale_semi_minor_mm``).
 
-    An aperture with semi-minor axis ``b`` below the scale ``b0`` gets ``h_fine_mm`` and
-    ``margin_mm`` times ``b / b0``, and the adipose the element count the unscaled sizes
-    give it (its automatic count follows ``h_fine_mm`` and would reach 4 everywhere along
-    the forearm). The far field and the layer counts are unchanged, so a 2 mm circle costs
-    about what the as-built head does: 47,148 DOFs against 43,458 on the default sizes
-    (``studies.aperture_sweep``). Without the scaling the default 3 mm elements are wider
-    than the 1 mm radius of such a circle, and its reading is not of the aperture.
+    An aperture with semi-minor axis ``b`` below the scale ``b0`` gets ``h_fine_mm`` times
+    ``b / b0``, ``margin_mm`` times ``b / b0`` but at least the skin's thickness (and at
+    most the unscaled margin), and the adipose the element count the unscaled sizes give
+    it (its automatic count follows ``h_fine_mm`` and would reach 4 everywhere along the
+    forearm). The far field and the layer counts are unchanged. Without the scaling the
+    default 3 mm elements are wider than the 1 mm radius of the aperture sweep's 2 mm
+    circle (no surface edge inside it), and its lift from the seal at 13.3 kPa reads
+    0.019390 mm against 0.033948 scaled (``studies.aperture_sweep``).
+
+    The margin's floor: the skin bends from under the rim's inner edge into the dome over
+    about its own thickness whatever the aperture, so that band is kept at the fine size.
+    Measured on the 2 mm circle at 13.3 kPa (base h_fine 3 mm, so 0.214 mm): fine margin
+    0.29 (scaled) / 1.6 (the skin) / 4 mm (unscaled) lift it by 0.033948 / 0.035049 /
+    0.035316 mm (47,373 / 68,118 / 134,913 DOFs; 162 / 199 / 608 s).
     """
     b0 = settings.mesh_scale_semi_minor_mm
     sizes = settings.mesh
     if b0 is None or design.semi_minor_mm >= b0:
         return sizes
     k = design.semi_minor_mm / b0
-    return dataclasses.replace(sizes, h_fine_mm=sizes.h_fine_mm * k,
-                               margin_mm=sizes.margin_mm * k,
+    margin = min(sizes.margin_mm, max(sizes.margin_mm * k, forearm.skin_thickness_mm))
+    return dataclasses.replace(sizes, h_fine_mm=sizes.h_fine_mm * k, margin_mm=margin,
                                adipose_elements=sizes.adipose_layers(
                                    forearm.adipose_thickness_mm))
 

@@ -21,17 +21,28 @@ divide by a reading near zero. The sensitivities are therefore those of
 pressure produces. On the as-built head the two differ by 0.6 % (sealed at -0.029 mm).
 
 Mesh. Every aperture narrower than the as-built head is meshed on the suction default
-scaled to its semi-minor axis ``b`` (``h_fine_mm`` and ``margin_mm`` times ``b / 14 mm``,
-the layer counts fixed; :func:`physics.suction.aperture_mesh_sizes`); the default's own
-3 mm elements would be wider than the 2 mm circle's 1 mm radius, with no surface edge
-inside it. ``mesh`` overrides are of the unscaled sizes. Measured on the 2 mm circle at
-13.3 kPa, the as-built's in-plane series scaled (``python -m studies.convergence_suction
---aperture-mm 2,2 --skin-elements ''``, session 19): base h_fine 4 / 3 / 2 mm (h 0.286 /
-0.214 / 0.143 mm; 43,335 / 47,373 / 69,870 DOFs; 53 / 103 / 117 Newton iterations) lift
-it by 0.033796 / 0.033948 / 0.033898 mm from the seal, the default 0.15 % above the
-finest (at the sweep's lower levels 1.33 / 3.33 / 6.65 kPa: +0.8 / +0.9 / +1.3 %); the
-readings are -0.188244 / -0.188217 / -0.188352 mm, sealed at -0.22204 / -0.22217 /
--0.22225 mm.
+scaled to its semi-minor axis ``b`` (``h_fine_mm`` times ``b / 14 mm``, ``margin_mm``
+likewise but at least a skin thickness wide, the layer counts fixed;
+:func:`physics.suction.aperture_mesh_sizes`). The default's own 3 mm elements are wider
+than the 2 mm circle's 1 mm radius (no surface edge inside it), and its lift read 0.019390
+mm, 45 % low. ``mesh`` overrides are of the unscaled sizes. Measured on the 2 mm circle,
+the lift from the seal (``python -m studies.convergence_suction --aperture-mm 2,2
+--skin-elements ''``, session 19):
+
+- in-plane, base h_fine 4 / 3 / 2 mm (h 0.286 / 0.214 / 0.143 mm; 55,926 / 68,118 /
+  124,926 DOFs; 87 / 57 / 60 Newton iterations): 0.034958 / 0.035049 / 0.035133 mm at
+  13.3 kPa, the default 0.24 % below the finest (-2.4 / -1.0 / -0.4 % at the sweep's 1.33
+  / 3.33 / 6.65 kPa); sealed at -0.22325 / -0.22323 / -0.22337 mm;
+- the margin kept at the fine size, 0.29 (scaled) / 1.6 (the floor) / 4 mm (unscaled):
+  0.033948 / 0.035049 / 0.035316 mm (47,373 / 68,118 / 134,913 DOFs);
+- through the thickness (measured with the 0.29 mm margin), 1 / 2 / 4 elements through
+  the skin and the adipose: 0.033948 / 0.034723 / 0.035311 mm (47,373 / 66,273 / 104,073
+  DOFs; 162 / 590 / 1,703 s). **Not converged**: the observed order is 0.4, and the
+  extrapolated limit about 0.0372 mm, so 1 element reads some 9 % low. The shells are
+  extruded along the whole forearm (``meshing.forearm3d``), so more layers cost
+  everywhere; the small apertures' absolute lift carries that error. The sensitivity
+  carries less of it: skin E at 200 % changes the lift by -48.9 % on 1 element and
+  -47.5 % on 2 (-49.3 % on the default with the margin floor).
 
 Run ``tissuebench study aperture-sweep [--config FILE.toml] [--out DIR]`` or call
 :func:`main`. Writes ``sweep.csv`` / ``.parquet`` (one row per aperture, pressure level
@@ -185,6 +196,11 @@ def sweep_tables(readings: pd.DataFrame, levels: list[float]) -> tuple[pd.DataFr
     return pd.DataFrame(rises), pd.DataFrame(rows)
 
 
+SMALL_MINOR_MM = 8.0
+"""Below this minor axis (mm) the summary warns of the through-thickness error (measured
+on the 2 mm circle; the module docstring)."""
+
+
 def markdown_summary(sweep: pd.DataFrame) -> str:
     """Which tissue each aperture reads, at the head's pressure."""
     lines = ["# Aperture sweep: what the rise reads", ""]
@@ -199,6 +215,11 @@ def markdown_summary(sweep: pd.DataFrame) -> str:
                   "muscle: compare the skin share of the sensitivities down the list. The "
                   "sensitivities are of the rise from the sealed state (after the rim's "
                   "pre-compression), the part the pressure produces.", ""]
+        if float(sweep.minor_mm.min()) < SMALL_MINOR_MM:
+            lines += ["The small apertures' absolute lift is not converged through the "
+                      "thickness (the 2 mm circle: about 9 % low on the default mesh; its "
+                      "sensitivities much less, skin E at 200 %: -48.9 % on 1 element, "
+                      "-47.5 % on 2); see studies/aperture_sweep.py.", ""]
     return "\n".join(lines)
 
 

@@ -265,6 +265,11 @@ def test_aperture_sweep_sensitivities_are_of_the_rise_from_the_seal() -> None:
     assert rises.rise_mm.iloc[0] == pytest.approx(-0.1)
     assert sweep.sensitivity_pct.iloc[0] == pytest.approx(75.0)  # mean |change| of the lift
     assert sweep.change_50pct_pct.iloc[0] == pytest.approx(100.0)
+    summary = sw.markdown_summary(sweep)
+    assert "rise -0.100 mm, of it 0.100 mm from the seal" in summary
+    assert "not converged through the thickness" in summary  # a 2 mm aperture
+    wide = sw.markdown_summary(sweep.assign(minor_mm=28.0))
+    assert "not converged" not in wide
 
 
 @pytest.mark.fe

@@ -134,7 +134,10 @@ def test_aperture_mesh_sizes_scale_the_refined_zone_below_the_as_built_aperture(
     small = dataclasses.replace(head, major_axis_mm=4.0, minor_axis_mm=2.0)
     sizes = aperture_mesh_sizes(small, forearm, s)
     assert sizes.h_fine_mm == pytest.approx(s.mesh.h_fine_mm / 14.0)
-    assert sizes.margin_mm == pytest.approx(s.mesh.margin_mm / 14.0)
+    # the margin scaled (4 / 14 mm) but kept a skin thickness wide: the rim's inner edge
+    assert sizes.margin_mm == forearm.skin_thickness_mm == pytest.approx(1.6)
+    mid = dataclasses.replace(head, major_axis_mm=30.0, minor_axis_mm=20.0)  # b = 10 mm
+    assert aperture_mesh_sizes(mid, forearm, s).margin_mm == pytest.approx(4.0 * 10 / 14)
     # the layer counts are the unscaled ones (the automatic adipose count would reach 4)
     assert sizes.skin_elements == s.mesh.skin_elements
     assert sizes.adipose_elements == s.mesh.adipose_layers(forearm.adipose_thickness_mm) == 1
