@@ -250,6 +250,11 @@ def run_suction_group(group: MeshGroup, settings: Any, cache_root: str | None
                          "wall_s": time.perf_counter() - t0}
                 ref_failed = ref_failed or k == 0
             cache.put(key, entry)
+            # A 3D reading takes minutes and a group several of them: a line per reading
+            # from the worker (the parent prints one per group).
+            what = " ".join(f"{n}={v}" for n, v in labels.items() if n != "variant")
+            flush_say(f"  {what}: {entry['status']}, rise {entry['rise_mm']:.4f} mm, "
+                      f"{time.perf_counter() - t0:.0f} s")
         elif k == 0 and entry.get("status") != "ok":
             ref_failed = True
         rows.append({**labels, **entry, "cached": cached, "key": key})
