@@ -1068,7 +1068,7 @@ def aperture_mesh_sizes(design: SuctionHeadDesign, forearm: ForearmGeometry,
     forearm). The far field and the layer counts are unchanged. Without the scaling the
     default 3 mm elements are wider than the 1 mm radius of the aperture sweep's 2 mm
     circle (no surface edge inside it), and its lift from the seal at 13.3 kPa reads
-    0.019390 mm against 0.033948 scaled (``studies.aperture_sweep``).
+    0.019390 mm against 0.035049 on these sizes (``studies.aperture_sweep``).
 
     The margin's floor: the skin bends from under the rim's inner edge into the dome over
     about its own thickness whatever the aperture, so that band is kept at the fine size.
