@@ -43,6 +43,14 @@ the lift from the seal (``python -m studies.convergence_suction --aperture-mm 2,
   everywhere; the small apertures' absolute lift carries that error. The sensitivity
   carries less of it: skin E at 200 % changes the lift by -48.9 % on 1 element and
   -47.5 % on 2 (-49.3 % on the default with the margin floor).
+- the sealed state is an intermediate increment of the solve, converged to
+  ``SuctionSettings.path_rtol`` and ``increment_gap_factor``, not to the final tolerance:
+  two solves of the 2 mm circle on the same sizes (margins 1.6 mm apart by 1e-15) sealed at
+  -0.22323 / -0.22340 mm and lifted 0.035049 / 0.035210 mm at 13.3 kPa (0.5 %).
+
+Measured by this study (apertures 2 and 8 mm, 2 workers, 2,553 s for the 14 readings):
+at 13.3 kPa the lift's sensitivity is skin 50.2 / 48.1 %, adipose 3.9 / 2.8 %, muscle
+0.5 / 0.1 % (2 / 8 mm); at 1.33 kPa skin 77.0 / 40.8 %, adipose 4.2 / 2.2 %.
 
 Run ``tissuebench study aperture-sweep [--config FILE.toml] [--out DIR]`` or call
 :func:`main`. Writes ``sweep.csv`` / ``.parquet`` (one row per aperture, pressure level
