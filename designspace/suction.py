@@ -9,6 +9,7 @@ cylinder; wider heads are rejected at construction.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 from typing import Literal
@@ -87,6 +88,17 @@ class SuctionHeadDesign:
     @property
     def label(self) -> str:
         return f"ellipse{self.major_axis_mm:g}x{self.minor_axis_mm:g}"
+
+    def with_aperture(self, major_axis_mm: float, minor_axis_mm: float) -> SuctionHeadDesign:
+        """This head with another aperture (axes in mm), named ``aperture-MAJORxMINOR``
+        (the aperture sweep's and the suction convergence study's designs).
+
+        Raises:
+            DesignError: an aperture the head does not allow, named by its field.
+        """
+        return dataclasses.replace(self, major_axis_mm=major_axis_mm,
+                                   minor_axis_mm=minor_axis_mm,
+                                   name=f"aperture-{major_axis_mm:g}x{minor_axis_mm:g}")
 
 
 SUCTION_BOUNDS: tuple[Bound, ...] = (

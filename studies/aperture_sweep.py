@@ -104,8 +104,7 @@ def _designs(cfg: dict[str, Any]) -> list[SuctionHeadDesign]:
             raise ValueError(f"apertures: {item!r}; each must be [major_mm, minor_mm]")
         major, minor = (float(v) for v in item)
         try:
-            out.append(dataclasses.replace(head, major_axis_mm=major, minor_axis_mm=minor,
-                                           name=f"aperture-{major:g}x{minor:g}"))
+            out.append(head.with_aperture(major, minor))
         except DesignError as exc:
             raise ValueError(f"apertures: {item!r}: {exc}") from exc
     return out

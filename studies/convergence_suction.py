@@ -258,9 +258,7 @@ def design_of(cfg: dict[str, Any]) -> SuctionHeadDesign:
     assert isinstance(design, SuctionHeadDesign)
     if cfg["aperture_mm"] is None:
         return design
-    major, minor = cfg["aperture_mm"]
-    return dataclasses.replace(design, major_axis_mm=major, minor_axis_mm=minor,
-                               name=f"{design.name}-aperture-{major:g}x{minor:g}")
+    return design.with_aperture(*cfg["aperture_mm"])
 
 
 def _level(cfg: dict[str, Any], h_fine_mm: float, skin_elements: int | None = None,

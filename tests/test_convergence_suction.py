@@ -138,6 +138,7 @@ def test_a_small_aperture_is_solved_on_a_mesh_scaled_to_it(tmp_path: Path) -> No
     assert row["rise_mm"] < -0.2 < 0 < row["suction_rise_mm"] < 0.01
     as_built = cs._level(cs.validate_config({"output_dir": str(tmp_path / "b")}), 4.0)[2]
     assert cs._level(cfg, 4.0)[2] != as_built  # its own cache key
+    assert cs.design_of(cfg).name == "aperture-4x4"  # the aperture sweep's design
 
 
 def test_the_command_line_passes_its_levels_and_refuses_an_empty_study(tmp_path: Path) -> None:
