@@ -95,6 +95,31 @@ def curve_figure(curves: Mapping[str, pd.DataFrame], x: str, y: str, x_title: st
     return fig
 
 
+def depth_figure(curves: pd.DataFrame) -> go.Figure:
+    """Sensitivity against aperture size (:func:`dashboards.tables.depth_curves`), log-log:
+    one colour per parameter, solid at the highest pressure level and dashed at the
+    lowest, the aperture's name in the hover."""
+    fig = go.Figure()
+    levels = sorted(curves.pressure_kPa.unique(), reverse=True)
+    params = list(dict.fromkeys(curves.parameter))
+    for (p, level), g in curves.groupby(["parameter", "pressure_kPa"], sort=False):
+        colour = SERIES[params.index(p) % len(SERIES)]
+        dash = "solid" if level == levels[0] else "dash"
+        fig.add_trace(go.Scatter(
+            x=g.diameter_mm.tolist(), y=g.sensitivity_pct.tolist(), mode="lines+markers",
+            name=f"{p}, {level:g} kPa", customdata=g.aperture.tolist(),
+            line={"color": colour, "width": 2.5, "dash": dash}, marker={"size": 6},
+            hovertemplate="%{customdata}<br>diameter %{x:.3g} mm<br>S %{y:.3g} %<extra>"
+                          f"{p}, {level:g} kPa</extra>"))
+    fig.update_layout(**base_layout("Depth probed: each layer's stiffness sensitivity against "
+                                    "aperture size", height=480, legend_below=True),
+                      xaxis_title="Aperture, equivalent diameter sqrt(major x minor) (mm)",
+                      yaxis_title="Sensitivity S (%)")
+    fig.update_xaxes(type="log")
+    fig.update_yaxes(type="log")
+    return fig
+
+
 def missing_figure(text: str, height: int = 300) -> go.Figure:
     """An empty figure that says what is missing."""
     fig = go.Figure()

@@ -21,6 +21,12 @@ SELECTED_NAME = "Selected design"
 """Name of the highlight trace (always the last trace of a Pareto figure)."""
 
 
+def _lower_first(label: str) -> str:
+    """``"Skin sensitivity S_E_skin"`` -> ``"skin sensitivity S_E_skin"``: the first
+    letter only, so symbols and units keep their case."""
+    return label[:1].lower() + label[1:]
+
+
 def objective_title(objective: dict[str, Any], axis: str) -> str:
     """Axis title with unit and which way is better (``axis`` is ``x``, ``y`` or ``z``)."""
     up = objective["direction"] == "maximize"
@@ -114,7 +120,7 @@ def _name_extremes(fig: go.Figure, pareto: pd.DataFrame, x: dict[str, Any],
         inward = -1 if up else 1  # towards the middle from the best edge
         ax, ay = (70 * inward, -30) if axis == "x" else (60, -35 * inward)
         fig.add_annotation(x=float(best[x["column"]]), y=float(best[y["column"]]), ax=ax, ay=ay,
-                           text=f"best {obj['label'].lower()}:<br>{best.design_label}",
+                           text=f"best {_lower_first(obj['label'])}:<br>{best.design_label}",
                            showarrow=True, arrowhead=0, arrowwidth=1, arrowcolor="#555",
                            font={"size": 11}, bgcolor="rgba(255,255,255,0.8)", align="left")
 

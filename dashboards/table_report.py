@@ -9,12 +9,14 @@ from typing import Any
 import pandas as pd
 
 from dashboards.data import fmt_value
-from dashboards.design_figures import curve_figure, grouped_bars_figure, heatmap_figure
+from dashboards.design_figures import (
+    curve_figure, depth_figure, grouped_bars_figure, heatmap_figure,
+)
 from dashboards.figures import front_figure
 from dashboards.page import div, esc, figure_json, write_page
 from dashboards.script import TABLE_SCRIPT
 from dashboards.tables import (
-    KINDS, READING, TARGET, detect_kind, long_form, missing_columns, parameter_bars, read_table,
+    KINDS, READING, TARGET, depth_curves, detect_kind, long_form, missing_columns, parameter_bars, read_table,
     reading_matrix, reference_condition, rise_curves, selectivity_points, sensitivity_matrix,
     table_counts,
 )
@@ -74,6 +76,9 @@ def _figures(table: pd.DataFrame, kind: str) -> dict[str, Any]:
         figs["fig-rise"] = curve_figure(rise_curves(table), "pressure_kPa", "rise_mm",
                                         "Suction pressure (kPa)", "Skin rise (mm)",
                                         "Rise against pressure, per aperture")
+        depth = depth_curves(table) if kind == "aperture-sweep" else None
+        if depth is not None and len(depth):
+            figs["fig-depth"] = depth_figure(depth)
     return figs
 
 
@@ -125,8 +130,8 @@ def render_table_html(table: pd.DataFrame | str | Path, out_path: str | Path,
               "<h4>Selectivity</h4><ul><li><b>Skin selectivity</b> (-, higher is better): "
               "S_E_skin over the largest other S; above 1 the reading follows skin stiffness "
               "more than any other tissue parameter.</li></ul></div></section>")
-    order = ["fig-sens-heatmap", "fig-selectivity", "fig-bars", "fig-reading-heatmap",
-             "fig-rise"]
+    order = ["fig-sens-heatmap", "fig-selectivity", "fig-bars", "fig-depth",
+             "fig-reading-heatmap", "fig-rise"]
     body = legend + "".join(div(k) for k in order if k in figs) + _html_table(df, kind)
     payload = {"figures": {k: figure_json(v) for k, v in figs.items()}, "kind": kind}
     return write_page(out_path, f"tissuebench {TITLES[kind]}", header, body, payload,

@@ -174,6 +174,30 @@ def rise_curves(table: pd.DataFrame) -> dict[str, pd.DataFrame]:
     return out
 
 
+def depth_curves(table: pd.DataFrame) -> pd.DataFrame:
+    """Aperture sweep tables: how aperture size selects the depth probed. Each stiffness
+    parameter's sensitivity against the aperture's equivalent diameter ``sqrt(major_mm *
+    minor_mm)`` at the highest and the lowest pressure level: columns ``parameter``,
+    ``pressure_kPa``, ``aperture``, ``diameter_mm``, ``sensitivity_pct``, the highest level
+    first, then in order of size. Only ``*.E_MPa`` parameters; missing sensitivities
+    (failed readings) are left out."""
+    cols = ["parameter", "pressure_kPa", "aperture", "diameter_mm", "sensitivity_pct"]
+    stiff = table[table.parameter.astype(str).str.endswith(".E_MPa")].dropna(
+        subset=["sensitivity_pct"])
+    if stiff.empty:
+        return pd.DataFrame(columns=cols)
+    stiff = stiff.assign(diameter_mm=np.sqrt(stiff.major_mm.astype(float)
+                                             * stiff.minor_mm.astype(float)),
+                         pressure_kPa=stiff.pressure_kPa.astype(float))
+    levels = sorted(stiff.pressure_kPa.unique())
+    parts = []
+    for level in dict.fromkeys([levels[-1], levels[0]]):
+        at = stiff[stiff.pressure_kPa == level]
+        for _, g in at.groupby("parameter", sort=False):
+            parts.append(g.sort_values("diameter_mm", kind="stable")[cols])
+    return pd.concat(parts, ignore_index=True)
+
+
 def table_counts(table: pd.DataFrame, kind: str) -> dict[str, Any]:
     """Designs, conditions and failed readings, for the page header."""
     key = "aperture" if kind.startswith("aperture") else "design"

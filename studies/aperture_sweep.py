@@ -55,7 +55,8 @@ at 13.3 kPa the lift's sensitivity is skin 50.2 / 48.1 %, adipose 3.9 / 2.8 %, m
 Run ``tissuebench study aperture-sweep [--config FILE.toml] [--out DIR]`` or call
 :func:`main`. Writes ``sweep.csv`` / ``.parquet`` (one row per aperture, pressure level
 and parameter), ``rises.csv`` (rise per aperture and level), ``readings.csv`` and
-``summary.md``.
+``depth.csv`` (each layer's share of the stiffness sensitivities per aperture and level,
+:func:`depth_shares`) and ``summary.md``.
 """
 
 from __future__ import annotations
@@ -208,8 +209,75 @@ SMALL_MINOR_MM = 8.0
 on the 2 mm circle; the module docstring)."""
 
 
+def depth_shares(sweep: pd.DataFrame) -> pd.DataFrame:
+    """Each layer's share of the stiffness sensitivities, per aperture and pressure level.
+
+    One row per aperture and level, the apertures in order of their area (``major_mm *
+    minor_mm``): ``S_<layer>_pct`` the sensitivity to that layer's ``E_MPa``, and
+    ``deep_share_pct`` the part of their sum carried by the layers below the skin (100 *
+    (sum - S_skin) / sum). Only the ``*.E_MPa`` parameters enter (a layer's nu or the skin's
+    eps0 are other kinds of parameter); NaN where a sensitivity is missing (a failed
+    reading). Empty without the skin's and at least one deeper layer's E.
+    """
+    stiff = sweep[sweep.parameter.str.endswith(".E_MPa")]
+    layers = list(dict.fromkeys(p.split(".", 1)[0] for p in stiff.parameter))
+    if "skin" not in layers or len(layers) < 2:
+        return pd.DataFrame()
+    keys = ["aperture", "major_mm", "minor_mm", "pressure_kPa"]
+    wide = (stiff.assign(layer=stiff.parameter.str.split(".", n=1).str[0])
+            .set_index([*keys, "layer"]).sensitivity_pct.unstack("layer"))
+    wide = wide[layers].rename(columns=lambda c: f"S_{c}_pct").reset_index()
+    wide.columns.name = None
+    s = wide[[f"S_{c}_pct" for c in layers]]
+    total = s.sum(axis=1, skipna=False)
+    wide["deep_share_pct"] = 100.0 * (total - wide["S_skin_pct"]) / total
+    wide["area_mm2"] = wide.major_mm * wide.minor_mm
+    return (wide.sort_values(["area_mm2", "pressure_kPa"], kind="stable")
+            .drop(columns="area_mm2").reset_index(drop=True))
+
+
+def _depth_lines(shares: pd.DataFrame) -> list[str]:
+    """What the shares say, from the numbers: the smallest and the largest aperture at
+    each level, whether the deeper share grows with size, and which aperture reads each
+    layer most."""
+    lines: list[str] = []
+    levels = sorted(shares.pressure_kPa.unique())
+    for level in (levels[-1], levels[0]) if len(levels) > 1 else levels:
+        at = shares[shares.pressure_kPa == level].dropna(subset=["deep_share_pct"])
+        if len(at) < 2:
+            continue
+        first, last = at.iloc[0], at.iloc[-1]
+        text = (f"- At {level:g} kPa the layers below the skin carry "
+                f"{first.deep_share_pct:.1f} % of the stiffness sensitivity for the smallest "
+                f"aperture ({first.aperture}) and {last.deep_share_pct:.1f} % for the "
+                f"largest ({last.aperture})")
+        steps = np.diff(at.deep_share_pct.to_numpy())
+        if np.all(steps > 0):
+            text += ": it grows with every step in size."
+        else:
+            top = at.loc[at.deep_share_pct.idxmax()]
+            falls = ", ".join(f"{a} to {b}" for a, b, d in zip(at.aperture, at.aperture[1:],
+                                                                 steps) if d <= 0)
+            text += (f"; not monotone in size: it falls from {falls}, and is largest for "
+                     f"{top.aperture} ({top.deep_share_pct:.1f} %).")
+        lines.append(text)
+    top_level = shares[shares.pressure_kPa == levels[-1]]
+    best = []
+    for col in [c for c in shares.columns if c.startswith("S_") and c.endswith("_pct")]:
+        s = top_level.dropna(subset=[col])
+        if len(s):
+            row = s.loc[s[col].idxmax()]
+            best.append(f"{col[2:-4]}: {row.aperture} ({row[col]:.1f} %)")
+    if best:
+        lines.append(f"- Most sensitive at {levels[-1]:g} kPa, per layer: " + "; ".join(best)
+                     + ".")
+    return lines
+
+
 def markdown_summary(sweep: pd.DataFrame) -> str:
-    """Which tissue each aperture reads, at the head's pressure."""
+    """Which tissue each aperture reads, at the head's pressure, and how the depth probed
+    moves with aperture size (:func:`depth_shares`); every statement is computed from the
+    table."""
     lines = ["# Aperture sweep: what the rise reads", ""]
     if len(sweep):
         top = sweep[sweep.pressure_kPa == sweep.pressure_kPa.max()]
@@ -218,10 +286,16 @@ def markdown_summary(sweep: pd.DataFrame) -> str:
             order = ", ".join(f"{k} {v:.1f} %" for k, v in s.sort_values(ascending=False).items())
             lines.append(f"- **{aperture}** (rise {g.rise_mm.iloc[0]:.3f} mm, of it "
                          f"{g.suction_rise_mm.iloc[0]:.3f} mm from the seal): {order}")
-        lines += ["", "A small aperture deforms mostly the skin; a large one reaches adipose and "
-                  "muscle: compare the skin share of the sensitivities down the list. The "
-                  "sensitivities are of the rise from the sealed state (after the rim's "
-                  "pre-compression), the part the pressure produces.", ""]
+            missing = list(s.index[s.isna()])
+            if missing:
+                lines.append(f"  No sensitivity to {', '.join(missing)}: a reading failed "
+                             "(see readings.csv, column reason).")
+        lines += ["", "The sensitivities are of the rise from the sealed state (after the "
+                  "rim's pre-compression), the part the pressure produces.", ""]
+        shares = depth_shares(sweep)
+        depth = _depth_lines(shares) if len(shares) else []
+        if depth:
+            lines += ["## Depth probed", "", *depth, ""]
         if float(sweep.minor_mm.min()) < SMALL_MINOR_MM:
             lines += ["The small apertures' absolute lift is not converged through the "
                       "thickness (the 2 mm circle: about 9 % low on the default mesh; its "
@@ -243,7 +317,7 @@ def main(config: dict[str, Any] | None = None) -> pd.DataFrame:
     rises, sweep = sweep_tables(readings, levels)
     flat = readings.drop(columns=[c for c in ("curve_pressure_kPa", "curve_rise_mm")
                                   if c in readings])
-    write_study(out_dir, {"sweep": sweep, "rises": rises, "readings": flat}, ["sweep"],
-                markdown_summary(sweep), cfg)
+    write_study(out_dir, {"sweep": sweep, "rises": rises, "depth": depth_shares(sweep),
+                          "readings": flat}, ["sweep"], markdown_summary(sweep), cfg)
     say(f"{len(readings)} readings in {time.perf_counter() - t0:.1f} s; tables in {out_dir}")
     return sweep

@@ -19,8 +19,8 @@ from dashboards import (
     StudyBundle, detect_kind, load_bundle, render_study_html, render_table_html, save_bundle,
 )
 from dashboards.tables import (
-    long_form, parameter_bars, parameter_label, reference_condition, rise_curves,
-    selectivity_points, sensitivity_matrix,
+    depth_curves, long_form, parameter_bars, parameter_label, reference_condition,
+    rise_curves, selectivity_points, sensitivity_matrix,
 )
 from studies.aperture_sweep import sweep_tables
 from studies.design_grid import PARAMETER_LABELS, summary_table
@@ -94,6 +94,27 @@ def test_sweep_long_form_and_curves(sweep: tuple[pd.DataFrame, pd.DataFrame]) ->
         c.rise_mm.iloc[1:].tolist()
 
 
+def test_depth_curves_follow_aperture_size(sweep: tuple[pd.DataFrame, pd.DataFrame]) -> None:
+    """Each stiffness parameter at the highest and lowest level, against the equivalent
+    diameter in order of size; a failed reading drops out of its curve."""
+    table = sweep[1]
+    curves = depth_curves(table)
+    pairs = list(dict.fromkeys(zip(curves.parameter, curves.pressure_kPa)))
+    assert pairs == [(f"{p}.E_MPa", lv) for lv in (13.3, 1.33)
+                     for p in ("skin", "adipose", "muscle")]
+    skin = curves[(curves.parameter == "skin.E_MPa") & (curves.pressure_kPa == 13.3)]
+    top = table[(table.pressure_kPa == 13.3) & (table.parameter == "skin.E_MPa")]
+    expected = sorted(zip(np.sqrt(top.major_mm * top.minor_mm), top.sensitivity_pct))
+    assert skin.diameter_mm.tolist() == pytest.approx([d for d, _ in expected])
+    assert skin.sensitivity_pct.tolist() == pytest.approx([v for _, v in expected])
+    assert skin.diameter_mm.iloc[0] == pytest.approx(4.0)  # the 4 mm circle first
+    assert skin.aperture.iloc[0] == "aperture-4x4"
+    failed = table.copy()
+    failed.loc[top.index[0], "sensitivity_pct"] = np.nan
+    assert len(depth_curves(failed)) == len(curves) - 1
+    assert depth_curves(table[table.parameter == "skin.nu"]).empty
+
+
 def _payload(path: Path) -> dict:
     text = path.read_text(encoding="utf-8")
     block = re.search(r'<script id="tb-data" type="application/json">(.*?)</script>', text,
@@ -129,6 +150,14 @@ def test_render_table_html(tmp_path: Path, which: str,
         assert [t["name"] for t in figs["fig-bars"]["data"]] == ["E_skin", "E_adipose",
                                                                  "E_muscle"]
     assert ("fig-rise" in figs) == (which in ("sweep", "rises"))
+    assert ("fig-depth" in figs) == (which == "sweep")
+    if which == "sweep":
+        depth = figs["fig-depth"]
+        assert depth["layout"]["xaxis"]["type"] == depth["layout"]["yaxis"]["type"] == "log"
+        assert len(depth["data"]) == 6  # 3 stiffnesses x 2 levels
+        dashes = [t["line"]["dash"] for t in depth["data"]]
+        assert dashes == ["solid"] * 3 + ["dash"] * 3  # 13.3 kPa solid, 1.33 kPa dashed
+        assert depth["data"][0]["line"]["color"] == depth["data"][3]["line"]["color"]
     with pytest.raises(ValueError, match="missing columns"):
         render_table_html(table.drop(columns=table.columns[0]), tmp_path / "x.html",
                           kind=detect_kind(table))

@@ -6,6 +6,7 @@ import json
 import math
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 import pytest
 
@@ -270,6 +271,58 @@ def test_aperture_sweep_sensitivities_are_of_the_rise_from_the_seal() -> None:
     assert "not converged through the thickness" in summary  # a 2 mm aperture
     wide = sw.markdown_summary(sweep.assign(minor_mm=28.0))
     assert "not converged" not in wide
+
+
+def test_aperture_sweep_summary_states_the_depth_trend_from_the_numbers() -> None:
+    """The depth probed is computed, not asserted: the deeper layers' share of the
+    stiffness sensitivities, per aperture in order of area; a trend that is not monotone
+    is said so, and a failed reading leaves its share missing."""
+    from studies import aperture_sweep as sw
+
+    def rows(name: str, major: float, minor: float, level: float,
+             s: tuple[float, float, float]) -> list[dict[str, object]]:
+        return [{"aperture": name, "major_mm": major, "minor_mm": minor,
+                 "pressure_kPa": level, "parameter": p, "rise_mm": 0.1,
+                 "suction_rise_mm": 0.1, "sensitivity_pct": v}
+                for p, v in zip(("skin.E_MPa", "adipose.E_MPa", "muscle.E_MPa"), s)]
+
+    # listed out of order of size: the 20 x 10 ellipse (200 mm^2) lies between the circles
+    sweep = pd.DataFrame(rows("big", 30.0, 30.0, 13.3, (30.0, 20.0, 10.0))
+                         + rows("small", 2.0, 2.0, 13.3, (90.0, 9.0, 1.0))
+                         + rows("mid", 20.0, 10.0, 13.3, (60.0, 15.0, 5.0))
+                         + rows("big", 30.0, 30.0, 1.33, (30.0, 5.0, 5.0))
+                         + rows("small", 2.0, 2.0, 1.33, (80.0, 10.0, 10.0))
+                         + rows("mid", 20.0, 10.0, 1.33, (50.0, 5.0, math.nan))
+                         + [{"aperture": "mid", "major_mm": 20.0, "minor_mm": 10.0,
+                             "pressure_kPa": 13.3, "parameter": "skin.nu", "rise_mm": 0.1,
+                             "suction_rise_mm": 0.1, "sensitivity_pct": 99.0}])
+    shares = sw.depth_shares(sweep)
+    assert list(shares.aperture) == ["small", "small", "mid", "mid", "big", "big"]
+    top = shares[shares.pressure_kPa == 13.3].set_index("aperture")
+    assert top.deep_share_pct.to_dict() == pytest.approx({"small": 10.0, "mid": 25.0,
+                                                          "big": 50.0})  # nu left out
+    assert math.isnan(shares.deep_share_pct.iloc[2])  # mid at 1.33 kPa: muscle failed
+    summary = sw.markdown_summary(sweep)
+    assert ("At 13.3 kPa the layers below the skin carry 10.0 % of the stiffness "
+            "sensitivity for the smallest aperture (small) and 50.0 % for the largest (big): "
+            "it grows with every step in size.") in summary
+    assert ("At 1.33 kPa the layers below the skin carry 20.0 % of the stiffness "
+            "sensitivity for the smallest aperture (small) and 25.0 % for the largest (big): "
+            "it grows with every step in size.") in summary  # mid's missing share skipped
+    assert ("Most sensitive at 13.3 kPa, per layer: skin: small (90.0 %); adipose: big "
+            "(20.0 %); muscle: big (10.0 %).") in summary
+    assert "No sensitivity" not in summary  # the top level is complete
+    big = (sweep.aperture == "big") & (sweep.pressure_kPa == 13.3)
+    text = sw.markdown_summary(sweep.assign(sensitivity_pct=np.where(
+        big & (sweep.parameter == "adipose.E_MPa"), 2.0, np.where(
+            big & (sweep.parameter == "muscle.E_MPa"), 1.0, sweep.sensitivity_pct))))
+    assert ("not monotone in size: it falls from mid to big, and is largest for mid "
+            "(25.0 %)") in text  # big: 3 / 33 = 9.1 %
+    failed = sweep.assign(sensitivity_pct=np.where(
+        (sweep.aperture == "big") & (sweep.parameter == "muscle.E_MPa"), math.nan,
+        sweep.sensitivity_pct))
+    assert "No sensitivity to muscle.E_MPa: a reading failed" in sw.markdown_summary(failed)
+    assert sw.depth_shares(sweep[sweep.parameter == "skin.E_MPa"]).empty  # no deeper layer
 
 
 @pytest.mark.fe
