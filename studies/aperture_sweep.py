@@ -199,9 +199,27 @@ def sweep_tables(readings: pd.DataFrame, levels: list[float]) -> tuple[pd.DataFr
                 rows.append(key | {"parameter": p, "rise_mm": r0, "sealed_rise_mm": s0,
                                    "suction_rise_mm": r0 - s0,
                                    "sensitivity_pct": metric,
+                                   "resolution_pct": resolution_pct(r0 - s0),
                                    **{f"change_{100 * f:.0f}pct_pct": float(c)
                                       for f, c in zip(gp.factor, changes)}})
     return pd.DataFrame(rises), pd.DataFrame(rows)
+
+
+SEALED_NOISE_MM = 1.7e-4
+"""How far apart two solves of the same aperture seal (mm): the sealed state is an
+intermediate increment, converged to ``SuctionSettings.path_rtol`` only. Measured on the
+2 mm circle, two solves on sizes 1e-15 mm apart: sealed at -0.22323 / -0.22340 mm, lifted
+0.035049 / 0.035210 mm (module docstring). :func:`resolution_pct` scales it by each
+aperture's lift."""
+
+
+def resolution_pct(suction_rise_mm: float) -> float:
+    """The smallest sensitivity (%) the sweep resolves for an aperture of this lift (mm):
+    a change of the lift is the difference of two solves, each sealing within
+    :data:`SEALED_NOISE_MM`, so ``100 * 2 * SEALED_NOISE_MM / lift`` (about 1 % for the 2 mm
+    circle's 0.035 mm, 0.1 % for the 8 mm circle's 0.35 mm)."""
+    lift = abs(float(suction_rise_mm))
+    return 100.0 * 2.0 * SEALED_NOISE_MM / lift if lift > 0 else math.inf
 
 
 SMALL_MINOR_MM = 8.0
@@ -292,6 +310,14 @@ def markdown_summary(sweep: pd.DataFrame) -> str:
                              "(see readings.csv, column reason).")
         lines += ["", "The sensitivities are of the rise from the sealed state (after the "
                   "rim's pre-compression), the part the pressure produces.", ""]
+        unresolved = [f"{p} for {a} ({v:.2f} %, resolution {resolution_pct(r):.2f} %)"
+                      for a, p, v, r in zip(top.aperture, top.parameter, top.sensitivity_pct,
+                                            top.suction_rise_mm)
+                      if math.isfinite(v) and v < resolution_pct(r)]
+        if unresolved:
+            lines += ["Below what these solves resolve (two solves of one aperture seal up to "
+                      f"{SEALED_NOISE_MM:.2g} mm apart, a share of a small lift): "
+                      + "; ".join(unresolved) + ". Their order and trend are not resolved.", ""]
         shares = depth_shares(sweep)
         depth = _depth_lines(shares) if len(shares) else []
         if depth:

@@ -271,6 +271,13 @@ def test_aperture_sweep_sensitivities_are_of_the_rise_from_the_seal() -> None:
     assert "not converged through the thickness" in summary  # a 2 mm aperture
     wide = sw.markdown_summary(sweep.assign(minor_mm=28.0))
     assert "not converged" not in wide
+    # two solves seal 1.7e-4 mm apart: a change of a 0.1 mm lift resolves to 0.34 %
+    assert sweep.resolution_pct.iloc[0] == pytest.approx(0.34)
+    assert "Below what these solves resolve" not in summary
+    faint = sw.markdown_summary(sweep.assign(sensitivity_pct=0.2))
+    assert ("Below what these solves resolve (two solves of one aperture seal up to 0.00017 "
+            "mm apart, a share of a small lift): skin.E_MPa for a (0.20 %, resolution "
+            "0.34 %).") in faint
 
 
 def test_aperture_sweep_summary_states_the_depth_trend_from_the_numbers() -> None:
