@@ -43,6 +43,12 @@ the lift from the seal (``python -m studies.convergence_suction --aperture-mm 2,
   everywhere; the small apertures' absolute lift carries that error. The sensitivity
   carries less of it: skin E at 200 % changes the lift by -48.9 % on 1 element and
   -47.5 % on 2 (-49.3 % on the default with the margin floor).
+- through the thickness on the 8 mm circle (session 20, the default sizes with the margin
+  floor, ``skin_elements`` 1 / 2, so 1 / 2 elements through the skin and the adipose):
+  45,375 / 63,159 DOFs, 58 / 65 Newton iterations; lift 0.348713 / 0.358968 mm at 13.3
+  kPa (sealed at -0.235677 / -0.234928 mm): the default 2.9 % below 2 elements. The as-built
+  head (28 mm minor axis) is converged through the thickness (+0.03 % on 3 elements,
+  ``physics.suction.SUCTION_FOREARM_SIZES``), so the summary warns below that.
 - the sealed state is an intermediate increment of the solve, converged to
   ``SuctionSettings.path_rtol`` and ``increment_gap_factor``, not to the final tolerance:
   two solves of the 2 mm circle on the same sizes (margins 1.6 mm apart by 1e-15) sealed at
@@ -222,9 +228,10 @@ def resolution_pct(suction_rise_mm: float) -> float:
     return 100.0 * 2.0 * SEALED_NOISE_MM / lift if lift > 0 else math.inf
 
 
-SMALL_MINOR_MM = 8.0
-"""Below this minor axis (mm) the summary warns of the through-thickness error (measured
-on the 2 mm circle; the module docstring)."""
+SMALL_MINOR_MM = 28.0
+"""Below this minor axis (mm, the as-built head's, converged through the thickness to
+0.03 %) the summary warns of the through-thickness error: measured on the 2 mm circle
+(about 9 % low) and on the 8 mm circle (2.9 % below 2 elements); the module docstring."""
 
 
 def depth_shares(sweep: pd.DataFrame) -> pd.DataFrame:
@@ -323,10 +330,12 @@ def markdown_summary(sweep: pd.DataFrame) -> str:
         if depth:
             lines += ["## Depth probed", "", *depth, ""]
         if float(sweep.minor_mm.min()) < SMALL_MINOR_MM:
-            lines += ["The small apertures' absolute lift is not converged through the "
-                      "thickness (the 2 mm circle: about 9 % low on the default mesh; its "
-                      "sensitivities much less, skin E at 200 %: -48.9 % on 1 element, "
-                      "-47.5 % on 2); see studies/aperture_sweep.py.", ""]
+            lines += ["The lift of apertures narrower than the as-built head is not "
+                      "converged through the thickness on the default mesh (1 element through "
+                      "the skin and the adipose): the 2 mm circle reads about 9 % low, the 8 mm "
+                      "circle 2.9 % below 2 elements. Their sensitivities carry less of it "
+                      "(the 2 mm circle, skin E at 200 %: -48.9 % on 1 element, -47.5 % on "
+                      "2); see studies/aperture_sweep.py.", ""]
     return "\n".join(lines)
 
 
