@@ -49,6 +49,14 @@ the lift from the seal (``python -m studies.convergence_suction --aperture-mm 2,
   kPa (sealed at -0.235677 / -0.234928 mm): the default 2.9 % below 2 elements. The as-built
   head (28 mm minor axis) is converged through the thickness (+0.03 % on 3 elements,
   ``physics.suction.SUCTION_FOREARM_SIZES``), so the summary warns below that.
+- the 16 mm circle (session 20): on the default sizes (1 element) its reference reading
+  failed, ``SolverDivergence`` at 13.284 kPa of 13.3 (rise 1.15475 mm, 1,765 s): the rim's
+  end test, a pressed point 7.87e-3 mm from the rim after 12 multiplier updates, kept
+  cutting the last increment. On 2 elements (58,053 DOFs) it converged: 404 Newton
+  iterations, 3,623 s with two other solves on the 2 cores, rise 1.16655 mm at 13.3 kPa
+  (sealed at -0.18815 mm), 1.16584 mm at 13.284 kPa, so the default read 1.0 % lower
+  there. Such a failure is recorded with its reason and the sweep carries on; the
+  summary names the aperture.
 - the sealed state is an intermediate increment of the solve, converged to
   ``SuctionSettings.path_rtol`` and ``increment_gap_factor``, not to the final tolerance:
   two solves of the 2 mm circle on the same sizes (margins 1.6 mm apart by 1e-15) sealed at
@@ -307,6 +315,10 @@ def markdown_summary(sweep: pd.DataFrame) -> str:
     if len(sweep):
         top = sweep[sweep.pressure_kPa == sweep.pressure_kPa.max()]
         for aperture, g in top.groupby("aperture", sort=False):
+            if not math.isfinite(float(g.rise_mm.iloc[0])):
+                lines.append(f"- **{aperture}**: its reference reading failed (see "
+                             "readings.csv, column reason), so it has no sensitivities.")
+                continue
             s = g.set_index("parameter").sensitivity_pct
             order = ", ".join(f"{k} {v:.1f} %" for k, v in s.sort_values(ascending=False).items())
             lines.append(f"- **{aperture}** (rise {g.rise_mm.iloc[0]:.3f} mm, of it "

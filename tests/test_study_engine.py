@@ -329,6 +329,10 @@ def test_aperture_sweep_summary_states_the_depth_trend_from_the_numbers() -> Non
         (sweep.aperture == "big") & (sweep.parameter == "muscle.E_MPa"), math.nan,
         sweep.sensitivity_pct))
     assert "No sensitivity to muscle.E_MPa: a reading failed" in sw.markdown_summary(failed)
+    no_reference = sw.markdown_summary(sweep.assign(rise_mm=np.where(
+        sweep.aperture == "mid", math.nan, sweep.rise_mm)))
+    assert ("- **mid**: its reference reading failed (see readings.csv, column reason), so "
+            "it has no sensitivities.") in no_reference
     assert sw.depth_shares(sweep[sweep.parameter == "skin.E_MPa"]).empty  # no deeper layer
 
 
