@@ -54,8 +54,8 @@ the lift from the seal (``python -m studies.convergence_suction --aperture-mm 2,
   end test, a pressed point 7.87e-3 mm from the rim after 12 multiplier updates, kept
   cutting the last increment. On 2 elements (58,053 DOFs) it converged: 404 Newton
   iterations, 3,623 s with two other solves on the 2 cores, rise 1.16655 mm at 13.3 kPa
-  (sealed at -0.18815 mm), 1.16584 mm at 13.284 kPa, so the default read 1.0 % lower
-  there. Such a failure is recorded with its reason and the sweep carries on; the
+  (sealed at -0.18815 mm), 1.16584 mm at 13.284 kPa, where the default's rise was 0.95 %
+  lower (the failed solve keeps no sealed state, so its lift is not known). Such a failure is recorded with its reason and the sweep carries on; the
   summary names the aperture.
 - the sealed state is an intermediate increment of the solve, converged to
   ``SuctionSettings.path_rtol`` and ``increment_gap_factor``, not to the final tolerance:
@@ -252,6 +252,8 @@ def depth_shares(sweep: pd.DataFrame) -> pd.DataFrame:
     eps0 are other kinds of parameter); NaN where a sensitivity is missing (a failed
     reading). Empty without the skin's and at least one deeper layer's E.
     """
+    if sweep.empty or "parameter" not in sweep:
+        return pd.DataFrame()
     stiff = sweep[sweep.parameter.str.endswith(".E_MPa")]
     layers = list(dict.fromkeys(p.split(".", 1)[0] for p in stiff.parameter))
     if "skin" not in layers or len(layers) < 2:

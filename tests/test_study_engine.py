@@ -334,6 +334,7 @@ def test_aperture_sweep_summary_states_the_depth_trend_from_the_numbers() -> Non
     assert ("- **mid**: its reference reading failed (see readings.csv, column reason), so "
             "it has no sensitivities.") in no_reference
     assert sw.depth_shares(sweep[sweep.parameter == "skin.E_MPa"]).empty  # no deeper layer
+    assert sw.depth_shares(pd.DataFrame()).empty  # a sweep of no parameters
 
 
 @pytest.mark.fe
