@@ -49,6 +49,12 @@ the lift from the seal (``python -m studies.convergence_suction --aperture-mm 2,
   kPa (sealed at -0.235677 / -0.234928 mm): the default 2.9 % below 2 elements. The as-built
   head (28 mm minor axis) is converged through the thickness (+0.03 % on 3 elements,
   ``physics.suction.SUCTION_FOREARM_SIZES``), so the summary warns below that.
+- on the 2 mm circle with the margin floor (session 20; ``/work/s20/graded.py``, not in the
+  repo, which grades the skin's layers): 2 elements through the skin only, the adipose
+  kept at 1 (84,000 DOFs, 114 / 116 Newton iterations), lift 0.035837 mm uniform and
+  0.036032 mm graded (outer layer 0.4 mm, inner 1.2 mm), against 0.035049 / 0.035211 on
+  the default's 1 (two solves). The skin carries the error: refining it alone gains what
+  refining both did (2.3 %); grading adds 0.5 %, about the solves' own spread.
 - the 16 mm circle (session 20): on the default sizes (1 element) its reference reading
   failed, ``SolverDivergence`` at 13.284 kPa of 13.3 (rise 1.15475 mm, 1,765 s): the rim's
   end test, a pressed point 7.87e-3 mm from the rim after 12 multiplier updates, kept
