@@ -53,8 +53,9 @@ the lift from the seal (``python -m studies.convergence_suction --aperture-mm 2,
   repo, which grades the skin's layers): 2 elements through the skin only, the adipose
   kept at 1 (84,000 DOFs, 114 / 116 Newton iterations), lift 0.035837 mm uniform and
   0.036032 mm graded (outer layer 0.4 mm, inner 1.2 mm), against 0.035049 / 0.035211 on
-  the default's 1 (two solves). The skin carries the error: refining it alone gains what
-  refining both did (2.3 %); grading adds 0.5 %, about the solves' own spread.
+  the default's 1 (two solves); 2 elements through the adipose only (84,000 DOFs, 57
+  iterations) 0.035059 mm, no change. The skin carries the error: refining it alone
+  gains what refining both did (2.3 %); grading adds 0.5 %, about the solves' own spread.
 - the 16 mm circle (session 20): on the default sizes (1 element) its reference reading
   failed, ``SolverDivergence`` at 13.284 kPa of 13.3 (rise 1.15475 mm, 1,765 s): the rim's
   end test, a pressed point 7.87e-3 mm from the rim after 12 multiplier updates, kept
