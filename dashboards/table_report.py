@@ -16,9 +16,9 @@ from dashboards.figures import front_figure
 from dashboards.page import div, esc, figure_json, write_page
 from dashboards.script import TABLE_SCRIPT
 from dashboards.tables import (
-    KINDS, READING, TARGET, depth_curves, detect_kind, long_form, missing_columns, parameter_bars, read_table,
-    reading_matrix, reference_condition, rise_curves, selectivity_points, sensitivity_matrix,
-    table_counts,
+    KINDS, READING, TARGET, depth_curves, detect_kind, long_form, missing_columns,
+    parameter_bars, read_table, reading_matrix, reference_condition, rise_curves,
+    selectivity_points, sensitivity_matrix, table_counts,
 )
 
 TITLES = {"design-grid-sensitivities": "Design grid: sensitivities",
@@ -76,8 +76,8 @@ def _figures(table: pd.DataFrame, kind: str) -> dict[str, Any]:
         figs["fig-rise"] = curve_figure(rise_curves(table), "pressure_kPa", "rise_mm",
                                         "Suction pressure (kPa)", "Skin rise (mm)",
                                         "Rise against pressure, per aperture")
-        depth = depth_curves(table) if kind == "aperture-sweep" else None
-        if depth is not None and len(depth):
+        depth = depth_curves(table) if kind == "aperture-sweep" else pd.DataFrame()
+        if len(depth):
             figs["fig-depth"] = depth_figure(depth)
     return figs
 

@@ -62,8 +62,9 @@ the lift from the seal (``python -m studies.convergence_suction --aperture-mm 2,
   cutting the last increment. On 2 elements (58,053 DOFs) it converged: 404 Newton
   iterations, 3,623 s with two other solves on the 2 cores, rise 1.16655 mm at 13.3 kPa
   (sealed at -0.18815 mm), 1.16584 mm at 13.284 kPa, where the default's rise was 0.95 %
-  lower (the failed solve keeps no sealed state, so its lift is not known). Such a failure is recorded with its reason and the sweep carries on; the
-  summary names the aperture.
+  lower (the failed solve keeps no sealed state, so its lift is not known). Such a
+  failure is recorded with its reason and the sweep carries on; the summary names the
+  aperture.
 - the sealed state is an intermediate increment of the solve, converged to
   ``SuctionSettings.path_rtol`` and ``increment_gap_factor``, not to the final tolerance:
   two solves of the 2 mm circle on the same sizes (margins 1.6 mm apart by 1e-15) sealed at
