@@ -263,9 +263,12 @@ class RigidContact:
         return self.weight[:, None] * (dp[:, None] * n + p[:, None] * dn)
 
     def stiffen(self, gap: np.ndarray, tol_mm: float, factor: float = 4.0,
-                limit: float = 1e4) -> int:
+                limit: float = 1e4, pressure: np.ndarray | None = None) -> int:
         """Raise the penalty ``factor``-fold at the points penetrating by more than
         ``tol_mm`` (at most ``limit`` times the initial penalty); returns their number.
+        With ``pressure`` (MPa, per point), also at the points it holds open by more than
+        ``tol_mm``: the multiplier update releases such a point by ``eps g`` at a time,
+        and a stiffer penalty lowers its pressure ``ramp(lam - eps g)`` at once.
 
         For the multiplier loop when Uzawa updates stall: measured at a pin corner, two
         neighbouring points traded the largest penetration (2.6e-3 / 2.3e-3 mm, rising
@@ -274,6 +277,8 @@ class RigidContact:
         to the same contact state for any penalty, so the reading is unchanged.
         """
         hit = -gap > tol_mm
+        if pressure is not None:
+            hit |= (pressure > 0) & (gap > tol_mm)
         cap = self._eps0 * limit
         self.eps = np.where(hit, np.minimum(self.eps * factor, cap), self.eps)
         return int(hit.sum())
@@ -295,6 +300,17 @@ class RigidContact:
     def update_multipliers(self, gap: np.ndarray) -> None:
         """Uzawa update ``lam <- ramp(lam - eps g)`` (the current pressure)."""
         self.lam = self._ramp(self.lam - self.eps * gap)[1]
+
+
+def stalled(history: list[float], window: int = 2) -> bool:
+    """Whether a multiplier loop has stalled: its end-test measure (mm, one value per
+    update, the latest last) has not halved over the last ``window`` updates.
+
+    Two updates, not one: a loop converging at a rate of 0.5-0.7 an update (typical of
+    Uzawa on a soft body) halves in two, while one that trades the load between
+    neighbouring points (period 2) does not; see ``physics.suction``'s multiplier loop.
+    """
+    return len(history) > window and history[-1] > 0.5 * history[-1 - window]
 
 
 def _block_map(N: sp.csr_matrix, dim: int, n_points: int

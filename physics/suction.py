@@ -70,7 +70,7 @@ from meshing.tagged import (
     SYM_Y, TaggedMesh,
 )
 from physics.checkpoint import Checkpoint, problem_key
-from physics.contact import ContactSettings, RigidContact
+from physics.contact import ContactSettings, RigidContact, stalled
 from physics.errors import SolverDivergence, UnstableEquilibrium
 from physics.kernel import TET_ORDERS, TRI_ORDERS, HyperelasticKernel
 from physics.linsolve import SymmetricSolver
@@ -646,6 +646,7 @@ class SuctionModel:
 
         u = u0
         pen_prev = np.inf
+        history: list[float] = []  # the end test's measure after each update, mm
         try:
             for _ in range(self.settings.contact.max_updates):
                 u, tight = uzawa_stage(
@@ -668,6 +669,22 @@ class SuctionModel:
                                          gap_tol)
                 else:
                     contact.update_multipliers(state.gap)
+                    if stalled([*history, worst(state)]):
+                        # The measure has not halved in two updates. Seen at the 16 mm
+                        # circle's target (sweep mesh, 13.3 kPa): rim points at the
+                        # aperture's edge took the load in turn, the gap at a pressed
+                        # point 7.6 / 7.8 / 7.5 / 7.7e-3 mm (period 2) through all 12
+                        # updates, and each halved increment ended the same way. Stiffen
+                        # there, as past a branch switch, but only on a stall: stiffening
+                        # at every update slowed loops that were converging (above).
+                        # Where points penetrate; at the reading, where none does,
+                        # at the points held open instead (the soft-penalty test in
+                        # tests/test_suction.py). Not both: stiffened open points at
+                        # the 16 mm circle left the tight Newton on 1/128 steps.
+                        held = reading and state.max_penetration_mm <= gap_tol
+                        contact.stiffen(state.gap, gap_tol,
+                                        pressure=state.pressure if held else None)
+                history.append(worst(state))
                 pen_prev = state.max_penetration_mm
         except NewtonFailure:
             contact.lam = lam0

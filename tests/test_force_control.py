@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from designspace import presets
-from physics.contact import RigidContact
+from physics.contact import RigidContact, stalled
 from physics.force_control import augmented_evaluate, force_equilibrium
 from physics.indentation import AxisymIndentationModel
 from physics.newton import NewtonStats
@@ -161,6 +161,23 @@ def test_stiffen_raises_the_penalty_only_where_it_penetrates() -> None:
     c.uzawa_update(gap, 3e-3, 1e-2, 2e-3)  # it more than halved: penalty kept
     c.uzawa_update(gap, 1.5e-3, 1.6e-3, 2e-3)  # within tolerance: penalty kept
     assert c.eps.tolist() == [4.0, 2.0, 3.0]
+    # With the pressures, a point held open beyond the tolerance is stiffened too (the
+    # last one: open by 0.5 mm and pressed); an open point without pressure is not.
+    c.eps = c._eps0.copy()
+    assert c.stiffen(gap, 2e-3, pressure=np.array([0.1, 0.1, 0.2])) == 2
+    assert c.eps.tolist() == [4.0, 2.0, 12.0]
+    assert c.stiffen(gap, 2e-3, pressure=np.array([0.1, 0.1, 0.0])) == 1
+
+
+def test_a_multiplier_loop_has_stalled_when_it_has_not_halved_in_two_updates() -> None:
+    # The 16 mm circle's end test at 13.3 kPa (physics.suction): period 2, stalled at the
+    # third update.
+    seen = [7.64e-3, 7.77e-3, 7.47e-3, 7.71e-3]
+    assert [stalled(seen[:k]) for k in range(1, 5)] == [False, False, True, True]
+    # Uzawa converging at 0.7 an update halves in two: never stalled.
+    assert not any(stalled([0.7 ** k for k in range(n)]) for n in range(1, 12))
+    assert stalled([1.0, 0.8, 0.55]) and not stalled([1.0, 0.8, 0.45])
+    assert stalled([1.0, 0.9, 0.8, 0.45], window=3) is False
 
 
 @pytest.mark.fe

@@ -20,6 +20,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -401,6 +402,54 @@ def test_a_killed_suction_solve_resumes_from_its_checkpoint_and_ends_where_it_wo
     pd.testing.assert_frame_equal(resumed.profiles, full.profiles)
     assert resumed.stats["newton_iterations"] == full.stats["newton_iterations"]
     assert not checkpoint.path.exists()  # removed when the solve ended
+
+
+@pytest.mark.fe
+def test_a_stalled_rim_multiplier_loop_is_stiffened_and_reaches_the_reading(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    """The small quarter forearm (10,206 DOFs, contact rim, 4 kPa in quarters) with a
+    rim penalty a tenth of the default: each multiplier update then moves a pressed
+    point's pressure by only ``eps g``, and without the stall rule the reading's end test
+    failed as the 16 mm circle's did in the aperture sweep (a pressed point held open
+    3.83e-3 mm after 12 updates, every halved last increment the same;
+    ``SolverDivergence`` at 3.99 kPa). With it the loop stiffens where the end test is
+    violated and ends at the reading of the default penalty. Measured: 0.919348 mm in 47
+    Newton iterations and 4 increments, against 0.919270 mm in 33 at the default
+    penalty; penalties of 0.01 / 0.03 times the default read 0.919249 / 0.919108 mm. The
+    augmented Lagrangian's end state does not depend on the penalty beyond the gap
+    tolerance (2e-3 mm) and the Newton tolerance: 0.026 % across the four, so 0.1 %."""
+    from physics import contact as contact_module
+    from physics import suction as suction_module
+    from physics.bench_suction_sensitivity import SMALL_DESIGN, SMALL_FOREARM, small_settings
+    from physics.errors import SolverDivergence
+
+    base = dataclasses.replace(small_settings("contact", 4.0), newton=SuctionSettings().newton)
+    soft = dataclasses.replace(base, contact=dataclasses.replace(
+        base.contact, penalty_factor=base.contact.penalty_factor / 10, gap_tol_mm=2e-3))
+    stiff = dataclasses.replace(soft, contact=dataclasses.replace(
+        soft.contact, penalty_factor=base.contact.penalty_factor))
+    tissue = presets.tissue("suction-3d")
+    reference = suction_model(SMALL_DESIGN, tissue, SMALL_FOREARM, stiff)
+    expected = reference.solve().rise_mm
+    mesh = reference.body.mesh
+    calls: list[int] = []
+    stiffen = contact_module.RigidContact.stiffen
+
+    def counted(self: Any, *args: Any, **kwargs: Any) -> int:
+        calls.append(1)
+        return stiffen(self, *args, **kwargs)
+
+    monkeypatch.setattr(contact_module.RigidContact, "stiffen", counted)
+    result = suction_model(SMALL_DESIGN, tissue, SMALL_FOREARM, soft, mesh=mesh).solve()
+    assert calls  # the rule acted
+    assert result.stats["increments"] == 4  # no increment was cut
+    assert result.rise_mm == pytest.approx(expected, rel=1e-3)
+    # Without the rule the same solve fails at its end test (given up after two cuts of
+    # the last increment, where it ran on to 1e-3 of the target in 40 s).
+    monkeypatch.setattr(suction_module, "stalled", lambda history, window=2: False)
+    hasty = dataclasses.replace(soft, min_step=0.1)
+    with pytest.raises(SolverDivergence, match="gap at a pressed point"):
+        suction_model(SMALL_DESIGN, tissue, SMALL_FOREARM, hasty, mesh=mesh).solve()
 
 
 @pytest.mark.fe
