@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 
 class SolverDivergence(RuntimeError):
     """A nonlinear solve did not converge.
@@ -11,7 +13,14 @@ class SolverDivergence(RuntimeError):
             indentation, pressure in MPa for suction); 0 if none did.
         last_converged_displacement_mm: the matching rigid displacement or rise, mm.
         reason: what failed (Newton stalled, element inverted, step too small...).
+        converged_curve: the loading curve up to the last converged load, where the
+            solve keeps one (a ``pandas.DataFrame`` of the rows of
+            ``physics.suction.SuctionResult.curve``, stable states only); None otherwise.
+            What converged before the failure is a result too: a study reads its lower
+            load levels from it.
     """
+
+    converged_curve: Any = None
 
     def __init__(self, reason: str, last_converged_load: float,
                  last_converged_displacement_mm: float = 0.0, load_unit: str = "N") -> None:

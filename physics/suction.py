@@ -273,6 +273,13 @@ class SuctionSettings:
                         100.0, "mm", low_open=True)
 
 
+def curve_sealed_rise_mm(curve: pd.DataFrame) -> float:
+    """The rise (mm) of a loading curve (``SuctionResult.curve``) at its last state before
+    the pressure: the sealed state after the rim's pre-compression (0 without one)."""
+    sealed = curve[curve.phase != "pressure"].rise_mm
+    return float(sealed.iloc[-1]) if len(sealed) else 0.0
+
+
 def cap_profile(rho: np.ndarray, height: float = 1.0) -> np.ndarray:
     """Spherical-cap pressure profile ``f(rho)`` (-), 1 at the centre, 0 at ``rho >= 1``."""
     R = (1.0 + height * height) / (2.0 * height)
@@ -404,8 +411,7 @@ class SuctionResult:
         """Rise at the aperture centre when the head has sealed (after the rim's
         pre-compression, before any pressure), mm: negative where the skin sinks with the
         rim (the 2 mm circle of the aperture sweep: -0.222 mm; as built: -0.029 mm)."""
-        sealed = self.curve[self.curve.phase != "pressure"].rise_mm
-        return float(sealed.iloc[-1]) if len(sealed) else 0.0
+        return curve_sealed_rise_mm(self.curve)
 
     @property
     def suction_rise_mm(self) -> float:
@@ -868,7 +874,9 @@ class SuctionModel:
 
         Raises:
             SolverDivergence: with the last converged pressure (MPa) and rise (mm) when an
-                increment falls below ``min_step`` of the target.
+                increment falls below ``min_step`` of the target, and the curve of the
+                converged increments (``converged_curve``); :class:`UnstableEquilibrium`
+                where a state cannot be stabilised.
         """
         s = self.settings
         t_start = time.perf_counter()
@@ -902,14 +910,23 @@ class SuctionModel:
                                                       "mode reached a stable state")
             return *found, float(count), 1.0
 
-        def unstable_error(count: int, pressure: float, why: str = "") -> UnstableEquilibrium:
+        def stable_rows() -> list[dict[str, float]]:
+            return [r for r in rows if not r["negative_eigenvalues"] > 0]
+
+        def failed(exc: SolverDivergence) -> SolverDivergence:
+            """``exc`` with the curve of the stable converged increments, so that what
+            converged is not lost with the failure (``converged_curve``)."""
+            exc.converged_curve = pd.DataFrame(stable_rows())
+            return exc
+
+        def unstable_error(count: int, pressure: float, why: str = "") -> SolverDivergence:
             """The typed error of an unstable state at ``pressure`` (MPa), carrying the
             last stable row's load (the unloaded start at least)."""
-            last = [r for r in rows if not r["negative_eigenvalues"] > 0][-1]
-            return UnstableEquilibrium(
+            last = stable_rows()[-1]
+            return failed(UnstableEquilibrium(
                 f"the state at {pressure / KPA:.4g} kPa is unstable ({count} negative "
                 f"tangent eigenvalues){why}", count, last["pressure_kPa"] * KPA,
-                last["rise_mm"], load_unit="MPa")
+                last["rise_mm"], load_unit="MPa"))
 
         def record(phase: str, uu: np.ndarray, descent: float, pressure: float, force: float,
                    pen: float, iters: int, unstable: float = float("nan"),
@@ -1001,8 +1018,9 @@ class SuctionModel:
                         self.contact.lam = lam
                     pre_step *= 0.5
                     if pre_step < s.min_step * target:
-                        raise SolverDivergence(f"rim pre-compression stalled ({exc})", 0.0,
-                                               0.0, load_unit="MPa") from exc
+                        raise failed(SolverDivergence(
+                            f"rim pre-compression stalled ({exc})", 0.0, 0.0,
+                            load_unit="MPa")) from exc
                     continue
                 u_try, force, pen, unstable, switched = stabilised(u_try, d_try, 0.0, force, pen)
                 u, descent = u_try, d_try
@@ -1035,9 +1053,9 @@ class SuctionModel:
                 step *= 0.5
                 if step < s.min_step:
                     rise = rows[-1]["rise_mm"]
-                    raise SolverDivergence(f"pressure increment below {s.min_step:g} of the "
-                                           f"target ({exc})", lam_p * target_p, rise,
-                                           load_unit="MPa") from exc
+                    raise failed(SolverDivergence(
+                        f"pressure increment below {s.min_step:g} of the target ({exc})",
+                        lam_p * target_p, rise, load_unit="MPa")) from exc
                 continue
             u_try, force, pen, unstable, switched = stabilised(
                 u_try, descent, (lam_p + step) * target_p, force, pen)

@@ -182,12 +182,20 @@ def sealed_rise(row: pd.Series) -> float:
 
 def rise_at(row: pd.Series, level_kPa: float) -> float:
     """Rise (mm, from the undeformed skin: the reading) of one reading at a pressure level,
-    interpolated on its curve, which starts at the sealed state at zero pressure."""
-    if row.status != "ok":
-        return math.nan
-    p = np.asarray(row.curve_pressure_kPa, dtype=float)
+    interpolated on its curve, which starts at the sealed state at zero pressure.
+
+    A failed reading keeps the curve of its converged increments
+    (``physics.errors.SolverDivergence.converged_curve``): the levels it reached are read
+    from it, as from any reading's intermediate increments. Measured: the 50 % ellipse
+    (21.75 x 14 mm) with adipose E at 50 % stopped at 13.25 kPa of 13.3; its 1.33-6.65 kPa
+    levels were lost with it before.
+    """
+    curve = row.get("curve_pressure_kPa")
+    if not isinstance(curve, (list, tuple, np.ndarray)) or len(curve) == 0:
+        return math.nan  # failed before any pressure increment converged
+    p = np.asarray(curve, dtype=float)
     r = np.asarray(row.curve_rise_mm, dtype=float)
-    if p.size == 0 or level_kPa > p.max() + 1e-9:
+    if level_kPa > p.max() + 1e-9:
         return math.nan
     r0 = sealed_rise(row)
     return float(np.interp(level_kPa, np.concatenate([[0.0], p]),
@@ -326,8 +334,13 @@ def markdown_summary(sweep: pd.DataFrame) -> str:
         top = sweep[sweep.pressure_kPa == sweep.pressure_kPa.max()]
         for aperture, g in top.groupby("aperture", sort=False):
             if not math.isfinite(float(g.rise_mm.iloc[0])):
+                below = sweep[(sweep.aperture == aperture) & np.isfinite(
+                    sweep.rise_mm.astype(float))].pressure_kPa.drop_duplicates()
+                reached = (f"; its levels up to {below.max():g} kPa are read from the "
+                           "increments that converged" if len(below) else "")
                 lines.append(f"- **{aperture}**: its reference reading failed (see "
-                             "readings.csv, column reason), so it has no sensitivities.")
+                             "readings.csv, column reason), so it has no sensitivities at "
+                             f"{top.pressure_kPa.iloc[0]:g} kPa{reached}.")
                 continue
             s = g.set_index("parameter").sensitivity_pct
             order = ", ".join(f"{k} {v:.1f} %" for k, v in s.sort_values(ascending=False).items())

@@ -182,14 +182,22 @@ _FAILED = {"reading": float("nan"), "indenter_force_N": float("nan"), "total_for
            "plate_force_N": float("nan"), "descent_mm": float("nan")}
 
 
+def _suction_curve(curve: Any) -> dict[str, Any]:
+    """The loading curve of a suction solve (``SuctionResult.curve``, or a failed solve's
+    ``converged_curve``) as cache-entry fields: the sealed rise (mm, the last state before
+    the pressure; small apertures sink with the rim) and the pressure increments."""
+    from physics.suction import curve_sealed_rise_mm
+
+    loading = curve[curve.phase == "pressure"]
+    return {"sealed_rise_mm": curve_sealed_rise_mm(curve),
+            "curve_pressure_kPa": [float(v) for v in loading.pressure_kPa],
+            "curve_rise_mm": [float(v) for v in loading.rise_mm]}
+
+
 def _suction_entry(result: Any) -> dict[str, Any]:
     st = result.stats
-    loading = result.curve[result.curve.phase == "pressure"]
     return {"status": "ok", "reason": "", "reading": result.rise_mm, "rise_mm": result.rise_mm,
-            # the start of the loading curve (small apertures sink with the rim)
-            "sealed_rise_mm": result.sealed_rise_mm,
-            "curve_pressure_kPa": [float(v) for v in loading.pressure_kPa],
-            "curve_rise_mm": [float(v) for v in loading.rise_mm],
+            **_suction_curve(result.curve),
             "pressure_kPa": result.pressure_MPa * 1e3, "dofs": int(st["dofs"]),
             "newton_iterations": int(st["newton_iterations"]), "wall_s": st["wall_s"],
             "warm_start": False,
@@ -248,6 +256,11 @@ def run_suction_group(group: MeshGroup, settings: Any, cache_root: str | None
                 entry = {"status": "failed", "reason": f"{type(exc).__name__}: {exc}",
                          "reading": float("nan"), "rise_mm": float("nan"),
                          "wall_s": time.perf_counter() - t0}
+                # What converged before the failure is kept: a sweep reads its lower
+                # pressure levels from it (studies.aperture_sweep.rise_at).
+                curve = getattr(exc, "converged_curve", None)
+                if curve is not None and len(curve):
+                    entry |= _suction_curve(curve)
                 ref_failed = ref_failed or k == 0
             cache.put(key, entry)
             # A 3D reading takes minutes and a group several of them: a line per reading

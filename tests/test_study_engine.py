@@ -246,6 +246,14 @@ def test_aperture_sweep_config_groups_and_interpolation() -> None:
     sealed = pd.concat([row, pd.Series({"sealed_rise_mm": -0.5})])  # sunk with the rim
     assert sw.rise_at(sealed, 2.5) == pytest.approx(0.25)  # from the sealed state
     assert sw.rise_at(sealed, 7.5) == pytest.approx(2.0)
+    # A failed reading is read up to its last converged increment, and not beyond it.
+    stopped = pd.concat([sealed.drop("status"), pd.Series({"status": "failed"})])
+    assert sw.rise_at(stopped, 7.5) == pytest.approx(2.0)
+    assert math.isnan(sw.rise_at(stopped, 10.5))
+    for curve in (math.nan, [], np.array([])):  # failed before any increment
+        assert math.isnan(sw.rise_at(pd.Series({"status": "failed",
+                                                "curve_pressure_kPa": curve}), 2.5))
+    assert math.isnan(sw.rise_at(pd.Series({"status": "failed"}), 2.5))
 
 
 def test_aperture_sweep_sensitivities_are_of_the_rise_from_the_seal() -> None:
@@ -332,7 +340,13 @@ def test_aperture_sweep_summary_states_the_depth_trend_from_the_numbers() -> Non
     no_reference = sw.markdown_summary(sweep.assign(rise_mm=np.where(
         sweep.aperture == "mid", math.nan, sweep.rise_mm)))
     assert ("- **mid**: its reference reading failed (see readings.csv, column reason), so "
-            "it has no sensitivities.") in no_reference
+            "it has no sensitivities at 13.3 kPa.") in no_reference
+    # A reference that failed above 1.33 kPa: its lower level is still read.
+    partial = sw.markdown_summary(sweep.assign(rise_mm=np.where(
+        (sweep.aperture == "mid") & (sweep.pressure_kPa == 13.3), math.nan, sweep.rise_mm)))
+    assert ("- **mid**: its reference reading failed (see readings.csv, column reason), so "
+            "it has no sensitivities at 13.3 kPa; its levels up to 1.33 kPa are read from "
+            "the increments that converged.") in partial
     assert sw.depth_shares(sweep[sweep.parameter == "skin.E_MPa"]).empty  # no deeper layer
     assert sw.depth_shares(pd.DataFrame()).empty  # a sweep of no parameters
 
