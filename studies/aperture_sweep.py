@@ -62,9 +62,22 @@ the lift from the seal (``python -m studies.convergence_suction --aperture-mm 2,
   cutting the last increment. On 2 elements (58,053 DOFs) it converged: 404 Newton
   iterations, 3,623 s with two other solves on the 2 cores, rise 1.16655 mm at 13.3 kPa
   (sealed at -0.18815 mm), 1.16584 mm at 13.284 kPa, where the default's rise was 0.95 %
-  lower (the failed solve keeps no sealed state, so its lift is not known). Such a
+  lower (the failed solve kept no sealed state then, so its lift is not known). Such a
   failure is recorded with its reason and the sweep carries on; the summary names the
-  aperture.
+  aperture. Session 21 found the cause: at the target, rim points at the aperture's edge
+  took the load in turn (gap at a pressed point 7.6 / 7.8 / 7.5 / 7.7e-3 mm, period 2).
+  A stalled multiplier loop now stiffens the penalty there
+  (``physics.contact.stalled``); resumed from the failed solve's checkpoint the
+  reading converged, 1.153400 mm at 13.3 kPa (28 Newton iterations for the last
+  increment), and so did the 16 mm circle's muscle E at 200 % (1.152851 mm, 39), which
+  had failed the same way at 13.284 kPa with Newton stalled on its tight end state.
+- the 50 % ellipse (21.75 x 14 mm) with adipose E at 50 % (0.4 kPa; session 20): stopped
+  at 13.253 kPa, Newton not converging in 25 iterations. The state there is nearly
+  neutral: the free tangent's lowest eigenvalues 5.0e-5, 1.2e-4, 1.3e-4, 1.5e-4 N/mm
+  against a mean diagonal of 21.5 N/mm, and a Newton of 100 iterations from it towards
+  13.269 kPa wandered (|R| 3e-3 to 5.7 N, the energy falling) without converging. It
+  stays a failed reading; since session 21 its converged increments are kept
+  (:func:`rise_at`), so its levels up to 6.65 kPa have sensitivities.
 - the sealed state is an intermediate increment of the solve, converged to
   ``SuctionSettings.path_rtol`` and ``increment_gap_factor``, not to the final tolerance:
   two solves of the 2 mm circle on the same sizes (margins 1.6 mm apart by 1e-15) sealed at
