@@ -258,8 +258,9 @@ def run_suction_group(group: MeshGroup, settings: Any, cache_root: str | None
                          "wall_s": time.perf_counter() - t0}
                 # What converged before the failure is kept: a sweep reads its lower
                 # pressure levels from it (studies.aperture_sweep.rise_at).
+                # (Only once the pressure has begun: a seal that failed is no sealed rise.)
                 curve = getattr(exc, "converged_curve", None)
-                if curve is not None and len(curve):
+                if curve is not None and (curve.phase == "pressure").any():
                     entry |= _suction_curve(curve)
                 ref_failed = ref_failed or k == 0
             cache.put(key, entry)
