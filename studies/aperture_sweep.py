@@ -71,6 +71,10 @@ the lift from the seal (``python -m studies.convergence_suction --aperture-mm 2,
   reading converged, 1.153400 mm at 13.3 kPa (28 Newton iterations for the last
   increment), and so did the 16 mm circle's muscle E at 200 % (1.152851 mm, 39), which
   had failed the same way at 13.284 kPa with Newton stalled on its tight end state.
+  From zero the reference now takes 156 Newton iterations in 7 increments (384 s, where
+  the failed solve had spent 1,765 s): rise 1.153946 mm, sealed at -0.189752 mm, lift
+  1.343699 mm, the rise 1.08 % and the lift 0.81 % below 2 elements through the skin and
+  the adipose.
 - the 50 % ellipse (21.75 x 14 mm) with adipose E at 50 % (0.4 kPa; session 20): stopped
   at 13.253 kPa, Newton not converging in 25 iterations. The state there is nearly
   neutral: the free tangent's lowest eigenvalues 5.0e-5, 1.2e-4, 1.3e-4, 1.5e-4 N/mm
