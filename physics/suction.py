@@ -201,7 +201,9 @@ class SuctionSettings:
             / 391 Newton iterations (and 1.5 mm stopped at 12.93 kPa after its third);
             with it, once each, in 304 / 275 / 322 iterations, reading 4.7245 / 4.6841 /
             4.6777 mm at 13.3 kPa (4.7723 / 4.6848 / 4.6780 before;
-            ``studies.convergence_suction``).
+            ``studies.convergence_suction``). It is also the last resort of a solve with
+            no switch: an increment about to be cut below ``min_step`` is solved again,
+            and every later one, in this way (shift ``DESCENT_SHIFT``; :meth:`solve`).
         secant_predictor: start each pressure increment from the secant extrapolation of
             the last two converged states (and their rim multipliers) instead of from the
             last converged state. Off: with fibres of 4.4 GPa the extrapolation starts
@@ -271,6 +273,13 @@ class SuctionSettings:
         if self.mesh_scale_semi_minor_mm is not None:
             check_range("mesh_scale_semi_minor_mm", self.mesh_scale_semi_minor_mm, 0.0,
                         100.0, "mm", low_open=True)
+
+
+DESCENT_SHIFT = 1e-5
+"""The last-resort descent's tangent shift (``SuctionModel.solve``), relative to the mean
+diagonal of the free tangent at the last converged state: where an iterate's tangent is
+indefinite, its step is taken on the tangent plus this times that mean (the branch
+switch uses twice its unstable eigenvalue instead; there is none here)."""
 
 
 def curve_sealed_rise_mm(curve: pd.DataFrame) -> float:
@@ -506,6 +515,7 @@ class SuctionModel:
         self.converged_lam: np.ndarray | None = None
         self.solved_materials: dict[str, Layer] | None = None
         self._switched = False
+        self._descending = False  # the last-resort descent of SuctionSettings.branch_follow
         self._branch_shift: float | None = None  # convexify shift (N/mm) after a switch
 
     # ------------------------------------------------------------------------------------
@@ -611,10 +621,12 @@ class SuctionModel:
         """
         evaluate = self._evaluate(descent, pressure)
         floor = 1e-3 * self._load_scale + 1e-12
-        if convexify is None and self._switched and self.settings.branch_follow:
+        if convexify is None and (self._switched or self._descending) \
+                and self.settings.branch_follow:
             # Past a branch switch the symmetric saddle stays within a fraction of a mm
             # of every later equilibrium, and a plain Newton step is attracted to it:
-            # keep descending (see ``SuctionSettings.branch_follow``).
+            # keep descending (see ``SuctionSettings.branch_follow``); likewise after
+            # the last-resort descent of a failing increment (``solve``).
             convexify = self._branch_shift
         newton_settings = (self.settings.newton if final else
                            dataclasses.replace(self.settings.newton,
@@ -883,6 +895,7 @@ class SuctionModel:
         stats = NewtonStats(linear=self._linear)
         self.u = self.converged_lam = self.solved_materials = None
         self._switched = False  # a branch switch happened in this solve
+        self._descending = False
         self._branch_shift = None
         if self.contact is not None:
             self.contact.lam = np.zeros(self.contact.n_points)
@@ -965,6 +978,7 @@ class SuctionModel:
 
         def scalars() -> dict[str, Any]:
             return {"descent": descent, "switched": self._switched,
+                    "descending": self._descending,
                     "branch_shift": self._branch_shift, "pre_step": pre_step,
                     "lam_p": lam_p, "lam_prev": lam_prev, "step": step,
                     "step_prev": step_prev, "iterations": stats.iterations,
@@ -992,6 +1006,7 @@ class SuctionModel:
                 else None
             descent, pre_step = float(sc["descent"]), sc["pre_step"]
             self._switched, self._branch_shift = bool(sc["switched"]), sc["branch_shift"]
+            self._descending = bool(sc.get("descending", False))
             stats.iterations, stats.factorisations = int(sc["iterations"]), int(
                 sc["factorisations"])
             stats.assembly_s, stats.solve_s = float(sc["assembly_s"]), float(sc["solve_s"])
@@ -1050,6 +1065,23 @@ class SuctionModel:
             except NewtonFailure as exc:
                 if self.contact is not None and mult is not None:
                     self.contact.lam = mult
+                if step * 0.5 < s.min_step and s.branch_follow and not (
+                        self._switched or self._descending):
+                    # The last resort before giving up: the same increment again, and
+                    # every later one, as past a branch switch (descent-only Newton,
+                    # shifted where the tangent is indefinite, branch_iterations). Only
+                    # a solve that would otherwise fail comes here, so every other path
+                    # is unchanged. Measured: the 50 % ellipse, adipose E at 50 %, whose
+                    # state at 13.253 kPa is nearly neutral (lowest tangent eigenvalues
+                    # 5e-5 to 1.5e-4 N/mm against a mean diagonal of 21.5 N/mm): plain
+                    # Newton wandered 100 iterations towards 13.269 kPa, descending it
+                    # converged in 35 (stable, 0.035 mm away).
+                    self._descending = True
+                    if self._branch_shift is None:
+                        self._branch_shift = DESCENT_SHIFT * float(np.abs(
+                            self._free_tangent(u, descent, lam_p * target_p).diagonal()
+                        ).mean())
+                    continue
                 step *= 0.5
                 if step < s.min_step:
                     rise = rows[-1]["rise_mm"]

@@ -79,9 +79,14 @@ the lift from the seal (``python -m studies.convergence_suction --aperture-mm 2,
   at 13.253 kPa, Newton not converging in 25 iterations. The state there is nearly
   neutral: the free tangent's lowest eigenvalues 5.0e-5, 1.2e-4, 1.3e-4, 1.5e-4 N/mm
   against a mean diagonal of 21.5 N/mm, and a Newton of 100 iterations from it towards
-  13.269 kPa wandered (|R| 3e-3 to 5.7 N, the energy falling) without converging. It
-  stays a failed reading; since session 21 its converged increments are kept
-  (:func:`rise_at`), so its levels up to 6.65 kPa have sensitivities.
+  13.269 kPa wandered (|R| 3e-3 to 5.7 N, the energy falling) without converging. Since
+  session 21 an increment about to be cut below ``min_step`` is solved again, and every
+  later one, in descent as past a branch switch (``physics.suction.SuctionModel.solve``):
+  resumed from the failed solve's checkpoint it reached 13.3 kPa in 129 more Newton
+  iterations (36 for 13.269 kPa, 61 for the last increment), rise 1.363569 mm, sealed at
+  -0.209642 mm, lift 1.573211 mm (+3.4 % on the reference's 1.521154 mm; -5.0 % at 200 %,
+  so adipose E 4.2 % for this ellipse). A reading that still fails keeps its converged
+  increments (:func:`rise_at`).
 - the sealed state is an intermediate increment of the solve, converged to
   ``SuctionSettings.path_rtol`` and ``increment_gap_factor``, not to the final tolerance:
   two solves of the 2 mm circle on the same sizes (margins 1.6 mm apart by 1e-15) sealed at

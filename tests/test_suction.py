@@ -471,6 +471,37 @@ def test_a_stalled_rim_multiplier_loop_is_stiffened_and_reaches_the_reading(
 
 
 @pytest.mark.fe
+def test_a_failing_increment_descends_as_a_last_resort_and_ends_at_the_same_reading(
+        ) -> None:
+    """The last resort of ``SuctionModel.solve``: an increment about to be cut below
+    ``min_step`` is solved again, and every later one, as past a branch switch
+    (descent-only Newton with ``branch_iterations``). Made to happen on the block of the
+    secant-predictor test below by allowing 2 Newton iterations an increment, where its
+    increments take 3-4: the cut increment then converges in descent, and the solve ends
+    at the plain solve's equilibrium (12.040949 mm; the Newton rtol is 1e-6). Without
+    ``branch_follow`` there is no last resort and the same solve fails."""
+    from physics.errors import SolverDivergence
+    from physics.newton import NewtonSettings
+
+    sizes = BlockMeshSizes(half_width_mm=30.0, depth_mm=30.0, h_fine_mm=3.0,
+                           fine_radius_mm=10.0, h_far_mm=10.0)
+    design = SuctionHeadDesign(major_axis_mm=10.0, minor_axis_mm=10.0, rim_width_mm=3.0,
+                               rim_precompression_mm=0.0, pressure_MPa=0.0133)
+    body = block_body(build_block_mesh(sizes), Layer(30.0, 0.01, 0.4))
+    plain = SuctionModel(design, body, SuctionSettings(rim="none", first_step=0.25,
+                                                       max_step=0.25)).solve()
+    short = SuctionSettings(rim="none", first_step=0.25, max_step=0.25, min_step=0.1,
+                            newton=NewtonSettings(max_iterations=2))
+    descended = SuctionModel(design, body, short).solve()
+    assert descended.rise_mm == pytest.approx(plain.rise_mm, rel=1e-6)
+    # 0.25 failed, 0.125 failed, and 0.125 was solved again in descent, not cut to 0.0625
+    assert descended.curve.pressure_kPa.iloc[1] == pytest.approx(0.125 * 13.3)
+    assert descended.curve.pressure_kPa.iloc[-1] == pytest.approx(13.3)
+    with pytest.raises(SolverDivergence):
+        SuctionModel(design, body, dataclasses.replace(short, branch_follow=False)).solve()
+
+
+@pytest.mark.fe
 def test_the_secant_predictor_changes_the_path_not_the_reading() -> None:
     """``SuctionSettings.secant_predictor`` (off by default since session 16): the same
     large-strain solve (10 mm aperture on a 10 kPa block, 13.3 kPa in four increments,
