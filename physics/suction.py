@@ -1074,8 +1074,8 @@ class SuctionModel:
                     # is unchanged. Measured: the 50 % ellipse, adipose E at 50 %, whose
                     # state at 13.253 kPa is nearly neutral (lowest tangent eigenvalues
                     # 5e-5 to 1.5e-4 N/mm against a mean diagonal of 21.5 N/mm): plain
-                    # Newton wandered 100 iterations towards 13.269 kPa, descending it
-                    # converged in 35 (stable, 0.035 mm away).
+                    # Newton wandered 100 iterations towards 13.269 kPa; descending it
+                    # converged in 36 (stable; 35, 0.035 mm away, with a 1e-4 N/mm shift).
                     self._descending = True
                     if self._branch_shift is None:
                         self._branch_shift = DESCENT_SHIFT * float(np.abs(
