@@ -245,7 +245,9 @@ def sweep_tables(readings: pd.DataFrame, levels: list[float]) -> tuple[pd.DataFr
                    "pressure_kPa": level}
             rises.append(key | {"rise_mm": r0, "sealed_rise_mm": s0,
                                 "suction_rise_mm": r0 - s0})
-            for p, gp in g[g.variant == "perturbed"].groupby("parameter", sort=False):
+            perturbed = g[g.variant == "perturbed"]  # none in a sweep of no parameters
+            for p, gp in (perturbed.groupby("parameter", sort=False) if len(perturbed)
+                          else ()):
                 rs = np.array([rise_at(r, level) - sealed_rise(r) for _, r in gp.iterrows()])
                 changes, metric = finite_metric_pct(r0 - s0, rs)
                 rows.append(key | {"parameter": p, "rise_mm": r0, "sealed_rise_mm": s0,
@@ -347,11 +349,22 @@ def _depth_lines(shares: pd.DataFrame) -> list[str]:
     return lines
 
 
-def markdown_summary(sweep: pd.DataFrame) -> str:
+def markdown_summary(sweep: pd.DataFrame, rises: pd.DataFrame | None = None) -> str:
     """Which tissue each aperture reads, at the head's pressure, and how the depth probed
     moves with aperture size (:func:`depth_shares`); every statement is computed from the
-    table."""
+    table. A sweep of no parameters has no sensitivities: then each aperture's rise at the
+    highest level, from ``rises``."""
     lines = ["# Aperture sweep: what the rise reads", ""]
+    if not len(sweep) and rises is not None and len(rises):
+        top = rises[rises.pressure_kPa == rises.pressure_kPa.max()]
+        lines += ["No tissue parameter was perturbed, so there are no sensitivities. The "
+                  f"rise at {top.pressure_kPa.iloc[0]:g} kPa (rises.csv has every level):", ""]
+        lines += [f"- **{a}**: " + (f"rise {r:.3f} mm, of it {lift:.3f} mm from the seal"
+                                    if math.isfinite(r) else "its reading failed (see "
+                                    "readings.csv, column reason)")
+                  for a, r, lift in zip(top.aperture, top.rise_mm.astype(float),
+                                        top.suction_rise_mm.astype(float))]
+        lines.append("")
     if len(sweep):
         top = sweep[sweep.pressure_kPa == sweep.pressure_kPa.max()]
         for aperture, g in top.groupby("aperture", sort=False):
@@ -410,6 +423,7 @@ def main(config: dict[str, Any] | None = None) -> pd.DataFrame:
     flat = readings.drop(columns=[c for c in ("curve_pressure_kPa", "curve_rise_mm")
                                   if c in readings])
     write_study(out_dir, {"sweep": sweep, "rises": rises, "depth": depth_shares(sweep),
-                          "readings": flat}, ["sweep"], markdown_summary(sweep), cfg)
+                          "readings": flat}, ["sweep", "rises"],
+                markdown_summary(sweep, rises), cfg)
     say(f"{len(readings)} readings in {time.perf_counter() - t0:.1f} s; tables in {out_dir}")
     return sweep

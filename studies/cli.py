@@ -564,12 +564,14 @@ def cmd_study(args: argparse.Namespace) -> int:
 def study_figures(name: str, cfg: dict[str, Any]) -> str | None:
     """The table a study's figure page is drawn from, or None when there is none to draw:
     a design grid in local mode has elasticities only, and the page shows the finite
-    metric."""
+    metric. An aperture sweep of no parameters draws its rises."""
     if name == "design-grid":
         from studies import design_grid
 
         if cfg.get("mode", design_grid.DEFAULT_CONFIG["mode"]) == "local":
             return None
+    if name == "aperture-sweep" and not cfg.get("parameters", True):
+        return "rises.parquet"  # no parameters: the rises only, without sensitivities
     return STUDY_FIGURES.get(name)
 
 

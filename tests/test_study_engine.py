@@ -288,6 +288,31 @@ def test_aperture_sweep_sensitivities_are_of_the_rise_from_the_seal() -> None:
             "0.34 %).") in faint
 
 
+def test_an_aperture_sweep_of_no_parameters_reports_its_rises() -> None:
+    """``parameters = []``: the references only. Before session 21 the tables raised
+    KeyError('parameter') after the solves, and the figure page had no table to draw."""
+    from studies import aperture_sweep as sw
+    from studies.cli import study_figures
+
+    readings = pd.DataFrame([
+        {"aperture": "a", "major_mm": 16.0, "minor_mm": 16.0, "variant": "reference",
+         "status": "ok", "sealed_rise_mm": -0.19, "curve_pressure_kPa": [6.65, 13.3],
+         "curve_rise_mm": [0.82, 1.15]},
+        {"aperture": "b", "major_mm": 21.75, "minor_mm": 14.0, "variant": "reference",
+         "status": "failed", "sealed_rise_mm": -0.2, "curve_pressure_kPa": [6.65],
+         "curve_rise_mm": [0.9]}])
+    rises, sweep = sw.sweep_tables(readings, [6.65, 13.3])
+    assert sweep.empty and len(rises) == 4
+    assert rises.suction_rise_mm.iloc[1] == pytest.approx(1.34)
+    summary = sw.markdown_summary(sweep, rises)
+    assert ("No tissue parameter was perturbed, so there are no sensitivities. The rise at "
+            "13.3 kPa (rises.csv has every level):") in summary
+    assert "- **a**: rise 1.150 mm, of it 1.340 mm from the seal" in summary
+    assert "- **b**: its reading failed (see readings.csv, column reason)" in summary
+    assert study_figures("aperture-sweep", {"parameters": []}) == "rises.parquet"
+    assert study_figures("aperture-sweep", {"parameters": ["skin.E_MPa"]}) == "sweep.parquet"
+
+
 def test_aperture_sweep_summary_states_the_depth_trend_from_the_numbers() -> None:
     """The depth probed is computed, not asserted: the deeper layers' share of the
     stiffness sensitivities, per aperture in order of area; a trend that is not monotone
