@@ -87,6 +87,11 @@ the lift from the seal (``python -m studies.convergence_suction --aperture-mm 2,
   -0.209642 mm, lift 1.573211 mm (+3.4 % on the reference's 1.521154 mm; -5.0 % at 200 %,
   so adipose E 4.2 % for this ellipse). A reading that still fails keeps its converged
   increments (:func:`rise_at`).
+- the 120 % head (52.2 x 33.6 mm, session 21 at 306a279): its reference failed at 9.31
+  kPa (rise 5.06003 mm, "rim penetration 2.24e-02 mm above 2.00e-02 mm after 12
+  multiplier updates", an intermediate increment's tolerance); resumed from its
+  checkpoint with the stall rule it reached 13.3 kPa in 157 more Newton iterations
+  (77 / 14 / 66 for 10.64 / 11.97 / 13.3 kPa): rise 5.905254 mm, sealed at +0.000541 mm.
 - the sealed state is an intermediate increment of the solve, converged to
   ``SuctionSettings.path_rtol`` and ``increment_gap_factor``, not to the final tolerance:
   two solves of the 2 mm circle on the same sizes (margins 1.6 mm apart by 1e-15) sealed at
