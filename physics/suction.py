@@ -672,7 +672,8 @@ class SuctionModel:
                     lambda v: contact.evaluate(v, gap_fn, False).max_penetration_mm,
                     gap_tol, self.settings.path_rtol, tight, convexify)
                 state = contact.evaluate(u, gap_fn, False)
-                if worst(state) <= gap_tol:
+                history.append(worst(state))
+                if history[-1] <= gap_tol:
                     self.converged_lam = contact.lam.copy()  # the state's multipliers
                     contact.update_multipliers(state.gap)  # carry the pressures forward
                     return u, float(-(state.force @ N0).sum()), state.max_penetration_mm
@@ -687,7 +688,7 @@ class SuctionModel:
                                          gap_tol)
                 else:
                     contact.update_multipliers(state.gap)
-                    if stalled([*history, worst(state)]):
+                    if stalled(history):
                         # The measure has not halved in two updates. Seen at the 16 mm
                         # circle's target (sweep mesh, 13.3 kPa): rim points at the
                         # aperture's edge took the load in turn, the gap at a pressed
@@ -702,7 +703,6 @@ class SuctionModel:
                         held = reading and state.max_penetration_mm <= gap_tol
                         contact.stiffen(state.gap, gap_tol,
                                         pressure=state.pressure if held else None)
-                history.append(worst(state))
                 pen_prev = state.max_penetration_mm
         except NewtonFailure:
             contact.lam = lam0

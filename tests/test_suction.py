@@ -444,25 +444,36 @@ def test_a_stalled_rim_multiplier_loop_is_stiffened_and_reaches_the_reading(
     assert calls  # the rule acted
     assert result.stats["increments"] == 4  # no increment was cut
     assert result.rise_mm == pytest.approx(expected, rel=1e-3)
-    # Without the rule the same solve fails at its end test (given up after two cuts of
-    # the last increment, where it ran on to 1e-3 of the target in 40 s) ...
+    # Without the rule the same solve, run by the study engine, fails at its end test
+    # (given up after two cuts of the last increment, where it ran on to 1e-3 of the
+    # target in 40 s) ...
+    from studies.aperture_sweep import rise_at
+    from studies.engine import SUCTION, MeshGroup, run_suction_group
+
     monkeypatch.setattr(suction_module, "stalled", lambda history, window=2: False)
     hasty = dataclasses.replace(soft, min_step=0.1)
-    with pytest.raises(SolverDivergence, match="gap at a pressed point") as info:
-        suction_model(SMALL_DESIGN, tissue, SMALL_FOREARM, hasty, mesh=mesh).solve()
+    raised: list[SolverDivergence] = []
+    solve = SuctionModel.solve
+
+    def recording(self: SuctionModel, *args: Any, **kwargs: Any) -> Any:
+        try:
+            return solve(self, *args, **kwargs)
+        except SolverDivergence as exc:  # the engine records it; keep it to look at
+            raised.append(exc)
+            raise
+
+    monkeypatch.setattr(SuctionModel, "solve", recording)
+    entry = run_suction_group(MeshGroup(SMALL_DESIGN, tissue, model=SUCTION,
+                                        forearm=SMALL_FOREARM), hasty, None)[0]
+    assert len(raised) == 1 and "gap at a pressed point" in str(raised[0])
     # ... and keeps what converged: the curve to its last converged pressure.
-    kept = info.value.converged_curve
-    assert kept.pressure_kPa.iloc[-1] == pytest.approx(info.value.last_converged_load * 1e3)
-    assert kept.rise_mm.iloc[-1] == info.value.last_converged_displacement_mm
+    kept = raised[0].converged_curve
+    assert kept.pressure_kPa.iloc[-1] == pytest.approx(raised[0].last_converged_load * 1e3)
+    assert kept.rise_mm.iloc[-1] == raised[0].last_converged_displacement_mm
     assert list(kept.phase[:2]) == ["start", "precompression"]
     assert (kept.phase[2:] == "pressure").all() and len(kept) > 2
     assert (kept.negative_eigenvalues[1:] == 0).all()  # checked, stable (start: NaN)
     # The study engine keeps it in the failed reading's entry, and the sweep reads it.
-    from studies.aperture_sweep import rise_at
-    from studies.engine import SUCTION, MeshGroup, run_suction_group
-
-    entry = run_suction_group(MeshGroup(SMALL_DESIGN, tissue, model=SUCTION,
-                                        forearm=SMALL_FOREARM), hasty, None)[0]
     assert entry["status"] == "failed" and "gap at a pressed point" in entry["reason"]
     assert entry["curve_pressure_kPa"] == list(kept.pressure_kPa[2:])
     assert entry["sealed_rise_mm"] == kept.rise_mm.iloc[1]
