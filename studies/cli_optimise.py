@@ -96,7 +96,7 @@ def cmd_worker(args: argparse.Namespace) -> int:
 
     say = None if args.quiet else (lambda t: print(t, flush=True))
     try:
-        n = run_worker(args.study, args.storage, int(args.seed_offset), say)
+        n = run_worker(args.study, args.storage, say)
     except (KeyError, ValueError) as exc:
         raise _usage(f"--study {args.study} --storage {args.storage}: {exc}") from exc
     if say:
@@ -194,8 +194,6 @@ def add_commands(sub: Any) -> None:
                        description="Take trials from the study's queue until it is empty.")
     p.add_argument("--study", required=True, help="study name")
     p.add_argument("--storage", required=True, help="storage URL (as given to optimise)")
-    p.add_argument("--seed-offset", type=int, default=0,
-                   help="added to the sampler seed (distinct per worker)")
     p.add_argument("-q", "--quiet", action="store_true", help="no line per trial")
     p.set_defaults(func=cmd_worker)
 

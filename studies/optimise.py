@@ -38,22 +38,10 @@ from studies.evaluate import EvaluationFailed, evaluate_design
 from studies.objectives import (constraint_values, non_dominated, objective_values,
                                 signed_for_minimisation)
 from studies.optspec import StudySpec, spec
+from studies.sampling import SAMPLED_ATTR, make_sampler, sampling_study
 from studies.searchspace import suggest
 
 optuna.logging.set_verbosity(optuna.logging.WARNING)
-
-
-def make_sampler(spec: StudySpec, offset: int = 0) -> optuna.samplers.BaseSampler:
-    """The study's sampler, seeded with ``seed + offset`` (workers pass distinct offsets)."""
-    seed = int(spec["seed"]) + offset
-    if spec["sampler"] == "nsga2":
-        return optuna.samplers.NSGAIISampler(population_size=int(spec["population_size"]),
-                                             seed=seed)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
-        return optuna.samplers.TPESampler(
-            n_startup_trials=int(spec["startup_trials"]), multivariate=True, group=True,
-            constant_liar=True, seed=seed)
 
 
 class _Heartbeat:
@@ -96,6 +84,7 @@ def run_trial(study: optuna.Study, trial: optuna.Trial, spec: StudySpec) -> Tria
     except DesignError as exc:
         _fail(study, trial, f"invalid design: {exc}")
         return TrialState.FAIL
+    trial.set_user_attr(SAMPLED_ATTR, True)  # the window's later trials may now sample
     trial.set_user_attr("design", to_json(design))
     trial.set_user_attr("design_label", design.label)
     trial.set_user_attr("columns", {k: (None if isinstance(v, float) and math.isnan(v) else v)
@@ -134,36 +123,41 @@ def run_trial(study: optuna.Study, trial: optuna.Trial, spec: StudySpec) -> Tria
     return TrialState.COMPLETE
 
 
-def load(study_name: str, url: str, offset: int = 0) -> tuple[optuna.Study, StudySpec]:
-    """The stored study with its spec and a sampler for worker ``offset``; the storage is
-    opened once and then given the heartbeat the spec asks for."""
+def load(study_name: str, url: str) -> tuple[optuna.Study, StudySpec]:
+    """The stored study with its spec and its sampler (``studies.sampling``); the storage
+    is opened once and then given the heartbeat the spec asks for."""
     storage = st.open_storage(url)
     study = optuna.load_study(study_name=study_name, storage=storage)
     s = spec(st.spec_of(study))
     st.set_heartbeat(storage, int(s["heartbeat_s"]))
-    used = st.budget_used(study.get_trials(deepcopy=False))
-    # Offset by the trials already spent: a resumed sampler does not redraw its first points.
-    study.sampler = make_sampler(s, 1000 * offset + 7919 * used)
+    study.sampler = make_sampler(s)  # seeded per trial: a resumed study draws on
     return study, s
 
 
-def run_worker(study_name: str, url: str, offset: int = 0,
-               say: Callable[[str], None] | None = None) -> int:
+def run_worker(study_name: str, url: str, say: Callable[[str], None] | None = None) -> int:
     """Take tickets from the study until none is left; returns the trials run.
 
     On RDB storage (heartbeats) a worker with no ticket stays while other trials run: if
     one of their workers dies, the heartbeat fails and re-queues that trial, and this
     worker takes it. On the journal file the launcher re-queues, and starts workers.
     """
-    study, s = load(study_name, url, offset)
+    study, s = load(study_name, url)
+    window, stale_s = int(s["sampling_window"]), float(s["stale_after_s"])
     beating = st.has_heartbeat(st.study_storage(study))
     done = 0
-    while True:
+
+    def housekeeping() -> None:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
             optuna.storages.fail_stale_trials(study)  # RDB: dead workers' trials re-queued
-        st.requeue_dead(study, (), float(s["stale_after_s"]))  # this host's dead, orphans
-        trial = st.take_ticket(study)
+        st.requeue_dead(study, (), stale_s)  # this host's dead, orphans
+
+    while True:
+        housekeeping()
+        # A trial waiting for its sampling window keeps re-queueing dead workers' trials,
+        # which may be the ones it waits for.
+        trial = st.take_ticket(study, lambda n: sampling_study(study, n, window, stale_s,
+                                                                 housekeeping))
         if trial is None:
             if beating and study.get_trials(deepcopy=False, states=(TrialState.RUNNING,)):
                 time.sleep(float(s["heartbeat_s"]))
@@ -220,7 +214,7 @@ def _spawn(name: str, url: str, offset: int, log_dir: Path) -> subprocess.Popen[
     log_dir.mkdir(parents=True, exist_ok=True)
     log = open(log_dir / f"worker-{offset}.log", "ab")  # noqa: SIM115 - owned by the child
     return subprocess.Popen([sys.executable, "-m", "studies.cli", "worker", "--study", name,
-                             "--storage", url, "--seed-offset", str(offset)],
+                             "--storage", url],
                             stdout=log, stderr=subprocess.STDOUT, env=env)
 
 

@@ -21,6 +21,12 @@ The objectives (BRIEF section 5), over the thickness scenarios of the study:
   reference stiffness, divided by the nominal ``|d ln R / d ln E_target|`` (local), i.e. the
   change of ``ln E_target`` that would move the reading as much as the thickness spread; or
   the spread in % over the nominal finite metric in % (finite).
+
+``seed`` fixes the study: a trial's draws depend on the seed and its number, and with
+``sampling_window`` (default: the number of ``workers``) its sampler sees the same trials
+however the workers are scheduled, so a rerun draws the same designs under the same
+numbers (:mod:`studies.sampling`; ``sampling_window = 0`` gives that up for workers that
+never wait).
 """
 
 from __future__ import annotations
@@ -79,6 +85,7 @@ DEFAULT_SPEC: dict[str, Any] = {
     "population_size": 20,
     "trials": 20,
     "workers": 1,
+    "sampling_window": "workers",  # trials sampled at once (studies.sampling); 0 = asynchronous
     "heartbeat_s": 10,
     "stale_after_s": 3600.0,
     "output_dir": "",  # "" = tissuebench-out/optimise/<name>
@@ -267,6 +274,11 @@ def spec(config: dict[str, Any] | None = None) -> StudySpec:
     _check_number("population_size", data["population_size"], 2, 10_000, integer=True)
     _check_number("trials", data["trials"], 1, 1_000_000, integer=True)
     _check_number("workers", data["workers"], 1, 256, integer=True)
+    if data["sampling_window"] == "workers":
+        data["sampling_window"] = data["workers"]  # stored resolved: a resume keeps it
+    w = data["sampling_window"]
+    if isinstance(w, bool) or not isinstance(w, int) or not 0 <= w <= 256:
+        raise _fail("sampling_window", w, "'workers' or an integer in [0, 256] (0: asynchronous)")
     _check_number("heartbeat_s", data["heartbeat_s"], 1, 3600, integer=True)
     _check_number("stale_after_s", data["stale_after_s"], 1.0, 1e7)
     for key in ("output_dir", "cache_dir"):

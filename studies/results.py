@@ -37,6 +37,7 @@ from studies.objectives import CONSTRAINT_WORDS, describe_objectives
 from studies.optimise import feasible, pareto_numbers
 from studies.optspec import StudySpec, spec
 from studies.outputs import json_text, write_files, write_parquet
+from studies.sampling import WAIT_ATTR, WAITED_ATTR
 
 PARAMS = {"indenter": [("tip_family", "tip family", ""), ("pin_diameter_mm", "pin diameter", "mm"),
                        ("pin_length_mm", "pin length", "mm"),
@@ -98,6 +99,10 @@ def trials_table(study: optuna.Study, s: StudySpec) -> pd.DataFrame:
         for c, v in zip(reads, values):
             row[c] = math.nan if v is None else float(v)
         row["wall_s"] = float(t.user_attrs.get("wall_s", math.nan))
+        # Worker time spent waiting for the sampling window (studies.sampling), and
+        # whether the window was given up on.
+        row["sampling_wait_s"] = float(t.user_attrs.get(WAIT_ATTR, 0.0))
+        row["sampling_window_timed_out"] = WAITED_ATTR in t.user_attrs
         # Why a completed trial's sensitivities are less accurate than they should be
         # (e.g. a local derivative at an unpolished contact), per scenario.
         row["notes"] = "; ".join(dict.fromkeys(

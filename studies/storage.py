@@ -25,7 +25,7 @@ import os
 import socket
 import time
 import warnings
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from pathlib import Path
 from typing import Any
 
@@ -184,8 +184,11 @@ def top_up(study: optuna.Study, n_trials: int) -> int:
     return missing
 
 
-def take_ticket(study: optuna.Study) -> optuna.Trial | None:
-    """Take a WAITING trial atomically (RUNNING now), or None when the queue is empty."""
+def take_ticket(study: optuna.Study,
+                view: Callable[[int], optuna.Study] | None = None) -> optuna.Trial | None:
+    """Take a WAITING trial atomically (RUNNING now), or None when the queue is empty.
+    ``view(number)``: the study the trial's sampler sees (``studies.sampling``); None:
+    ``study`` itself."""
     storage = study_storage(study)
     for t in study.get_trials(deepcopy=False, states=(TrialState.WAITING,)):
         try:
@@ -197,7 +200,8 @@ def take_ticket(study: optuna.Study) -> optuna.Trial | None:
             # At once: a worker killed before its first beat leaves a RUNNING trial that
             # optuna's stale check never sees (it only looks at trials that have beaten).
             storage.record_heartbeat(trial_id(t))  # type: ignore[attr-defined]
-        trial = optuna.Trial(study, trial_id(t))  # as Study.ask does with a popped trial
+        # as Study.ask does with a popped trial
+        trial = optuna.Trial(study if view is None else view(t.number), trial_id(t))
         trial.set_user_attr(WORKER_ATTR, worker_id())
         trial.set_user_attr(STARTED_ATTR, time.time())
         trial.set_user_attr(FAIL_ATTR, "")  # a retry inherits its original's attributes

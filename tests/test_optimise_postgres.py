@@ -24,9 +24,9 @@ pytestmark = [pytest.mark.fe, pytest.mark.postgres]
 BUDGET = 5
 
 
-def _worker(url: str, name: str, offset: int) -> subprocess.Popen[bytes]:
+def _worker(url: str, name: str) -> subprocess.Popen[bytes]:
     return subprocess.Popen([sys.executable, "-m", "studies.cli", "worker", "--study", name,
-                             "--storage", url, "--seed-offset", str(offset)],
+                             "--storage", url],
                             cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
 
 
@@ -37,7 +37,7 @@ def test_two_workers_share_a_study_and_a_killed_trial_is_retried(tmp_path):
         # Created once, before any worker starts (concurrent creation races on the schema).
         study = st.create_or_load(s, st.open_storage(url, 1))
         assert st.top_up(study, BUDGET) == BUDGET
-        a, b = _worker(url, "shared", 0), _worker(url, "shared", 1)
+        a, b = _worker(url, "shared"), _worker(url, "shared")
         victim_id = st.worker_id(a.pid)
         victim = None
         try:
