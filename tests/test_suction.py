@@ -344,8 +344,9 @@ def test_the_as_built_head_switches_to_the_stable_branch_past_the_instability() 
     5 min)."""
     sizes = dataclasses.replace(SUCTION_FOREARM_SIZES, h_fine_mm=4.0, h_far_mm=16.0,
                                 far_shell_min_mm=16.0)
-    model = suction_model(presets.device("lymphatouch-head"), presets.tissue("suction-3d"),
-                          presets.forearm("forearm-nominal"),
+    head = presets.device("lymphatouch-head")
+    assert isinstance(head, SuctionHeadDesign)
+    model = suction_model(head, presets.tissue("suction-3d"), presets.forearm("forearm-nominal"),
                           SuctionSettings(pressure_MPa=11.5e-3, mesh=sizes))
     result = model.solve()
     curve = result.curve
