@@ -297,6 +297,29 @@ class RigidContact:
         if pen > tol_mm and pen > 0.5 * pen_prev:
             self.stiffen(gap, tol_mm)
 
+    def end_test_update(self, state: ContactState, history: list[float], pen_prev: float,
+                        tol_mm: float) -> None:
+        """The multiplier update of a loop whose end test is ``state.max_violation_mm`` (no
+        point penetrating or held open by more than ``tol_mm``, mm; ``history``: that
+        measure after each update so far, the latest last): :meth:`uzawa_update`, and
+        where no point penetrates beyond ``tol_mm`` but the loop has :func:`stalled`, the
+        penalty raised at the points held open (:meth:`stiffen` with the state's
+        pressures).
+
+        An update releases a point held open at gap ``g`` by ``eps g`` of its pressure,
+        and the gap closes as the pressure falls, so a point can take many updates.
+        Measured on the README main job's Pareto design (d1.6-L1.4-sphere, coarse mesh,
+        ``indent-axisym``): the local derivatives' polish left one point held open at
+        1.1e-3 mm, released by 12 % an update, 4.2e-4 mm after the 12th (tolerance 2e-4
+        mm), so the derivatives fell back to the unpolished state in 2 of its 3
+        scenarios; and the force-controlled reading of skin 200 % / adipose 50 % held
+        one at 2.9e-3 mm (tolerance 2e-3 mm) through 12 updates, failed and was solved
+        again from zero: 904 Newton iterations.
+        """
+        self.uzawa_update(state.gap, state.max_penetration_mm, pen_prev, tol_mm)
+        if state.max_penetration_mm <= tol_mm and stalled(history):
+            self.stiffen(state.gap, tol_mm, pressure=state.pressure)
+
     def update_multipliers(self, gap: np.ndarray) -> None:
         """Uzawa update ``lam <- ramp(lam - eps g)`` (the current pressure)."""
         self.lam = self._ramp(self.lam - self.eps * gap)[1]

@@ -179,7 +179,7 @@ def force_equilibrium(model: Any, u0: np.ndarray, d0: float, stats: NewtonStats,
     z = np.concatenate([u0, [d0]])
 
     def admissible(v: np.ndarray) -> bool:
-        return bool(model._admissible(v[:n]))
+        return bool(model._admissible(v[:n], float(v[n])))
 
     def scale(v: np.ndarray) -> float:
         st = model.contact.evaluate(v[:n], model._gap_fn(float(v[n])), False)
@@ -193,6 +193,7 @@ def force_equilibrium(model: Any, u0: np.ndarray, d0: float, stats: NewtonStats,
     tight = False  # inexact Uzawa (physics.newton.uzawa_stage)
     sub = dataclasses.replace(stats, linear=model._linear_force, history=[], last_solve=None)
     tol, pen_prev = s.contact.gap_tol_mm, np.inf
+    history: list[float] = []  # the end test's measure after each update, mm
     within: tuple[np.ndarray, float, np.ndarray] | None = None  # (u, d, multipliers)
     try:
         for update in range(s.contact.max_updates):
@@ -225,8 +226,9 @@ def force_equilibrium(model: Any, u0: np.ndarray, d0: float, stats: NewtonStats,
             state = model.contact.evaluate(u, model._gap_fn(d), False)
             pen = state.max_penetration_mm
             lam_state = model.contact.lam.copy()
+            history.append(state.max_violation_mm)
             # carry the pressures forward (stiffening where Uzawa stalls, as at a descent)
-            model.contact.uzawa_update(state.gap, pen, pen_prev, tol)
+            model.contact.end_test_update(state, history, pen_prev, tol)
             # One multiplier update at least: the first Newton starts from the previous
             # state's pressures, and its end point alone is a plain penalty solution
             # (the local sensitivity test caught a 3.8 % bias in a finite difference).

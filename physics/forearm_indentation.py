@@ -234,6 +234,7 @@ class ForearmIndentationModel(AxisymIndentationModel):
                  mesh_sizes: ForearmIndentationMesh | None = None,
                  mesh: TaggedMesh | None = None) -> None:
         self.design, self.forearm = design, forearm
+        self._pin_radius_mm = design.pin_radius_mm  # as AxisymIndentationModel's
         self.settings = settings or FOREARM_INDENT_SETTINGS
         # Here the cells are tetrahedra and the contact facets triangles.
         check_order("intorder", self.settings.intorder, TET_ORDERS)

@@ -93,7 +93,8 @@ class IndentationSettings:
             force, go to the target in one force-controlled equilibrium
             (:mod:`physics.force_control`) instead of further descent steps; the curve
             then has no rows in between. On failure the steps go on, and the jump is
-            tried again at 4 times the force. None: descent steps to the end (a full
+            tried again at 4 times the force and at least :data:`JUMP_RETRY_FRACTION` of
+            the target. None: descent steps to the end (a full
             curve: calibration, ``tissuebench indent``, the dashboards' loading
             curves). The default 1e-4 (0.4 mN of 3.93 N) jumps from the first load step
             in contact: every descent step before the jump costs its own fibre
@@ -200,6 +201,35 @@ def _material_path_fn(start: TissueStack, end: TissueStack
     return at, names
 
 
+TUNNEL_DEPTH_FRACTION = 0.5
+"""A skin contact point deeper inside the device than this fraction of the pin radius
+has tunnelled through it, and a Newton trial that puts one there is cut back
+(:meth:`AxisymIndentationModel._admissible`). The penalty measures the gap to the
+device's nearest surface, so past the pin's rounded tip a point inside the pin is pushed
+sideways by its wall, not down by its tip, and such states can be equilibria of the
+penalised equations. Measured on the README main job's Pareto design (d1.6-L1.4-sphere,
+coarse mesh, ``indent-axisym``, skin 200 % / adipose 50 %, force-controlled from zero):
+the state after a multiplier update had the skin at the axis 1.3 mm above the pin's apex,
+0.61 mm inside its wall at a pressure of 13 MPa (the skin's modulus is 0.21 MPa), in 7 of
+the loop's 27 updates, and the reading took 891 Newton iterations. Half the radius: a
+pressed point's penetration is the pressure over the penalty (0.1 mm at 0.5 MPa before
+the multipliers take the load, on the coarse mesh), a tunnelled one is of the order of
+the radius."""
+
+
+JUMP_RETRY_FRACTION = 0.25
+"""After a failed force jump (``IndentationSettings.force_jump_fraction``) the next one is
+tried once a load step carries 4 times the force of the failed one and at least this
+fraction of the target. A failed jump costs its 34-80 Newton iterations (the force
+control's budget, :data:`physics.force_control.FORCE_MAX_ITERATIONS`), and one that
+fails from a small force fails again from 4 times it: measured on the README main job's
+designs from zero (10 designs x 3 scenarios, coarse mesh, ``indent-axisym``, and the
+stiffness meter on the 9 published scenarios, default mesh, ``indent-3d``), 38 of 39
+readings jumped at the first load step in contact, in 12-71 iterations; the 39th
+(d1.6-L1.4-sphere, skin 200 % / adipose 50 %) failed at 0.0007, 0.004, 0.01, 0.03, 0.12
+and 1.05 N, 363 of its 437 iterations."""
+
+
 class AxisymIndentationModel:
     """Mesh, bases, material kernel and contact of one design on one tissue stack.
 
@@ -243,6 +273,7 @@ class AxisymIndentationModel:
             rod = False
         if bottom not in ("roller", "bonded"):
             raise ValueError(f"bottom = {bottom!r}; allowed: 'roller' (u_z = 0) or 'bonded'")
+        self._pin_radius_mm = pin_r  # the scale of tunnelled(): half the device's width
         self.mesh = mesh or build_axisym_mesh(tissue, self.settings.mesh, pin_r, plate_r)
         m = self.mesh.mesh
         element = ElementVector(ElementTriP2())
@@ -352,8 +383,19 @@ class AxisymIndentationModel:
         """Distance of current points (N, dim) from the device axis, mm."""
         return np.asarray(x[:, 0])
 
-    def _admissible(self, u: np.ndarray) -> bool:
-        return bool(self.kernel.min_jacobian(u) > 0.0)
+    def _admissible(self, u: np.ndarray, descent: float | None = None) -> bool:
+        """Every element upright, and (with the ``descent``, mm) no skin point tunnelled
+        into the device (:data:`TUNNEL_DEPTH_FRACTION`): a Newton or line-search trial
+        that is not admissible is cut back."""
+        if not self.kernel.min_jacobian(u) > 0.0:
+            return False
+        return descent is None or not self.tunnelled(u, descent)
+
+    def tunnelled(self, u: np.ndarray, descent: float) -> bool:
+        """Whether a skin contact point at displacement ``u`` (mm) lies deeper inside the
+        device at ``descent`` (mm) than :data:`TUNNEL_DEPTH_FRACTION` of the pin radius."""
+        gap = self.contact.evaluate(u, self._gap_fn(descent), False).gap
+        return bool(gap.min(initial=0.0) < -TUNNEL_DEPTH_FRACTION * self._pin_radius_mm)
 
     def check_unfolded(self, u: np.ndarray) -> None:
         """Refuse a converged state whose skin surface folds over itself
@@ -412,6 +454,7 @@ class AxisymIndentationModel:
         u = u0
         tol = self.settings.contact.gap_tol_mm
         pen_prev = np.inf
+        history: list[float] = []  # the end test's measure after each update, mm
 
         def scale(v: np.ndarray) -> float:
             st = self.contact.evaluate(v, gap_fn, False)
@@ -420,18 +463,19 @@ class AxisymIndentationModel:
         try:
             for _ in range(self.settings.contact.max_updates):
                 u, tight = uzawa_stage(
-                    u, self.free, evaluate, self._admissible, scale, newton_settings, stats,
+                    u, self.free, evaluate, lambda v: self._admissible(v, descent), scale,
+                    newton_settings, stats,
                     lambda v: self.contact.evaluate(v, gap_fn, False).max_penetration_mm,
                     tol, self.settings.path_rtol, tight)
                 state = self.contact.evaluate(u, gap_fn, False)
-                pen = state.max_penetration_mm
+                history.append(state.max_violation_mm)
                 if state.max_violation_mm <= tol:
                     self.check_unfolded(u)
                     self.converged_lam = self.contact.lam.copy()  # the state's multipliers
                     self.contact.update_multipliers(state.gap)  # carry pressures forward
                     return u, state
-                self.contact.uzawa_update(state.gap, pen, pen_prev, tol)
-                pen_prev = pen
+                self.contact.end_test_update(state, history, pen_prev, tol)
+                pen_prev = state.max_penetration_mm
         except NewtonFailure:
             self.contact.lam = lam0
             raise
@@ -555,7 +599,7 @@ class AxisymIndentationModel:
                     jumped = self._at_force(u_try, self.contact.lam, d_try, stats, t_start,
                                             rows, warm=warm)
                 except NewtonFailure:
-                    jump_at *= 4.0
+                    jump_at = max(4.0 * jump_at, JUMP_RETRY_FRACTION * target)
                 else:
                     if progress:
                         progress(jumped.curve.iloc[-1].to_dict())

@@ -225,3 +225,67 @@ def test_bordered_with_a_fixed_support_matches_the_plain_build() -> None:
         got, want = bordered(A, k, 2.5, pattern), bordered(A, k, 2.5)
         assert np.array_equal(got.toarray(), want.toarray())
         assert got.nnz == want.nnz + 6  # the explicit zeros of the support (row and column)
+
+
+def _pareto_pin_on_thick_skin() -> AxisymIndentationModel:
+    """The README main job's Pareto design (d1.6-L1.4-sphere) on its skin 200 % /
+    adipose 50 % scenario, as the study solves it (coarse mesh, ``indent-axisym``)."""
+    import dataclasses
+
+    from designspace.indenter import SphereTip
+    from designspace.scenario import ThicknessScenario
+    from studies.cli import MESH_LEVELS
+    from physics.indentation import settings_with_mesh
+
+    design = dataclasses.replace(presets.device("stiffness-meter"), pin_diameter_mm=1.6,
+                                 pin_length_mm=1.4, tip=SphereTip())
+    tissue = ThicknessScenario(2.0, 0.5, 1.0).apply(presets.tissue("indent-axisym"))
+    return AxisymIndentationModel(design, tissue, settings_with_mesh(MESH_LEVELS["coarse"]))
+
+
+@pytest.mark.fe
+def test_no_state_tunnels_into_the_pin_and_a_failed_jump_is_not_retried_from_far(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    """Before the tunnelling guard, 7 of this reading's 27 multiplier-loop states had the
+    skin at the axis 1.3 mm above the pin's apex, 0.61 mm inside its wall (radius 0.8
+    mm) at 13 MPa, and its force jumps failed at 0.0007, 0.004, 0.01, 0.03, 0.12 and 1.05
+    N: 891 Newton iterations, reading 0.412124 N. Now no state is deeper inside than
+    half the radius, a failed jump is tried again only from a quarter of the target,
+    and the reading (224 iterations, 0.411890 N) is within 0.1 % of the old path's, the
+    spread of end points of different paths (``IndentationSettings.force_jump_fraction``).
+    With the guard alone: 437 iterations, 0.412124 N (a different path to the same end).
+    """
+    import physics.indentation as indentation
+
+    model = _pareto_pin_on_thick_skin()
+    deepest: list[float] = []
+    jumps: list[tuple[float, bool]] = []
+    update = RigidContact.end_test_update
+
+    def recorded(self, state, history, pen_prev, tol):  # type: ignore[no-untyped-def]
+        deepest.append(float(-state.gap.min()))
+        return update(self, state, history, pen_prev, tol)
+
+    at_force = AxisymIndentationModel._at_force
+
+    def jump(self, u, lam, d, stats, t_start, rows, warm=True):  # type: ignore[no-untyped-def]
+        force = rows[-1]["total_force_N"] if rows else 0.0
+        try:
+            out = at_force(self, u, lam, d, stats, t_start, rows, warm)
+        except Exception:
+            jumps.append((force, False))
+            raise
+        jumps.append((force, True))
+        return out
+
+    monkeypatch.setattr(RigidContact, "end_test_update", recorded)
+    monkeypatch.setattr(AxisymIndentationModel, "_at_force", jump)
+    result = model.solve()
+    assert max(deepest) < indentation.TUNNEL_DEPTH_FRACTION * 0.8
+    target = model.settings.total_force_N
+    failed = [i for i, (_, ok) in enumerate(jumps) if not ok]
+    assert failed, "the first jump of this reading fails (the case the retry rule is for)"
+    assert all(f >= indentation.JUMP_RETRY_FRACTION * target for f, _ in jumps[failed[0] + 1:])
+    assert result.indenter_force_N == pytest.approx(0.412124, rel=1e-3)
+    # 224 measured; 437 with the guard alone, 891 with neither.
+    assert result.stats["newton_iterations"] < 300

@@ -182,7 +182,15 @@ def test_the_polish_converges_where_the_solves_own_penalty_stalls(
     -0.2629 (-0.2621); linearised at the reading's state instead, 0.4634 and -0.2863
     (+16 % and +9 %). The 3 % tolerance is 2.5x the spread of the two finite-difference
     steps; the unpolished state fails it.
+
+    Since the multiplier loop stiffens the penalty at the points held open when it
+    stalls (``physics.contact.RigidContact.end_test_update``), the polish converges at
+    the solve's own penalty too: the stall is shown with that rule switched off, and
+    the rule alone (own penalty) must give the same derivatives as the stiffer polish:
+    measured E_skin 0.4014 against 0.3994 (+0.5 %), eps0 -0.2639 against -0.2637 (+0.08
+    %), two states within the polish's 2e-4 mm; 1 % is twice the larger difference.
     """
+    import physics.contact as contact
     import physics.sensitivity as sens
 
     design = presets.device("stiffness-meter")
@@ -193,10 +201,17 @@ def test_the_polish_converges_where_the_solves_own_penalty_stalls(
     names = ["skin.E_MPa", "skin.eps0"]
     with monkeypatch.context() as m:
         m.setattr(sens, "POLISH_PENALTY_FACTOR", 1.0)
+        m.setattr(contact, "stalled", lambda history, window=2: False)
         stalled = indentation_local_sensitivities(model, names)
     assert all("not polished" in s.note for s in stalled)
+    with monkeypatch.context() as m:
+        m.setattr(sens, "POLISH_PENALTY_FACTOR", 1.0)
+        released = {s.parameter: s for s in indentation_local_sensitivities(model, names)}
+    assert not any(s.note for s in released.values())
     local = {s.parameter: s for s in indentation_local_sensitivities(model, names)}
     assert not any(s.note for s in local.values())
+    for name in names:
+        assert released[name].elasticity == pytest.approx(local[name].elasticity, rel=0.01)
     tight = coarse_settings(contact__gap_tol_mm=2e-5, force_rtol=1e-7, path_rtol=1e-6)
     for name in names:
         r = [AxisymIndentationModel(design, tissue.with_parameter(
