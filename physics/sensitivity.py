@@ -81,7 +81,11 @@ updates (2.4e-4 - 8.0e-4 mm left), so every local derivative fell back to the re
 own state (d ln R / d ln E_skin +6.5 % on the nominal scenario, +14 % at skin 100 % /
 adipose 200 %), 2.4 s for the nine; at 10x all 9 converged, 1.7 s (30x: 1.6 s, the
 derivatives within 1 %). On the tests' coarse mesh 4 of 9 failed at 1x, on
-grid-d2.0-L2.0-corner0.1 3 of 9; none at 10x (``tests/test_sensitivity.py``)."""
+grid-d2.0-L2.0-corner0.1 3 of 9; none at 10x (``tests/test_sensitivity.py``). Since the
+loop stiffens the penalty at held-open points when it stalls
+(``physics.contact.RigidContact.end_test_update``), 1x converges on that test's case, but
+on the 9 scenarios above still fails in 5 (one process, 4.4 s of local derivatives
+against 2.3 s at 10x, none failing): the factor stays."""
 
 
 def check_parameter(tissue: TissueStack, name: str) -> float:
