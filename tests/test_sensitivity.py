@@ -66,39 +66,42 @@ def test_parameters_that_do_not_apply_are_refused_by_name() -> None:
 
 @pytest.fixture(scope="module")
 def solved() -> AxisymIndentationModel:
-    # Intermediate load steps converged as tightly as the end point (path_rtol): the
-    # finite difference below divides reading changes of 0.4-1 % by 0.04, and loosely
+    # Intermediate load steps converged as tightly as the end point (path_rtol): loosely
     # converged steps move the end point by up to ~2e-4 relative (measured; the pin-edge
-    # contact state is not unique at that level), which is 2-5 % of a difference here.
+    # contact state is not unique at that level), and the tests below compare readings
+    # and derivatives of this state to within 1e-9 - 3 %.
     return solved_stiffness_meter(NO_FIBRES, path_rtol=IndentationSettings().newton.rtol)
 
 
 @pytest.mark.fe
 def test_local_sensitivity_matches_finite_differences_of_full_solves(
         solved: AxisymIndentationModel) -> None:
-    """d ln R / d ln E at fixed total force against a central difference of two full
-    solves at E * exp(+-0.02) (coarse mesh, h_fine 0.4 mm).
+    """d ln R / d ln E at fixed total force, from the reading at the default tolerances,
+    against a central difference of two full solves at E * exp(+-0.02) (coarse mesh,
+    h_fine 0.4 mm) at tight tolerances (gap 1e-4 mm, force rtol 1e-7).
 
-    Measured for skin.E_MPa: local 0.5312; finite differences 0.5313 with tight solver
-    tolerances (gap 1e-4 mm) and 0.5255 at the default gap used here (adipose.E_MPa:
-    local -0.1061, finite differences -0.1067), where the AL gap tolerance adds about
-    1 % of noise to a difference over 4 % in E. The tolerance,
-    3 %, covers that; the solve's own penalty (0.5102, 3.8 % low) or a sign or factor
-    error fails it.
+    Measured at 2bbc85f: skin.E_MPa local 0.5544 against 0.5534 (h 0.02) and 0.5477
+    (h 0.01); adipose.E_MPa -0.1050 against -0.1056 and -0.1053. The 3 % tolerance is 3x
+    the 1 % spread of the two steps; the solve's own penalty (3.8 % low when measured) or
+    a sign or factor error fails it. Not at the default tolerances: there the end point
+    of a reading moves with its path by up to 0.16 % (E_skin at -2 %: 0.324548 N after a
+    force jump retried at 4x the force, 0.324014 N after one retried from a quarter of
+    the target, 0.324301 N at tight tolerances), which is 7 % of this difference.
     """
     loc = {s.parameter: s for s in indentation_local_sensitivities(
         solved, ["skin.E_MPa", "adipose.E_MPa"])}
-    base = solved.tissue
+    tight = solved_stiffness_meter(NO_FIBRES, contact__gap_tol_mm=1e-4, force_rtol=1e-7,
+                                   path_rtol=1e-6)
+    base = tight.tissue
     for name in ("skin.E_MPa", "adipose.E_MPa"):
         p = base.get(name)
         h = 0.02
         r = []
         for sign in (1, -1):
-            solved.with_tissue(base.with_parameter(name, p * math.exp(sign * h)))
-            r.append(solved.solve().indenter_force_N)
+            tight.with_tissue(base.with_parameter(name, p * math.exp(sign * h)))
+            r.append(tight.solve().indenter_force_N)
         fd = (math.log(r[0]) - math.log(r[1])) / (2 * h)
         assert loc[name].elasticity == pytest.approx(fd, rel=0.03, abs=0.003), name
-    solved.with_tissue(base)
 
 
 @pytest.mark.fe
