@@ -38,7 +38,7 @@ from studies.evaluate import EvaluationFailed, evaluate_design
 from studies.objectives import (constraint_values, non_dominated, objective_values,
                                 signed_for_minimisation)
 from studies.optspec import StudySpec, spec
-from studies.sampling import SAMPLED_ATTR, make_sampler, sampling_study
+from studies.sampling import SAMPLED_ATTR, WAIT_ATTR, make_sampler, sampling_study
 from studies.searchspace import suggest
 
 optuna.logging.set_verbosity(optuna.logging.WARNING)
@@ -167,7 +167,11 @@ def run_worker(study_name: str, url: str, say: Callable[[str], None] | None = No
             state = run_trial(study, trial, s)
         done += 1
         if say is not None:
-            say(f"trial {trial.number} {state.name}")
+            waited = st.study_storage(study).get_trial(st.trial_id(trial)).user_attrs.get(
+                WAIT_ATTR, 0.0)
+            say(f"trial {trial.number} {state.name}" + (
+                f" (waited {waited:.1f} s for the trials before it: sampling_window = "
+                f"{window})" if waited >= 1.0 else ""))
 
 
 def feasible(t: FrozenTrial) -> bool:
