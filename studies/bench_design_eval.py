@@ -20,6 +20,15 @@ and worker time, the solves' own ``wall_s`` (references, perturbed readings, loc
 derivatives). The host's speed drifts (below): the time of a fixed reference workload
 (:mod:`physics.hostspeed`) is printed before and after the runs.
 
+Session 22 (2bbc85f: the multiplier loops release points held open when they stall, a
+Newton trial that tunnels into the pin is cut back, a failed force jump is retried only
+from a quarter of the target; ``physics.indentation``): 2,202 Newton iterations (finite)
+and 365 (local) against 2,216 and 365, no reading with a note, the sensitivities at the
+same polished states. Timed with an aperture sweep on both cores (not comparable):
+30.3 s and 10.6 s wall, 2.9x; worker time 4.0x. The changes act where this benchmark's
+readings do not go: on the README main job's Pareto design (d1.6-L1.4-sphere) one
+reading went 891 -> 224 iterations and two polishes stopped failing.
+
 Measured at 6d49cf3 (session 15; 2 workers, nothing else running, medians of 3, host
 reference 53-55 ms, about 3x faster than the 150-185 ms of the sets below):
 
