@@ -27,7 +27,11 @@ and 365 (local) against 2,216 and 365, no reading with a note, the sensitivities
 same polished states. Timed with an aperture sweep on both cores (not comparable):
 30.3 s and 10.6 s wall, 2.9x; worker time 4.0x. The changes act where this benchmark's
 readings do not go: on the README main job's Pareto design (d1.6-L1.4-sphere) one
-reading went 891 -> 224 iterations and two polishes stopped failing.
+reading went 891 -> 224 iterations and two polishes stopped failing. The machine free,
+before these changes (03b2866, host reference 73-97 ms): finite cold 25.8 s, local 9.2 s
+(2.8x); worker time references 7.79 s, perturbed readings 30.90 s, local derivatives
+3.01 s, so the bound (references + perturbed) / references is 4.97 that day: below 5x in
+worker time even with free derivatives and no start-up.
 
 Measured at 6d49cf3 (session 15; 2 workers, nothing else running, medians of 3, host
 reference 53-55 ms, about 3x faster than the 150-185 ms of the sets below):
