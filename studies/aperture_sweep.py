@@ -92,10 +92,22 @@ the lift from the seal (``python -m studies.convergence_suction --aperture-mm 2,
   multiplier updates", an intermediate increment's tolerance); resumed from its
   checkpoint with the stall rule it reached 13.3 kPa in 157 more Newton iterations
   (77 / 14 / 66 for 10.64 / 11.97 / 13.3 kPa): rise 5.905254 mm, sealed at +0.000541 mm.
+  Its skin E at 200 % and adipose E at 50 % failed at 306a279 too (session 22: at 13.279
+  kPa after 1,177 s, and at 7.98 -> 9.31 kPa after 2,527 s); resumed from their
+  checkpoints with the code of session 21 they reached 13.3 kPa, rise 4.716230 mm
+  (sealed at -0.036277 mm, 17 more iterations) and 6.316136 mm (sealed at -0.031245 mm,
+  365 more). With skin E at 50 % from the sweep (7.678154 mm, sealed at +0.022204 mm),
+  the head's lift changes by +29.7 / -19.5 % (skin E at 50 / 200 %: 24.6 %, against 24.2 %
+  as built) and by +7.5 % at adipose E 50 % (+4.6 % as built).
 - the sealed state is an intermediate increment of the solve, converged to
   ``SuctionSettings.path_rtol`` and ``increment_gap_factor``, not to the final tolerance:
   two solves of the 2 mm circle on the same sizes (margins 1.6 mm apart by 1e-15) sealed at
   -0.22323 / -0.22340 mm and lifted 0.035049 / 0.035210 mm at 13.3 kPa (0.5 %).
+
+The as-built head's 7 readings, all at 306a279 (session 22), sensitivity of the lift at
+13.3 kPa: skin E 24.16 % (+26.86 / -21.45 %), adipose E 6.67 % (+4.57 / -8.77 %), muscle
+E 0.53 % (+0.67 / -0.39 %); the deeper layers' share 23.0 %, against 5.6-8.1 % for the 2,
+4 and 8 mm circles, 12.1 % for the 16 mm circle and 14.5 % for the 50 % ellipse.
 
 Measured by this study (apertures 2 and 8 mm, 2 workers, 2,553 s for the 14 readings):
 at 13.3 kPa the lift's sensitivity is skin 50.2 / 48.1 %, adipose 3.9 / 2.8 %, muscle
