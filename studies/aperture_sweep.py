@@ -98,7 +98,13 @@ the lift from the seal (``python -m studies.convergence_suction --aperture-mm 2,
   (sealed at -0.036277 mm, 17 more iterations) and 6.316136 mm (sealed at -0.031245 mm,
   365 more). With skin E at 50 % from the sweep (7.678154 mm, sealed at +0.022204 mm),
   the head's lift changes by +29.7 / -19.5 % (skin E at 50 / 200 %: 24.6 %, against 24.2 %
-  as built) and by +7.5 % at adipose E 50 % (+4.6 % as built).
+  as built) and by +7.5 % at adipose E 50 % (+4.6 % as built). Its last three readings,
+  with the same code (session 22): adipose E at 200 % resumed from the sweep's
+  checkpoint at 11.55 kPa (rise 5.494907 mm, sealed at +0.014724 mm; 1,007 Newton
+  iterations in all, 24 increments), muscle E at 50 / 200 % from zero (5.964430 /
+  5.879387 mm, sealed at -0.008255 / +0.005421 mm; 200 / 188 iterations). So the 120 %
+  head reads skin E 24.59 %, adipose E 7.34 % (+7.50 / -7.19 %), muscle E 0.84 % (+1.15 /
+  -0.52 %), the deeper layers' share 25.0 % (23.0 % as built).
 - the sealed state is an intermediate increment of the solve, converged to
   ``SuctionSettings.path_rtol`` and ``increment_gap_factor``, not to the final tolerance:
   two solves of the 2 mm circle on the same sizes (margins 1.6 mm apart by 1e-15) sealed at
