@@ -30,8 +30,12 @@ readings do not go: on the README main job's Pareto design (d1.6-L1.4-sphere) on
 reading went 891 -> 224 iterations and two polishes stopped failing. The machine free,
 before these changes (03b2866, host reference 73-97 ms): finite cold 25.8 s, local 9.2 s
 (2.8x); worker time references 7.79 s, perturbed readings 30.90 s, local derivatives
-3.01 s, so the bound (references + perturbed) / references is 4.97 that day: below 5x in
-worker time even with free derivatives and no start-up.
+3.01 s, so the bound (references + perturbed) / references was 4.97 in that run. At
+6473142 with the machine free (host reference 53-57 ms): finite cold 19.09 s, local 6.64
+s (2.9x wall, 3.0x CPU, 3.9x worker time), from the cache 0.02 s; references 5.55-5.59
+s, perturbed readings 24.33 s, local derivatives 2.12 s (11x): bound 5.35. The bound
+moves between 5.0 and 5.4 with the host, so 5x in wall time would need derivatives and
+start-up that cost next to nothing.
 
 Measured at 6d49cf3 (session 15; 2 workers, nothing else running, medians of 3, host
 reference 53-55 ms, about 3x faster than the 150-185 ms of the sets below):
