@@ -394,7 +394,9 @@ class AxisymIndentationModel:
     def tunnelled(self, u: np.ndarray, descent: float) -> bool:
         """Whether a skin contact point at displacement ``u`` (mm) lies deeper inside the
         device at ``descent`` (mm) than :data:`TUNNEL_DEPTH_FRACTION` of the pin radius."""
-        gap = self.contact.evaluate(u, self._gap_fn(descent), False).gap
+        # The gap alone (no contact forces); the memoised gap function answers the
+        # residual's query at the same trial point from this one.
+        gap = self._gap_fn(descent)(self.contact.positions(u))[0]
         return bool(gap.min(initial=0.0) < -TUNNEL_DEPTH_FRACTION * self._pin_radius_mm)
 
     def check_unfolded(self, u: np.ndarray) -> None:

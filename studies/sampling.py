@@ -142,7 +142,7 @@ class WindowView(optuna.Study):
         self._number, self._window = int(number), int(window)
         self._timeout_s, self._poll_s = float(timeout_s), float(poll_s)
         self._while_waiting = while_waiting
-        self._state = "waiting"  # then "ready", or "timed out" (the storage as it is)
+        self._view: list[FrozenTrial] | None = None  # what it shows, fixed once read whole
 
     def _mark(self, key: str, value: float) -> None:
         for t in self._storage.get_all_trials(self._study_id, deepcopy=False):
@@ -154,29 +154,35 @@ class WindowView(optuna.Study):
                 if t.number < self._number]
 
     def _shown(self) -> list[FrozenTrial]:
+        """The trials shown (class docstring). Once the trials before the window have
+        finished and the window's have drawn, none of what is shown can change (the trial
+        being sampled and later ones are not shown), so the first complete read is kept
+        for every later query of the same sampling."""
+        if self._view is not None:
+            return self._view
         first_running = self._number - self._window + 1
         started = time.monotonic()
         deadline = started + self._timeout_s
-        while self._state == "waiting":
+        waited = False
+        while True:
             trials = self._before()
             done = all(t.state.is_finished() for t in trials if t.number < first_running)
             drawn = all(t.state.is_finished() or t.user_attrs.get(SAMPLED_ATTR)
                         for t in trials if t.number >= first_running)
             if done and drawn:
-                self._state = "ready"
-                if time.monotonic() > started + 1e-3:
+                if waited:
                     self._mark(WAIT_ATTR, round(time.monotonic() - started, 3))
-            elif time.monotonic() > deadline:
-                self._state = "timed out"
+                self._view = [t if t.number < first_running else _as_running(t)
+                              for t in trials]
+                return self._view
+            if time.monotonic() > deadline:
                 self._mark(WAITED_ATTR, self._timeout_s)
-            else:
-                time.sleep(self._poll_s)
-                if self._while_waiting is not None:
-                    self._while_waiting()
-        trials = self._before()
-        if self._state == "timed out":
-            return trials
-        return [t if t.number < first_running else _as_running(t) for t in trials]
+                self._view = trials
+                return self._view
+            time.sleep(self._poll_s)
+            waited = True
+            if self._while_waiting is not None:
+                self._while_waiting()
 
     def _get_trials(self, deepcopy: bool = True, states: Container[TrialState] | None = None,
                     use_cache: bool = False) -> list[FrozenTrial]:
