@@ -16,7 +16,27 @@ of it in the branch switch at 11.3-11.8 kPa. This benchmark on the new default
 (``--runs 1``, 738ff85, the other core solving throughout, host reference 54.6 -> 42.5
 ms): **498.5 s**, 43,458 DOFs, 8 pressure increments, 230 Newton iterations, 244
 factorisations (factorise + solve 394.1 s, assembly 77.4 s), rise 4.60026 mm. All the
-figures below the next paragraph are of the old default (order 2, 2 elements).
+figures below the next two paragraphs are of the old default (order 2, 2 elements).
+
+Session 23 (b9f5c03, ``--runs 1``, the other core free but for the design benchmark's
+first 40 s; host reference 57.2 -> 43.9 ms): **452.9 s**, the same 43,458 DOFs, 230
+Newton iterations, 244 factorisations and rise 4.60026 mm (factorise + solve 354.7 s,
+assembly 72.1 s). The branch switch at 12.3 kPa took 48 iterations and 181 s (3.8 s an
+iteration against 1.6-2.0 s elsewhere). Counted in a second run (467.7 s, the same
+iterations and rise; ``/work/s23/suction_chol.py``): 200 factorisations of the plain or
+shifted tangent (273.9 s, 1.37 s each), 67 Cholesky tries of the branch-following
+iterations (45 positive definite, 62.0 s; 22 not, 19.3 s lost), 11 inertia counts (14.2
+s); the switch's increment alone 76 factorisations, 34 Cholesky tries and the unstable
+mode's Lanczos for 195 s. So skipping the Cholesky try after an indefinite tangent would
+save at most 4 %. Where the 43,458 DOFs sit: 9,262 tetrahedra, 67 % of them more
+than 30 mm along the forearm from the aperture centre, where the bones' 8 elements
+around and the far sizes set them. Coarser there, measured and not kept (each run one
+per core, both at once): 6 elements around each bone, 35,505 DOFs (the body tangent's
+factorisation 12.1 against 18.6 GFLOP): 254 Newton iterations (a second near-switch of
+69 at 10.6 kPa), 347 s, rise 4.55636 mm (-0.95 %); with far sizes of 30 mm as well,
+33,468 DOFs (11.6 GFLOP): 409 iterations, 524 s, 4.56136 mm (-0.85 %). The reading moves
+by more than the default's in-plane error (0.25 %) and the path, not the factorisation,
+sets the time. (``/work/s23/suction_mesh.py`` and ``factmesh.py``, not in the repo.)
 
 Measured in session 19 on the new default (the same solve as above with one setting
 changed, the other core busy; its increments: pre-compression 13 + 13, then 5 / 16 / 13 /
