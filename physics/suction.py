@@ -95,9 +95,14 @@ and 1 through the adipose; as built it reads 4.60026 mm at 13.3 kPa against 4.60
 4.59900 mm on 2 / 3 elements (60,438 / 77,418 DOFs; +0.03 % on 3), and 2.36510 mm at
 3.325 kPa, 0.55 % below the limit that 1 / 2 / 3 elements fit there (2.378 mm). In-plane,
 at 1 element: h_fine 4 / 3 / 2 mm read 4.63427 / 4.60026 / 4.58888 mm (38,604 / 43,458 /
-71,013 DOFs), this default 0.25 % above 2 mm. (With order 2 and 2 elements, the default
-until session 18, the in-plane series read 4.6841 mm at h_fine 3 mm, 0.14 % above 2 mm,
-but order 2 reads 1.9 % high through the thickness.)"""
+71,013 DOFs), this default 0.25 % above 2 mm. In the muscle (``circle_elements``, whose
+bone sizes grade out through it): 6 / 8 / 12 elements around each bone read 2.37327 /
+2.36499 / 2.35973 mm at 3.325 kPa (35,505 / 43,458 / 71,406 DOFs), the default about 0.4 %
+above the limit they fit, and 4.55636 / 4.60026 / 4.52355 mm at 13.3 kPa, where each mesh
+leaves the symmetric branch on its own path: the default 1.70 % above 12, within the 2 %
+tolerance (``studies.convergence_suction``'s muscle series). (With order 2
+and 2 elements, the default until session 18, the in-plane series read 4.6841 mm at
+h_fine 3 mm, 0.14 % above 2 mm, but order 2 reads 1.9 % high through the thickness.)"""
 
 AS_BUILT_SEMI_MINOR_MM = 14.0
 """Semi-minor axis of the as-built head's aperture (28 mm wide), the aperture

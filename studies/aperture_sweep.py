@@ -27,7 +27,7 @@ likewise but at least a skin thickness wide, the layer counts fixed;
 than the 2 mm circle's 1 mm radius (no surface edge inside it), and its lift read 0.019390
 mm, 45 % low. ``mesh`` overrides are of the unscaled sizes. Measured on the 2 mm circle,
 the lift from the seal (``python -m studies.convergence_suction --aperture-mm 2,2
---skin-elements ''``, session 19):
+--skin-elements ''``, session 19, before the muscle series; ``--circle-elements ''`` now):
 
 - in-plane, base h_fine 4 / 3 / 2 mm (h 0.286 / 0.214 / 0.143 mm; 55,926 / 68,118 /
   124,926 DOFs; 87 / 57 / 60 Newton iterations): 0.034958 / 0.035049 / 0.035133 mm at

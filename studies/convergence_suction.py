@@ -1,24 +1,51 @@
 """Mesh convergence of the as-built suction reading (skin rise at 13.3 kPa, BRIEF section 2).
 
-The lymphatouch head is solved on the nominal forearm in two series of meshes: in-plane,
-the size under the aperture, ``h_fine_mm``, shrinks level by level; through the thickness,
-the elements through the skin (and the adipose, which follows) grow at the default
-``h_fine_mm``. The other sizes of :data:`physics.suction.SUCTION_FOREARM_SIZES` stay fixed,
-and the default mesh is a level of both series (solved once). The table gives each level's
+The lymphatouch head is solved on the nominal forearm in three series of meshes:
+in-plane, the size under the aperture, ``h_fine_mm``, shrinks level by level; through the
+thickness, the elements through the skin (and the adipose, which follows) grow at the
+default ``h_fine_mm``; in the muscle, the elements around each bone
+(``circle_elements``), whose sizes grade out through the muscle, grow at the same
+``h_fine_mm``. The other sizes of :data:`physics.suction.SUCTION_FOREARM_SIZES` stay
+fixed, and the default mesh is a level of every series (solved once). The table gives each level's
 DOFs, reading, Newton iterations and wall time, its relative change against its series'
 finest level and the observed order of three successive levels
 (``studies.convergence_indentation``). The recommended mesh of a series is its coarsest
 level whose reading, and every finer one's, is within ``tolerance`` of the finest.
 
 Run ``python -m studies.convergence_suction [--h-fine-mm 4,3,2] [--skin-elements 1,2,4]
-[--aperture-mm MAJOR,MINOR] [--workers 2] [--out DIR]`` (the full study: hours;
-``--h-fine-mm ''`` runs the through-thickness series alone) or call :func:`main` with a
-config. The table goes to ``output_dir`` as CSV with ``summary.json``; besides the reading
+[--circle-elements 6,8,12] [--aperture-mm MAJOR,MINOR] [--workers 2] [--out DIR]`` (the
+full study: hours; ``--h-fine-mm '' --circle-elements ''`` runs the through-thickness
+series alone) or call :func:`main` with a config. The table goes to ``output_dir`` as CSV with ``summary.json``; besides the reading
 (``rise_mm``) it gives ``suction_rise_mm``, the rise from the sealed state, which the
 aperture sweep's sensitivities are of. With ``--aperture-mm`` the head's aperture is
 replaced and every level's mesh is scaled to it (``h_fine_used_mm``;
 ``physics.suction.aperture_mesh_sizes``); the 2 mm circle of the aperture sweep:
-``--aperture-mm 2,2 --skin-elements 1,2``.
+``--aperture-mm 2,2 --skin-elements 1,2 --circle-elements ''``.
+
+The muscle series (session 23, at the default h_fine 3 mm, 1 element through the skin,
+order 6; elements around each bone 6 / 8 / 12: 35,505 / 43,458 / 71,406 DOFs, the bones'
+sizes setting most of the muscle's 5,152 tetrahedra, two thirds of them more than 30 mm
+along the arm from the aperture; ``/work/s23/suction_mesh_p.py``, one level per core):
+
+- at 3.325 kPa (solved to that pressure, no branch switch): 2.37327 / 2.36499 / 2.35973
+  mm (56 / 64 / 51 Newton iterations). The default is 0.22 % above 12 elements; the
+  differences (0.00828, then 0.00526 mm) fit an order of about 2.3 in ``1 / c`` and a
+  limit near 2.3563 mm, 0.37 % below the default;
+- at 13.3 kPa: 6 elements read 4.55636 mm (254 Newton iterations, 347 s; the branch
+  switch at 11.97 kPa), 8 (the default) 4.60026 mm (230, 453 s; at 12.30 kPa), 12
+  4.52355 mm (300, 1,133 s; no switch marked, 58 iterations at 11.3 kPa): the default
+  1.70 % above 12, and not monotone in the count.
+
+At 3.325 kPa, below the instability, the muscle's mesh adds about 0.4 % to the default's
+discretisation error, which the in-plane (+0.25 % against 2 mm) and through-thickness
+(-0.55 % at 3.325 kPa) series had not included. At 13.3 kPa the readings of the three
+levels differ by up to 1.7 %, more than that and not monotone: past about 10 kPa each
+mesh follows its own path off the symmetric branch (where the switch comes and what it
+lands on), and the reading moves with the path by more than with the mesh. The default
+is within the 2 % tolerance of the finest level of every series (the muscle's 12, +1.70
+%), but the 13.3 kPa reading is known to about 2 %, not to the in-plane series' 0.25 %.
+The default keeps 8 elements around each bone: 12 doubles the DOFs and took 2.5 times as
+long.
 
 Status of the in-plane series (measured at cc7ae52 at quadrature order 2, the default
 then, as built on ``suction-3d``, far sizes 16 mm; ``workers=2`` and
@@ -142,7 +169,12 @@ DEFAULT_CONFIG: dict[str, Any] = {
     # layer's follow, ``ForearmMeshSizes.adipose_layers``: 1 / 2 / 4 on the nominal arm; a
     # constant ratio, so that the observed order is defined).
     "skin_elements": [1, 2, 4],
-    "thickness_h_fine_mm": None,  # h_fine of the through-thickness series; None: the base's
+    # h_fine of the through-thickness and muscle series; None: the base's
+    "thickness_h_fine_mm": None,
+    # The muscle, at that h_fine and the default elements through the skin: elements around
+    # each bone (``ForearmMeshSizes.circle_elements``), whose sizes grade out through the
+    # muscle (as built 35.5k / 43.5k / 71.4k DOFs at 6 / 8 / 12).
+    "circle_elements": [6, 8, 12],
     # Quadrature orders of the P2 tetrahedra: every level is solved at each (each order's
     # levels are a series of their own; the fibre limiter's rules bracket the limit).
     "intorder": [SuctionSettings().intorder],
@@ -203,8 +235,16 @@ def validate_config(config: dict[str, Any] | None) -> dict[str, Any]:
         for n in layers:
             dataclasses.replace(base, skin_elements=n)
         cfg["skin_elements"] = sorted(layers)
-        if not sizes and not layers:
-            raise ValueError("h_fine_mm and skin_elements are both empty: no level to solve")
+        circles = list(cfg["circle_elements"])
+        if len(set(circles)) != len(circles) or len(circles) == 1:
+            raise ValueError(f"circle_elements must hold 0 or >= 2 distinct counts, got "
+                             f"{circles}")
+        for n in circles:
+            dataclasses.replace(base, circle_elements=n)
+        cfg["circle_elements"] = sorted(circles)
+        if not sizes and not layers and not circles:
+            raise ValueError("h_fine_mm, skin_elements and circle_elements are all empty: "
+                             "no level to solve")
         if cfg["thickness_h_fine_mm"] is not None:
             cfg["thickness_h_fine_mm"] = float(cfg["thickness_h_fine_mm"])
             dataclasses.replace(base, h_fine_mm=cfg["thickness_h_fine_mm"])
@@ -224,22 +264,33 @@ def validate_config(config: dict[str, Any] | None) -> dict[str, Any]:
     return cfg
 
 
-SERIES = ("in-plane", "through-thickness")
-"""The two refinements: ``h_fine_mm`` at the default elements through the layers, and the
-elements through the skin (and adipose) at the default ``h_fine_mm``."""
+SERIES = ("in-plane", "through-thickness", "muscle")
+"""The three refinements: ``h_fine_mm`` at the default elements through the layers and
+around the bones; the elements through the skin (and adipose) at the default
+``h_fine_mm``; the elements around each bone (the muscle's sizes) at the default
+``h_fine_mm`` and elements through the skin."""
+
+SERIES_COLUMN = {"in-plane": "h_fine_mm", "through-thickness": "skin_elements",
+                 "muscle": "circle_elements"}
+"""The mesh parameter each series refines."""
+
+Level = tuple[str, float, int, int, int]
+"""(series, h_fine_mm, skin_elements, circle_elements, intorder) of one level."""
 
 
-def levels_of(cfg: dict[str, Any]) -> list[tuple[str, float, int, int]]:
-    """(series, h_fine_mm, skin_elements, intorder) of every level of a validated config
-    (the through-thickness series at ``thickness_h_fine_mm``, the default h_fine if None;
-    both series at every ``intorder``); the default mesh is in both series (solved once
-    per order: both rows share its cache key)."""
+def levels_of(cfg: dict[str, Any]) -> list[Level]:
+    """Every level of a validated config (the through-thickness and muscle series at
+    ``thickness_h_fine_mm``, the default h_fine if None; every series at every
+    ``intorder``); the default mesh is in every series (solved once per order: their rows
+    share its cache key)."""
     mesh = base_mesh(cfg)
     h_thick = cfg["thickness_h_fine_mm"] or mesh.h_fine_mm
-    out = []
+    n0, c0 = mesh.skin_elements, mesh.circle_elements
+    out: list[Level] = []
     for q in cfg["intorder"]:
-        out += [("in-plane", float(h), mesh.skin_elements, q) for h in cfg["h_fine_mm"]]
-        out += [("through-thickness", h_thick, int(n), q) for n in cfg["skin_elements"]]
+        out += [("in-plane", float(h), n0, c0, q) for h in cfg["h_fine_mm"]]
+        out += [("through-thickness", h_thick, int(n), c0, q) for n in cfg["skin_elements"]]
+        out += [("muscle", h_thick, n0, int(c), q) for c in cfg["circle_elements"]]
     return out
 
 
@@ -262,7 +313,8 @@ def design_of(cfg: dict[str, Any]) -> SuctionHeadDesign:
 
 
 def _level(cfg: dict[str, Any], h_fine_mm: float, skin_elements: int | None = None,
-           intorder: int | None = None) -> tuple[SuctionHeadDesign, SuctionSettings, str]:
+           intorder: int | None = None, circle_elements: int | None = None
+           ) -> tuple[SuctionHeadDesign, SuctionSettings, str]:
     """The design, solver settings and cache key of one level (None: the defaults)."""
     base = SuctionSettings()
     if intorder is not None:
@@ -270,7 +322,8 @@ def _level(cfg: dict[str, Any], h_fine_mm: float, skin_elements: int | None = No
     pressure = None if cfg["pressure_kPa"] is None else float(cfg["pressure_kPa"]) * 1e-3
     start = base_mesh(cfg)
     mesh = dataclasses.replace(start, h_fine_mm=h_fine_mm,
-                               skin_elements=skin_elements or start.skin_elements)
+                               skin_elements=skin_elements or start.skin_elements,
+                               circle_elements=circle_elements or start.circle_elements)
     settings = dataclasses.replace(base, pressure_MPa=pressure, mesh=mesh)
     design = design_of(cfg)
     key = reading_key("suction-3d:convergence", design, presets.tissue(cfg["tissue"]), settings,
@@ -279,22 +332,27 @@ def _level(cfg: dict[str, Any], h_fine_mm: float, skin_elements: int | None = No
 
 
 def solve_level(cfg: dict[str, Any], h_fine_mm: float, skin_elements: int | None = None,
-                series: str = "in-plane", intorder: int | None = None) -> dict[str, Any]:
-    """One solve on the mesh of ``h_fine_mm`` and ``skin_elements`` at quadrature order
-    ``intorder`` (None: the defaults); a failure becomes a row with its reason. Kept in
-    the output directory's cache (``levels/``), so a rerun or a restarted study takes the
-    levels already solved from there (``cached`` is then True)."""
-    design, settings, key = _level(cfg, h_fine_mm, skin_elements, intorder)
+                series: str = "in-plane", intorder: int | None = None,
+                circle_elements: int | None = None) -> dict[str, Any]:
+    """One solve on the mesh of ``h_fine_mm``, ``skin_elements`` and ``circle_elements``
+    at quadrature order ``intorder`` (None: the defaults); a failure becomes a row with
+    its reason. Kept in the output directory's cache (``levels/``), so a rerun or a
+    restarted study takes the levels already solved from there (``cached`` is then
+    True)."""
+    design, settings, key = _level(cfg, h_fine_mm, skin_elements, intorder, circle_elements)
     cache = ResultCache(Path(cfg["output_dir"]) / LEVELS_DIR)
     stored = cache.get(key)
-    if stored is not None:
-        return {**stored, "series": series, "cached": True}
+    if stored is not None:  # (rows cached before the muscle series lack its column)
+        return {"circle_elements": settings.mesh.circle_elements, **stored, "series": series,
+                "cached": True}
     mesh = settings.mesh
     adipose = mesh.adipose_layers(presets.forearm(cfg["forearm"]).adipose_thickness_mm)
     used = aperture_mesh_sizes(design, presets.forearm(cfg["forearm"]), settings)
     row: dict[str, Any] = {"h_fine_mm": h_fine_mm, "h_fine_used_mm": used.h_fine_mm,
                            "skin_elements": mesh.skin_elements,
-                           "adipose_elements": adipose, "intorder": settings.intorder}
+                           "adipose_elements": adipose,
+                           "circle_elements": mesh.circle_elements,
+                           "intorder": settings.intorder}
     t0 = time.perf_counter()
     try:
         model = suction_model(design, presets.tissue(cfg["tissue"]),
@@ -304,6 +362,7 @@ def solve_level(cfg: dict[str, Any], h_fine_mm: float, skin_elements: int | None
             if cfg["verbose"] and r["phase"] == "pressure":
                 switched = ", branch switch" if r["branch_switch"] else ""
                 print(f"  h_fine {h_fine_mm:g} mm, {mesh.skin_elements} through the skin, "
+                      f"{mesh.circle_elements} around each bone, "
                       f"intorder {settings.intorder}: "
                       f"{r['pressure_kPa']:.3f} kPa, rise "
                       f"{r['rise_mm']:.4f} mm, {int(r['newton_iterations'])} Newton "
@@ -339,21 +398,22 @@ def solve_level(cfg: dict[str, Any], h_fine_mm: float, skin_elements: int | None
 def convergence_table(rows: list[dict[str, Any]]) -> pd.DataFrame:
     """Rows with ``rel_change_vs_finest_pct`` and ``observed_order``, coarse to fine within
     each series (:data:`SERIES`) and quadrature order. Through the thickness the
-    element size is the layer's thickness over ``skin_elements``, so the order is defined
-    for counts in a constant ratio (1, 2, 4) and NaN otherwise."""
+    element size is the layer's thickness over ``skin_elements``, and around the bones
+    their circumference over ``circle_elements``, so the order is defined for counts in a
+    constant ratio (1, 2, 4) and NaN otherwise."""
     frame = pd.DataFrame(rows)
     parts = []
     for (series, _), g in frame.groupby(["series", "intorder"], sort=True):
-        thick = series == "through-thickness"
-        g = (g.sort_values("skin_elements") if thick else
-             g.sort_values("h_fine_mm", ascending=False)).reset_index(drop=True)
+        counted = series != "in-plane"  # a count of elements, not a size
+        column = SERIES_COLUMN[series]
+        g = g.sort_values(column, ascending=counted).reset_index(drop=True)
         ok = g[g.status == "ok"]
         finest = ok.rise_mm.iloc[-1] if len(ok) else float("nan")
         g["rel_change_vs_finest_pct"] = 100.0 * (g.rise_mm - finest) / finest
         if "suction_rise_mm" in g:
             lift = ok.suction_rise_mm.iloc[-1] if len(ok) else float("nan")
             g["suction_rel_change_vs_finest_pct"] = 100.0 * (g.suction_rise_mm - lift) / lift
-        size = [1.0 / n for n in g.skin_elements] if thick else list(g.h_fine_mm)
+        size = [1.0 / n for n in g[column]] if counted else list(g.h_fine_mm)
         g["observed_order"] = observed_orders(size, list(g.rise_mm))
         parts.append(g)
     order = {name: k for k, name in enumerate(SERIES)}
@@ -366,10 +426,10 @@ def recommend(table: pd.DataFrame, tolerance: float, series: str = "in-plane",
     """The coarsest level of ``series`` at quadrature order ``intorder`` (None: the
     model's default) whose reading, and every finer one's, is within ``tolerance`` (a
     fraction) of the series' finest: its ``h_fine_mm`` in-plane, its ``skin_elements``
-    through the thickness; None if no level is."""
+    through the thickness, its ``circle_elements`` in the muscle; None if no level is."""
     q = SuctionSettings().intorder if intorder is None else intorder
     table = table[(table.series == series) & (table.intorder == q)]
-    column = "skin_elements" if series == "through-thickness" else "h_fine_mm"
+    column = SERIES_COLUMN[series]
     best = None
     for _, row in table.iloc[::-1].iterrows():  # fine to coarse
         if row.status != "ok" or abs(row.rel_change_vs_finest_pct) > 100 * tolerance:
@@ -383,7 +443,7 @@ def main(config: dict[str, Any] | None = None) -> pd.DataFrame:
     cfg = validate_config(config)
     rows: list[dict[str, Any]] = []
     columns = ["series", "intorder", "h_fine_mm", "h_fine_used_mm", "skin_elements",
-               "adipose_elements", "status", "dofs",
+               "adipose_elements", "circle_elements", "status", "dofs",
                "rise_mm", "rel_change_vs_finest_pct", "suction_rise_mm",
                "suction_rel_change_vs_finest_pct",
                "observed_order", "increments", "newton_iterations", "negative_eigenvalues",
@@ -396,7 +456,7 @@ def main(config: dict[str, Any] | None = None) -> pd.DataFrame:
         table = convergence_table(rows)
         if cfg["verbose"]:
             print(f"h_fine {r['h_fine_mm']:g} mm, {r['skin_elements']} through the skin, "
-                  f"intorder {r['intorder']}: "
+                  f"{r['circle_elements']} around each bone, intorder {r['intorder']}: "
                   f"{r['status']}, rise {r['rise_mm']:.4f} mm, "
                   f"{r['wall_s']:.0f} s{' (cached)' if r['cached'] else ''}", flush=True)
         write_files(cfg["output_dir"], {MESH_CSV: table.to_csv(index=False,
@@ -404,8 +464,8 @@ def main(config: dict[str, Any] | None = None) -> pd.DataFrame:
 
     levels = levels_of(cfg)
     if cfg["workers"] == 1 or len(levels) == 1:
-        for series, h, n, q in levels:
-            done(solve_level(cfg, h, n, series, q))
+        for series, h, n, c, q in levels:
+            done(solve_level(cfg, h, n, series, q, c))
     else:  # finest (longest) first, one process per level
         for k, v in {"OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1",
                      "OMP_NUM_THREADS": "1"}.items():
@@ -413,26 +473,30 @@ def main(config: dict[str, Any] | None = None) -> pd.DataFrame:
         ctx = multiprocessing.get_context("spawn")
         with ProcessPoolExecutor(max_workers=min(cfg["workers"], len(levels)),
                                  mp_context=ctx) as pool:
-            # The default mesh once (both series' rows come from its cache afterwards).
-            first: dict[tuple[float, int, int], str] = {}
-            for series, h, n, q in sorted(levels, key=lambda lv: (lv[1], -lv[2], -lv[3])):
-                first.setdefault((h, n, q), series)
-            futures = [pool.submit(solve_level, cfg, h, n, series, q)
-                       for (h, n, q), series in first.items()]
+            # The default mesh once (the other series' rows come from its cache afterwards).
+            first: dict[tuple[float, int, int, int], str] = {}
+            for series, h, n, c, q in sorted(levels,
+                                             key=lambda lv: (lv[1], -lv[2], -lv[3], -lv[4])):
+                first.setdefault((h, n, c, q), series)
+            futures = [pool.submit(solve_level, cfg, h, n, series, q, c)
+                       for (h, n, c, q), series in first.items()]
             for fut in as_completed(futures):
                 done(fut.result())
-        for series, h, n, q in levels:  # the shared level's second row, from the cache
-            if (h, n, q) in first and first[(h, n, q)] != series:
-                done(solve_level(cfg, h, n, series, q))
+        for series, h, n, c, q in levels:  # the shared level's other rows, from the cache
+            if first.get((h, n, c, q), series) != series:
+                done(solve_level(cfg, h, n, series, q, c))
     default = base_mesh(cfg)
     recommended: dict[str, dict[str, float | int | None]] = {}
     for q in cfg["intorder"]:
         n_rec = recommend(table, cfg["tolerance"], "through-thickness", q)
+        c_rec = recommend(table, cfg["tolerance"], "muscle", q)
         recommended[str(q)] = {
             "h_fine_mm": recommend(table, cfg["tolerance"], intorder=q),
-            "skin_elements": None if n_rec is None else int(n_rec)}
+            "skin_elements": None if n_rec is None else int(n_rec),
+            "circle_elements": None if c_rec is None else int(c_rec)}
     summary = {"recommended_by_intorder": recommended, "default_h_fine_mm": default.h_fine_mm,
                "default_skin_elements": default.skin_elements,
+               "default_circle_elements": default.circle_elements,
                "default_intorder": SuctionSettings().intorder,
                "tolerance": cfg["tolerance"], "config": cfg}
     write_files(cfg["output_dir"], {SUMMARY_JSON: json_text(summary)})
@@ -442,8 +506,9 @@ def main(config: dict[str, Any] | None = None) -> pd.DataFrame:
     for order, rec in recommended.items():
         print(f"intorder {order}: recommended h_fine_mm {rec['h_fine_mm']} (default "
               f"{default.h_fine_mm}); skin elements {rec['skin_elements']} (default "
-              f"{default.skin_elements}); tolerance {100 * cfg['tolerance']:g} % of each "
-              f"series' finest")
+              f"{default.skin_elements}); elements around each bone "
+              f"{rec['circle_elements']} (default {default.circle_elements}); tolerance "
+              f"{100 * cfg['tolerance']:g} % of each series' finest")
     return table
 
 
@@ -459,6 +524,10 @@ def _cli(argv: list[str] | None = None) -> pd.DataFrame:
     ap.add_argument("--skin-elements", type=numbers(int),
                     default=DEFAULT_CONFIG["skin_elements"],
                     help="through-thickness levels, comma-separated ('' for none)")
+    ap.add_argument("--circle-elements", type=numbers(int),
+                    default=DEFAULT_CONFIG["circle_elements"],
+                    help="muscle levels: elements around each bone, comma-separated ('' for "
+                         "none)")
     ap.add_argument("--intorder", type=numbers(int), default=DEFAULT_CONFIG["intorder"],
                     help="quadrature orders, comma-separated (each level at each)")
     ap.add_argument("--pressure-kPa", type=float, default=None)
@@ -468,7 +537,7 @@ def _cli(argv: list[str] | None = None) -> pd.DataFrame:
     ap.add_argument("--out", default=DEFAULT_CONFIG["output_dir"])
     args = ap.parse_args(argv)
     return main({"h_fine_mm": args.h_fine_mm, "skin_elements": args.skin_elements,
-                 "intorder": args.intorder, "pressure_kPa": args.pressure_kPa,
+                 "circle_elements": args.circle_elements, "intorder": args.intorder, "pressure_kPa": args.pressure_kPa,
                  "aperture_mm": args.aperture_mm,
                  "workers": args.workers, "output_dir": args.out})
 

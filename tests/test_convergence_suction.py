@@ -1,6 +1,7 @@
-"""The suction mesh-convergence study: its two refinement series (in-plane ``h_fine_mm``
-and elements through the layers), the table and recommendation of each, and a real run
-of every level on a coarse base mesh at a small pressure."""
+"""The suction mesh-convergence study: its three refinement series (in-plane
+``h_fine_mm``, elements through the layers, elements around the bones for the muscle), the
+table and recommendation of each, and a real run of every level on a coarse base mesh at
+a small pressure."""
 
 from __future__ import annotations
 
@@ -42,6 +43,21 @@ def test_each_series_is_ordered_and_measured_against_its_own_finest() -> None:
     # 1, 2, 3 elements: no constant ratio, so no order.
     uneven = cs.convergence_table([_row("through-thickness", 3.0, n, 4 + 1 / n) for n in (1, 2, 3)])
     assert math.isnan(uneven.observed_order.iloc[-1])
+
+
+def test_the_muscle_series_is_ordered_by_the_elements_around_the_bones() -> None:
+    """Size 1 / c: rises 4 - 2 c^-2 at c = 6, 12, 24 give the observed order 2; the
+    recommendation is a count of elements around each bone."""
+    rows = [{"series": "muscle", "h_fine_mm": 3.0, "skin_elements": 1, "circle_elements": c,
+             "status": "ok", "rise_mm": 4.0 - 2.0 / c ** 2, "intorder": Q} for c in (24, 6, 12)]
+    table = cs.convergence_table(rows + [_row("in-plane", 3.0, 1, 4.1)])
+    muscle = table[table.series == "muscle"]
+    assert list(muscle.circle_elements) == [6, 12, 24]
+    assert muscle.observed_order.iloc[-1] == pytest.approx(2.0)
+    assert list(table.series) == ["in-plane", "muscle", "muscle", "muscle"]  # SERIES order
+    # 6 is 1.3 % below 24, 12 0.3 %
+    assert cs.recommend(table, 0.02, "muscle") == 6.0
+    assert cs.recommend(table, 0.01, "muscle") == 12.0
 
 
 def test_the_recommendation_is_the_coarsest_level_within_tolerance_of_every_finer() -> None:
@@ -93,19 +109,23 @@ COARSE = {"h_far_mm": 60.0, "far_shell_min_mm": 60.0, "margin_mm": 2.0, "layer_a
 
 
 @pytest.mark.fe
-def test_the_study_solves_both_series_once_each_and_a_rerun_solves_nothing(
+def test_the_study_solves_each_series_once_each_and_a_rerun_solves_nothing(
         tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    cfg = {"h_fine_mm": [12.0, 9.0], "skin_elements": [1, 2], "thickness_h_fine_mm": 9.0,
-           "base_mesh": COARSE, "pressure_kPa": 0.3, "output_dir": str(tmp_path / "conv"),
-           "verbose": False}
+    cfg = {"h_fine_mm": [12.0, 9.0], "skin_elements": [1, 2], "circle_elements": [6, 8],
+           "thickness_h_fine_mm": 9.0, "base_mesh": COARSE, "pressure_kPa": 0.3,
+           "output_dir": str(tmp_path / "conv"), "verbose": False}
     table = cs.main({**cfg, "workers": 2})  # a process per level, the shared one once
     assert set(table.series) == set(cs.SERIES) and (table.status == "ok").all()
     n0 = cs.SuctionSettings().mesh.skin_elements  # the default level's, 1
-    shared = table[(table.h_fine_mm == 9.0) & (table.skin_elements == n0)]
-    assert len(shared) == 2 and shared.rise_mm.nunique() == 1
-    assert sorted(shared.cached) == [False, True]  # solved once, then from its cache
+    c0 = COARSE["circle_elements"]
+    shared = table[(table.h_fine_mm == 9.0) & (table.skin_elements == n0)
+                   & (table.circle_elements == c0)]
+    assert len(shared) == 3 and shared.rise_mm.nunique() == 1
+    assert sorted(shared.cached) == [False, True, True]  # solved once, then from its cache
     two = table[(table.series == "through-thickness") & (table.skin_elements == 2)].iloc[0]
     assert n0 == 1 and two.adipose_elements == 2 and two.dofs > shared.dofs.iloc[0]
+    eight = table[table.series == "muscle"].iloc[-1]  # coarse to fine
+    assert eight.circle_elements == 8 and eight.dofs > shared.dofs.iloc[0]
     # A small pressure on a coarse arm: the readings are positive and within 10 % of
     # each other (measured at order 6: 2.4 %, one element through the skin against two,
     # on this 9 mm mesh; 1.0 % between the h_fine levels); the bound only catches a
@@ -113,11 +133,13 @@ def test_the_study_solves_both_series_once_each_and_a_rerun_solves_nothing(
     assert (table.rise_mm > 0).all()
     assert table.rel_change_vs_finest_pct.abs().max() < 10.0
     written = pd.read_csv(tmp_path / "conv" / cs.MESH_CSV)
-    assert len(written) == 4 and {"series", "skin_elements", "adipose_elements",
-                                  "intorder"} <= set(written)
+    assert len(written) == 6 and {"series", "skin_elements", "adipose_elements",
+                                  "circle_elements", "intorder"} <= set(written)
     summary = json.loads((tmp_path / "conv" / cs.SUMMARY_JSON).read_text())
     assert summary["default_skin_elements"] == n0 and summary["default_h_fine_mm"] == 3.0
     assert summary["recommended_by_intorder"][str(Q)]["skin_elements"] in (1, 2)
+    assert summary["recommended_by_intorder"][str(Q)]["circle_elements"] in (6, 8)
+    assert summary["default_circle_elements"] == c0  # the base mesh's
     capsys.readouterr()
     again = cs.main(cfg)  # in this process, every level from the cache
     assert again.cached.all()
@@ -143,16 +165,26 @@ def test_a_small_aperture_is_solved_on_a_mesh_scaled_to_it(tmp_path: Path) -> No
 
 def test_the_command_line_passes_its_levels_and_refuses_an_empty_study(tmp_path: Path) -> None:
     with pytest.raises(ValueError, match="no level"):
-        cs._cli(["--h-fine-mm", "", "--skin-elements", "", "--out", str(tmp_path / "x")])
+        cs._cli(["--h-fine-mm", "", "--skin-elements", "", "--circle-elements", "",
+                 "--out", str(tmp_path / "x")])
     with pytest.raises(ValueError, match="h_fine_mm must hold"):
         cs._cli(["--h-fine-mm", "3", "--out", str(tmp_path / "x")])
+    with pytest.raises(ValueError, match="circle_elements must hold"):
+        cs._cli(["--circle-elements", "8", "--out", str(tmp_path / "x")])
     levels = cs.levels_of(cs.validate_config({"h_fine_mm": [], "skin_elements": [4, 1],
+                                              "circle_elements": [],
                                               "output_dir": str(tmp_path / "y")}))
-    assert levels == [("through-thickness", 3.0, 1, Q), ("through-thickness", 3.0, 4, Q)]
+    assert levels == [("through-thickness", 3.0, 1, 8, Q), ("through-thickness", 3.0, 4, 8, Q)]
     levels = cs.levels_of(cs.validate_config({"h_fine_mm": [4, 3], "skin_elements": [],
-                                              "intorder": [6, 2],
+                                              "circle_elements": [], "intorder": [6, 2],
                                               "output_dir": str(tmp_path / "y")}))
-    assert levels == [("in-plane", h, 1, q) for q in (2, 6) for h in (4.0, 3.0)]
+    assert levels == [("in-plane", h, 1, 8, q) for q in (2, 6) for h in (4.0, 3.0)]
+    levels = cs.levels_of(cs.validate_config({"h_fine_mm": [], "skin_elements": [],
+                                              "circle_elements": [12, 6],
+                                              "output_dir": str(tmp_path / "y")}))
+    assert levels == [("muscle", 3.0, 1, 6, Q), ("muscle", 3.0, 1, 12, Q)]
+    with pytest.raises(ValueError, match="circle_elements"):
+        cs.validate_config({"circle_elements": [6, 4], "output_dir": str(tmp_path / "z")})
     with pytest.raises(ValueError, match="intorder"):
         cs.validate_config({"intorder": [], "output_dir": str(tmp_path / "z")})
     with pytest.raises(ValueError, match="intorder"):
