@@ -6,26 +6,28 @@ thickness, the elements through the skin (and the adipose, which follows) grow a
 default ``h_fine_mm``; in the muscle, the elements around each bone
 (``circle_elements``), whose sizes grade out through the muscle, grow at the same
 ``h_fine_mm``. The other sizes of :data:`physics.suction.SUCTION_FOREARM_SIZES` stay
-fixed, and the default mesh is a level of every series (solved once). The table gives each level's
-DOFs, reading, Newton iterations and wall time, its relative change against its series'
-finest level and the observed order of three successive levels
+fixed, and the default mesh is a level of every series (solved once). The table gives
+each level's DOFs, reading, Newton iterations and wall time, its relative change against
+its series' finest level and the observed order of three successive levels
 (``studies.convergence_indentation``). The recommended mesh of a series is its coarsest
 level whose reading, and every finer one's, is within ``tolerance`` of the finest.
 
 Run ``python -m studies.convergence_suction [--h-fine-mm 4,3,2] [--skin-elements 1,2,4]
 [--circle-elements 6,8,12] [--aperture-mm MAJOR,MINOR] [--workers 2] [--out DIR]`` (the
 full study: hours; ``--h-fine-mm '' --circle-elements ''`` runs the through-thickness
-series alone) or call :func:`main` with a config. The table goes to ``output_dir`` as CSV with ``summary.json``; besides the reading
-(``rise_mm``) it gives ``suction_rise_mm``, the rise from the sealed state, which the
-aperture sweep's sensitivities are of. With ``--aperture-mm`` the head's aperture is
-replaced and every level's mesh is scaled to it (``h_fine_used_mm``;
+series alone) or call :func:`main` with a config. The table goes to ``output_dir`` as
+CSV with ``summary.json``; besides the reading (``rise_mm``) it gives
+``suction_rise_mm``, the rise from the sealed state, which the aperture sweep's
+sensitivities are of. With ``--aperture-mm`` the head's aperture is replaced and every
+level's mesh is scaled to it (``h_fine_used_mm``;
 ``physics.suction.aperture_mesh_sizes``); the 2 mm circle of the aperture sweep:
 ``--aperture-mm 2,2 --skin-elements 1,2 --circle-elements ''``.
 
 The muscle series (session 23, at the default h_fine 3 mm, 1 element through the skin,
-order 6; elements around each bone 6 / 8 / 12: 35,505 / 43,458 / 71,406 DOFs, the bones'
-sizes setting most of the muscle's 5,152 tetrahedra, two thirds of them more than 30 mm
-along the arm from the aperture; ``/work/s23/suction_mesh_p.py``, one level per core):
+order 6; elements around each bone 6 / 8 / 12: 35,505 / 43,458 / 71,406 DOFs; the muscle
+holds 5,152 of the default's 9,262 tetrahedra, two thirds of them more than 30 mm along
+the arm from the aperture, where the bones' sizes and the far sizes set them;
+``/work/s23/suction_mesh_p.py``, one level per core):
 
 - at 3.325 kPa (solved to that pressure, no branch switch): 2.37327 / 2.36499 / 2.35973
   mm (56 / 64 / 51 Newton iterations). The default is 0.22 % above 12 elements; the
@@ -267,8 +269,8 @@ def validate_config(config: dict[str, Any] | None) -> dict[str, Any]:
 SERIES = ("in-plane", "through-thickness", "muscle")
 """The three refinements: ``h_fine_mm`` at the default elements through the layers and
 around the bones; the elements through the skin (and adipose) at the default
-``h_fine_mm``; the elements around each bone (the muscle's sizes) at the default
-``h_fine_mm`` and elements through the skin."""
+``h_fine_mm``; the elements around each bone (the muscle's sizes) at the
+through-thickness series' ``h_fine_mm`` and the default elements through the skin."""
 
 SERIES_COLUMN = {"in-plane": "h_fine_mm", "through-thickness": "skin_elements",
                  "muscle": "circle_elements"}
@@ -537,8 +539,8 @@ def _cli(argv: list[str] | None = None) -> pd.DataFrame:
     ap.add_argument("--out", default=DEFAULT_CONFIG["output_dir"])
     args = ap.parse_args(argv)
     return main({"h_fine_mm": args.h_fine_mm, "skin_elements": args.skin_elements,
-                 "circle_elements": args.circle_elements, "intorder": args.intorder, "pressure_kPa": args.pressure_kPa,
-                 "aperture_mm": args.aperture_mm,
+                 "circle_elements": args.circle_elements, "intorder": args.intorder,
+                 "pressure_kPa": args.pressure_kPa, "aperture_mm": args.aperture_mm,
                  "workers": args.workers, "output_dir": args.out})
 
 
