@@ -42,8 +42,11 @@ moved by 1 %; a Schur-complement (dual Newton) update of the unsettled points'
 multipliers on the last factor, slower (1.98 s against 1.62 s for the 9 polishes, one of
 which failed): at the pin edge penetrating and held-open points alternate from one
 quadrature point to the next, and the linearised update that closes them all pushes the
-held-open ones further open. The best saves a fifth of the polish's iterations, which is
-within the timing noise of the whole evaluation.
+held-open ones further open. A stall window of 1 update instead of 2
+(``physics.contact.stalled``): 120 iterations, and d ln R / d ln E_skin of skin 200 % /
+adipose 50 % 0.6065 against 0.6003, as with the outright release: which of the states
+within 2e-4 mm the polish lands on moves that derivative by 1 %. The best saves a fifth
+of the polish's iterations, which is within the timing noise of the whole evaluation.
 
 Run: ``.venv/bin/python -m studies.bench_design_eval [--workers 2] [--repeats 3] [--tissue indent-3d]
 [--preset stiffness-meter] [--h-fine-mm 0.2] [--no-scenario-warm-start] [--skip-scratch]
