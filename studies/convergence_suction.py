@@ -36,18 +36,23 @@ the arm from the aperture, where the bones' sizes and the far sizes set them;
 - at 13.3 kPa: 6 elements read 4.55636 mm (254 Newton iterations, 347 s; the branch
   switch at 11.97 kPa), 8 (the default) 4.60026 mm (230, 453 s; at 12.30 kPa), 12
   4.52355 mm (300, 1,133 s; no switch marked, 58 iterations at 11.3 kPa): the default
-  1.70 % above 12, and not monotone in the count.
+  1.70 % above 12, and not monotone in the count;
+- for comparison, in-plane at 3.325 kPa (1 element through the skin, 8 around each bone):
+  h_fine 4 / 3 / 2 mm read 2.36911 / 2.36499 / 2.35980 mm (38,604 / 43,458 / 71,013
+  DOFs; 46 / 64 / 62 Newton iterations): the default 0.22 % above 2 mm, and the
+  differences (0.00412, then 0.00519 mm) not yet shrinking.
 
 At 3.325 kPa, below the instability, the muscle's mesh adds about 0.4 % to the default's
-discretisation error, which the in-plane (+0.25 % against 2 mm) and through-thickness
-(-0.55 % at 3.325 kPa) series had not included. At 13.3 kPa the readings of the three
-levels differ by up to 1.7 %, more than that and not monotone: past about 10 kPa each
-mesh follows its own path off the symmetric branch (where the switch comes and what it
-lands on), and the reading moves with the path by more than with the mesh. The default
-is within the 2 % tolerance of the finest level of every series (the muscle's 12, +1.70
-%), but the 13.3 kPa reading is known to about 2 %, not to the in-plane series' 0.25 %.
-The default keeps 8 elements around each bone: 12 doubles the DOFs and took 2.5 times as
-long.
+discretisation error, a part no series had measured. There the default's errors in the
+three series, +0.22 % in-plane (against 2 mm, not a limit), -0.55 % through the
+thickness and +0.37 % in the muscle, sum to under 1.5 % in magnitude. At 13.3 kPa the
+readings of the muscle's three levels differ by up to 1.7 %, and not monotonically: past
+about 10 kPa each mesh follows its own path off the symmetric branch (where the switch
+comes and what it lands on), and the reading moves with the path by more than with the
+mesh. The default is within the 2 % tolerance of the finest level of every series (the
+muscle's 12, +1.70 %), but the 13.3 kPa reading is known to about 2 %, not to the
+in-plane series' 0.25 %. The default keeps 8 elements around each bone: 12 doubles the DOFs
+and took 2.5 times as long.
 
 Status of the in-plane series (measured at cc7ae52 at quadrature order 2, the default
 then, as built on ``suction-3d``, far sizes 16 mm; ``workers=2`` and
