@@ -128,8 +128,9 @@ def test_the_study_solves_each_series_once_each_and_a_rerun_solves_nothing(
     assert eight.circle_elements == 8 and eight.dofs > shared.dofs.iloc[0]
     # A small pressure on a coarse arm: the readings are positive and within 10 % of
     # each other (measured at order 6: 2.4 %, one element through the skin against two,
-    # on this 9 mm mesh; 1.0 % between the h_fine levels); the bound only catches a
-    # broken level, not accuracy.
+    # on this 9 mm mesh; 1.0 % between the h_fine levels; 4.6 % between 6 and 8 elements
+    # around each bone, 14,367 / 21,429 DOFs); the bound only catches a broken level,
+    # not accuracy.
     assert (table.rise_mm > 0).all()
     assert table.rel_change_vs_finest_pct.abs().max() < 10.0
     written = pd.read_csv(tmp_path / "conv" / cs.MESH_CSV)
@@ -138,7 +139,8 @@ def test_the_study_solves_each_series_once_each_and_a_rerun_solves_nothing(
     summary = json.loads((tmp_path / "conv" / cs.SUMMARY_JSON).read_text())
     assert summary["default_skin_elements"] == n0 and summary["default_h_fine_mm"] == 3.0
     assert summary["recommended_by_intorder"][str(Q)]["skin_elements"] in (1, 2)
-    assert summary["recommended_by_intorder"][str(Q)]["circle_elements"] in (6, 8)
+    # 6 around each bone is 4.6 % off 8 here (above), so only 8 is within 2 %
+    assert summary["recommended_by_intorder"][str(Q)]["circle_elements"] == 8
     assert summary["default_circle_elements"] == c0  # the base mesh's
     capsys.readouterr()
     again = cs.main(cfg)  # in this process, every level from the cache
