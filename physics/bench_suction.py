@@ -5,7 +5,29 @@ and bases built once, as a study reuses them), with DOFs, pressure increments, N
 iterations and the split between assembly and factorisation. A benchmark, not a test:
 nothing here asserts a time.
 
-Run: ``.venv/bin/python -m physics.bench_suction [--runs 3] [--tissue suction-3d]``
+Run: ``.venv/bin/python -m physics.bench_suction [--runs 3] [--tissue suction-3d]
+[--stepping direct]``
+
+Session 24: the reading is solved with ``SuctionSettings.stepping="direct"`` here (the
+target pressure in one increment from the seal, every Newton step descending the
+potential), the loading curve's adaptive increments with ``--stepping adaptive``. Traced
+as built on the default mesh, one run per core at once (``/work/s24/trace.py``, host
+of session 24): adaptive 486 s, 246 Newton iterations, 254 factorisations, rise 4.59934
+mm (a branch switch at 12.30 kPa; 4.60026 mm on session 23's host: round-off picks the
+path along the nearly neutral mode); direct 176 s, 81 iterations, 89 factorisations,
+rise 4.59943 mm (+0.002 %), its state stable. Where the adaptive path's iterations
+went: pre-compression 13 + 13; each pressure increment's first Newton step from a
+converged state (|R| 0.05-0.15 N) moves up to 0.6-1.6 mm, needs a step factor of
+0.25-0.5, and leaves |R| at 5-15 N (the fibres that the step stretches from slack
+engage at 4.4 GPa), then 8-10 iterations recover; 5 / 16 / 13 / 11 / 19 / 21 to 11.3
+kPa; the increment to 13.3 kPa failed after 39 (the multiplier loop), and the halved one
+to 12.30 kPa converged to the saddle (14), then switched (48); 36 to 13.3 kPa. The
+direct solve: pre-compression 8 + 8 (descent-only steps), then one Newton solve of 27
+iterations and 10 multiplier updates of 1-12 each. Tried with it and not kept: the
+plain (not descending) Newton on the direct increment failed after 53 iterations and
+reached 6.65 kPa at 493 s; the descending one without the held-open stiffening of the
+reading's end test failed after 12 updates (each state converged in 2 iterations); one
+pre-compression step instead of two: 15 iterations against 16.
 
 Session 18 changed the default to quadrature order 6 on 1 element through the skin
 (``physics.suction.SuctionSettings.intorder``, ``SUCTION_FOREARM_SIZES``; order 2 read
@@ -210,6 +232,9 @@ def main(argv: list[str] | None = None) -> dict[str, float]:
     ap.add_argument("--preset", default="lymphatouch-head")
     ap.add_argument("--tissue", default="suction-3d")
     ap.add_argument("--forearm", default="forearm-nominal")
+    ap.add_argument("--stepping", choices=["direct", "adaptive"], default="direct",
+                    help="direct: the reading alone (one pressure increment, descending; the "
+                    "default here), adaptive: the loading curve (SuctionSettings.stepping)")
     args = ap.parse_args(argv)
     design, tissue = presets.device(args.preset), presets.tissue(args.tissue)
     if not isinstance(design, SuctionHeadDesign):
@@ -217,7 +242,8 @@ def main(argv: list[str] | None = None) -> dict[str, float]:
     host_before = host_reference_ms()
     print(f"host reference before: {host_before:.1f} ms (physics.hostspeed)", flush=True)
     t0 = time.perf_counter()
-    model = suction_model(design, tissue, presets.forearm(args.forearm), SuctionSettings())
+    model = suction_model(design, tissue, presets.forearm(args.forearm),
+                          SuctionSettings(stepping=args.stepping))
     setup_s = time.perf_counter() - t0
     walls, last = [], None
     for k in range(args.runs):
@@ -234,7 +260,8 @@ def main(argv: list[str] | None = None) -> dict[str, float]:
     host_after = host_reference_ms()
     out["host_reference_ms"] = 0.5 * (host_before + host_after)
     print(f"host reference after: {host_after:.1f} ms (before: {host_before:.1f} ms)")
-    print(f"median {out['median_wall_s']:.2f} s over {args.runs} runs (mesh+basis set-up "
+    print(f"{args.stepping} stepping: median {out['median_wall_s']:.2f} s over {args.runs} "
+          f"runs (mesh+basis set-up "
           f"{setup_s:.2f} s, once); {int(st['dofs'])} DOFs, {int(st['increments'])} pressure "
           f"increments, {int(st['newton_iterations'])} Newton iterations, "
           f"{int(st['factorisations'])} factorisations; last run: assembly "

@@ -83,6 +83,8 @@ SUCTION_PRESSURE_MPA = 13.3 * KPA
 """The protocol's negative pressure, 13.3 kPa (100 mmHg), MPa."""
 PROFILES: tuple[str, ...] = ("cap", "uniform")
 RIM_CONDITIONS: tuple[str, ...] = ("contact", "slide", "bonded", "none")
+STEPPINGS: tuple[str, ...] = ("adaptive", "direct")
+"""``SuctionSettings.stepping``: a loading curve, or the reading alone."""
 N0 = np.array([0.0, 0.0, 1.0])
 """Outward skin normal at the aperture centre (the top of the forearm / block)."""
 
@@ -131,8 +133,22 @@ class SuctionSettings:
             2.133 mm with contact (16 % lower; the rim forces agree within 1.5 %), so
             slide is not an accepted substitute for the issue's contact rim (< 1 %).
         rim_edge_radius_mm: rounding of the rim's edges, mm.
-        first_step: first pressure increment, a fraction of the target.
-        max_step: largest pressure increment, a fraction of the target.
+        stepping: ``adaptive`` (the pressure in increments from ``first_step`` growing to
+            ``max_step``, the stable state checked at each: a rise-pressure curve, as
+            calibration to a curve needs) or ``direct`` (the reading alone: the target
+            pressure in one increment from the sealed state, halved only if it fails, and
+            every Newton step of the solve, pre-compression included, descending the
+            potential, on the tangent shifted by ``DESCENT_SHIFT`` where it is indefinite,
+            as :attr:`branch_follow`'s last resort). The problem is path-independent
+            (hyperelastic, frictionless rim, dead pressure), so the direct solve ends at a
+            stable equilibrium of the same load; a descent never converges to the saddle
+            the adaptive path meets near 12 kPa, so it has no branch switch to make.
+            Measured as built on the default mesh (one run per core, session 24):
+            adaptive 4.59934 mm, 246 Newton iterations, 486 s (8 increments, a switch at
+            12.30 kPa); direct 4.59943 mm (+0.002 %), 81 iterations, 176 s (1 increment;
+            its state stable: no negative tangent eigenvalue).
+        first_step: first pressure increment (``adaptive``), a fraction of the target.
+        max_step: largest pressure increment (``adaptive``), a fraction of the target.
         min_step: smallest increment before giving up, a fraction of the target.
         precompression_steps: equal steps of the rim descent before the pressure.
         intorder: quadrature order of the P2 tetrahedra: one of
@@ -238,6 +254,7 @@ class SuctionSettings:
     cap_height: float = 1.0
     rim: str = "contact"
     rim_edge_radius_mm: float = 0.5
+    stepping: str = "adaptive"
     first_step: float = 0.1
     max_step: float = 0.5
     min_step: float = 1e-3
@@ -262,6 +279,7 @@ class SuctionSettings:
         check_choice("profile", self.profile, PROFILES)
         check_range("cap_height", self.cap_height, 0.0, 1.0, low_open=True)
         check_choice("rim", self.rim, RIM_CONDITIONS)
+        check_choice("stepping", self.stepping, STEPPINGS)
         check_range("rim_edge_radius_mm", self.rim_edge_radius_mm, 0.01, 5.0, "mm")
         check_range("first_step", self.first_step, 1e-4, 1.0)
         check_range("max_step", self.max_step, self.first_step, 1.0)
@@ -281,10 +299,12 @@ class SuctionSettings:
 
 
 DESCENT_SHIFT = 1e-5
-"""The last-resort descent's tangent shift (``SuctionModel.solve``), relative to the mean
-diagonal of the free tangent at the last converged state: where an iterate's tangent is
-indefinite, its step is taken on the tangent plus this times that mean (the branch
-switch uses twice its unstable eigenvalue instead; there is none here)."""
+"""The descent's tangent shift (the last resort of ``SuctionModel.solve``, and
+``SuctionSettings.stepping="direct"`` throughout), relative to the mean diagonal of the
+free tangent at the last converged state (the unloaded one for the direct stepping):
+where an iterate's tangent is indefinite, its step is taken on the tangent plus this
+times that mean (the branch switch uses twice its unstable eigenvalue instead; there is
+none here)."""
 
 
 def curve_sealed_rise_mm(curve: pd.DataFrame) -> float:
@@ -689,8 +709,17 @@ class SuctionModel:
                     # cycled through 12 updates without, converged in 88 s with). Not
                     # before: on the stable CLI coarse mesh it cost 133 -> 196 Newton
                     # iterations for the same rise (4.57341 / 4.57363 mm).
-                    contact.uzawa_update(state.gap, state.max_penetration_mm, pen_prev,
-                                         gap_tol)
+                    if reading:
+                        # The end test counts points held open too: stiffen them on a
+                        # stall (RigidContact.end_test_update). Measured, the direct
+                        # stepping as built: without it the held-open points were
+                        # released by eps g an update and the 13.3 kPa increment failed
+                        # after 12 updates (the state converged in 2 Newton iterations
+                        # each); with it, done in 10.
+                        contact.end_test_update(state, history, pen_prev, gap_tol)
+                    else:
+                        contact.uzawa_update(state.gap, state.max_penetration_mm, pen_prev,
+                                             gap_tol)
                 else:
                     contact.update_multipliers(state.gap)
                     if stalled(history):
@@ -765,6 +794,12 @@ class SuctionModel:
             return self._linear.free_block((self.slide.T.T @ K @ self.slide.T).tocsr(),
                                            self._free_q)
         return self._linear.free_block(K, self.free)
+
+    def _descent_shift(self, u: np.ndarray, descent: float, pressure: float) -> float:
+        """The descent's tangent shift (N/mm): ``DESCENT_SHIFT`` times the mean diagonal of
+        the free tangent at a state (``u`` mm, rim descent mm, pressure MPa)."""
+        return DESCENT_SHIFT * float(np.abs(self._free_tangent(u, descent, pressure)
+                                            .diagonal()).mean())
 
     def free_tangent(self) -> sp.csr_matrix:
         """The free-dof tangent (N/mm) at the last solved state (its rim descent, the target
@@ -991,11 +1026,15 @@ class SuctionModel:
                     "solve_s": stats.solve_s, "shifted_steps": stats.shifted_steps}
 
         descent, pre_step = 0.0, None
-        lam_p, lam_prev, step_prev, step = 0.0, 0.0, 0.0, s.first_step
+        direct = s.stepping == "direct"
+        lam_p, lam_prev, step_prev, step = 0.0, 0.0, 0.0, 1.0 if direct else s.first_step
         u_prev: np.ndarray = u
         mult_prev: np.ndarray | None = None
         pressure_started = False
         if resumed is None:
+            if direct:  # descend from the start (SuctionSettings.stepping)
+                self._descending = True
+                self._branch_shift = self._descent_shift(u, 0.0, 0.0)
             record("start", u, 0.0, 0.0, 0.0, 0.0, 0)
             save("start")
         else:
@@ -1083,9 +1122,7 @@ class SuctionModel:
                     # converged in 36 (stable; 35, 0.035 mm away, with a 1e-4 N/mm shift).
                     self._descending = True
                     if self._branch_shift is None:
-                        self._branch_shift = DESCENT_SHIFT * float(np.abs(
-                            self._free_tangent(u, descent, lam_p * target_p).diagonal()
-                        ).mean())
+                        self._branch_shift = self._descent_shift(u, descent, lam_p * target_p)
                     continue
                 step *= 0.5
                 if step < s.min_step:

@@ -619,7 +619,9 @@ def _suction_settings_from_args(args: argparse.Namespace) -> Any:
     mesh = dataclasses.replace(base.mesh, **SUCTION_MESH_LEVELS[args.mesh])
     pressure = None if args.pressure_kPa is None else args.pressure_kPa * KPA
     rim = base.rim if args.rim is None else args.rim
-    return dataclasses.replace(base, mesh=mesh, rim=rim, pressure_MPa=pressure)
+    stepping = getattr(args, "stepping", None) or base.stepping
+    return dataclasses.replace(base, mesh=mesh, rim=rim, pressure_MPa=pressure,
+                               stepping=stepping)
 
 
 def suction_line(result: Any) -> str:
@@ -694,7 +696,8 @@ def cmd_suction(args: argparse.Namespace) -> int:
         # The sizes the mesh was built on (scaled to a small aperture,
         # physics.suction.aperture_mesh_sizes), not only the level asked for.
         record = {"pressure_kPa": model.pressure_MPa / KPA, "mesh_level": args.mesh,
-                  "rim": settings.rim, "mesh": dict(model.body.mesh.info["sizes"]),
+                  "rim": settings.rim, "stepping": settings.stepping,
+                  "mesh": dict(model.body.mesh.info["sizes"]),
                   "mesh_scale_semi_minor_mm": settings.mesh_scale_semi_minor_mm}
         payload = {"command": "suction", **summary, "design": _json_value(design),
                    "tissue": _json_value(tissue), "forearm": _json_value(forearm),
@@ -836,6 +839,11 @@ def build_parser() -> argparse.ArgumentParser:
                    help="rim condition: contact (rigid, frictionless, pre-compressed, "
                    "penalty contact with lift-off; the default), slide (frictionless, "
                    "pre-compressed, no lift-off) or bonded (skin under the rim held fixed)")
+    p.add_argument("--stepping", choices=["adaptive", "direct"], default=None,
+                   help="adaptive (the default: the pressure in increments, a rise-pressure "
+                   "curve in curve.csv) or direct (the reading alone: the target pressure "
+                   "in one increment from the seal, descending the potential; about 3x "
+                   "faster as built)")
     p.add_argument("--mesh", choices=list(SUCTION_MESH_LEVELS), default="default",
                    help="mesh level: coarse (aperture zone 4 mm, far field 24 mm; for "
                    "tests), default (3 mm, 60k DOFs), fine (2 mm, 84k DOFs)")

@@ -451,7 +451,10 @@ def test_a_stalled_rim_multiplier_loop_is_stiffened_and_reaches_the_reading(
     from studies.aperture_sweep import rise_at
     from studies.engine import SUCTION, MeshGroup, run_suction_group
 
+    # (the rule in both its places: the plain loop's and, past a switch or in the
+    # last-resort descent, the end test's, ``RigidContact.end_test_update``)
     monkeypatch.setattr(suction_module, "stalled", lambda history, window=2: False)
+    monkeypatch.setattr(contact_module, "stalled", lambda history, window=2: False)
     hasty = dataclasses.replace(soft, min_step=0.1)
     raised: list[SolverDivergence] = []
     solve = SuctionModel.solve
@@ -536,3 +539,40 @@ def test_the_secant_predictor_changes_the_path_not_the_reading() -> None:
     assert predicted.rise_mm == pytest.approx(plain.rise_mm, rel=1e-6)
     assert list(predicted.curve.pressure_kPa) == list(plain.curve.pressure_kPa)
     assert predicted.stats["newton_iterations"] != plain.stats["newton_iterations"]
+
+
+@pytest.mark.fe
+def test_direct_stepping_reads_the_adaptive_equilibrium_in_one_increment() -> None:
+    """``SuctionSettings.stepping="direct"``: the small quarter forearm (10,206 DOFs,
+    contact rim pre-compressed in two steps, the tight tolerances of
+    ``physics.bench_suction_sensitivity``: gap 1e-4 mm, Newton rtol 1e-9) raised to 13.3
+    kPa in one descending increment ends at the equilibrium the adaptive increments reach
+    (frictionless, hyperelastic, dead pressure: path-independent). Measured: 1.7148447 mm
+    in 44 Newton iterations against 1.7148876 mm in 10 increments and 103 (4.3e-5 mm
+    apart, within the gap tolerance; at the default 2e-3 mm they differ by 1.2e-3 mm);
+    8.6 s against 17.9 s. The bound is the gap tolerance."""
+    from physics.bench_suction_sensitivity import SMALL_DESIGN, SMALL_FOREARM, small_settings
+
+    defaults = SuctionSettings()
+    assert defaults.stepping == "adaptive"
+    base = dataclasses.replace(small_settings("contact", 13.3), first_step=defaults.first_step,
+                               max_step=defaults.max_step,
+                               precompression_steps=defaults.precompression_steps)
+    tissue = presets.tissue("suction-3d")
+    adaptive_model = suction_model(SMALL_DESIGN, tissue, SMALL_FOREARM, base)
+    adaptive = adaptive_model.solve()
+    direct = suction_model(SMALL_DESIGN, tissue, SMALL_FOREARM,
+                           dataclasses.replace(base, stepping="direct"),
+                           mesh=adaptive_model.body.mesh).solve()
+    pressures = direct.curve[direct.curve.phase == "pressure"].pressure_kPa
+    assert list(pressures) == pytest.approx([13.3])
+    assert (adaptive.curve.phase == "pressure").sum() > 1
+    assert abs(direct.rise_mm - adaptive.rise_mm) < base.contact.gap_tol_mm
+    assert direct.stats["newton_iterations"] < adaptive.stats["newton_iterations"]
+    if linsolve.backend() == "pardiso":  # the state it ends at is a minimum
+        assert (direct.curve.negative_eigenvalues.iloc[1:] == 0).all()
+
+
+def test_an_unknown_stepping_is_refused_by_name() -> None:
+    with pytest.raises(DesignError, match="stepping"):
+        SuctionSettings(stepping="arc-length")

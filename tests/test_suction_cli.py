@@ -82,3 +82,18 @@ def test_suction_cli_writes_the_reading_curve_and_profiles(
         assert dome.rise_mm.iloc[0] == pytest.approx(result["rise_mm"], rel=1e-9)
         assert dome.rise_mm.iloc[-1] < 0.2 * dome.rise_mm.iloc[0]
     assert [row["layer"] for row in result["layers"]] == ["skin", "adipose", "muscle"]
+
+
+def test_suction_stepping_reaches_the_settings_and_defaults_to_the_curve() -> None:
+    parser = cli.build_parser()
+    direct = cli._suction_settings_from_args(parser.parse_args(["suction", "--stepping",
+                                                                "direct"]))
+    default = cli._suction_settings_from_args(parser.parse_args(["suction"]))
+    assert (direct.stepping, default.stepping) == ("direct", "adaptive")
+
+
+def test_suction_unknown_stepping_exits_2(capsys: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(SystemExit) as exc:
+        cli.main(["suction", "--stepping", "arc-length"])
+    assert exc.value.code == 2
+    assert "--stepping" in capsys.readouterr().err
