@@ -188,6 +188,9 @@ DEFAULT_CONFIG: dict[str, Any] = {
     # ForearmMeshSizes fields changed for every level (the base mesh), e.g. {"h_far_mm": 40}.
     "base_mesh": {},
     "pressure_kPa": None,  # None: the design's (13.3 kPa as built)
+    # SuctionSettings.stepping of every level: adaptive (the loading curve) or direct (the
+    # reading alone, as physics.bench_suction solves it)
+    "stepping": SuctionSettings().stepping,
     "tolerance": 0.02,
     "output_dir": "tissuebench-out/convergence-suction",
     "workers": 1,
@@ -257,6 +260,7 @@ def validate_config(config: dict[str, Any] | None) -> dict[str, Any]:
             dataclasses.replace(base, h_fine_mm=cfg["thickness_h_fine_mm"])
         if cfg["pressure_kPa"] is not None:
             SuctionSettings(pressure_MPa=float(cfg["pressure_kPa"]) * 1e-3)
+        SuctionSettings(stepping=cfg["stepping"])
         orders = list(cfg["intorder"])
         if not orders or len(set(orders)) != len(orders):
             raise ValueError(f"intorder must hold >= 1 distinct orders, got {orders}")
@@ -331,7 +335,8 @@ def _level(cfg: dict[str, Any], h_fine_mm: float, skin_elements: int | None = No
     mesh = dataclasses.replace(start, h_fine_mm=h_fine_mm,
                                skin_elements=skin_elements or start.skin_elements,
                                circle_elements=circle_elements or start.circle_elements)
-    settings = dataclasses.replace(base, pressure_MPa=pressure, mesh=mesh)
+    settings = dataclasses.replace(base, pressure_MPa=pressure, mesh=mesh,
+                                   stepping=cfg["stepping"])
     design = design_of(cfg)
     key = reading_key("suction-3d:convergence", design, presets.tissue(cfg["tissue"]), settings,
                       presets.forearm(cfg["forearm"]))
@@ -538,6 +543,9 @@ def _cli(argv: list[str] | None = None) -> pd.DataFrame:
     ap.add_argument("--intorder", type=numbers(int), default=DEFAULT_CONFIG["intorder"],
                     help="quadrature orders, comma-separated (each level at each)")
     ap.add_argument("--pressure-kPa", type=float, default=None)
+    ap.add_argument("--stepping", choices=["adaptive", "direct"],
+                    default=DEFAULT_CONFIG["stepping"],
+                    help="SuctionSettings.stepping of every level (default adaptive)")
     ap.add_argument("--aperture-mm", type=numbers(float), default=None,
                     help="MAJOR,MINOR: the head's aperture replaced (mesh scaled to it)")
     ap.add_argument("--workers", type=int, default=1)
@@ -546,6 +554,7 @@ def _cli(argv: list[str] | None = None) -> pd.DataFrame:
     return main({"h_fine_mm": args.h_fine_mm, "skin_elements": args.skin_elements,
                  "circle_elements": args.circle_elements, "intorder": args.intorder,
                  "pressure_kPa": args.pressure_kPa, "aperture_mm": args.aperture_mm,
+                 "stepping": args.stepping,
                  "workers": args.workers, "output_dir": args.out})
 
 

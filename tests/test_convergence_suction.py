@@ -95,7 +95,8 @@ def test_each_quadrature_order_is_a_series_of_its_own() -> None:
                                         ({"base_mesh": {"h_far_mm": 1e4}}, "h_far_mm"),
                                         ({"thickness_h_fine_mm": -1}, "h_fine_mm"),
                                         ({"aperture_mm": [2.0]}, "aperture_mm"),
-                                        ({"aperture_mm": [10.0, 80.0]}, "minor_axis_mm")])
+                                        ({"aperture_mm": [10.0, 80.0]}, "minor_axis_mm"),
+                                        ({"stepping": "arc-length"}, "stepping")])
 def test_a_bad_config_names_the_field_before_any_solve(bad: dict[str, object], field: str,
                                                        tmp_path: Path) -> None:
     with pytest.raises(ValueError, match=field):
@@ -191,3 +192,15 @@ def test_the_command_line_passes_its_levels_and_refuses_an_empty_study(tmp_path:
         cs.validate_config({"intorder": [], "output_dir": str(tmp_path / "z")})
     with pytest.raises(ValueError, match="intorder"):
         cs.validate_config({"intorder": [1], "output_dir": str(tmp_path / "z")})
+
+
+def test_the_stepping_reaches_every_level_and_its_cache_key(tmp_path: Path) -> None:
+    """The levels of a direct-stepping study are solved so, and are not the adaptive
+    levels' cached rows (the reading agrees; the curve and the cost do not)."""
+    keys = {}
+    for stepping in ("adaptive", "direct"):
+        cfg = cs.validate_config({"stepping": stepping, "output_dir": str(tmp_path / stepping)})
+        _, settings, keys[stepping] = cs._level(cfg, 3.0)
+        assert settings.stepping == stepping
+    assert keys["adaptive"] != keys["direct"]
+    assert cs.validate_config({"output_dir": str(tmp_path / "d")})["stepping"] == "adaptive"
