@@ -10,7 +10,12 @@ Run: ``.venv/bin/python -m physics.bench_suction [--runs 3] [--tissue suction-3d
 
 Session 24: the reading is solved with ``SuctionSettings.stepping="direct"`` here (the
 target pressure in one increment from the seal, every Newton step descending the
-potential), the loading curve's adaptive increments with ``--stepping adaptive``. Traced
+potential), the loading curve's adaptive increments with ``--stepping adaptive``. This
+benchmark on fc67b7e (``--runs 3``, the other core solving throughout; host reference
+127.7 -> 47.0 ms): **median 182.9 s** (201.8 / 182.9 / 171.1 s), 43,458 DOFs, 1 pressure
+increment, 84 Newton iterations, 92 factorisations (factorise + solve 138.1 s, assembly
+26.0 s in the last run), rise 4.59943 mm in every run. Still 3x the 60 s target: the
+multiplier loop after the first Newton solve is half of the iterations (below). Traced
 as built on the default mesh, one run per core at once (``/work/s24/trace.py``, host
 of session 24): adaptive 486 s, 246 Newton iterations, 254 factorisations, rise 4.59934
 mm (a branch switch at 12.30 kPa; 4.60026 mm on session 23's host: round-off picks the
@@ -27,7 +32,14 @@ iterations and 10 multiplier updates of 1-12 each. Tried with it and not kept: t
 plain (not descending) Newton on the direct increment failed after 53 iterations and
 reached 6.65 kPa at 493 s; the descending one without the held-open stiffening of the
 reading's end test failed after 12 updates (each state converged in 2 iterations); one
-pre-compression step instead of two: 15 iterations against 16.
+pre-compression step instead of two: 15 iterations against 16 and 84 in all against 81
+(196 s); rim penalty factor 30 instead of 10: the pre-compression alone took 16 + 14.
+The direct reading on the convergence study's levels (``studies.convergence_suction
+--stepping direct``'s sizes, ``/work/s24/levels.py``): h_fine 4 / 2 mm 4.63088 /
+4.58863 mm, 2 elements through the skin 4.60227 mm, 6 / 12 elements around each bone
+4.55578 / 4.52291 mm, each within 0.07 % of the adaptive reading of the same mesh
+(4.63427 / 4.58888 / 4.60249 / 4.55636 / 4.52355 mm), in 72 / 152 / 72 / 80 / 68 Newton
+iterations (the 12 around each bone: 286 s against 1,133 s adaptive).
 
 Session 18 changed the default to quadrature order 6 on 1 element through the skin
 (``physics.suction.SuctionSettings.intorder``, ``SUCTION_FOREARM_SIZES``; order 2 read

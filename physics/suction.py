@@ -100,9 +100,11 @@ at 1 element: h_fine 4 / 3 / 2 mm read 4.63427 / 4.60026 / 4.58888 mm (38,604 / 
 71,013 DOFs), this default 0.25 % above 2 mm. In the muscle (``circle_elements``, whose
 bone sizes grade out through it): 6 / 8 / 12 elements around each bone read 2.37327 /
 2.36499 / 2.35973 mm at 3.325 kPa (35,505 / 43,458 / 71,406 DOFs), the default about 0.4 %
-above the limit they fit, and 4.55636 / 4.60026 / 4.52355 mm at 13.3 kPa, where each mesh
-leaves the symmetric branch on its own path: the default 1.70 % above 12, within the 2 %
-tolerance (``studies.convergence_suction``'s muscle series). (With order 2
+above the limit they fit, and 4.55636 / 4.60026 / 4.52355 mm at 13.3 kPa: the default
+1.70 % above 12, within the 2 % tolerance (``studies.convergence_suction``'s muscle
+series). Not monotone, but the mesh's, not the path's: the direct stepping, which never
+visits the symmetric saddle, reads 4.55578 / 4.59943 / 4.52291 mm on the same meshes
+(session 24; ``SuctionSettings.stepping``). (With order 2
 and 2 elements, the default until session 18, the in-plane series read 4.6841 mm at
 h_fine 3 mm, 0.14 % above 2 mm, but order 2 reads 1.9 % high through the thickness.)"""
 
@@ -146,7 +148,10 @@ class SuctionSettings:
             Measured as built on the default mesh (one run per core, session 24):
             adaptive 4.59934 mm, 246 Newton iterations, 486 s (8 increments, a switch at
             12.30 kPa); direct 4.59943 mm (+0.002 %), 81 iterations, 176 s (1 increment;
-            its state stable: no negative tangent eigenvalue).
+            its state stable: no negative tangent eigenvalue; ``physics.bench_suction``:
+            median 183 s, 84 iterations). On the convergence study's other levels the two
+            readings agree within 0.07 % (the benchmark's docstring), so the mesh table
+            of :data:`SUCTION_FOREARM_SIZES` holds for both.
         first_step: first pressure increment (``adaptive``), a fraction of the target.
         max_step: largest pressure increment (``adaptive``), a fraction of the target.
         min_step: smallest increment before giving up, a fraction of the target.

@@ -115,16 +115,19 @@ The as-built head's 7 readings, all at 306a279 (session 22), sensitivity of the 
 E 0.53 % (+0.67 / -0.39 %); the deeper layers' share 23.0 %, against 5.6-8.1 % for the 2,
 4 and 8 mm circles, 12.1 % for the 16 mm circle and 14.5 % for the 50 % ellipse.
 
-How far to trust the small ones (session 23). Past about 10 kPa each solve leaves the
-symmetric branch on a path of its own, and across meshes the as-built reading at 13.3 kPa
-moved by up to 1.7 % with it (``studies.convergence_suction``'s muscle series: 6 / 8 / 12
-elements around each bone read 4.55636 / 4.60026 / 4.52355 mm, not monotone). The
-sweep's perturbed readings share their reference's mesh but not necessarily its path,
-so a change of the reading below about 1-2 % (the muscle E of every aperture, the
-adipose E of the small circles) may carry path noise of its own size. Where the signed
-changes are listed above (the as-built and the 120 % heads) every one has the physical
-sign: a softer layer lifts more. Not checked reading by reading: the cached entries keep
-the curve, not where each branch switch came.
+How far to trust the small ones. Session 23 read the spread of the muscle series
+(``studies.convergence_suction``: 6 / 8 / 12 elements around each bone read 4.55636 /
+4.60026 / 4.52355 mm at 13.3 kPa, not monotone) as path noise, since past about 10 kPa
+each adaptive solve leaves the symmetric branch on a path of its own, and warned that
+changes below 1-2 % might carry noise of that size. Session 24 measured it otherwise:
+the direct stepping (``physics.suction.SuctionSettings.stepping``), which descends from
+the seal and never visits the saddle, reads 4.55578 / 4.59943 / 4.52291 mm on the same
+meshes, and on every level of the study within 0.07 % of the adaptive reading. So the
+spread is the mesh's, shared by a reading and its perturbations on one mesh, and the
+path moved the as-built reading by 0.07 % at most on those six meshes: the sweep's
+sensitivities down to the muscle E's 0.5 % stand above it (the perturbed tissues' own
+paths were not compared one by one). Where the signed changes are listed above (the as-built
+and the 120 % heads) every one has the physical sign: a softer layer lifts more.
 
 Measured by this study (apertures 2 and 8 mm, 2 workers, 2,553 s for the 14 readings):
 at 13.3 kPa the lift's sensitivity is skin 50.2 / 48.1 %, adipose 3.9 / 2.8 %, muscle

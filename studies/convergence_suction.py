@@ -46,10 +46,11 @@ At 3.325 kPa, below the instability, the muscle's mesh adds about 0.4 % to the d
 discretisation error, a part no series had measured. There the default's errors in the
 three series, +0.22 % in-plane (against 2 mm, not a limit), -0.55 % through the
 thickness and +0.37 % in the muscle, sum to under 1.5 % in magnitude. At 13.3 kPa the
-readings of the muscle's three levels differ by up to 1.7 %, and not monotonically: past
-about 10 kPa each mesh follows its own path off the symmetric branch (where the switch
-comes and what it lands on), and the reading moves with the path by more than with the
-mesh. The default is within the 2 % tolerance of the finest level of every series (the
+readings of the muscle's three levels differ by up to 1.7 %, and not monotonically.
+Session 23 put that down to each mesh's own path off the symmetric branch past about 10
+kPa; session 24's direct stepping (``--stepping direct``, no saddle on its way) reads
+4.55578 / 4.59943 / 4.52291 mm on the same three meshes, within 0.07 % of the adaptive
+readings, so the spread is the mesh's, not the path's. The default is within the 2 % tolerance of the finest level of every series (the
 muscle's 12, +1.70 %), but the 13.3 kPa reading is known to about 2 %, not to the
 in-plane series' 0.25 %. The default keeps 8 elements around each bone: 12 doubles the DOFs
 and took 2.5 times as long.
