@@ -141,7 +141,8 @@ class SuctionSettings:
             pressure in one increment from the sealed state, halved only if it fails, and
             every Newton step of the solve, pre-compression included, descending the
             potential, on the tangent shifted by ``DESCENT_SHIFT`` where it is indefinite,
-            as :attr:`branch_follow`'s last resort). The problem is path-independent
+            as :attr:`branch_follow`'s last resort, whatever that is set to; the slide
+            rim's reduced Newton takes plain steps). The problem is path-independent
             (hyperelastic, frictionless rim, dead pressure), so the direct solve ends at a
             stable equilibrium of the same load; a descent never converges to the saddle
             the adaptive path meets near 12 kPa, so it has no branch switch to make.
@@ -651,12 +652,13 @@ class SuctionModel:
         """
         evaluate = self._evaluate(descent, pressure)
         floor = 1e-3 * self._load_scale + 1e-12
-        if convexify is None and (self._switched or self._descending) \
-                and self.settings.branch_follow:
+        if convexify is None and (self._descending or (
+                self._switched and self.settings.branch_follow)):
             # Past a branch switch the symmetric saddle stays within a fraction of a mm
             # of every later equilibrium, and a plain Newton step is attracted to it:
             # keep descending (see ``SuctionSettings.branch_follow``); likewise after
-            # the last-resort descent of a failing increment (``solve``).
+            # the last-resort descent of a failing increment (``solve``), and
+            # throughout the direct stepping (``SuctionSettings.stepping``).
             convexify = self._branch_shift
         newton_settings = (self.settings.newton if final else
                            dataclasses.replace(self.settings.newton,

@@ -576,3 +576,38 @@ def test_direct_stepping_reads_the_adaptive_equilibrium_in_one_increment() -> No
 def test_an_unknown_stepping_is_refused_by_name() -> None:
     with pytest.raises(DesignError, match="stepping"):
         SuctionSettings(stepping="arc-length")
+
+
+@pytest.mark.fe
+def test_a_killed_direct_solve_resumes_descending_and_ends_where_it_would(
+        tmp_path: Path) -> None:
+    """The direct stepping's descent is part of the checkpointed state: the small quarter
+    forearm (4 kPa, one pre-compression step) killed after its seal and solved again by a
+    new model ends where the uninterrupted direct solve ends, by the same Newton path.
+    Measured: 0.9190366272 mm both, 4.5e-11 apart, the same Newton iterations (round-off
+    whose source was not found; the adaptive resume above is bit for bit); the bound is
+    the Newton rtol of these settings, 1e-9."""
+    from physics.bench_suction_sensitivity import SMALL_DESIGN, SMALL_FOREARM, small_settings
+    from physics.checkpoint import Checkpoint
+
+    settings = dataclasses.replace(small_settings("contact", 4.0), stepping="direct",
+                                   branch_follow=False)  # the descent does not need it
+    tissue = presets.tissue("suction-3d")
+    whole = suction_model(SMALL_DESIGN, tissue, SMALL_FOREARM, settings)
+    full = whole.solve()
+    checkpoint = Checkpoint(tmp_path / "ck.npz", tag="test")
+
+    def kill_at_the_seal(row: dict[str, float]) -> None:
+        if row["phase"] == "precompression":
+            raise _Killed
+
+    with pytest.raises(_Killed):
+        suction_model(SMALL_DESIGN, tissue, SMALL_FOREARM, settings,
+                      mesh=whole.body.mesh).solve(progress=kill_at_the_seal,
+                                                  checkpoint=checkpoint)
+    resumed = suction_model(SMALL_DESIGN, tissue, SMALL_FOREARM, settings,
+                            mesh=whole.body.mesh).solve(checkpoint=checkpoint)
+    assert resumed.stats["resumed_rows"] == 2  # start and the seal
+    assert resumed.rise_mm == pytest.approx(full.rise_mm, rel=1e-9)
+    assert list(resumed.curve.phase) == ["start", "precompression", "pressure"]
+    assert resumed.stats["newton_iterations"] == full.stats["newton_iterations"]
