@@ -104,7 +104,9 @@ above the limit they fit, and 4.55636 / 4.60026 / 4.52355 mm at 13.3 kPa: the de
 1.70 % above 12, within the 2 % tolerance (``studies.convergence_suction``'s muscle
 series). Not monotone, but the mesh's, not the path's: the direct stepping, which never
 visits the symmetric saddle, reads 4.55578 / 4.59943 / 4.52291 mm on the same meshes
-(session 24; ``SuctionSettings.stepping``). (With order 2
+(session 24; ``SuctionSettings.stepping``), and 4.52822 mm on 16 around each bone
+(106,848 DOFs, 166 Newton iterations): 12 is within 0.12 % of 16, and the default 1.57 %
+above it. (With order 2
 and 2 elements, the default until session 18, the in-plane series read 4.6841 mm at
 h_fine 3 mm, 0.14 % above 2 mm, but order 2 reads 1.9 % high through the thickness.)"""
 

@@ -50,7 +50,9 @@ readings of the muscle's three levels differ by up to 1.7 %, and not monotonical
 Session 23 put that down to each mesh's own path off the symmetric branch past about 10
 kPa; session 24's direct stepping (``--stepping direct``, no saddle on its way) reads
 4.55578 / 4.59943 / 4.52291 mm on the same three meshes, within 0.07 % of the adaptive
-readings, so the spread is the mesh's, not the path's. The default is within the 2 % tolerance of the finest level of every series (the
+readings, so the spread is the mesh's, not the path's; 16 around each bone (106,848
+DOFs) reads 4.52822 mm direct, 0.12 % above 12, so the series has settled there and the
+default is 1.57 % above 16. The default is within the 2 % tolerance of the finest level of every series (the
 muscle's 12, +1.70 %), but the 13.3 kPa reading is known to about 2 %, not to the
 in-plane series' 0.25 %. The default keeps 8 elements around each bone: 12 doubles the DOFs
 and took 2.5 times as long.
