@@ -14,7 +14,10 @@ potential), the loading curve's adaptive increments with ``--stepping adaptive``
 benchmark on fc67b7e (``--runs 3``, the other core solving throughout; host reference
 127.7 -> 47.0 ms): **median 182.9 s** (201.8 / 182.9 / 171.1 s), 43,458 DOFs, 1 pressure
 increment, 84 Newton iterations, 92 factorisations (factorise + solve 138.1 s, assembly
-26.0 s in the last run), rise 4.59943 mm in every run. Still 3x the 60 s target: the
+26.0 s in the last run), rise 4.59943 mm in every run. Again on 4e40d78 with the machine
+free (host reference 54.5 -> 41.0 ms): **median 147.2 s** (147.2 / 139.3 / 149.8 s), the
+same 84 iterations, 92 factorisations and rise (factorise + solve 121.1 s, assembly 23.1
+s), against session 23's 452.9 s adaptive on a free machine. Still 2.5x the 60 s target: the
 multiplier loop after the first Newton solve is half of the iterations (below). Traced
 as built on the default mesh, one run per core at once (``/work/s24/trace.py``, host
 of session 24): adaptive 486 s, 246 Newton iterations, 254 factorisations, rise 4.59934

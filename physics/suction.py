@@ -152,7 +152,7 @@ class SuctionSettings:
             adaptive 4.59934 mm, 246 Newton iterations, 486 s (8 increments, a switch at
             12.30 kPa); direct 4.59943 mm (+0.002 %), 81 iterations, 176 s (1 increment;
             its state stable: no negative tangent eigenvalue; ``physics.bench_suction``:
-            median 183 s, 84 iterations). On the convergence study's other levels the two
+            median 147 s on a free machine, 84 iterations). On the convergence study's other levels the two
             readings agree within 0.07 % (the benchmark's docstring), so the mesh table
             of :data:`SUCTION_FOREARM_SIZES` holds for both.
         first_step: first pressure increment (``adaptive``), a fraction of the target.
