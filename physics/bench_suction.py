@@ -36,7 +36,12 @@ plain (not descending) Newton on the direct increment failed after 53 iterations
 reached 6.65 kPa at 493 s; the descending one without the held-open stiffening of the
 reading's end test failed after 12 updates (each state converged in 2 iterations); one
 pre-compression step instead of two: 15 iterations against 16 and 84 in all against 81
-(196 s); rim penalty factor 30 instead of 10: the pre-compression alone took 16 + 14.
+(196 s); rim penalty factor 30 instead of 10: the pre-compression alone took 16 + 14;
+the descent's shift (``DESCENT_SHIFT``, 1e-5 of the mean diagonal) at 1e-6 / 1e-4 /
+3e-4 / 1e-3: 110 / 66 / 152 Newton iterations and a failed direct increment (a
+multiplier update's Newton solve ran out of its 80 iterations; halved to 6.65 kPa at
+369 s), readings 4.59961 / 4.59941 / 4.59934 mm: no trend, so 1e-4's 66 is the path's
+luck, not a setting to keep.
 The direct reading on the convergence study's levels (``studies.convergence_suction
 --stepping direct``'s sizes, ``/work/s24/levels.py``): h_fine 4 / 2 mm 4.63088 /
 4.58863 mm, 2 elements through the skin 4.60227 mm, 6 / 12 elements around each bone
