@@ -233,7 +233,7 @@ os.environ.setdefault("MKL_NUM_THREADS", "1")
 from designspace import presets  # noqa: E402
 from designspace.suction import SuctionHeadDesign  # noqa: E402
 from physics.hostspeed import host_reference_ms  # noqa: E402
-from physics.suction import SuctionSettings, suction_model  # noqa: E402
+from physics.suction import STEPPINGS, SuctionSettings, suction_model  # noqa: E402
 
 
 def _progress(run: int, t0: float) -> Callable[[dict[str, float]], None]:
@@ -252,7 +252,7 @@ def main(argv: list[str] | None = None) -> dict[str, float]:
     ap.add_argument("--preset", default="lymphatouch-head")
     ap.add_argument("--tissue", default="suction-3d")
     ap.add_argument("--forearm", default="forearm-nominal")
-    ap.add_argument("--stepping", choices=["direct", "adaptive"], default="direct",
+    ap.add_argument("--stepping", choices=STEPPINGS, default="direct",
                     help="direct: the reading alone (one pressure increment, descending; the "
                     "default here), adaptive: the loading curve (SuctionSettings.stepping)")
     args = ap.parse_args(argv)

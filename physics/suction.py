@@ -152,9 +152,10 @@ class SuctionSettings:
             adaptive 4.59934 mm, 246 Newton iterations, 486 s (8 increments, a switch at
             12.30 kPa); direct 4.59943 mm (+0.002 %), 81 iterations, 176 s (1 increment;
             its state stable: no negative tangent eigenvalue; ``physics.bench_suction``:
-            median 147 s on a free machine, 84 iterations). On the convergence study's other levels the two
-            readings agree within 0.07 % (the benchmark's docstring), so the mesh table
-            of :data:`SUCTION_FOREARM_SIZES` holds for both.
+            median 147 s on a free machine, 84 iterations). On the convergence study's
+            other levels the two readings agree within 0.07 % (the benchmark's
+            docstring), so the mesh table of :data:`SUCTION_FOREARM_SIZES` holds for
+            both.
         first_step: first pressure increment (``adaptive``), a fraction of the target.
         max_step: largest pressure increment (``adaptive``), a fraction of the target.
         min_step: smallest increment before giving up, a fraction of the target.
@@ -718,17 +719,14 @@ class SuctionModel:
                     # cycled through 12 updates without, converged in 88 s with). Not
                     # before: on the stable CLI coarse mesh it cost 133 -> 196 Newton
                     # iterations for the same rise (4.57341 / 4.57363 mm).
-                    if reading:
-                        # The end test counts points held open too: stiffen them on a
-                        # stall (RigidContact.end_test_update). Measured, the direct
-                        # stepping as built: without it the held-open points were
-                        # released by eps g an update and the 13.3 kPa increment failed
-                        # after 12 updates (the state converged in 2 Newton iterations
-                        # each); with it, done in 10.
-                        contact.end_test_update(state, history, pen_prev, gap_tol)
-                    else:
-                        contact.uzawa_update(state.gap, state.max_penetration_mm, pen_prev,
-                                             gap_tol)
+                    # At the reading the end test counts points held open too, and
+                    # end_test_update stiffens them on a stall (elsewhere no point
+                    # penetrates beyond gap_tol here, so it is the plain uzawa_update).
+                    # Measured, the direct stepping as built: with uzawa_update alone the
+                    # held-open points were released by eps g an update and the 13.3 kPa
+                    # increment failed after 12 updates (the state converged in 2 Newton
+                    # iterations each); with it, done in 10.
+                    contact.end_test_update(state, history, pen_prev, gap_tol)
                 else:
                     contact.update_multipliers(state.gap)
                     if stalled(history):

@@ -51,10 +51,10 @@ Session 23 put that down to each mesh's own path off the symmetric branch past a
 kPa; session 24's direct stepping (``--stepping direct``, no saddle on its way) reads
 4.55578 / 4.59943 / 4.52291 mm on the same three meshes, within 0.07 % of the adaptive
 readings, so the spread is the mesh's, not the path's; 16 around each bone (106,848
-DOFs) reads 4.52822 mm direct, 0.12 % above 12, so the series has settled there and the
-default is 1.57 % above 16. The default is within the 2 % tolerance of the finest level of every series (the
-muscle's 12, +1.70 %), but the 13.3 kPa reading is known to about 2 %, not to the
-in-plane series' 0.25 %. The default keeps 8 elements around each bone: 12 doubles the DOFs
+DOFs) reads 4.52822 mm direct, 0.12 % above 12, so the series has settled there. The
+default is within the 2 % tolerance of the finest level of every series (the muscle's
+12, +1.70 %; +1.57 % against 16), but the 13.3 kPa reading is known to about 1.6 %, its
+muscle error, not to the in-plane series' 0.25 %. The default keeps 8 elements around each bone: 12 doubles the DOFs
 and took 2.5 times as long.
 
 Status of the in-plane series (measured at cc7ae52 at quadrature order 2, the default
@@ -161,7 +161,7 @@ from designspace.suction import SuctionHeadDesign
 from meshing.session import MeshingError
 from meshing.forearm3d import ForearmMeshSizes
 from physics.errors import SolverDivergence
-from physics.suction import SuctionSettings, aperture_mesh_sizes, suction_model
+from physics.suction import STEPPINGS, SuctionSettings, aperture_mesh_sizes, suction_model
 from studies.cache import ResultCache, reading_key
 from studies.convergence_indentation import format_table, observed_orders
 from studies.outputs import check_out_dir, json_text, write_files
@@ -546,7 +546,7 @@ def _cli(argv: list[str] | None = None) -> pd.DataFrame:
     ap.add_argument("--intorder", type=numbers(int), default=DEFAULT_CONFIG["intorder"],
                     help="quadrature orders, comma-separated (each level at each)")
     ap.add_argument("--pressure-kPa", type=float, default=None)
-    ap.add_argument("--stepping", choices=["adaptive", "direct"],
+    ap.add_argument("--stepping", choices=STEPPINGS,
                     default=DEFAULT_CONFIG["stepping"],
                     help="SuctionSettings.stepping of every level (default adaptive)")
     ap.add_argument("--aperture-mm", type=numbers(float), default=None,

@@ -85,11 +85,17 @@ def test_suction_cli_writes_the_reading_curve_and_profiles(
 
 
 def test_suction_stepping_reaches_the_settings_and_defaults_to_the_curve() -> None:
+    """Every stepping of the model is a choice of the command (whose parser lists them
+    without importing the physics)."""
+    from physics.suction import STEPPINGS
+
     parser = cli.build_parser()
-    direct = cli._suction_settings_from_args(parser.parse_args(["suction", "--stepping",
-                                                                "direct"]))
+    for stepping in STEPPINGS:
+        chosen = cli._suction_settings_from_args(parser.parse_args(["suction", "--stepping",
+                                                                    stepping]))
+        assert chosen.stepping == stepping
     default = cli._suction_settings_from_args(parser.parse_args(["suction"]))
-    assert (direct.stepping, default.stepping) == ("direct", "adaptive")
+    assert default.stepping == "adaptive"
 
 
 def test_suction_unknown_stepping_exits_2(capsys: pytest.CaptureFixture[str]) -> None:
