@@ -100,6 +100,7 @@ SKIP_SPD_AFTER_FAILURE = 3
 
 _I32P = ctypes.POINTER(ctypes.c_int32)
 _F64P = ctypes.POINTER(ctypes.c_double)
+_F32P = ctypes.POINTER(ctypes.c_float)
 
 
 def backend() -> str:
@@ -131,8 +132,10 @@ def pattern_of(K: sp.csr_matrix) -> tuple[np.ndarray, np.ndarray]:
 class _Pardiso:
     """One PARDISO handle: analysis of a pattern, numeric factorisations, solves."""
 
-    def __init__(self, lib: ctypes.CDLL) -> None:
+    def __init__(self, lib: ctypes.CDLL, single: bool = False) -> None:
         self.lib = lib
+        self.single = single
+        """Single precision factor and solves (``iparm[27] = 1``): arrays in float32."""
         self.pt = np.zeros(64, dtype=np.int64)
         self.n = 0
         self.mtype = 0
@@ -153,24 +156,26 @@ class _Pardiso:
         ip[9] = 8 if mtype == -2 else 13  # pivot perturbation 1e-8
         ip[10] = 0  # no scaling: the analysis must not depend on the values
         ip[12] = 0  # no weighted matching, for the same reason
+        ip[27] = 1 if self.single else 0
         ip[34] = 1  # zero-based indices
         return ip
 
     def call(self, phase: int, b: np.ndarray | None = None) -> tuple[int, np.ndarray | None]:
         nrhs = 1 if b is None or b.ndim == 1 else b.shape[1]
-        bb = np.zeros(self.n) if b is None else np.asfortranarray(b, dtype=np.float64)
+        dtype, ptr = (np.float32, _F32P) if self.single else (np.float64, _F64P)
+        bb = np.zeros(self.n, dtype=dtype) if b is None else np.asfortranarray(b, dtype=dtype)
         x = np.zeros_like(bb)
         err = ctypes.c_int32(0)
         self.lib.pardiso(
             self.pt.ctypes.data_as(ctypes.POINTER(ctypes.c_int64)),
             ctypes.byref(ctypes.c_int32(1)), ctypes.byref(ctypes.c_int32(1)),
             ctypes.byref(ctypes.c_int32(self.mtype)), ctypes.byref(ctypes.c_int32(phase)),
-            ctypes.byref(ctypes.c_int32(self.n)), self.data.ctypes.data_as(_F64P),
+            ctypes.byref(ctypes.c_int32(self.n)), self.data.ctypes.data_as(ptr),
             self.indptr.ctypes.data_as(_I32P), self.indices.ctypes.data_as(_I32P),
             ctypes.POINTER(ctypes.c_int32)(), ctypes.byref(ctypes.c_int32(nrhs)),
             self.iparm.ctypes.data_as(_I32P), ctypes.byref(ctypes.c_int32(0)),
-            bb.ctypes.data_as(_F64P), x.ctypes.data_as(_F64P), ctypes.byref(err))
-        return int(err.value), (x if b is not None else None)
+            bb.ctypes.data_as(ptr), x.ctypes.data_as(ptr), ctypes.byref(err))
+        return int(err.value), (x.astype(np.float64) if b is not None else None)
 
     def release(self) -> None:
         if self.n and self.mtype:
@@ -186,7 +191,7 @@ class _Pardiso:
         self.n, self.mtype = n, mtype
         self.indptr = np.ascontiguousarray(indptr, dtype=np.int32)
         self.indices = np.ascontiguousarray(indices, dtype=np.int32)
-        self.data = np.zeros(len(indices))
+        self.data = np.zeros(len(indices), dtype=np.float32 if self.single else np.float64)
         self.iparm = self._iparm(mtype)
         for k, v in (iparm or {}).items():
             self.iparm[k] = v
@@ -201,15 +206,41 @@ class _Pardiso:
             pass
 
 
+PRECISIONS = ("double", "mixed")
+"""Precisions of :class:`SymmetricSolver`'s Cholesky factorisations."""
+
+REFINED_RTOL = 1e-10
+"""Relative residual to which a mixed-precision solve is refined (a double-precision
+PARDISO Cholesky solve reaches 7e-12 on the suction reading's tangent)."""
+
+MAX_REFINEMENTS = 8
+"""Refinement steps of a mixed-precision solve before it falls back to a double factor."""
+
+
 class SymmetricSolver:
     """Factorise a sequence of symmetric sparse matrices of (mostly) one pattern.
 
     Use one instance per mesh; :meth:`factorise` returns a solve function valid until the
     next call. ``analyses`` and ``factorisations`` count the phases run.
+
+    ``precision="mixed"``: the Cholesky factorisations are made in single precision
+    (PARDISO ``iparm[27] = 1``) and every solve is refined in double precision by
+    iterative refinement (``x += L^-T L^-1 (b - K x)``) to :data:`REFINED_RTOL`; where
+    refinement does not converge (a factor too inaccurate for the matrix's condition),
+    that solve and the later ones of the same matrix use a double factorisation made then.
+    A matrix whose single-precision Cholesky fails counts as not positive definite.
+    Measured on the suction reading's tangent (35,901 free DOFs, 18.3M factor non-zeros,
+    18.6 GFLOP, one core, ``/work/s25/lin_exp.py``): factorisation 0.706 s in double,
+    0.400 s in single, a solve 0.022 / 0.014 s, the single factor's unrefined solve
+    relative residual 2.0e-3 (each refinement step gains about that factor). The
+    LDL^T factorisations (indefinite matrices, :meth:`inertia`) stay in double.
     """
 
-    def __init__(self) -> None:
-        self._handles: dict[int, _Pardiso] = {}
+    def __init__(self, precision: str = "double") -> None:
+        if precision not in PRECISIONS:
+            raise ValueError(f"precision must be one of {PRECISIONS}, not {precision!r}")
+        self.precision = precision
+        self._handles: dict[tuple[int, bool], _Pardiso] = {}
         self._pattern: tuple[int, np.ndarray, np.ndarray] = (0, np.zeros(1), np.zeros(0))
         self._n = -1
         self._keys = np.zeros(0, dtype=np.int64)  # sorted upper-triangle keys of the union
@@ -218,7 +249,17 @@ class SymmetricSolver:
         self.analyses = 0
         self.factorisations = 0
         self.indefinite = 0
+        self.last_was_cholesky = False
+        """Whether the last :meth:`factorise` gave a PARDISO Cholesky factor (an SPD
+        matrix; False for LDL^T and for SuperLU, which cannot tell)."""
         self._skip_spd = 0
+        self.refinement_fallbacks = 0
+        """Mixed-precision solves whose refinement did not converge (a double factor was
+        made instead)."""
+        self.cholesky_generation = 0
+        """Counts the events that overwrite or free the Cholesky handle's factor (every
+        Cholesky attempt, every new analysis): a solve function of that factor is valid
+        while this is unchanged (``physics.newton``'s kept preconditioner)."""
         self._block_memo: tuple[Any, ...] | None = None
 
     @property
@@ -271,23 +312,26 @@ class SymmetricSolver:
         indptr = np.zeros(n + 1, dtype=np.int64)
         np.add.at(indptr, rows + 1, 1)
         indptr = np.cumsum(indptr)
+        self.cholesky_generation += 1
         for handle in self._handles.values():
             handle.release()
         self._handles = {}
         self._pattern = (n, indptr, cols)
-        self._handle(2)
+        self._handle(2, self.precision == "mixed")
         self.analyses += 1
         self._last_pattern = None
 
-    def _handle(self, mtype: int) -> _Pardiso:
-        """The PARDISO handle of ``mtype`` on the current pattern, analysed on first use
-        (the indefinite one only when a tangent turns out not to be SPD)."""
-        if mtype not in self._handles:
+    def _handle(self, mtype: int, single: bool = False) -> _Pardiso:
+        """The PARDISO handle of ``mtype`` (in single precision if ``single``) on the
+        current pattern, analysed on first use (the indefinite one only when a tangent
+        turns out not to be SPD)."""
+        key = (mtype, single)
+        if key not in self._handles:
             assert _MKL is not None
-            h = _Pardiso(_MKL)
+            h = _Pardiso(_MKL, single)
             h.analyse(*self._pattern, mtype)
-            self._handles[mtype] = h
-        return self._handles[mtype]
+            self._handles[key] = h
+        return self._handles[key]
 
     def factorise(self, K: sp.spmatrix) -> Solve:
         """Numeric factorisation of the symmetric matrix ``K``; returns ``b -> K^-1 b``.
@@ -296,6 +340,7 @@ class SymmetricSolver:
             SingularTangent: if no factorisation succeeds.
         """
         self.factorisations += 1
+        self.last_was_cholesky = False
         K = _canonical(K)
         if _MKL is None:
             return _superlu(K)
@@ -306,8 +351,9 @@ class SymmetricSolver:
             self._skip_spd -= 1
             self.indefinite += 1
             return self._ldlt(pos, values)
-        spd = self._spd(pos, values)
+        spd = self._spd(pos, values, K)
         if spd is not None:
+            self.last_was_cholesky = True
             return spd
         self.indefinite += 1
         self._skip_spd = SKIP_SPD_AFTER_FAILURE
@@ -321,16 +367,36 @@ class SymmetricSolver:
         self.factorisations += 1
         if _MKL is None:
             return _superlu(K)
-        return self._spd(*self._on_pattern(K))
+        return self._spd(*self._on_pattern(K), K)
 
-    def _spd(self, pos: np.ndarray, values: np.ndarray) -> Solve | None:
-        """Cholesky (``mtype 2``) of the values at ``pos`` of the analysed pattern; None
-        where PARDISO finds the matrix not positive definite."""
+    def _spd(self, pos: np.ndarray, values: np.ndarray, K: sp.csr_matrix) -> Solve | None:
+        """Cholesky (``mtype 2``) of the values at ``pos`` of the analysed pattern (the
+        matrix ``K``), in the solver's precision; None where PARDISO finds the matrix not
+        positive definite."""
+        self.cholesky_generation += 1
+        if self.precision == "mixed":
+            h = self._handle(2, True)
+            h.data[:] = 0.0
+            h.data[pos] = values
+            err, _ = h.call(22)
+            if err != 0:
+                return None
+            return RefinedSolve(_solver_of(h), K, lambda: self._exact(pos, values))
+        return self._double_spd(pos, values)
+
+    def _double_spd(self, pos: np.ndarray, values: np.ndarray) -> Solve | None:
         h = self._handle(2)
         h.data[:] = 0.0
         h.data[pos] = values
         err, _ = h.call(22)
         return _solver_of(h) if err == 0 else None
+
+    def _exact(self, pos: np.ndarray, values: np.ndarray) -> Solve:
+        """A double-precision factor of the values at ``pos`` (Cholesky, else LDL^T): a
+        mixed-precision solve's fallback."""
+        self.refinement_fallbacks += 1
+        found = self._double_spd(pos, values)
+        return found if found is not None else self._ldlt(pos, values)
 
     def inertia(self, K: sp.spmatrix) -> tuple[int, int]:
         """Numbers of positive and negative eigenvalues of the symmetric matrix ``K``
@@ -348,7 +414,7 @@ class SymmetricSolver:
         if _MKL is None:
             raise NotImplementedError("the inertia needs MKL PARDISO (physics.linsolve)")
         self._ldlt(*self._on_pattern(_canonical(K)))
-        h = self._handles[-2]
+        h = self._handles[(-2, False)]
         return int(h.iparm[21]), int(h.iparm[22])
 
     def _on_pattern(self, K: sp.csr_matrix) -> tuple[np.ndarray, np.ndarray]:
@@ -369,6 +435,44 @@ class SymmetricSolver:
         if err == 0:
             return _solver_of(h)
         raise SingularTangent(f"PARDISO numeric factorisation failed (error {err})")
+
+
+class RefinedSolve:
+    """``b -> K^-1 b`` by a single-precision factor of ``K`` refined in double precision
+    (:class:`SymmetricSolver`'s ``mixed`` precision); ``precondition`` is the unrefined
+    factor solve (an approximate inverse, for preconditioning)."""
+
+    def __init__(self, precondition: Solve, K: sp.csr_matrix, exact: Callable[[], Solve]
+                 ) -> None:
+        self.precondition = precondition
+        self._K = K
+        self._make_exact = exact
+        self._exact: Solve | None = None
+        self.refinements = 0
+
+    def __call__(self, b: np.ndarray) -> np.ndarray:
+        if self._exact is not None:
+            return self._exact(b)
+        b = np.asarray(b, dtype=np.float64)
+        bnorm = float(np.linalg.norm(b))
+        x = self.precondition(b)
+        if not bnorm > 0:
+            return x
+        r = b - self._K @ x
+        rnorm = float(np.linalg.norm(r))
+        for _ in range(MAX_REFINEMENTS):
+            if rnorm <= REFINED_RTOL * bnorm:
+                return x
+            x = x + self.precondition(r)
+            self.refinements += 1
+            r = b - self._K @ x
+            previous, rnorm = rnorm, float(np.linalg.norm(r))
+            if not rnorm < 0.5 * previous:  # diverging or stalled: the factor is too coarse
+                break
+        if rnorm <= REFINED_RTOL * bnorm:
+            return x
+        self._exact = self._make_exact()
+        return self._exact(b)
 
 
 def _superlu(K: sp.csr_matrix) -> Solve:

@@ -34,18 +34,34 @@ class NewtonSettings:
         rtol: residual norm relative to the reaction-force norm.
         atol_N: absolute residual floor, N.
         max_backtracks: halvings of the step in the line search.
+        krylov_iterations: where > 0, each Newton step is first tried by conjugate
+            gradients on the current tangent, preconditioned with the last Cholesky
+            factor of an earlier tangent of the same solve (:func:`stale_pcg`), in at
+            most this many iterations; the tangent is factorised only where that fails
+            (the iteration stalls, or meets a direction of non-positive curvature). 0:
+            every step factorises (exact Newton).
+        krylov_eta: the largest relative residual a CG step is solved to (the forcing
+            term of an inexact Newton method). Below it the forcing term is the Newton
+            residual over the reaction scale (the quantity ``rtol`` bounds), so the
+            linear error of a step, ``eta |R|``, is of the order ``|R|^2`` of Newton's own
+            quadratic term and the convergence stays quadratic: at the last step of a
+            solve to ``rtol`` 1e-6, CG is solved to 1e-6.
     """
 
     max_iterations: int = 25
     rtol: float = 1e-6
     atol_N: float = 1e-10
     max_backtracks: int = 10
+    krylov_iterations: int = 0
+    krylov_eta: float = 1e-2
 
     def __post_init__(self) -> None:
         check_range("max_iterations", self.max_iterations, 1, 1000)
         check_range("rtol", self.rtol, 0.0, 1e-2, low_open=True)
         check_range("atol_N", self.atol_N, 0.0, 1.0)
         check_range("max_backtracks", self.max_backtracks, 0, 60)
+        check_range("krylov_iterations", self.krylov_iterations, 0, 500)
+        check_range("krylov_eta", self.krylov_eta, 0.0, 0.5, low_open=True)
 
 
 @dataclass
@@ -64,6 +80,16 @@ class NewtonStats:
     shifted_steps: int = 0
     """Steps on a shifted tangent: Levenberg-Marquardt steps tried after a failed line
     search (``LM_SHIFTS``), and ``convexify`` steps on an indefinite tangent."""
+    krylov_steps: int = 0
+    """Newton steps solved by CG on a stale factor (``NewtonSettings.krylov_iterations``)."""
+    krylov_failures: int = 0
+    """CG attempts that stalled or met non-positive curvature (the tangent was factorised)."""
+    krylov_iterations: int = 0
+    """CG iterations of all attempts."""
+    preconditioner: tuple[Callable[[np.ndarray], np.ndarray], int] | None = None
+    """The last Cholesky factor of an unshifted tangent, with the solver's
+    ``cholesky_generation`` when it was made: valid only while that is unchanged (the
+    solver's Cholesky handle holds one factor at a time)."""
 
 
 Evaluate = Callable[[np.ndarray, bool], tuple[float, np.ndarray, "sp.csr_matrix | None"]]
@@ -124,7 +150,9 @@ def _convex_solve(Kf: sp.csr_matrix, shift: float, stats: NewtonStats
     positive definite (``newton``'s ``convexify``)."""
     try:
         solve = stats.linear.cholesky(Kf)
-        if solve is None:
+        if solve is not None:
+            _keep_preconditioner(solve, stats)
+        else:
             stats.shifted_steps += 1
             solve = stats.linear.factorise(
                 Kf + sp.identity(Kf.shape[0], format="csr") * shift)
@@ -132,6 +160,82 @@ def _convex_solve(Kf: sp.csr_matrix, shift: float, stats: NewtonStats
         raise NewtonFailure(f"singular tangent ({exc})") from exc
     stats.factorisations += 1
     return solve
+
+
+def _keep_preconditioner(solve: Callable[[np.ndarray], np.ndarray], stats: NewtonStats
+                         ) -> None:
+    """Keep ``solve``, the Cholesky factor just made, for later CG steps (a mixed-precision
+    factor's unrefined solve: a preconditioner needs no refinement)."""
+    stats.preconditioner = (getattr(solve, "precondition", solve),
+                            stats.linear.cholesky_generation)
+
+
+def _valid_preconditioner(stats: NewtonStats) -> Callable[[np.ndarray], np.ndarray] | None:
+    """The kept factor, or None where another factorisation has replaced it since."""
+    kept = stats.preconditioner
+    if kept is None or kept[1] != stats.linear.cholesky_generation:
+        return None
+    return kept[0]
+
+
+def stale_pcg(K: sp.csr_matrix, b: np.ndarray, precondition: Callable[[np.ndarray], np.ndarray],
+              rtol: float, max_iterations: int) -> tuple[np.ndarray | None, int]:
+    """Conjugate gradients on ``K x = b`` preconditioned with ``precondition`` (the factor
+    of a nearby SPD matrix), from ``x = 0``; returns ``(x, iterations)`` once the residual
+    is within ``rtol`` of ``|b|``, or ``(None, iterations)`` where it cannot be had in
+    ``max_iterations``.
+
+    Gives up at the first direction of non-positive curvature (``K`` not positive definite
+    there, so the step would not be a minimiser's), and early when the mean residual
+    reduction so far would need more than ``max_iterations`` (after 3 iterations). Every
+    CG iterate of a positive-curvature run descends the quadratic model, so ``b . x > 0``:
+    the step it gives is a descent direction of the potential (``newton``'s line search).
+    """
+    x = np.zeros_like(b)
+    r = b.copy()
+    bnorm = float(np.linalg.norm(b))
+    if not bnorm > 0:
+        return x, 0
+    z = precondition(r)
+    p = z.copy()
+    rz = float(r @ z)
+    for k in range(1, max_iterations + 1):
+        Kp = K @ p
+        curvature = float(p @ Kp)
+        if not curvature > 0:
+            return None, k
+        step = rz / curvature
+        x += step * p
+        r -= step * Kp
+        rel = float(np.linalg.norm(r)) / bnorm
+        if rel <= rtol:
+            return x, k
+        if not np.isfinite(rel):
+            return None, k
+        if k >= 3 and (rel >= 1.0 or np.log(rtol) / np.log(rel) * k > max_iterations):
+            return None, k
+        z = precondition(r)
+        rz_next = float(r @ z)
+        p = z + (rz_next / rz) * p
+        rz = rz_next
+    return None, max_iterations
+
+
+def _krylov_step(Kf: sp.csr_matrix, r_free: np.ndarray, rnorm: float, scale: float,
+                 settings: NewtonSettings, stats: NewtonStats) -> np.ndarray | None:
+    """The Newton step by CG on the kept factor (``NewtonSettings.krylov_iterations``), or
+    None where there is none to use or CG fails (then the caller factorises)."""
+    if settings.krylov_iterations <= 0 or (precondition := _valid_preconditioner(stats)) is None:
+        return None
+    eta = min(settings.krylov_eta, rnorm / scale)
+    du, its = stale_pcg(Kf, -r_free, precondition, eta, settings.krylov_iterations)
+    stats.krylov_iterations += its
+    if du is None:
+        stats.krylov_failures += 1
+        return None
+    stats.krylov_steps += 1
+    stats.last_solve = None  # no factor of this tangent
+    return du
 
 
 def newton(
@@ -174,17 +278,24 @@ def newton(
     for it in range(settings.max_iterations):
         r_free = res[free]
         rnorm = float(np.linalg.norm(r_free))
-        tol = settings.atol_N + settings.rtol * max(reaction_scale(u), 1e-12)
+        scale = max(reaction_scale(u), 1e-12)
+        tol = settings.atol_N + settings.rtol * scale
         stats.history.append(rnorm)
         if rnorm <= tol and it > 0:
             return u
         assert K is not None
         t0 = time.perf_counter()
         Kf = stats.linear.free_block(K, free)
-        solve = factorise(Kf, stats) if convexify is None else _convex_solve(Kf, convexify,
-                                                                               stats)
-        stats.last_solve = solve
-        du_free = -solve(r_free)
+        du_free = _krylov_step(Kf, r_free, rnorm, scale, settings, stats)
+        if du_free is None:
+            if convexify is None:
+                solve = factorise(Kf, stats)
+                if stats.linear.last_was_cholesky:
+                    _keep_preconditioner(solve, stats)
+            else:
+                solve = _convex_solve(Kf, convexify, stats)
+            stats.last_solve = solve
+            du_free = -solve(r_free)
         stats.solve_s += time.perf_counter() - t0
         if not np.all(np.isfinite(du_free)):
             raise NewtonFailure("singular tangent (non-finite Newton step)")

@@ -73,7 +73,7 @@ from physics.checkpoint import Checkpoint, problem_key
 from physics.contact import ContactSettings, RigidContact, stalled
 from physics.errors import SolverDivergence, UnstableEquilibrium
 from physics.kernel import TET_ORDERS, TRI_ORDERS, HyperelasticKernel
-from physics.linsolve import SymmetricSolver
+from physics.linsolve import PRECISIONS, SymmetricSolver
 from physics.materials import DEFAULT_SMOOTHING
 from physics.newton import NewtonFailure, NewtonSettings, NewtonStats, newton, uzawa_stage
 from physics.rim import RimGap, SlideRim
@@ -109,6 +109,11 @@ visits the symmetric saddle, reads 4.55578 / 4.59943 / 4.52291 mm on the same me
 above it. (With order 2
 and 2 elements, the default until session 18, the in-plane series read 4.6841 mm at
 h_fine 3 mm, 0.14 % above 2 mm, but order 2 reads 1.9 % high through the thickness.)"""
+
+SUCTION_KRYLOV_ITERATIONS = 20
+"""CG iterations a Newton step of the suction model may take on the kept factor of an
+earlier tangent before that tangent is factorised (``NewtonSettings.krylov_iterations``;
+measured in ``SuctionSettings.precision``'s note)."""
 
 AS_BUILT_SEMI_MINOR_MM = 14.0
 """Semi-minor axis of the as-built head's aperture (28 mm wide), the aperture
@@ -252,13 +257,29 @@ class SuctionSettings:
             :data:`SUCTION_FOREARM_SIZES` puts around the as-built head (``b`` = 14 mm),
             whose reading is converged (:func:`aperture_mesh_sizes`). None: ``mesh`` as
             given for every aperture.
+        precision: the Cholesky factorisations of the tangent (``physics.linsolve``'s
+            ``SymmetricSolver``): ``mixed`` (single-precision factors, every solve refined
+            in double precision to a relative residual of 1e-10, a double factor where
+            refinement fails) or ``double``. With it, the default ``newton`` takes each
+            step by conjugate gradients on the kept factor of an earlier tangent where
+            that converges in :data:`SUCTION_KRYLOV_ITERATIONS` (the forcing term is the
+            relative residual, so the convergence stays quadratic), and factorises only
+            where it does not. Neither changes what a converged state is (the residual
+            and gap tests are the same); they change the path's round-off, and so which
+            multiplier update ends the rim loop: measured as built on the default mesh,
+            direct stepping (session 25, ``/work/s25/ev.py``, machine free): both off
+            104.3 s, 84 Newton iterations, 92 factorisations, rise 4.599430 mm; CG steps
+            alone 74.5 s, 77 iterations, 54 factorisations (25 CG steps), 4.599274 mm;
+            both 59.6 s, 78 iterations, 53 factorisations (27 CG steps), 4.599274 mm
+            (-3.4e-5 relative: within the rim's gap tolerance of 2e-3 mm).
     """
 
     pressure_MPa: float | None = None
     mesh: ForearmMeshSizes = SUCTION_FOREARM_SIZES
     symmetry: Symmetry = "auto"
     contact: ContactSettings = field(default_factory=ContactSettings)
-    newton: NewtonSettings = field(default_factory=NewtonSettings)
+    newton: NewtonSettings = field(
+        default_factory=lambda: NewtonSettings(krylov_iterations=SUCTION_KRYLOV_ITERATIONS))
     profile: str = "cap"
     cap_height: float = 1.0
     rim: str = "contact"
@@ -281,6 +302,7 @@ class SuctionSettings:
     branch_follow: bool = True
     secant_predictor: bool = False
     mesh_scale_semi_minor_mm: float | None = AS_BUILT_SEMI_MINOR_MM
+    precision: str = "mixed"
 
     def __post_init__(self) -> None:
         if self.pressure_MPa is not None:
@@ -289,6 +311,7 @@ class SuctionSettings:
         check_range("cap_height", self.cap_height, 0.0, 1.0, low_open=True)
         check_choice("rim", self.rim, RIM_CONDITIONS)
         check_choice("stepping", self.stepping, STEPPINGS)
+        check_choice("precision", self.precision, PRECISIONS)
         check_range("rim_edge_radius_mm", self.rim_edge_radius_mm, 0.01, 5.0, "mm")
         check_range("first_step", self.first_step, 1e-4, 1.0)
         check_range("max_step", self.max_step, self.first_step, 1.0)
@@ -531,7 +554,8 @@ class SuctionModel:
         self.load_unit = self._load_vector(FacetBasis(m, element, facets=loaded,
                                                       intorder=max(s.surface_intorder, 6)))
         self._load_scale = float(np.abs(self.load_unit).sum()) * self.pressure_MPa
-        self._linear = SymmetricSolver()  # one per mesh: its symbolic analysis is reused
+        # One per mesh: its symbolic analysis is reused.
+        self._linear = SymmetricSolver(self.settings.precision)
         self._h_ref = float(body.mesh.info.get("sizes", {}).get("h_fine_mm", 1.0))
         n = s.profile_points
         self._profile_s = {"major": np.linspace(0.0, a + w, n),
@@ -1010,6 +1034,11 @@ class SuctionModel:
 
         def save(phase: str, **arrays: np.ndarray | None) -> None:
             """Checkpoint the state after a converged increment, then report its row."""
+            # The factor kept for CG steps (NewtonSettings.krylov_iterations) is not part of
+            # a checkpoint: drop it at every increment, with or without one, so a resumed
+            # solve takes the uninterrupted solve's steps bit for bit (the next increment's
+            # first step factorises, as it mostly must: its load has changed).
+            stats.preconditioner = None
             if checkpoint is not None:
                 meta = {"phase": phase, "rows": rows,
                         "profiles": pd.concat(profiles, ignore_index=True).to_dict("list"),
@@ -1030,7 +1059,10 @@ class SuctionModel:
                     "lam_p": lam_p, "lam_prev": lam_prev, "step": step,
                     "step_prev": step_prev, "iterations": stats.iterations,
                     "factorisations": stats.factorisations, "assembly_s": stats.assembly_s,
-                    "solve_s": stats.solve_s, "shifted_steps": stats.shifted_steps}
+                    "solve_s": stats.solve_s, "shifted_steps": stats.shifted_steps,
+                    "krylov_steps": stats.krylov_steps,
+                    "krylov_failures": stats.krylov_failures,
+                    "krylov_iterations": stats.krylov_iterations}
 
         descent, pre_step = 0.0, None
         direct = s.stepping == "direct"
@@ -1062,6 +1094,9 @@ class SuctionModel:
                 sc["factorisations"])
             stats.assembly_s, stats.solve_s = float(sc["assembly_s"]), float(sc["solve_s"])
             stats.shifted_steps = int(sc["shifted_steps"])
+            stats.krylov_steps = int(sc.get("krylov_steps", 0))
+            stats.krylov_failures = int(sc.get("krylov_failures", 0))
+            stats.krylov_iterations = int(sc.get("krylov_iterations", 0))
             elapsed_before = float(meta["elapsed_s"])
             pressure_started = meta["phase"] == "pressure"
             if pressure_started:
@@ -1162,6 +1197,9 @@ class SuctionModel:
             "newton_iterations": float(stats.iterations),
             "factorisations": float(stats.factorisations), "wall_s": wall,
             "assembly_s": stats.assembly_s, "solve_s": stats.solve_s,
+            "krylov_steps": float(stats.krylov_steps),
+            "krylov_failures": float(stats.krylov_failures),
+            "krylov_iterations": float(stats.krylov_iterations),
             "symmetry_factor": self.body.symmetry_factor,
             "resumed_rows": float(0 if resumed is None else len(resumed[0]["rows"])),
         }

@@ -104,3 +104,63 @@ def test_host_reference_workload_times_itself_and_refuses_no_repeats() -> None:
     assert host_reference_ms(repeats=1) > 0.0
     with pytest.raises(ValueError, match="repeats"):
         host_reference_ms(repeats=0)
+
+
+@pytest.mark.skipif(linsolve.backend() != "pardiso", reason="single precision needs PARDISO")
+def test_mixed_precision_refines_to_double_accuracy_and_falls_back_where_it_cannot() -> None:
+    """``precision="mixed"``: a single-precision Cholesky whose solves are refined in
+    double precision. On a well-conditioned SPD matrix the refined solve reaches
+    ``REFINED_RTOL`` (the unrefined factor alone does not: single precision); on one of
+    condition 1e8, beyond single precision (6e-8 x 1e8 > 1) though its single Cholesky
+    succeeds, refinement diverges (measured: after 1 step) and the solve falls back to a
+    double factor, matching the double solver; at 1e6 it converges in 4 steps. An
+    indefinite matrix has no Cholesky."""
+    n = 400
+    A = _spd(n, 5)
+    b = np.random.default_rng(1).normal(size=n)
+    s = SymmetricSolver("mixed")
+    solve = s.factorise(A)
+    assert s.last_was_cholesky
+    assert isinstance(solve, linsolve.RefinedSolve)
+    assert _residual(A, solve.precondition, b) > 1e-10  # single precision alone
+    assert _residual(A, solve, b) <= linsolve.REFINED_RTOL
+    assert solve.refinements >= 1
+    assert s.refinement_fallbacks == 0
+    lam = np.logspace(0.0, 8.0, 200)
+    Q, _ = np.linalg.qr(np.random.default_rng(2).normal(size=(200, 200)))
+    M = (Q * lam) @ Q.T
+    M = sp.csr_matrix(0.5 * (M + M.T))
+    c = np.random.default_rng(3).normal(size=200)
+    got = SymmetricSolver("mixed")
+    x = got.factorise(M)(c)
+    assert got.last_was_cholesky
+    assert got.refinement_fallbacks == 1
+    want = SymmetricSolver("double").factorise(M)(c)
+    assert np.allclose(x, want, rtol=1e-6, atol=1e-6 * np.abs(want).max())
+    assert s.cholesky(sp.csr_matrix(A - sp.eye(n) * 10.5)) is None
+
+
+def test_an_unknown_precision_is_refused() -> None:
+    with pytest.raises(ValueError, match="precision"):
+        SymmetricSolver("quad")
+
+
+@pytest.mark.skipif(linsolve.backend() != "pardiso", reason="the Cholesky handle is PARDISO's")
+def test_the_cholesky_generation_moves_with_every_factor_that_replaces_the_kept_one() -> None:
+    """A solve function of the Cholesky handle is valid while ``cholesky_generation`` is
+    unchanged (``physics.newton`` keeps one for CG steps): every Cholesky attempt, failed
+    ones included, and every new analysis move it; an LDL^T factorisation (another
+    handle) and an inertia do not."""
+    n = 300
+    A = _spd(n, 6)
+    s = SymmetricSolver()
+    s.factorise(A)
+    g = s.cholesky_generation
+    s.inertia(A)
+    assert s.cholesky_generation == g
+    assert s.cholesky(sp.csr_matrix(A - sp.eye(n) * 10.5)) is None
+    assert s.cholesky_generation == g + 1
+    B = A.tolil()
+    B[0, n - 1] = B[n - 1, 0] = 0.5
+    s.factorise(sp.csr_matrix(B))  # a new analysis, then a Cholesky
+    assert s.cholesky_generation == g + 3

@@ -8,7 +8,7 @@ import pytest
 import scipy.sparse as sp
 
 from physics import linsolve
-from physics.newton import NewtonFailure, NewtonSettings, NewtonStats, newton
+from physics.newton import NewtonFailure, NewtonSettings, NewtonStats, newton, stale_pcg
 
 
 def _double_well(stiff: float = 100.0):  # type: ignore[no-untyped-def]
@@ -99,3 +99,75 @@ def test_the_newton_probe_sees_every_iteration_of_the_finite_metric(
     assert all(0.0 < r["indenter_force_N"] < 1.0 for r in rows)
     assert all(r["tangent_error_median"] < 1e-3 for r in rows)
     assert "Newton iterations" in capsys.readouterr().out
+
+
+def _laplacian(n: int) -> sp.csr_matrix:
+    return sp.diags([-np.ones(n - 1), 2.0 * np.ones(n), -np.ones(n - 1)], [-1, 0, 1],
+                    format="csr")
+
+
+def test_stale_pcg_solves_on_a_nearby_factor_and_gives_up_where_it_must() -> None:
+    """CG on ``A`` preconditioned with the exact inverse of ``A0`` (``A`` with 20 of its
+    200 diagonal entries 10 % stiffer, as a contact zone changes between Newton steps):
+    the residual reaches the asked tolerance in a few iterations (measured: 12) and the
+    step descends (``b . x > 0``). An
+    indefinite ``A`` (its soft end pulled negative) is refused at a direction of
+    negative curvature, and a preconditioner of another matrix (the identity on a
+    chain of condition 4e4) is given up early, not run to the limit."""
+    n = 200
+    A = sp.csr_matrix(_laplacian(n) + sp.eye(n) * 1e-2)
+    stiffer = np.zeros(n)
+    stiffer[:20] = 0.1 * A.diagonal()[:20]
+    A0 = sp.csr_matrix(A + sp.diags(stiffer))
+    b = np.random.default_rng(4).normal(size=n)
+    inverse = np.linalg.inv(A0.toarray())
+    x, its = stale_pcg(A, b, lambda r: inverse @ r, 1e-8, 30)
+    assert x is not None and its <= 15
+    assert np.linalg.norm(A @ x - b) <= 1e-8 * np.linalg.norm(b)
+    assert float(b @ x) > 0
+    indefinite = sp.csr_matrix(A - sp.eye(n) * 0.05)
+    assert stale_pcg(indefinite, b, lambda r: inverse @ r, 1e-8, 30)[0] is None
+    none, tried = stale_pcg(A, b, lambda r: r.copy(), 1e-8, 30)
+    assert none is None and tried < 30
+
+
+def _chain(n: int):  # type: ignore[no-untyped-def]
+    """W(x) = 1/2 x^T L x + sum(x^4) / 4 - f . x, a stiffening chain with a sparse SPD
+    Hessian L + 3 diag(x^2)."""
+    L = _laplacian(n)
+    f = np.linspace(0.5, 2.0, n)
+
+    def evaluate(x: np.ndarray, want_tangent: bool):  # type: ignore[no-untyped-def]
+        energy = 0.5 * float(x @ (L @ x)) + float(np.sum(x ** 4)) / 4.0 - float(f @ x)
+        res = L @ x + x ** 3 - f
+        K = sp.csr_matrix(L + sp.diags(3.0 * x * x)) if want_tangent else None
+        return energy, res, K
+
+    return evaluate
+
+
+def test_krylov_steps_on_a_kept_factor_reach_the_factorised_minimum() -> None:
+    """``NewtonSettings.krylov_iterations``: on a nonlinear chain (400 DOFs) the Newton
+    steps after the first are taken by CG on the first iteration's factor wherever that
+    converges, and the solve ends at the minimum the factorised Newton finds, in at most
+    one more iteration, with fewer factorisations than iterations."""
+    n = 400
+    free, x0 = np.arange(n), np.zeros(n)
+    exact, reused = NewtonStats(), NewtonStats()
+    want = newton(x0, free, _chain(n), _inside(1e3), lambda x: 1.0,
+                  NewtonSettings(rtol=1e-11, atol_N=0.0), exact)
+    got = newton(x0, free, _chain(n), _inside(1e3), lambda x: 1.0,
+                 NewtonSettings(rtol=1e-11, atol_N=0.0, krylov_iterations=20), reused)
+    assert np.allclose(got, want, rtol=0.0, atol=1e-9)
+    assert exact.krylov_steps == 0
+    assert reused.krylov_steps > 0
+    assert reused.factorisations < exact.factorisations
+    assert reused.iterations <= exact.iterations + 1
+    assert reused.last_solve is None  # the last step had no factor of its own
+
+
+def test_krylov_settings_are_checked_by_name() -> None:
+    with pytest.raises(ValueError, match="krylov_iterations"):
+        NewtonSettings(krylov_iterations=-1)
+    with pytest.raises(ValueError, match="krylov_eta"):
+        NewtonSettings(krylov_eta=0.0)

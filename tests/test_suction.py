@@ -36,7 +36,8 @@ from physics import linsolve
 from physics.errors import UnstableEquilibrium
 from physics.rim import SEGMENT_FACE, SEGMENT_INNER_EDGE, SEGMENT_WALL, RimGap
 from physics.suction import (
-    AS_BUILT_SEMI_MINOR_MM, SUCTION_FOREARM_SIZES, SuctionModel, SuctionSettings,
+    AS_BUILT_SEMI_MINOR_MM, SUCTION_FOREARM_SIZES, SUCTION_KRYLOV_ITERATIONS, SuctionModel,
+    SuctionSettings,
     aperture_mesh_sizes, block_body, cap_profile, forearm_fibres, suction_model,
 )
 
@@ -118,7 +119,8 @@ def test_forearm_fibres_are_unit_axial_and_circumferential() -> None:
 
 @pytest.mark.parametrize("bad", [{"profile": "cone"}, {"rim": "glued"}, {"pressure_MPa": -1.0},
                                  {"cap_height": 0.0}, {"first_step": 0.0},
-                                 {"intorder": 4}, {"intorder": 2.0}, {"surface_intorder": 7}])
+                                 {"intorder": 4}, {"intorder": 2.0}, {"surface_intorder": 7},
+                                 {"precision": "half"}])
 def test_bad_settings_name_the_field(bad: dict[str, object]) -> None:
     with pytest.raises(DesignError, match=next(iter(bad))):
         SuctionSettings(**bad)  # type: ignore[arg-type]
@@ -571,6 +573,42 @@ def test_direct_stepping_reads_the_adaptive_equilibrium_in_one_increment() -> No
     assert direct.stats["newton_iterations"] < adaptive.stats["newton_iterations"]
     if linsolve.backend() == "pardiso":  # the state it ends at is a minimum
         assert (direct.curve.negative_eigenvalues.iloc[1:] == 0).all()
+
+
+@pytest.mark.fe
+def test_krylov_steps_and_mixed_precision_leave_the_direct_reading_where_it_was() -> None:
+    """The suction model's defaults take Newton steps by CG on a kept factor
+    (``NewtonSettings.krylov_iterations``) and factorise in single precision with refined
+    solves (``SuctionSettings.precision="mixed"``). On the small quarter forearm (10,206
+    DOFs, 13.3 kPa direct, gap 1e-4 mm, Newton rtol 1e-9) the reading is the one of the
+    factorised double-precision Newton within the gap tolerance, with fewer
+    factorisations, at a stable state. Measured: 1.71484465 mm both (2.2e-8 mm apart), 44
+    Newton iterations each, 45 factorisations against 21 (23 CG steps), 4.7 s against
+    3.4 s. The bound is the gap tolerance: the path's round-off can end the rim's
+    multiplier loop at another update (on the default mesh the two readings differ by
+    1.6e-4 mm, within its 2e-3 mm tolerance)."""
+    from physics.bench_suction_sensitivity import SMALL_DESIGN, SMALL_FOREARM, small_settings
+
+    defaults = SuctionSettings()
+    assert defaults.precision == "mixed"
+    assert defaults.newton.krylov_iterations == SUCTION_KRYLOV_ITERATIONS
+    base = dataclasses.replace(small_settings("contact", 13.3), stepping="direct",
+                               precompression_steps=defaults.precompression_steps)
+    assert base.newton.krylov_iterations == 0
+    tissue = presets.tissue("suction-3d")
+    exact_model = suction_model(SMALL_DESIGN, tissue, SMALL_FOREARM,
+                                dataclasses.replace(base, precision="double"))
+    exact = exact_model.solve()
+    fast = suction_model(SMALL_DESIGN, tissue, SMALL_FOREARM, dataclasses.replace(
+        base, newton=dataclasses.replace(base.newton,
+                                         krylov_iterations=SUCTION_KRYLOV_ITERATIONS)),
+        mesh=exact_model.body.mesh).solve()
+    assert abs(fast.rise_mm - exact.rise_mm) < base.contact.gap_tol_mm
+    assert exact.stats["krylov_steps"] == 0
+    assert fast.stats["krylov_steps"] > 0
+    assert fast.stats["factorisations"] < exact.stats["factorisations"]
+    if linsolve.backend() == "pardiso":  # the state it ends at is a minimum
+        assert (fast.curve.negative_eigenvalues.iloc[1:] == 0).all()
 
 
 def test_an_unknown_stepping_is_refused_by_name() -> None:
