@@ -8,6 +8,18 @@ nothing here asserts a time.
 Run: ``.venv/bin/python -m physics.bench_suction [--runs 3] [--tissue suction-3d]
 [--stepping direct]``
 
+Session 25: Newton steps by CG on a kept factor (``NewtonSettings.krylov_iterations``,
+``physics.suction.SUCTION_KRYLOV_ITERATIONS``) and single-precision Cholesky factors with
+solves refined in double (``SuctionSettings.precision="mixed"``), both the suction
+model's defaults now. This benchmark on ad88ab2 (``--runs 3``, machine free;
+host reference 43.6 -> 31.5 ms): **median 56.76 s** (59.91 / 56.04 / 56.76 s), 43,458
+DOFs, 1 pressure increment, 78 Newton iterations, 53 factorisations, 27 CG steps (333
+CG iterations, failed attempts included), factorise + solve 38.1 s and assembly 15.1 s
+in the last run, rise 4.59927 mm in every run. The same host with both off (session 24's
+code): 104.3 s, 84 iterations, 92 factorisations, 4.59943 mm; CG steps alone 74.5 s,
+54 factorisations (``/work/s25/ev.py``). The reading moved by -3.4e-5 relative (the rim
+loop ends at another multiplier update; the gap tolerance is 2e-3 mm).
+
 Session 24: the reading is solved with ``SuctionSettings.stepping="direct"`` here (the
 target pressure in one increment from the seal, every Newton step descending the
 potential), the loading curve's adaptive increments with ``--stepping adaptive``. This
@@ -276,7 +288,8 @@ def main(argv: list[str] | None = None) -> dict[str, float]:
     out = {"median_wall_s": statistics.median(walls), "setup_s": setup_s, "dofs": st["dofs"],
            "increments": st["increments"], "newton_iterations": st["newton_iterations"],
            "factorisations": st["factorisations"], "assembly_s": st["assembly_s"],
-           "solve_s": st["solve_s"], "rise_mm": last.rise_mm}
+           "solve_s": st["solve_s"], "krylov_steps": st["krylov_steps"],
+           "krylov_iterations": st["krylov_iterations"], "rise_mm": last.rise_mm}
     host_after = host_reference_ms()
     out["host_reference_ms"] = 0.5 * (host_before + host_after)
     print(f"host reference after: {host_after:.1f} ms (before: {host_before:.1f} ms)")
@@ -284,7 +297,10 @@ def main(argv: list[str] | None = None) -> dict[str, float]:
           f"runs (mesh+basis set-up "
           f"{setup_s:.2f} s, once); {int(st['dofs'])} DOFs, {int(st['increments'])} pressure "
           f"increments, {int(st['newton_iterations'])} Newton iterations, "
-          f"{int(st['factorisations'])} factorisations; last run: assembly "
+          f"{int(st['factorisations'])} factorisations ({model.settings.precision} precision), "
+          f"{int(st['krylov_steps'])} CG steps on a kept factor "
+          f"({int(st['krylov_iterations'])} CG iterations, failed attempts included); "
+          f"last run: assembly "
           f"{st['assembly_s']:.2f} s, factorise+solve {st['solve_s']:.2f} s; reading "
           f"{last.rise_mm:.5f} mm")
     return out
