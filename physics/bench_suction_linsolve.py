@@ -112,9 +112,12 @@ def pardiso_rows(K: sp.csr_matrix, b: np.ndarray, runs: int) -> list[dict[str, A
     rows = []
     upper = sp.triu(K).tocsr()
     upper.sort_indices()
-    for label, ordering in (("PARDISO Cholesky, METIS (as built)", 2),
-                            ("PARDISO Cholesky, minimum degree", 0)):
-        h = linsolve._Pardiso(linsolve._MKL)  # type: ignore[arg-type]
+    for label, ordering, single in (
+            ("PARDISO Cholesky, METIS, double precision (as built to session 24)", 2, False),
+            ("PARDISO Cholesky, METIS, single precision (the factor of the mixed solver, "
+             "as built since session 25)", 2, True),
+            ("PARDISO Cholesky, minimum degree", 0, False)):
+        h = linsolve._Pardiso(linsolve._MKL, single)  # type: ignore[arg-type]
         t0 = time.perf_counter()  # iparm 17 / 18 < 0: report factor non-zeros and MFLOP
         h.analyse(K.shape[0], upper.indptr, upper.indices, 2, {1: ordering, 17: -1, 18: -1})
         analysis = time.perf_counter() - t0
@@ -122,12 +125,23 @@ def pardiso_rows(K: sp.csr_matrix, b: np.ndarray, runs: int) -> list[dict[str, A
         factor_s, (err, _) = median_time(lambda: h.call(22), runs)
         solve_s, (_, x) = median_time(lambda: h.call(33, b), runs)
         assert x is not None
+        note = "" if err == 0 else f"numeric phase error {err}"
         rows.append({"solver": label, "setup_s": analysis, "numeric_s": factor_s,
                      "solve_s": solve_s, "factor_nnz": float(h.iparm[17]),
                      "gflop": float(h.iparm[18]) / 1e3, "rel_residual": _residual(K, x, b),
-                     "note": "" if err == 0 else f"numeric phase error {err}"})
+                     "note": note})
+        if single and err == 0:
+            refined = linsolve.RefinedSolve(linsolve._solver_of(h), K, lambda: _no_fallback())
+            solve_s, x = median_time(lambda: refined(b), runs)
+            rows.append({"solver": "  its solve refined in double (mixed precision)",
+                         "solve_s": solve_s, "rel_residual": _residual(K, x, b),
+                         "note": f"{refined.refinements // runs} refinement steps a solve"})
         h.release()
     return rows
+
+
+def _no_fallback() -> linsolve.Solve:
+    raise RuntimeError("refinement did not converge on the single-precision factor")
 
 
 def cholmod_rows(K: sp.csr_matrix, b: np.ndarray, runs: int) -> list[dict[str, Any]]:

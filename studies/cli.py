@@ -691,12 +691,15 @@ def cmd_suction(args: argparse.Namespace) -> int:
     print(suction_line(result))
     if out is not None:
         summary = result.summary()
-        for key in ("dofs", "increments", "newton_iterations", "factorisations"):
+        for key in ("dofs", "increments", "newton_iterations", "factorisations",
+                    "krylov_steps", "krylov_failures", "krylov_iterations"):
             summary[key] = int(summary[key])
         # The sizes the mesh was built on (scaled to a small aperture,
         # physics.suction.aperture_mesh_sizes), not only the level asked for.
         record = {"pressure_kPa": model.pressure_MPa / KPA, "mesh_level": args.mesh,
                   "rim": settings.rim, "stepping": settings.stepping,
+                  "precision": settings.precision,
+                  "krylov_iterations": settings.newton.krylov_iterations,
                   "mesh": dict(model.body.mesh.info["sizes"]),
                   "mesh_scale_semi_minor_mm": settings.mesh_scale_semi_minor_mm}
         payload = {"command": "suction", **summary, "design": _json_value(design),

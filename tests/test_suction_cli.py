@@ -13,6 +13,7 @@ from typing import Any
 import pandas as pd
 import pytest
 
+from physics.suction import SUCTION_KRYLOV_ITERATIONS
 from studies import cli
 
 
@@ -73,6 +74,10 @@ def test_suction_cli_writes_the_reading_curve_and_profiles(
     assert result["sealed_rise_mm"] == 0.0  # the bonded rim: no pre-compression
     assert result["suction_rise_mm"] == pytest.approx(result["rise_mm"])
     assert result["settings"]["mesh"]["h_fine_mm"] == 4.0  # as built: not scaled
+    # The linear algebra of the solve is recorded with it (SuctionSettings.precision).
+    assert result["settings"]["precision"] == "mixed"
+    assert result["settings"]["krylov_iterations"] == SUCTION_KRYLOV_ITERATIONS
+    assert result["krylov_steps"] + result["factorisations"] >= result["newton_iterations"]
     assert result["rise_mm"] > 0 and curve.rise_mm.is_monotonic_increasing
     assert {"pressure_kPa", "rise_mm", "newton_iterations"} <= set(curve.columns)
     last = profiles[profiles.pressure_kPa == profiles.pressure_kPa.max()]
