@@ -144,18 +144,38 @@ def factorise(K: sp.spmatrix, stats: NewtonStats) -> Callable[[np.ndarray], np.n
     return solve
 
 
+SHIFT_ESCALATION = (1.0, 10.0, 100.0, 1000.0)
+"""Multiples of ``newton``'s ``convexify`` shift tried in turn on an indefinite tangent:
+the step is taken on the first shifted tangent whose Cholesky succeeds, so that it
+descends the potential (a shift below the most negative eigenvalue's magnitude leaves
+the tangent indefinite, and its LDL^T step need not descend). Only where none is
+positive definite is the largest shifted tangent factorised by LDL^T, as before
+session 25. Measured on the as-built suction reading (direct, default mesh, one core,
+machine free, ``/work/s25/ev.py``): 15 of its 17 shifted steps had found the single
+shift not enough; with the escalation 46.1 s, 68 Newton iterations, 41 factorisations
+(rise 4.599333 mm) against 56.7 s, 78, 53 (4.599274 mm), and the pre-compression's
+first steps taken whole (step factor 1 against 1/256)."""
+
+
 def _convex_solve(Kf: sp.csr_matrix, shift: float, stats: NewtonStats
                   ) -> Callable[[np.ndarray], np.ndarray]:
-    """Solve on the Cholesky factor of ``Kf``, or of ``Kf + shift I`` where ``Kf`` is not
-    positive definite (``newton``'s ``convexify``)."""
+    """Solve on the Cholesky factor of ``Kf``, or where ``Kf`` is not positive definite of
+    ``Kf + f shift I`` for the first ``f`` of ``SHIFT_ESCALATION`` that is (``newton``'s
+    ``convexify``); the factor is kept for CG steps."""
     try:
         solve = stats.linear.cholesky(Kf)
         if solve is not None:
             _keep_preconditioner(solve, stats)
         else:
             stats.shifted_steps += 1
-            solve = stats.linear.factorise(
-                Kf + sp.identity(Kf.shape[0], format="csr") * shift)
+            eye = sp.identity(Kf.shape[0], format="csr")
+            for factor in SHIFT_ESCALATION:
+                solve = stats.linear.cholesky(Kf + eye * (shift * factor))
+                if solve is not None:
+                    _keep_preconditioner(solve, stats)
+                    break
+            else:
+                solve = stats.linear.factorise(Kf + eye * (shift * SHIFT_ESCALATION[-1]))
     except SingularTangent as exc:
         raise NewtonFailure(f"singular tangent ({exc})") from exc
     stats.factorisations += 1
@@ -178,6 +198,10 @@ def _valid_preconditioner(stats: NewtonStats) -> Callable[[np.ndarray], np.ndarr
     return kept[0]
 
 
+PCG_PATIENCE = 3
+"""CG iterations of :func:`stale_pcg` before its rate so far may give it up."""
+
+
 def stale_pcg(K: sp.csr_matrix, b: np.ndarray, precondition: Callable[[np.ndarray], np.ndarray],
               rtol: float, max_iterations: int) -> tuple[np.ndarray | None, int]:
     """Conjugate gradients on ``K x = b`` preconditioned with ``precondition`` (the factor
@@ -187,7 +211,8 @@ def stale_pcg(K: sp.csr_matrix, b: np.ndarray, precondition: Callable[[np.ndarra
 
     Gives up at the first direction of non-positive curvature (``K`` not positive definite
     there, so the step would not be a minimiser's), and early when the mean residual
-    reduction so far would need more than ``max_iterations`` (after 3 iterations). Every
+    reduction so far would need more than ``max_iterations`` (after ``PCG_PATIENCE``
+    iterations). Every
     CG iterate of a positive-curvature run descends the quadratic model, so ``b . x > 0``:
     the step it gives is a descent direction of the potential (``newton``'s line search).
     """
@@ -212,7 +237,8 @@ def stale_pcg(K: sp.csr_matrix, b: np.ndarray, precondition: Callable[[np.ndarra
             return x, k
         if not np.isfinite(rel):
             return None, k
-        if k >= 3 and (rel >= 1.0 or np.log(rtol) / np.log(rel) * k > max_iterations):
+        if k >= PCG_PATIENCE and (rel >= 1.0
+                                  or np.log(rtol) / np.log(rel) * k > max_iterations):
             return None, k
         z = precondition(r)
         rz_next = float(r @ z)
@@ -259,13 +285,15 @@ def newton(
         settings: tolerances.
         stats: counters, updated in place.
         convexify: where given (N/mm), an iterate whose tangent is not positive definite
-            takes its step on the tangent shifted by this times the identity, so the step
-            descends the potential away from a saddle instead of heading for it (a plain
-            Newton step is attracted by any stationary point). Used to leave an unstable
-            equilibrium along its unstable mode (``physics.suction``); with a shift
-            larger than the most negative eigenvalue's magnitude the shifted tangent is
-            positive definite. Iterates with a positive definite tangent take the plain
-            Newton step, so the convergence at the minimum stays quadratic.
+            takes its step on the tangent shifted by this times the identity (or by the
+            first of its multiples in ``SHIFT_ESCALATION`` that makes it positive
+            definite), so the step descends the potential away from a saddle instead of
+            heading for it (a plain Newton step is attracted by any stationary point).
+            Used to leave an unstable equilibrium along its unstable mode
+            (``physics.suction``); with a shift larger than the most negative
+            eigenvalue's magnitude the shifted tangent is positive definite. Iterates with
+            a positive definite tangent take the plain Newton step, so the convergence at
+            the minimum stays quadratic.
 
     Raises:
         NewtonFailure: no convergence within ``max_iterations`` or no admissible step.

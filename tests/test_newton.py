@@ -80,6 +80,47 @@ def test_convexified_newton_leaves_a_saddle_along_its_unstable_mode() -> None:
     assert energy[1] < energy[0]
 
 
+@pytest.mark.skipif(linsolve.backend() != "pardiso",
+                    reason="telling an indefinite tangent needs PARDISO's Cholesky")
+def test_a_shift_too_small_for_the_saddle_is_escalated_until_the_step_descends() -> None:
+    """``convexify = 0.02`` beside the double well's saddle (x = 0.01, W'' = -0.9997): the
+    shifted tangent stays indefinite at 1x and 10x the shift and is positive definite at
+    100x (``SHIFT_ESCALATION``), so the first step is taken on ``K + 2 I``: x goes to
+    0.019996 and the potential falls. Without the escalation the step was the LDL^T one of
+    the indefinite ``K + 0.02 I``, back towards the saddle (x = -0.0002), where the
+    potential is higher. The solve ends at a minimum."""
+    from physics import newton as newton_module
+
+    assert newton_module.SHIFT_ESCALATION[:3] == (1.0, 10.0, 100.0)
+    settings = NewtonSettings(rtol=1e-12, atol_N=0.0, max_iterations=60)
+    stats = NewtonStats()
+    tried: list[float] = []
+    seen: list[float] = []
+    original = stats.linear.cholesky
+
+    def cholesky(K: sp.spmatrix):  # type: ignore[no-untyped-def]
+        tried.append(float(K.diagonal()[0]))
+        return original(K)
+
+    def evaluate(z: np.ndarray, want_tangent: bool):  # type: ignore[no-untyped-def]
+        seen.append(float(z[0]))
+        return _double_well()(z, want_tangent)
+
+    stats.linear.cholesky = cholesky  # type: ignore[method-assign]
+    z = newton(np.array([0.01, 0.0]), np.arange(2), evaluate, _inside(10.0), lambda z: 1.0,
+               settings, stats, convexify=0.02)
+    assert z == pytest.approx([1.0, 0.0], abs=1e-10)
+    k0 = 3.0 * 0.01 ** 2 - 1.0
+    assert tried[:4] == pytest.approx([k0, k0 + 0.02, k0 + 0.2, k0 + 2.0])
+    x1 = 0.01 - (0.01 ** 3 - 0.01) / (k0 + 2.0)
+    assert seen[1] == pytest.approx(x1, rel=1e-12)  # the whole step, taken
+
+    def well(x: float) -> float:
+        return (x * x - 1.0) ** 2 / 4.0
+
+    assert well(x1) < well(0.01)
+
+
 @pytest.mark.fe
 def test_the_newton_probe_sees_every_iteration_of_the_finite_metric(
         capsys: pytest.CaptureFixture[str]) -> None:
