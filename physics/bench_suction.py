@@ -9,16 +9,26 @@ Run: ``.venv/bin/python -m physics.bench_suction [--runs 3] [--tissue suction-3d
 [--stepping direct]``
 
 Session 25: Newton steps by CG on a kept factor (``NewtonSettings.krylov_iterations``,
-``physics.suction.SUCTION_KRYLOV_ITERATIONS``) and single-precision Cholesky factors with
+``physics.suction.SUCTION_KRYLOV_ITERATIONS``), single-precision Cholesky factors with
 solves refined in double (``SuctionSettings.precision="mixed"``), both the suction
-model's defaults now. This benchmark on ad88ab2 (``--runs 3``, machine free;
-host reference 43.6 -> 31.5 ms): **median 56.76 s** (59.91 / 56.04 / 56.76 s), 43,458
-DOFs, 1 pressure increment, 78 Newton iterations, 53 factorisations, 27 CG steps (333
-CG iterations, failed attempts included), factorise + solve 38.1 s and assembly 15.1 s
-in the last run, rise 4.59927 mm in every run. The same host with both off (session 24's
-code): 104.3 s, 84 iterations, 92 factorisations, 4.59943 mm; CG steps alone 74.5 s,
-54 factorisations (``/work/s25/ev.py``). The reading moved by -3.4e-5 relative (the rim
-loop ends at another multiplier update; the gap tolerance is 2e-3 mm).
+model's defaults now, and the descent's shift escalated until the shifted tangent is
+positive definite (``physics.newton.SHIFT_ESCALATION``). This benchmark on fba3694
+(``--runs 3``, machine free; host reference 36.4 -> 27.5 ms): **median 44.38 s** (44.10
+/ 44.38 / 45.95 s), 43,458 DOFs, 1 pressure increment, 68 Newton iterations, 41
+factorisations, 27 CG steps (445 CG iterations, failed attempts included), factorise +
+solve 31.5 s and assembly 11.4 s in the last run, rise 4.59933 mm in every run. On the
+same host, step by step (``/work/s25/ev.py``, one run each, machine free): session 24's
+code 104.3 s (84 iterations, 92 factorisations, 4.59943 mm); CG steps 74.5 s (54
+factorisations); and mixed precision 56.8 s (this benchmark on 0b0346d: 59.91 / 56.04 /
+56.76 s, 53 factorisations, 4.59927 mm); and the escalation 44.4 s. The reading moved by
+at most 3.4e-5 relative on the way (the rim loop ends at another multiplier update; its
+gap tolerance is 2e-3 mm). The convergence levels, solved again with all three: h_fine
+4 / 2 mm 4.63086 / 4.58865 mm, 2 elements through the skin 4.60227 mm, 6 / 12 / 16
+around each bone 4.55578 / 4.52291 / 4.52886 mm (29 / 82 / 338 s; session 24's direct
+readings, 4.63088 / 4.58863 / 4.60227 / 4.55578 / 4.52291 / 4.52822 mm, within 0.014 %),
+and the four perturbed tissues of session 24 (adipose E x0.5 / x2, skin E x0.5 / x2:
+4.77019 / 4.21982 / 5.87974 / 3.56375 mm in 54 / 29 / 60 / 28 s, within 0.04 % of
+session 24's), every end state stable (``/work/s25/levels.py``).
 
 Session 24: the reading is solved with ``SuctionSettings.stepping="direct"`` here (the
 target pressure in one increment from the seal, every Newton step descending the

@@ -267,11 +267,15 @@ class SuctionSettings:
             where it does not. Neither changes what a converged state is (the residual
             and gap tests are the same); they change the path's round-off, and so which
             multiplier update ends the rim loop: measured as built on the default mesh,
-            direct stepping (session 25, ``/work/s25/ev.py``, machine free): both off
-            104.3 s, 84 Newton iterations, 92 factorisations, rise 4.599430 mm; CG steps
-            alone 74.5 s, 77 iterations, 54 factorisations (25 CG steps), 4.599274 mm;
-            both 59.6 s, 78 iterations, 53 factorisations (27 CG steps), 4.599274 mm
-            (-3.4e-5 relative: within the rim's gap tolerance of 2e-3 mm).
+            direct stepping (session 25, one core, machine free): both off 104.3 s, 84
+            Newton iterations, 92 factorisations, rise 4.599430 mm; CG steps alone 74.5
+            s, 77 iterations, 54 factorisations (25 CG steps), 4.599274 mm; both 56.8 s
+            (``physics.bench_suction``'s median), 78 iterations, 53 factorisations,
+            4.599274 mm; with ``physics.newton.SHIFT_ESCALATION`` too 44.4 s, 68
+            iterations, 41 factorisations (27 CG steps), 4.59933 mm (all within 3.4e-5
+            relative: inside the rim's gap tolerance of 2e-3 mm). The convergence levels
+            and four perturbed tissues read within 0.04 % of session 24's direct readings
+            (``physics.bench_suction``'s docstring).
     """
 
     pressure_MPa: float | None = None
