@@ -9,7 +9,9 @@ the pressure's load vector, as in the first Newton step of an increment), the on
 ``--runs``, the factor's non-zeros and the relative residual of the solve:
 
 - MKL PARDISO Cholesky, the production solver (``physics.linsolve``): METIS nested
-  dissection (as built) and minimum degree;
+  dissection in double precision (as built to session 24) and in single precision (the
+  factor of the ``mixed`` solver the suction model uses since session 25, with the
+  median of its solve refined in double), and minimum degree;
 - CHOLMOD, supernodal Cholesky (scikit-sparse on Debian's SuiteSparse and OpenBLAS;
   ``bash .ci/setup --bench`` installs them), METIS and AMD orderings;
 - smoothed-aggregation AMG (pyamg) as the preconditioner of conjugate gradients, with the
@@ -21,6 +23,13 @@ here asserts a time (``tests/test_bench_suction_linsolve.py`` tests the near-nul
 
 Run: ``bash .ci/setup --bench && .venv/bin/python -m physics.bench_suction_linsolve
 [--pressure-kPa 1.33] [--runs 3]``
+
+Measured in session 25 (``--runs 3``, machine free, host reference 31.9 -> 22.6 ms; the
+tangent at 1.33 kPa, 35,901 free DOFs, 2.67M non-zeros): PARDISO METIS double 0.565 s a
+factorisation (18.3M factor non-zeros, 18.6 GFLOP), a solve 0.019 s, relative residual
+5.5e-12; single precision 0.317 s (1.78x faster), a solve 0.012 s at 1.6e-3, refined in
+double to 4.2e-12 in 3 steps and 0.053 s; minimum degree 0.999 s (34.2 GFLOP). CHOLMOD
+and AMG were not re-run (their set-up is ``--bench``'s).
 
 Measured in session 17 (default mesh, 52,641 free DOFs, 4.07M non-zeros, one core; the
 other core ran a suction solve throughout, so the seconds move by up to 2x between runs;
