@@ -36,7 +36,7 @@ class NewtonSettings:
         max_backtracks: halvings of the step in the line search.
         krylov_iterations: where > 0, each Newton step is first tried by conjugate
             gradients on the current tangent, preconditioned with the last Cholesky
-            factor of an earlier tangent of the same solve (:func:`stale_pcg`), in at
+            factor a step of the same solve was taken on (:func:`stale_pcg`), in at
             most this many iterations; the tangent is factorised only where that fails
             (the iteration stalls, or meets a direction of non-positive curvature). 0:
             every step factorises (exact Newton).
@@ -87,7 +87,8 @@ class NewtonStats:
     krylov_iterations: int = 0
     """CG iterations of all attempts."""
     preconditioner: tuple[Callable[[np.ndarray], np.ndarray], int] | None = None
-    """The last Cholesky factor of an unshifted tangent, with the solver's
+    """The last Cholesky factor a Newton step was taken on (of its tangent, or of the
+    tangent shifted by ``convexify``; not a Levenberg-Marquardt one), with the solver's
     ``cholesky_generation`` when it was made: valid only while that is unchanged (the
     solver's Cholesky handle holds one factor at a time)."""
 
