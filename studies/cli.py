@@ -299,7 +299,8 @@ def cmd_indent(args: argparse.Namespace) -> int:
     return 0
 
 
-SUCTION_ONLY_FLAGS = ("rise_mm", "pressure_kPa", "forearm", "forearm_length_mm", "rim")
+SUCTION_ONLY_FLAGS = ("rise_mm", "pressure_kPa", "forearm", "forearm_length_mm", "rim",
+                      "stepping")
 """``calibrate`` flags that apply to a suction head only."""
 INDENTER_ONLY_FLAGS = ("endpoint", "total_force_N")
 """``calibrate`` flags that apply to an indenter only."""
@@ -443,11 +444,18 @@ def _calibrate_suction(args: argparse.Namespace, design: Any) -> int:
         design.pressure_MPa, "the pressure is raised to the data's largest")
     settings = dataclasses.replace(_suction_settings_from_args(args),
                                    pressure_MPa=data.max_pressure_MPa)
+    if settings.stepping == "direct" and len(data.pressure_MPa) > 1:
+        # A direct solve's curve is the seal and the target pressure alone.
+        raise UsageError(f"--stepping direct solves the top pressure alone; the "
+                         f"{len(data.pressure_MPa)} measured points of {data.source or 'the data'}"
+                         f" need --stepping adaptive (the default)")
     record = {"forearm": _json_value(forearm),
               "settings": {"pressure_kPa": data.max_pressure_MPa / KPA, "mesh_level": args.mesh,
-                           "rim": settings.rim, "mesh": dataclasses.asdict(settings.mesh)}}
+                           "rim": settings.rim, "stepping": settings.stepping,
+                           "precision": settings.precision,
+                           "mesh": dataclasses.asdict(settings.mesh)}}
     label = (f" / {forearm.name}, up to {data.max_pressure_MPa / KPA:g} kPa, "
-             f"{settings.rim} rim")
+             f"{settings.rim} rim, {settings.stepping} stepping")
     return _run_calibration(
         args, design, tissue, data, names, label, "rise",
         lambda on_solve: calibrate_suction(design, tissue, forearm, data, names, settings,
@@ -794,6 +802,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--rim", choices=["contact", "slide", "bonded"], default=None,
                    help="suction head: rim condition, as for `tissuebench suction` (default "
                    "contact)")
+    p.add_argument("--stepping", choices=["adaptive", "direct"], default=None,
+                   help="suction head: as for `tissuebench suction`; direct (each solve the "
+                   "target pressure in one increment, about 3.6x faster as built) only for "
+                   "one measured point (--rise-mm, or --data of one row)")
     p.add_argument("--mesh", choices=list(MESH_LEVELS), default="default",
                    help="mesh level, as for `tissuebench indent` (indenter) or `tissuebench "
                    "suction` (suction head): coarse, default, fine")

@@ -166,6 +166,8 @@ BAD_CALIBRATE = [
       "--fit", "skin.eps0"], ["skin.eps0", "has no skin fibres"]),
     ([*HEAD, "--rise-mm", "4.55", "--forearm", "forearm-huge", "--fit", "skin.E_MPa"],
      ["forearm", "'forearm-huge'", "allowed"]),
+    (["--preset", "stiffness-meter", "--endpoint", "0.33", "--stepping", "direct",
+      "--fit", "skin.E_MPa"], ["--stepping does not apply to an indenter"]),
 ]
 
 
@@ -180,6 +182,32 @@ def test_calibrate_usage_errors_exit_2_before_meshing(
     for w in words:
         assert w in err
     assert list(tmp_path.iterdir()) == []
+
+
+def test_calibrate_direct_stepping_takes_one_point_and_refuses_a_curve(
+        tmp_path: Path, no_model: None, capsys: pytest.CaptureFixture[str]) -> None:
+    """``calibrate --stepping direct`` reaches the suction settings of the fit (every
+    stepping of the model is a choice); a curve of several measured pressures is refused
+    before meshing, since a direct solve's curve holds the seal and the top pressure
+    alone."""
+    from physics.suction import STEPPINGS
+
+    parser = cli.build_parser()
+    for stepping in STEPPINGS:
+        args = parser.parse_args(["calibrate", *HEAD, "--rise-mm", "4.55", "--fit",
+                                  "skin.E_MPa", "--stepping", stepping])
+        assert cli._suction_settings_from_args(args).stepping == stepping
+    curve = tmp_path / "curve.csv"
+    pd.DataFrame({"pressure_kPa": [6.65, 13.3], "rise_mm": [3.2, 4.55]}).to_csv(curve,
+                                                                                 index=False)
+    out = tmp_path / "out"
+    code = cli.main(["calibrate", *HEAD, "--data", str(curve), "--fit", "skin.E_MPa",
+                     "--stepping", "direct", "--out", str(out)])
+    stdout, err = capsys.readouterr()
+    assert code == 2 and stdout == ""
+    assert "--stepping direct solves the top pressure alone" in err
+    assert "2 measured points" in err and "--stepping adaptive" in err
+    assert not out.exists()
 
 
 # ------------------------------------------------------------------------------- FE
