@@ -30,6 +30,23 @@ and the four perturbed tissues of session 24 (adipose E x0.5 / x2, skin E x0.5 /
 4.77019 / 4.21982 / 5.87974 / 3.56375 mm in 54 / 29 / 60 / 28 s, within 0.04 % of
 session 24's), every end state stable (``/work/s25/levels.py``).
 
+The reading's path band (session 25, ``/work/s25/jitter.py``, default mesh, as built but
+skin E near the calibrated 1160 kPa). The 13.3 kPa load has at least two families of
+stable states (no negative tangent eigenvalue, every test of a converged state met),
+about 0.3 % apart in rise: an upper one near 4.562-4.563 mm (rim force 7.321 N) and a
+lower one near 4.546-4.557 mm (7.328-7.336 N). Which one a solve ends in depends on its
+path. Session 24's solver: direct 4.556665 / 4.555370 / 4.554107 / 4.552675 / 4.551185
+mm at 1158.5 / 1159.0 / 1159.56 / 1160.1 / 1160.68 kPa (lower, smooth at -2.6e-3 mm per
+kPa), adaptive 4.563401 / 4.561989 mm at 1158.5 / 1159.56 (upper: 0.15 % above the
+direct reading of the same tissue). Session 25's: direct 4.553499 / 4.561890 /
+4.546335 mm at 1158.5 / 1159.56 / 1160.68 (lower, upper, lower; the same 4.561890 with
+Newton rtol 1e-8, so not a tolerance), without the shift escalation 4.550593 / 4.554014
+/ 4.551253, adaptive (without it) 4.563418 / 4.549521. So the faster solver does not
+widen the band, but its paths change family between nearby tissues where session 24's
+stayed in one: a difference of two readings below about 0.3 % can be the path's. Not
+investigated: whether a tighter gap tolerance at the reading (2e-3 mm here; the small
+forearm's 1e-4 mm brought direct and adaptive within 4e-5 mm) closes the band.
+
 Session 24: the reading is solved with ``SuctionSettings.stepping="direct"`` here (the
 target pressure in one increment from the seal, every Newton step descending the
 potential), the loading curve's adaptive increments with ``--stepping adaptive``. This

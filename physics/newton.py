@@ -155,7 +155,9 @@ session 25. Measured on the as-built suction reading (direct, default mesh, one 
 machine free, ``/work/s25/ev.py``): 15 of its 17 shifted steps had found the single
 shift not enough; with the escalation 46.1 s, 68 Newton iterations, 41 factorisations
 (rise 4.599333 mm) against 56.7 s, 78, 53 (4.599274 mm), and the pre-compression's
-first steps taken whole (step factor 1 against 1/256)."""
+first steps taken whole (step factor 1 against 1/256). Like every change of the path it
+moves which of the nearby stable end states a solve reaches (the reading's path band,
+``physics.bench_suction``'s docstring)."""
 
 
 def _convex_solve(Kf: sp.csr_matrix, shift: float, stats: NewtonStats

@@ -275,7 +275,12 @@ class SuctionSettings:
             iterations, 41 factorisations (27 CG steps), 4.59933 mm (all within 3.4e-5
             relative: inside the rim's gap tolerance of 2e-3 mm). The convergence levels
             and four perturbed tissues read within 0.04 % of session 24's direct readings
-            (``physics.bench_suction``'s docstring).
+            (``physics.bench_suction``'s docstring). Near skin E 1159 kPa the 13.3 kPa
+            load has two families of stable states about 0.3 % apart in rise, and which
+            one a solve ends in depends on its path; session 24's solver already put its
+            direct and adaptive readings of one tissue in different ones, and this one
+            changes family between nearby tissues (the benchmark's docstring: the
+            reading's path band).
     """
 
     pressure_MPa: float | None = None

@@ -128,6 +128,15 @@ path moved the as-built reading by 0.07 % at most on those six meshes: the sweep
 sensitivities down to the muscle E's 0.5 % stand above it (the perturbed tissues' own
 paths were not compared one by one). Where the signed changes are listed above (the as-built
 and the 120 % heads) every one has the physical sign: a softer layer lifts more.
+Session 25 found more (``physics.bench_suction``'s docstring, the reading's path band):
+near skin E 1159 kPa the as-built 13.3 kPa load has two families of stable states about
+0.3 % apart, and session 24's own direct and adaptive solves of one tissue ended in
+different ones (4.556665 against 4.563401 mm at 1158.5 kPa). So a change below about
+0.3 % may be the path's: the muscle E's 0.5 % (+0.67 / -0.39 %) is not clear of it, the
+skin's and the adipose's are. The readings above were computed with session 22's solver;
+since session 25 the solver (``SuctionSettings.precision``) takes other paths, which
+change family between nearby tissues, so a rerun of the sweep can move its readings
+within that band.
 
 Measured by this study (apertures 2 and 8 mm, 2 workers, 2,553 s for the 14 readings):
 at 13.3 kPa the lift's sensitivity is skin 50.2 / 48.1 %, adipose 3.9 / 2.8 %, muscle
