@@ -36,7 +36,17 @@ coarse forearm mesh (50.9k DOFs), contact rim, 2 cores shared with other jobs: s
 solves, 2045 s; d rise / d ln E_skin = -1.46 mm. With ``ftol`` 1e-4 mm Brent asked for a
 fifth solve, at 1148.49 kPa, which stalled at 13.279 kPa (increment below 1e-3 of the
 target) and the fit ended with that :class:`~physics.errors.SolverDivergence`. The
-default mesh (84.0k DOFs) had not finished its first solve after 43 min.
+default mesh (84.0k DOFs) had not finished its first solve after 43 min. (That was
+before session 18's quadrature order 6 on 1 element through the skin, which reads lower.)
+
+Session 25 (``tissuebench calibrate --preset lymphatouch-head --tissue suction-3d --fit
+skin.E_MPa --rise-mm 4.55 --pressure-kPa 13.3``, the other core busy): on the coarse mesh
+(adaptive) E_skin = 1074.6 kPa after 6 solves, |r| 8.1e-4 mm, 530 s (the coarse mesh reads
+4.4788 mm at 1130 kPa, 2.6 % below the default mesh); on the default mesh with
+``--stepping direct`` 1160.7 kPa after 7 solves, |r| 3.7e-3 mm, 470 s. The last of those
+solves (1158.5 / 1160.68 / 1159.56 kPa: 4.5535 / 4.5463 / 4.5619 mm) are not monotone: the
+load has two families of stable states about 0.3 % apart (``physics.bench_suction``'s
+docstring), so the fit cannot resolve E_skin finer than about 1 % there.
 """
 
 from __future__ import annotations
