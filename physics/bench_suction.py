@@ -43,9 +43,14 @@ direct reading of the same tissue). Session 25's: direct 4.553499 / 4.561890 /
 Newton rtol 1e-8, so not a tolerance), without the shift escalation 4.550593 / 4.554014
 / 4.551253, adaptive (without it) 4.563418 / 4.549521. So the faster solver does not
 widen the band, but its paths change family between nearby tissues where session 24's
-stayed in one: a difference of two readings below about 0.3 % can be the path's. Not
-investigated: whether a tighter gap tolerance at the reading (2e-3 mm here; the small
-forearm's 1e-4 mm brought direct and adaptive within 4e-5 mm) closes the band.
+stayed in one: a difference of two readings below about 0.3 % can be the path's. With a
+tighter gap tolerance at the reading, 2e-4 mm instead of 2e-3 mm (the small forearm's
+1e-4 mm brought direct and adaptive within 4e-5 mm), session 25's direct solve read
+4.555899 / 4.553806 mm at 1158.5 / 1159.56 kPa: both in the lower family, -2.0e-3 mm
+per kPa, within 0.02 % of session 24's direct readings, in 183 / 189 Newton iterations
+(201 / 216 s with two other jobs on the 2 cores). Two points suggest that the tight
+tolerance keeps a solve in one family; not adopted (it doubles the solve) nor shown on
+more tissues.
 
 Session 24: the reading is solved with ``SuctionSettings.stepping="direct"`` here (the
 target pressure in one increment from the seal, every Newton step descending the
