@@ -376,20 +376,14 @@ class SymmetricSolver:
         self.cholesky_generation += 1
         if self.precision == "mixed":
             h = self._handle(2, True)
-            h.data[:] = 0.0
-            h.data[pos] = values
-            err, _ = h.call(22)
-            if err != 0:
+            if _numeric(h, pos, values) != 0:
                 return None
             return RefinedSolve(_solver_of(h), K, lambda: self._exact(pos, values))
         return self._double_spd(pos, values)
 
     def _double_spd(self, pos: np.ndarray, values: np.ndarray) -> Solve | None:
         h = self._handle(2)
-        h.data[:] = 0.0
-        h.data[pos] = values
-        err, _ = h.call(22)
-        return _solver_of(h) if err == 0 else None
+        return _solver_of(h) if _numeric(h, pos, values) == 0 else None
 
     def _exact(self, pos: np.ndarray, values: np.ndarray) -> Solve:
         """A double-precision factor of the values at ``pos`` (Cholesky, else LDL^T): a
@@ -429,12 +423,19 @@ class SymmetricSolver:
 
     def _ldlt(self, pos: np.ndarray, values: np.ndarray) -> Solve:
         h = self._handle(-2)
-        h.data[:] = 0.0
-        h.data[pos] = values
-        err, _ = h.call(22)
+        err = _numeric(h, pos, values)
         if err == 0:
             return _solver_of(h)
         raise SingularTangent(f"PARDISO numeric factorisation failed (error {err})")
+
+
+def _numeric(h: _Pardiso, pos: np.ndarray, values: np.ndarray) -> int:
+    """PARDISO's numeric phase on ``h`` for the values at ``pos`` of its analysed pattern
+    (the other entries zero); its error code, 0 on success."""
+    h.data[:] = 0.0
+    h.data[pos] = values
+    err, _ = h.call(22)
+    return err
 
 
 class RefinedSolve:

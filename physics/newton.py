@@ -93,6 +93,9 @@ class NewtonStats:
     solver's Cholesky handle holds one factor at a time)."""
 
 
+KRYLOV_COUNTERS = ("krylov_steps", "krylov_failures", "krylov_iterations")
+""":class:`NewtonStats`' counters of the CG steps (what a result or checkpoint reports)."""
+
 Evaluate = Callable[[np.ndarray, bool], tuple[float, np.ndarray, "sp.csr_matrix | None"]]
 """u, want_tangent -> (potential N mm, residual N, tangent N/mm or None)."""
 
@@ -167,20 +170,21 @@ def _convex_solve(Kf: sp.csr_matrix, shift: float, stats: NewtonStats
     ``convexify``); the factor is kept for CG steps."""
     try:
         solve = stats.linear.cholesky(Kf)
-        if solve is not None:
-            _keep_preconditioner(solve, stats)
-        else:
+        cholesky = True
+        if solve is None:
             stats.shifted_steps += 1
             eye = sp.identity(Kf.shape[0], format="csr")
-            for factor in SHIFT_ESCALATION:
+            for factor in SHIFT_ESCALATION[:-1]:
                 solve = stats.linear.cholesky(Kf + eye * (shift * factor))
                 if solve is not None:
-                    _keep_preconditioner(solve, stats)
                     break
-            else:
+            else:  # the largest shift: Cholesky, else LDL^T (factorise tries both)
                 solve = stats.linear.factorise(Kf + eye * (shift * SHIFT_ESCALATION[-1]))
+                cholesky = stats.linear.last_was_cholesky
     except SingularTangent as exc:
         raise NewtonFailure(f"singular tangent ({exc})") from exc
+    if cholesky:
+        _keep_preconditioner(solve, stats)
     stats.factorisations += 1
     return solve
 

@@ -75,7 +75,9 @@ from physics.errors import SolverDivergence, UnstableEquilibrium
 from physics.kernel import TET_ORDERS, TRI_ORDERS, HyperelasticKernel
 from physics.linsolve import PRECISIONS, SymmetricSolver
 from physics.materials import DEFAULT_SMOOTHING
-from physics.newton import NewtonFailure, NewtonSettings, NewtonStats, newton, uzawa_stage
+from physics.newton import (
+    KRYLOV_COUNTERS, NewtonFailure, NewtonSettings, NewtonStats, newton, uzawa_stage,
+)
 from physics.rim import RimGap, SlideRim
 from physics.surface_probe import SurfaceProbe, layer_peaks
 
@@ -1069,9 +1071,7 @@ class SuctionModel:
                     "step_prev": step_prev, "iterations": stats.iterations,
                     "factorisations": stats.factorisations, "assembly_s": stats.assembly_s,
                     "solve_s": stats.solve_s, "shifted_steps": stats.shifted_steps,
-                    "krylov_steps": stats.krylov_steps,
-                    "krylov_failures": stats.krylov_failures,
-                    "krylov_iterations": stats.krylov_iterations}
+                    **{k: getattr(stats, k) for k in KRYLOV_COUNTERS}}
 
         descent, pre_step = 0.0, None
         direct = s.stepping == "direct"
@@ -1103,9 +1103,8 @@ class SuctionModel:
                 sc["factorisations"])
             stats.assembly_s, stats.solve_s = float(sc["assembly_s"]), float(sc["solve_s"])
             stats.shifted_steps = int(sc["shifted_steps"])
-            stats.krylov_steps = int(sc.get("krylov_steps", 0))
-            stats.krylov_failures = int(sc.get("krylov_failures", 0))
-            stats.krylov_iterations = int(sc.get("krylov_iterations", 0))
+            for k in KRYLOV_COUNTERS:
+                setattr(stats, k, int(sc.get(k, 0)))
             elapsed_before = float(meta["elapsed_s"])
             pressure_started = meta["phase"] == "pressure"
             if pressure_started:
@@ -1206,9 +1205,7 @@ class SuctionModel:
             "newton_iterations": float(stats.iterations),
             "factorisations": float(stats.factorisations), "wall_s": wall,
             "assembly_s": stats.assembly_s, "solve_s": stats.solve_s,
-            "krylov_steps": float(stats.krylov_steps),
-            "krylov_failures": float(stats.krylov_failures),
-            "krylov_iterations": float(stats.krylov_iterations),
+            **{k: float(getattr(stats, k)) for k in KRYLOV_COUNTERS},
             "symmetry_factor": self.body.symmetry_factor,
             "resumed_rows": float(0 if resumed is None else len(resumed[0]["rows"])),
         }

@@ -299,6 +299,10 @@ def cmd_indent(args: argparse.Namespace) -> int:
     return 0
 
 
+SUCTION_STEPPINGS = ("adaptive", "direct")
+"""``physics.suction.STEPPINGS``, spelled here so that the parser needs no physics import
+(``tests/test_suction_cli.py`` checks that the two agree)."""
+
 SUCTION_ONLY_FLAGS = ("rise_mm", "pressure_kPa", "forearm", "forearm_length_mm", "rim",
                       "stepping")
 """``calibrate`` flags that apply to a suction head only."""
@@ -654,6 +658,7 @@ def _stability_text(negative_eigenvalues: float, branch_switch: float = 0.0) -> 
 
 def cmd_suction(args: argparse.Namespace) -> int:
     from physics.errors import SolverDivergence
+    from physics.newton import KRYLOV_COUNTERS
     from physics.suction import suction_model
 
     design = _suction_from_args(args)
@@ -700,7 +705,7 @@ def cmd_suction(args: argparse.Namespace) -> int:
     if out is not None:
         summary = result.summary()
         for key in ("dofs", "increments", "newton_iterations", "factorisations",
-                    "krylov_steps", "krylov_failures", "krylov_iterations"):
+                    *KRYLOV_COUNTERS):
             summary[key] = int(summary[key])
         # The sizes the mesh was built on (scaled to a small aperture,
         # physics.suction.aperture_mesh_sizes), not only the level asked for.
@@ -802,7 +807,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--rim", choices=["contact", "slide", "bonded"], default=None,
                    help="suction head: rim condition, as for `tissuebench suction` (default "
                    "contact)")
-    p.add_argument("--stepping", choices=["adaptive", "direct"], default=None,
+    p.add_argument("--stepping", choices=list(SUCTION_STEPPINGS), default=None,
                    help="suction head: as for `tissuebench suction`; direct (each solve the "
                    "target pressure in one increment, about 3.6x faster as built) only for "
                    "one measured point (--rise-mm, or --data of one row)")
@@ -854,10 +859,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="rim condition: contact (rigid, frictionless, pre-compressed, "
                    "penalty contact with lift-off; the default), slide (frictionless, "
                    "pre-compressed, no lift-off) or bonded (skin under the rim held fixed)")
-    p.add_argument("--stepping", choices=["adaptive", "direct"], default=None,
+    p.add_argument("--stepping", choices=list(SUCTION_STEPPINGS), default=None,
                    help="adaptive (the default: the pressure in increments, a rise-pressure "
                    "curve in curve.csv) or direct (the reading alone: the target pressure "
-                   "in one increment from the seal, descending the potential; about 3x "
+                   "in one increment from the seal, descending the potential; about 3.6x "
                    "faster as built)")
     p.add_argument("--mesh", choices=list(SUCTION_MESH_LEVELS), default="default",
                    help="mesh level: coarse (aperture zone 4 mm, far field 24 mm; for "

@@ -94,6 +94,7 @@ def test_suction_stepping_reaches_the_settings_and_defaults_to_the_curve() -> No
     without importing the physics)."""
     from physics.suction import STEPPINGS
 
+    assert cli.SUCTION_STEPPINGS == STEPPINGS
     parser = cli.build_parser()
     for stepping in STEPPINGS:
         chosen = cli._suction_settings_from_args(parser.parse_args(["suction", "--stepping",
