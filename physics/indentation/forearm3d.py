@@ -231,8 +231,8 @@ class ForearmIndentationModel(AxisymIndentationModel):
                  for f, comps in self.body.supports]
         self.fixed = np.unique(np.concatenate(fixed))
         self.free = np.setdiff1d(np.arange(self.ndofs), self.fixed)
-        self._linear = SymmetricSolver()
-        self._linear_force = SymmetricSolver()  # the bordered system of physics.indentation.force_control
+        self._linear = SymmetricSolver(self.settings.precision)
+        self._linear_force = SymmetricSolver(self.settings.precision)  # the bordered system of physics.indentation.force_control
         rod = design.sensing_face == "pin+rod"
         self._sensing = PIN_LABELS + (ROD_LABELS if rod else ())
         self._plate = PLATE_LABELS + (() if rod else ROD_LABELS)

@@ -131,8 +131,8 @@ class AxisymIndentationModel:
         fixed_bottom = bottom_dofs.all() if bottom == "bonded" else bottom_dofs.all("u^2")
         self.fixed = np.unique(np.concatenate([axis, fixed_bottom]))
         self.free = np.setdiff1d(np.arange(self.ndofs), self.fixed)
-        self._linear = SymmetricSolver()  # one per mesh: its symbolic analysis is reused
-        self._linear_force = SymmetricSolver()  # the bordered system of physics.indentation.force_control
+        self._linear = SymmetricSolver(self.settings.precision)  # one per mesh: its symbolic analysis is reused
+        self._linear_force = SymmetricSolver(self.settings.precision)  # the bordered system of physics.indentation.force_control
         self._sensing = PIN_LABELS + (ROD_LABELS if rod else ())
         self._plate = PLATE_LABELS + (() if rod else ROD_LABELS)
         self._h_ref = float(self.mesh.info.get("sizes", {}).get("h_fine_mm",

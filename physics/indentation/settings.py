@@ -10,10 +10,11 @@ from typing import Any
 
 import pandas as pd
 
-from tissuebench.designspace.errors import check_order, check_range
+from tissuebench.designspace.errors import check_choice, check_order, check_range
 from tissuebench.meshing.axisym import AxisymMeshSizes
 from tissuebench.physics.solver.contact import ContactSettings
 from tissuebench.physics.solver.kernel import TRI_ORDERS
+from tissuebench.physics.solver.linsolve import PRECISIONS
 from tissuebench.physics.solver.materials import DEFAULT_SMOOTHING
 from tissuebench.physics.solver.newton import NewtonSettings
 
@@ -63,6 +64,10 @@ class IndentationSettings:
             engagement, the jump crosses it once (docs/performance.md, Force jump).
         contact_margin_mm: skin beyond plate radius + margin is not a contact candidate.
         max_descent_mm: stop (and raise) if the target is not reached by this descent.
+        precision: Cholesky factors of the tangents, ``"double"`` or ``"mixed"`` (single
+            precision, each solve refined in double: ``physics.solver.linsolve``). Mixed
+            pays where the factorisation dominates, on the 3D forearm
+            (docs/performance.md, Forearm indentation).
     """
 
     total_force_N: float = TARGET_TOTAL_FORCE_N
@@ -81,6 +86,7 @@ class IndentationSettings:
     force_jump_fraction: float | None = 1e-4
     contact_margin_mm: float = 3.0
     max_descent_mm: float = 12.0
+    precision: str = "double"
 
     def __post_init__(self) -> None:
         check_range("total_force_N", self.total_force_N, 0.0, 100.0, "N", low_open=True)
@@ -94,6 +100,7 @@ class IndentationSettings:
             check_range("force_jump_fraction", self.force_jump_fraction, 0.0, 1.0,
                         low_open=True)
         check_range("max_descent_mm", self.max_descent_mm, 0.1, 100.0, "mm")
+        check_choice("precision", self.precision, PRECISIONS)
 
 
 @dataclass(frozen=True)

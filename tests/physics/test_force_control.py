@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from tissuebench.designspace import presets
+from tissuebench.designspace.indenter import IndenterDesign
 from tissuebench.physics.solver.contact import RigidContact, stalled
 from tissuebench.physics.indentation.force_control import augmented_evaluate, force_equilibrium
 from tissuebench.physics.indentation import AxisymIndentationModel
@@ -290,3 +291,22 @@ def test_no_state_tunnels_into_the_pin_and_a_failed_jump_is_not_retried_from_far
     assert result.indenter_force_N == pytest.approx(0.412124, rel=1e-3)
     # 224 measured; 437 with the guard alone, 891 with neither.
     assert result.stats["newton_iterations"] < 300
+
+
+@pytest.mark.fe
+def test_mixed_precision_factors_give_the_double_precision_reading() -> None:
+    """Single-precision Cholesky factors refined in double (``precision="mixed"``) give
+    the Newton steps of double precision to the refinement tolerance, so the same path and
+    the same reading: on the 3D forearm the two read within 1e-9 relative
+    (docs/validation.md, Mixed precision on the forearm). 1e-7 leaves room for the flat
+    block's other tangents, while a different end state differs by 1e-3 or more."""
+    design = presets.device("stiffness-meter")
+    assert isinstance(design, IndenterDesign)
+    a, b = (AxisymIndentationModel(design, FIBRES, coarse_settings(precision=p)).solve()
+            .indenter_force_N for p in ("double", "mixed"))
+    assert abs(a - b) <= 1e-7 * abs(a)
+
+
+def test_precision_is_checked() -> None:
+    with pytest.raises(ValueError, match="precision"):
+        coarse_settings(precision="half")
