@@ -12,6 +12,15 @@ u_p / R``. ``dr/d ln p`` at fixed ``u`` is a central difference of the internal-
 vector over ``ln p +- rel_step`` (:func:`physics.sensitivity.residual_derivative`); the
 load and the rim do not depend on the tissue.
 
+The rise from the seal. The studies read ``R - R_s`` (``SuctionResult.suction_rise_mm``),
+``R_s`` the rise at the sealed state (the rim lowered by its pre-compression, no
+pressure; ``SuctionModel.sealed``), which is positive for every design under suction
+where ``R`` itself can be negative. The sealed state is a converged equilibrium of its own
+at the same held descent, so ``d R_s / d ln p = c . u_s,p`` is one more factorisation and
+back-substitution there (with its own multipliers and penalties), and ``d ln (R - R_s) /
+d ln p = (c . u_p - c . u_s,p) / (R - R_s)``. Without a lowered rim (``bonded``, ``none``,
+or no pre-compression) the seal is the unloaded state, ``R_s = 0`` for every tissue.
+
 The tangent. The suction load is a dead load (fixed direction ``n0``, per unit reference
 area; ``physics.suction``), so it has no load stiffness and the full tangent is the
 material tangent plus the rim's linearisation: symmetric. It is factorised once with the
@@ -48,23 +57,34 @@ gap tolerance does not bias these derivatives (the rim's active set is settled a
 tolerance). Measured: docs/validation.md, Suction local sensitivities."""
 
 
+READINGS = ("rise", "suction_rise")
+"""The readings :func:`suction_local_sensitivities` differentiates: ``rise`` (from the
+undeformed skin, ``SuctionResult.rise_mm``) or ``suction_rise`` (from the sealed state,
+``SuctionResult.suction_rise_mm``)."""
+
+
 def suction_local_sensitivities(model: Any, names: Sequence[str], rel_step: float = 1e-4,
-                                hard_factor: float = SUCTION_HARD_CONTACT_FACTOR
-                                ) -> list[LocalSensitivity]:
+                                hard_factor: float = SUCTION_HARD_CONTACT_FACTOR,
+                                reading: str = "rise") -> list[LocalSensitivity]:
     """Local sensitivities of a :class:`~physics.suction.SuctionModel` that has just solved
     to its target pressure (module docstring): one factorisation, one back-substitution
-    per parameter.
+    per parameter (twice that for ``suction_rise`` with a lowered rim).
 
     Args:
-        model: the solved suction model (its ``u``, ``converged_lam``, ``descent_mm``).
+        model: the solved suction model (its ``u``, ``converged_lam``, ``descent_mm``, and
+            for ``suction_rise`` its ``sealed`` state).
         names: dotted tissue parameters (``physics.sensitivity.applicable_parameters``).
         rel_step: step in ``ln p`` of the internal-force difference (-).
         hard_factor: contact rim only: the tangent's penalty over the solve's (-).
+        reading: one of :data:`READINGS`.
 
     Raises:
         ValueError: the model has not been solved for its current materials, its body is
-            not a skin / adipose / muscle stack, or a parameter does not apply.
+            not a skin / adipose / muscle stack, a parameter does not apply, the reading
+            is zero, or (``suction_rise``) the sealed state is unknown.
     """
+    if reading not in READINGS:
+        raise ValueError(f"reading = {reading!r}; allowed: {', '.join(READINGS)}")
     tissue = model.tissue
     if tissue is None:
         raise ValueError("local sensitivities need a body of skin, adipose and muscle; this "
@@ -73,10 +93,42 @@ def suction_local_sensitivities(model: Any, names: Sequence[str], rel_step: floa
     if model.u is None or model.solved_materials != model.materials:
         raise ValueError("solve the model (for its current materials) before asking for "
                          "local sensitivities")
-    u = model.u
-    rise = float(model.probe(u)[0])
-    if not (np.isfinite(rise) and rise != 0.0):
-        raise ValueError(f"rise = {rise!r} mm: a relative sensitivity needs a non-zero reading")
+    if model.contact is not None and model.converged_lam is None:
+        raise ValueError("the contact rim's converged multipliers are missing")
+    value = float(model.probe(model.u)[0])
+    dvalue = _rise_derivatives(model, tissue, names, refs, model.u, model.converged_lam,
+                               model.descent_mm, None, rel_step, hard_factor)
+    if reading == "suction_rise":
+        sealed = model.sealed
+        if sealed is None or sealed.u_mm is None or sealed.materials != model.materials:
+            raise ValueError("the sealed state of the model's last solve is unknown (a solve "
+                             "resumed from a checkpoint of older code): solve it again")
+        if not np.any(sealed.u_mm):  # the rim is not lowered: the seal is the unloaded state
+            r_sealed, d_sealed = 0.0, {name: 0.0 for name in names}
+        else:
+            if model.contact is not None and sealed.contact_MPa is None:
+                raise ValueError("the contact rim's multipliers at the sealed state are "
+                                 "missing")
+            r_sealed = float(model.probe(sealed.u_mm)[0])
+            d_sealed = _rise_derivatives(model, tissue, names, refs, sealed.u_mm,
+                                         sealed.contact_MPa, sealed.descent_mm,
+                                         model.sealed_penalty, rel_step, hard_factor)
+        value -= r_sealed
+        dvalue = {name: dvalue[name] - d_sealed[name] for name in names}
+    if not (np.isfinite(value) and value != 0.0):
+        raise ValueError(f"{reading} = {value!r} mm: a relative sensitivity needs a non-zero "
+                         "reading")
+    return [LocalSensitivity(name, dvalue[name] / value, 0.0) for name in names]
+
+
+def _rise_derivatives(model: Any, tissue: Any, names: Sequence[str], refs: dict[str, float],
+                      u: np.ndarray, lam: np.ndarray | None, descent_mm: float,
+                      penalty: np.ndarray | None, rel_step: float, hard_factor: float
+                      ) -> dict[str, float]:
+    """``d R / d ln p`` (mm) of the rise at the aperture centre of the converged state
+    ``u`` (mm) at rim descent ``descent_mm`` with contact multipliers ``lam`` (MPa) and
+    penalties ``penalty`` (MPa/mm; None: the contact's current ones), per parameter: one
+    factorisation of the tangent there, one back-substitution each."""
     K, _ = model.kernel.tangent(u)
     T = None
     if model.slide is not None:
@@ -85,17 +137,22 @@ def suction_local_sensitivities(model: Any, names: Sequence[str], rel_step: floa
     else:
         free = model.free
     if model.contact is not None:
-        if model.converged_lam is None:
-            raise ValueError("the contact rim's converged multipliers are missing")
-        contact, gap_fn = model.contact, model._gap_fn(model.descent_mm)
+        assert lam is not None
+        contact, gap_fn = model.contact, model._gap_fn(descent_mm)
         gap = gap_fn(contact.positions(u))[0]
-        with hard_contact(contact, model.converged_lam, gap, hard_factor):
-            tangent = contact.evaluate(u, gap_fn, True).tangent
+        saved = contact.eps
+        if penalty is not None:
+            contact.eps = penalty
+        try:
+            with hard_contact(contact, lam, gap, hard_factor):
+                tangent = contact.evaluate(u, gap_fn, True).tangent
+        finally:
+            contact.eps = saved
         assert tangent is not None
         K = K + tangent
     solve = model._linear.factorise(K[free][:, free])
     probe_row = np.asarray(model.probe.matrix[0].toarray()).ravel()
-    out = []
+    out = {}
     for name in names:
         dR = residual_derivative(model, tissue, name, refs[name], u, rel_step)
         if T is not None:
@@ -103,5 +160,5 @@ def suction_local_sensitivities(model: Any, names: Sequence[str], rel_step: floa
         x = np.zeros(K.shape[0])
         x[free] = -solve(dR[free])
         u_p = x if T is None else T @ x
-        out.append(LocalSensitivity(name, float(probe_row @ u_p) / rise, 0.0))
+        out[name] = float(probe_row @ u_p)
     return out

@@ -8,7 +8,7 @@ from tissuebench.physics.body import (
 )
 from tissuebench.physics.suction.load import N0, cap_profile, pressure_load
 from tissuebench.physics.suction.model import (
-    SuctionModel, suck, suction_model, vector_dof_components,
+    SuctionModel, SuctionState, suck, suction_model, vector_dof_components,
 )
 from tissuebench.physics.suction.result import SuctionResult, curve_sealed_rise_mm
 from tissuebench.physics.suction.settings import (
@@ -21,7 +21,7 @@ __all__ = [
     "AS_BUILT_SEMI_MINOR_MM", "DESCENT_SHIFT", "KPA", "MESH_LEVELS", "N0", "PROFILES",
     "RIM_CONDITIONS", "STEPPINGS", "SUCTION_FOREARM_SIZES", "SUCTION_KRYLOV_ITERATIONS",
     "SUCTION_PRESSURE_MPA", "SuctionBody", "SuctionModel", "SuctionResult",
-    "SuctionSettings", "aperture_mesh_sizes", "block_body", "cap_profile",
+    "SuctionSettings", "SuctionState", "aperture_mesh_sizes", "block_body", "cap_profile",
     "curve_sealed_rise_mm", "forearm_body", "forearm_fibres", "pressure_load", "suck",
     "suction_model", "tissue_materials", "vector_dof_components",
 ]

@@ -57,7 +57,7 @@ from tissuebench.physics.suction.result import SuctionResult
 from tissuebench.physics.suction.rim import RimGap, SlideRim
 from tissuebench.physics.suction.settings import SuctionSettings, aperture_mesh_sizes
 
-__all__ = ["SuctionModel", "suck", "suction_model", "vector_dof_components"]
+__all__ = ["SuctionModel", "SuctionState", "suck", "suction_model", "vector_dof_components"]
 
 
 def vector_dof_components(basis: CellBasis) -> np.ndarray:
@@ -75,6 +75,16 @@ def vector_dof_components(basis: CellBasis) -> np.ndarray:
     if np.any(comp < 0):
         raise RuntimeError("vector_dof_components: a DOF of no vertex, edge, facet or cell")
     return comp
+
+
+@dataclasses.dataclass(frozen=True)
+class SuctionState(SolvedState):
+    """A suction model's converged state with its sealed state (``SuctionModel.sealed``:
+    after the rim's pre-compression, before the pressure) and the contact penalties
+    (MPa/mm per rim point) that the sealed state converged with (None: no contact rim)."""
+
+    sealed: SolvedState | None = None
+    sealed_penalty: np.ndarray | None = None
 
 
 class SuctionModel:
@@ -155,6 +165,15 @@ class SuctionModel:
         self.descent_mm = 0.0
         self.converged_lam: np.ndarray | None = None
         self.solved_materials: dict[str, Layer] | None = None
+        # The sealed state of the last solve (after the rim's pre-compression, before the
+        # pressure; the unloaded state where the rim is not lowered), with the contact
+        # penalties it converged with (MPa/mm per rim point; None without a contact rim):
+        # the local sensitivity of the rise from the seal linearises it too.
+        self.sealed: SolvedState | None = None
+        self.sealed_penalty: np.ndarray | None = None
+        # The Newton counters of the solve in progress (or the last one): a progress
+        # heartbeat reads its iterations from another thread.
+        self.newton_stats: NewtonStats | None = None
         self._switched = False
         self._descending = False  # the last-resort descent of SuctionSettings.branch_follow
         self._branch_shift: float | None = None  # convexify shift (N/mm) after a switch
@@ -185,14 +204,20 @@ class SuctionModel:
         return HyperelasticKernel(self.basis, E, nu, eps0=eps0, E_f=E_f, fibre_directions=dirs,
                                   smoothing=self.settings.fibre_smoothing)
 
-    def state(self) -> SolvedState:
-        """The state of the last converged solve (restore it with :meth:`restore`)."""
-        return SolvedState(self.u, self.converged_lam, self.descent_mm, self.solved_materials)
+    def state(self) -> SuctionState:
+        """The state of the last converged solve, with its sealed state (restore it with
+        :meth:`restore`)."""
+        return SuctionState(self.u, self.converged_lam, self.descent_mm, self.solved_materials,
+                            self.sealed, self.sealed_penalty)
 
     def restore(self, state: SolvedState) -> "SuctionModel":
-        """Put the model back at a state taken by :meth:`state` (same mesh); returns it."""
+        """Put the model back at a state taken by :meth:`state` (same mesh); returns it. A
+        plain :class:`SolvedState` leaves no sealed state."""
         self.u, self.converged_lam = state.u_mm, state.contact_MPa
         self.descent_mm, self.solved_materials = state.descent_mm, state.materials
+        sealed = state if isinstance(state, SuctionState) else None
+        self.sealed = None if sealed is None else sealed.sealed
+        self.sealed_penalty = None if sealed is None else sealed.sealed_penalty
         return self
 
     def with_materials(self, materials: Mapping[str, Layer]) -> "SuctionModel":

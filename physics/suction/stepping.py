@@ -23,6 +23,7 @@ from tissuebench.meshing.tagged import LAYERS
 from tissuebench.physics.solver.checkpoint import Checkpoint
 from tissuebench.physics.solver.errors import SolverDivergence, UnstableEquilibrium
 from tissuebench.physics.solver.newton import KRYLOV_COUNTERS, NewtonFailure, NewtonStats
+from tissuebench.physics.solver.state import SolvedState
 from tissuebench.physics.suction.probe import layer_peaks
 from tissuebench.physics.suction.result import SuctionResult
 
@@ -37,7 +38,8 @@ def solve(model: SuctionModel, progress: Callable[[dict[str, float]], None] | No
     """Pre-compress the rim of ``model``, then raise the pressure to the target.
 
     Args:
-        model: the suction model; its converged state is left on it (``model.state()``).
+        model: the suction model; its converged state is left on it (``model.state()``),
+            and its sealed state (``model.sealed``, ``model.sealed_penalty``).
         progress: called with each converged curve row (after its checkpoint).
         checkpoint: where to keep the last converged increment: written after every one
             (atomically), resumed from if it holds this problem
@@ -56,7 +58,9 @@ def solve(model: SuctionModel, progress: Callable[[dict[str, float]], None] | No
     s = model.settings
     t_start = time.perf_counter()
     stats = NewtonStats(linear=model._linear)
+    model.newton_stats = stats  # read by a progress heartbeat while the solve runs
     model.u = model.converged_lam = model.solved_materials = None
+    model.sealed = model.sealed_penalty = None
     model._switched = False  # a branch switch happened in this solve
     model._descending = False
     model._branch_shift = None
@@ -159,6 +163,10 @@ def solve(model: SuctionModel, progress: Callable[[dict[str, float]], None] | No
     lam_p, lam_prev, step_prev, step = 0.0, 0.0, 0.0, 1.0 if direct else s.first_step
     u_prev: np.ndarray = u
     mult_prev: np.ndarray | None = None
+    # The sealed state (model.sealed): displacement, multipliers and penalties.
+    sealed_u: np.ndarray | None = None
+    sealed_lam: np.ndarray | None = None
+    sealed_eps: np.ndarray | None = None
     pressure_started = False
     if resumed is None:
         if direct:  # descend from the start (SuctionSettings.stepping)
@@ -193,6 +201,10 @@ def solve(model: SuctionModel, progress: Callable[[dict[str, float]], None] | No
             step, step_prev = float(sc["step"]), float(sc["step_prev"])
             u_prev = arrays["u_prev"].copy()
             mult_prev = arrays["mult_prev"].copy() if "mult_prev" in arrays else None
+            if "sealed_u" in arrays:  # absent from a checkpoint of older code: unknown
+                sealed_u = arrays["sealed_u"].copy()
+                sealed_lam = arrays["sealed_lam"].copy() if "sealed_lam" in arrays else None
+                sealed_eps = arrays["sealed_eps"].copy() if "sealed_eps" in arrays else None
     if (model.contact is not None or model.slide is not None) \
             and model.design.rim_precompression_mm > 0 and not pressure_started:
         target = model.design.rim_precompression_mm
@@ -221,6 +233,10 @@ def solve(model: SuctionModel, progress: Callable[[dict[str, float]], None] | No
     if not pressure_started:
         u_prev = u
         mult_prev = None if model.contact is None else model.contact.lam.copy()
+        sealed_u = u
+        if model.contact is not None and descent > 0.0:
+            sealed_lam = None if model.converged_lam is None else model.converged_lam.copy()
+            sealed_eps = model.contact.eps.copy()
     while lam_p < 1.0 - 1e-12:
         step = min(step, 1.0 - lam_p)
         u0 = u
@@ -269,10 +285,14 @@ def solve(model: SuctionModel, progress: Callable[[dict[str, float]], None] | No
         record("pressure", u, descent, lam_p * target_p, force, pen, iters, unstable,
                switched)
         step = min(step * (1.5 if iters <= 6 else 1.0), s.max_step)
-        save("pressure", u_prev=u_prev, mult_prev=mult_prev)
+        save("pressure", u_prev=u_prev, mult_prev=mult_prev, sealed_u=sealed_u,
+             sealed_lam=sealed_lam, sealed_eps=sealed_eps)
     if rows[-1]["negative_eigenvalues"] > 0:  # the slide rim: no branch switching
         raise unstable_error(int(rows[-1]["negative_eigenvalues"]), target_p)
     model.u, model.descent_mm, model.solved_materials = u, descent, dict(model.materials)
+    if sealed_u is not None:
+        model.sealed = SolvedState(sealed_u, sealed_lam, descent, dict(model.materials))
+        model.sealed_penalty = sealed_eps
     layers = layer_peaks(model.kernel.fields(u), model.body.mesh.subdomains,
                          [n for n in LAYERS if n in model.body.mesh.subdomains]
                          or list(model.body.mesh.subdomains))

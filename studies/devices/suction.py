@@ -1,7 +1,7 @@
 """The elliptical aperture of a suction head, as the studies use it (:class:`SuctionAdapter`).
 
 It is read on the 3D forearm (``suction-3d``) at the head's pressure (the reading: the
-skin rise at the aperture centre, mm). The search draws the minor axis and the aspect
+skin rise at the aperture centre from the sealed state, mm; ``studies.engine.suction``). The search draws the minor axis and the aspect
 ratio (major = aspect x minor, which keeps ``minor <= major`` by construction) and the
 rim width; the rim must seal on the arm (:func:`seal_half_angle_deg`).
 """
@@ -53,9 +53,10 @@ class SuctionAdapter:
     search: tuple[str, ...] = ("minor_axis_mm", "aspect_ratio", "rim_width_mm")
     params: tuple[tuple[str, str, str], ...] = (("major_axis_mm", "major axis", "mm"), ("minor_axis_mm", "minor axis", "mm"),
               ("aspect_ratio", "aspect ratio", "1"), ("rim_width_mm", "rim width", "mm"))
-    readings: tuple[dict[str, str], ...] = ({"column": "rise_mm", "label": "skin rise at nominal thickness", "unit": "mm"},
-                {"column": "max_rise_mm", "label": "largest rise over the scenarios",
-                 "unit": "mm"},
+    # The reading is the rise from the sealed state (studies.engine.rows.SUCTION_READING).
+    readings: tuple[dict[str, str], ...] = ({"column": "suction_rise_mm", "label": "skin rise from the seal at nominal thickness", "unit": "mm"},
+                {"column": "max_suction_rise_mm", "label": "largest rise from the seal over "
+                 "the scenarios", "unit": "mm"},
                 {"column": "max_skin_log_strain", "label": "peak skin log strain", "unit": "1"})
     curve: dict[str, str] = {"x": "pressure_kPa", "y": "rise_mm", "x_label": "suction pressure (kPa)",
              "y_label": "skin rise (mm)"}

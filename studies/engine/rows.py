@@ -10,11 +10,17 @@ from collections.abc import Callable
 from typing import TYPE_CHECKING, Any
 
 from tissuebench.studies.engine.cache import ResultCache, reading_key
-from tissuebench.studies.engine.groups import FOREARM_KINDS, INDENTATION_KINDS, MeshGroup
+from tissuebench.studies.engine.groups import FOREARM_KINDS, INDENTATION_KINDS, SUCTION, MeshGroup
 
 if TYPE_CHECKING:
     from tissuebench.studies.engine.groups import SolverSettings
 
+
+SUCTION_READING = "suction_rise_mm"
+"""The ``SuctionResult`` attribute a suction group reads (``reading`` and the local
+elasticities; ``studies.engine.suction``): the rise from the sealed state. It enters
+every suction key (:func:`reading_keys`), so entries cached when the reading was another
+(the rise from the undeformed skin, whose keys lack it) are never served as this one."""
 
 FAILED_ENTRY = {"reading": float("nan"), "indenter_force_N": float("nan"), "total_force_N": float("nan"),
            "plate_force_N": float("nan"), "descent_mm": float("nan")}
@@ -38,6 +44,8 @@ def flush_say(text: str) -> None:
 def reading_keys(group: MeshGroup, settings: SolverSettings) -> tuple[list[str], str | None]:
     """Cache keys of the group's readings (reference first) and of its local entry."""
     base: tuple[Any, ...] = (group.forearm,) if group.model in FOREARM_KINDS else ()
+    if group.model == SUCTION:
+        base += ({"reading": SUCTION_READING},)
     more = base
     hub = group.hub()
     if hub is not None:  # every reading of the group starts, through the reference, there

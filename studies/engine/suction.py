@@ -1,16 +1,28 @@
 """The group runner of the suction head: every tissue of a group solved cold on one 3D
 mesh, each reading resumable from its checkpoint, then the local sensitivities at the
-reference's fixed pressure."""
+reference's fixed pressure.
+
+The reading of a suction group (``reading``, and the local elasticities) is the rise from
+the sealed state, ``suction_rise_mm`` (:data:`studies.engine.rows.SUCTION_READING`): a
+small aperture's rise from the undeformed skin can be negative (the pre-compressed rim
+sinks the skin more than the pressure lifts it) and change sign between scenarios, so its
+logarithm means nothing there. Each entry keeps ``rise_mm`` and ``sealed_rise_mm`` too.
+"""
 
 from __future__ import annotations
 
+import functools
 import time
+from collections.abc import Sequence
 from typing import TYPE_CHECKING, Any
 
 from tissuebench.designspace.tissue import TissueStack
 from tissuebench.studies.engine.cache import ResultCache
 from tissuebench.studies.engine.groups import MeshGroup
-from tissuebench.studies.engine.rows import flush_say, local_rows, reading_failures, reading_keys
+from tissuebench.studies.engine.pool import ReadingHeartbeat
+from tissuebench.studies.engine.rows import (
+    SUCTION_READING, flush_say, local_rows, reading_failures, reading_keys,
+)
 
 if TYPE_CHECKING:
     from tissuebench.studies.engine.groups import SolverSettings
@@ -30,7 +42,8 @@ def _suction_curve(curve: Any) -> dict[str, Any]:
 
 def _suction_entry(result: Any) -> dict[str, Any]:
     st = result.stats
-    return {"status": "ok", "reason": "", "reading": result.rise_mm, "rise_mm": result.rise_mm,
+    return {"status": "ok", "reason": "", "reading": getattr(result, SUCTION_READING),
+            "rise_mm": result.rise_mm, "suction_rise_mm": result.suction_rise_mm,
             **_suction_curve(result.curve),
             "pressure_kPa": result.pressure_MPa * 1e3, "dofs": int(st["dofs"]),
             "newton_iterations": int(st["newton_iterations"]), "wall_s": st["wall_s"],
@@ -39,11 +52,56 @@ def _suction_entry(result: Any) -> dict[str, Any]:
                                          .loc["skin", "max_log_strain"])}
 
 
+def _what(labels: dict[str, Any]) -> str:
+    """What a reading of a group is, for progress lines: scenario and tissue variant."""
+    where = f"scenario {labels['scenario']}, " if "scenario" in labels else ""
+    if labels.get("variant") == "perturbed":
+        return f"{where}{labels.get('parameter')} x {labels.get('factor'):g}"
+    return f"{where}{labels.get('variant', 'reference')}"
+
+
+class _SolveStatus:
+    """The status of a suction solve in progress for :class:`ReadingHeartbeat`: its last
+    converged increment (the solve's ``progress`` callback) and its Newton iterations so
+    far (``SuctionModel.newton_stats``, read from the heartbeat's thread)."""
+
+    def __init__(self, model: Any) -> None:
+        self.model = model
+        self.row: dict[str, float] | None = None
+        self.increments = 0
+
+    def __call__(self, row: dict[str, float]) -> None:  # the solve's progress callback
+        self.row = row
+        self.increments += row.get("phase") == "pressure"
+
+    def text(self) -> str:
+        stats = self.model.newton_stats
+        iterations = f"Newton iteration {stats.iterations}" if stats is not None else ""
+        row = self.row
+        if row is None or row.get("phase") == "start":
+            return f"pre-compressing the rim, {iterations}" if iterations else "meshing"
+        if row["phase"] != "pressure":
+            last = f"sealed (rise {row['rise_mm']:.4f} mm)"
+        else:
+            last = (f"increment {self.increments} converged at {row['pressure_kPa']:.4g} kPa "
+                    f"(rise {row['rise_mm']:.4f} mm)")
+        return f"{last}, {iterations}"
+
+
+def _local_with_progress(what: str, model: Any, names: Sequence[str]) -> Any:
+    from tissuebench.physics.sensitivity.suction import suction_local_sensitivities
+
+    with ReadingHeartbeat(f"{what}, local sensitivities of {', '.join(names)}"):
+        return suction_local_sensitivities(model, names, reading="suction_rise")
+
+
 def run_suction_group(group: MeshGroup, settings: SolverSettings, cache_root: str | None
                       ) -> list[dict[str, Any]]:
     """Every tissue of a suction group on one 3D mesh (cold solves; cached ones skipped),
-    then one row per local sensitivity at the reference's fixed pressure if asked for."""
-    from tissuebench.physics.sensitivity.suction import suction_local_sensitivities
+    then one row per local sensitivity of the rise from the seal at the reference's fixed
+    pressure if asked for. A reading that runs longer than
+    :data:`studies.engine.pool.PROGRESS_INTERVAL_S` says how far it is
+    (:class:`studies.engine.pool.ReadingHeartbeat`)."""
     from tissuebench.physics.solver.state import SolvedState
     from tissuebench.physics.suction import SuctionModel
     from tissuebench.studies.devices import model_device  # the devices build on the engine
@@ -55,6 +113,7 @@ def run_suction_group(group: MeshGroup, settings: SolverSettings, cache_root: st
     ref_state: SolvedState | None = None
     ref_failed = False
     device = model_device(group.model)
+    reference_what = _what({**group.labels, "variant": "reference"})
 
     def model_for(tissue: TissueStack) -> SuctionModel:
         nonlocal model
@@ -62,12 +121,19 @@ def run_suction_group(group: MeshGroup, settings: SolverSettings, cache_root: st
             model = device.new_model(group, tissue, settings)
         return model.with_tissue(tissue)
 
+    def solve(m: SuctionModel, key: str, what: str) -> Any:
+        """A 3D reading takes many minutes: a killed study resumes it from its last
+        converged increment, and it says how far it is every few seconds."""
+        status = _SolveStatus(m)
+        with ReadingHeartbeat(what, status.text):
+            return m.solve(progress=status, checkpoint=cache.checkpoint(key))
+
     def reference_model() -> SuctionModel:
         """The model at the reference's converged state (solving it if only cached)."""
         nonlocal ref_state
         m = model_for(group.reference)
         if ref_state is None:
-            m.solve(checkpoint=cache.checkpoint(keys[0]))
+            solve(m, keys[0], f"{reference_what} (again, for the local sensitivities)")
             ref_state = m.state()
         m.restore(ref_state)
         return m
@@ -79,15 +145,15 @@ def run_suction_group(group: MeshGroup, settings: SolverSettings, cache_root: st
         if entry is None:
             t0 = time.perf_counter()
             try:
-                m = model_for(tissue)
-                # A 3D reading takes many minutes: a killed study resumes it from its
-                # last converged increment.
-                entry = _suction_entry(m.solve(checkpoint=cache.checkpoint(key)))
+                with ReadingHeartbeat(f"{_what(labels)}, meshing"):
+                    m = model_for(tissue)
+                entry = _suction_entry(solve(m, key, _what(labels)))
                 if k == 0:
                     ref_state = m.state()
             except failures as exc:
                 entry = {"status": "failed", "reason": f"{type(exc).__name__}: {exc}",
                          "reading": float("nan"), "rise_mm": float("nan"),
+                         "suction_rise_mm": float("nan"),
                          "wall_s": time.perf_counter() - t0}
                 # What converged before the failure is kept: a sweep reads its lower
                 # pressure levels from it (studies.aperture_sweep.rise_at).
@@ -100,12 +166,13 @@ def run_suction_group(group: MeshGroup, settings: SolverSettings, cache_root: st
             # A 3D reading takes minutes and a group several of them: a line per reading
             # from the worker (the parent prints one per group).
             what = " ".join(f"{n}={v}" for n, v in labels.items() if n != "variant")
-            flush_say(f"  {what}: {entry['status']}, rise {entry['rise_mm']:.4f} mm, "
+            flush_say(f"  {what}: {entry['status']}, rise {entry['rise_mm']:.4f} mm "
+                      f"(from the seal {entry['suction_rise_mm']:.4f} mm), "
                       f"{time.perf_counter() - t0:.0f} s")
         elif k == 0 and entry.get("status") != "ok":
             ref_failed = True
         rows.append({**labels, **entry, "cached": cached, "key": key})
     if group.local:
         rows += local_rows(group, settings, cache, ref_failed, reference_model,
-                            suction_local_sensitivities, failures)
+                           functools.partial(_local_with_progress, reference_what), failures)
     return rows

@@ -22,7 +22,9 @@ class ScenarioReading:
 
     Attributes:
         scenario: scenario name.
-        reading: the device reading (indenter force N, or rise mm).
+        reading: the device reading: indenter force (N), or the suction head's rise from
+            the sealed state (mm; ``studies.engine.rows.SUCTION_READING``), positive for
+            every design under suction where the rise from the undeformed skin need not be.
         sensitivity: parameter -> sensitivity (signed local ``d ln R / d ln p``, or the
             finite metric in %).
         max_skin_log_strain: largest logarithmic strain in the skin.
@@ -52,7 +54,9 @@ def objective_values(spec: StudySpec, rows: Sequence[ScenarioReading]) -> dict[s
     readings = np.array([r.reading for r in rows])
     nominal = rows[0]
     if spec["sensitivity"] == "local":
-        spread = math.log(readings.max() / readings.min())
+        # ln R needs R > 0: NaN (the trial fails, saying which objective) where it is not.
+        spread = (math.log(readings.max() / readings.min()) if readings.min() > 0
+                  else math.nan)
     else:
         spread = 100.0 * (readings.max() - readings.min()) / nominal.reading
     s_nom = abs(nominal.sensitivity[target])

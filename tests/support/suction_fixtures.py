@@ -25,9 +25,11 @@ SMALL_FOREARM = ForearmGeometry(radius_bone_radius_mm=7.0, ulna_radius_mm=7.0, l
 
 
 def small_settings(rim: str, pressure_kPa: float = 1.0, study_mesh: bool = False,
-                   gap_tol_mm: float = 1e-4) -> SuctionSettings:
+                   gap_tol_mm: float = 1e-4, tight_seal: bool = False) -> SuctionSettings:
     """Settings of the small model (module docstring) with rim ``rim``; ``pressure_kPa`` in
-    one increment, or in quarters above 2 kPa; ``gap_tol_mm`` the AL gap tolerance, mm."""
+    one increment, or in quarters above 2 kPa; ``gap_tol_mm`` the AL gap tolerance, mm.
+    ``tight_seal``: the sealed state too converged to the final tolerances (the path's
+    are looser), so that finite differences of the rise from the seal are not its noise."""
     base = SuctionSettings()
     # The CLI's ``coarse`` forearm mesh sizes (physics.suction.MESH_LEVELS), mm.
     mesh = dataclasses.replace(base.mesh, h_fine_mm=4.0, h_far_mm=24.0, far_shell_min_mm=24.0)
@@ -36,20 +38,23 @@ def small_settings(rim: str, pressure_kPa: float = 1.0, study_mesh: bool = False
     step = 1.0 if pressure_kPa <= 2.0 else 0.25
     # The small model's mesh is the coarse level as given: it checks derivatives and
     # plumbing on one discretisation, not the aperture's reading (no aperture scaling).
+    tight = {"path_rtol": 1e-9, "increment_gap_factor": 1.0} if tight_seal else {}
     return dataclasses.replace(base, mesh=mesh, rim=rim, pressure_MPa=pressure_kPa * 1e-3,
                                mesh_scale_semi_minor_mm=None,
                                first_step=step, max_step=step, precompression_steps=1,
                                contact=ContactSettings(gap_tol_mm=gap_tol_mm),
-                               newton=NewtonSettings(rtol=1e-9))
+                               newton=NewtonSettings(rtol=1e-9), **tight)
 
 
-def finite_difference(model: SuctionModel, name: str, step: float) -> float:
-    """Central difference of ln(rise) over ``ln p +- step`` by two full solves (the model's
-    tissue is restored, not its solved state)."""
+def finite_difference(model: SuctionModel, name: str, step: float,
+                      reading: str = "rise_mm") -> float:
+    """Central difference of ln(reading) over ``ln p +- step`` by two full solves (the
+    model's tissue is restored, not its solved state); ``reading``: ``rise_mm`` or
+    ``suction_rise_mm`` (a ``SuctionResult`` attribute, mm)."""
     tissue = model.tissue
     assert tissue is not None
     p = tissue.get(name)
-    rises = [model.with_tissue(tissue.with_parameter(name, p * math.exp(s * step))).solve()
-             .rise_mm for s in (1, -1)]
+    rises = [getattr(model.with_tissue(tissue.with_parameter(name, p * math.exp(s * step)))
+                     .solve(), reading) for s in (1, -1)]
     model.with_tissue(tissue)
     return (math.log(rises[0]) - math.log(rises[1])) / (2 * step)
