@@ -106,8 +106,12 @@ FOREARMS: dict[str, ForearmGeometry] = {
     "forearm-nominal": ForearmGeometry(name="forearm-nominal"),
     "forearm-extreme-a": ForearmGeometry(38.9, 37.2, 34.7, 7.0, 7.3, name="forearm-extreme-a"),
     "forearm-extreme-b": ForearmGeometry(40.0, 38.3, 34.8, 7.0, 7.2, name="forearm-extreme-b"),
+    "forearm-short": ForearmGeometry(radius_bone_radius_mm=7.0, ulna_radius_mm=7.0,
+                                     length_mm=120.0, name="forearm-short"),
 }
-"""The nominal forearm and the two extreme subjects of the suction study (radii)."""
+"""The nominal forearm and the two extreme subjects of the suction study (radii), and
+``forearm-short``: the nominal radii on a 120 mm segment with two equal 7 mm bones, whose
+symmetry allows a quarter model (quick studies and tests, not a subject)."""
 
 
 def _lookup(table: dict, name: str, what: str):  # type: ignore[no-untyped-def]

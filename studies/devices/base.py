@@ -70,8 +70,9 @@ class DeviceAdapter(Protocol):
 
     def study_group(self, base: TissueStack, design: Any, scenario: ThicknessScenario,
                     names: tuple[str, ...], finite: bool, local: bool,
-                    labels: dict[str, Any]) -> MeshGroup:
-        """One thickness scenario of a study as a mesh group."""
+                    labels: dict[str, Any], forearm: str = "forearm-nominal") -> MeshGroup:
+        """One thickness scenario of a study as a mesh group; ``forearm``: the preset
+        the scenario scales, where the device is read on a forearm."""
 
     def suggest(self, trial: optuna.Trial, spec: StudySpec, bounds: dict[str, Bound],
                 base: Any) -> tuple[Any, dict[str, Any]]:

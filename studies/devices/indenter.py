@@ -80,8 +80,8 @@ class IndenterAdapter:
 
     def study_group(self, base: TissueStack, design: Any, scenario: ThicknessScenario,
                     names: tuple[str, ...], finite: bool, local: bool,
-                    labels: dict[str, Any]) -> MeshGroup:
-        ref = scenario.apply(base)
+                    labels: dict[str, Any], forearm: str = "forearm-nominal") -> MeshGroup:
+        ref = scenario.apply(base)  # the flat block: no forearm
         variants = perturbations(ref, names, FINITE_FACTORS) if finite else ()
         return MeshGroup(design, ref, variants, labels, model=INDENTATION,
                          local=names if local else ())

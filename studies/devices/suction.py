@@ -30,7 +30,7 @@ if TYPE_CHECKING:
     from tissuebench.studies.optimisation.spec import StudySpec
 
 STUDY_FOREARM = "forearm-nominal"
-"""The forearm preset a study's thickness scenarios scale."""
+"""The forearm preset a study's thickness scenarios scale by default (spec ``forearm``)."""
 
 
 def seal_half_angle_deg(minor_axis_mm: float, rim_width_mm: float, radius_mm: float) -> float:
@@ -80,10 +80,10 @@ class SuctionAdapter:
 
     def study_group(self, base: TissueStack, design: Any, scenario: ThicknessScenario,
                     names: tuple[str, ...], finite: bool, local: bool,
-                    labels: dict[str, Any]) -> MeshGroup:
-        forearm = scenario.apply_forearm(presets.forearm(STUDY_FOREARM))
+                    labels: dict[str, Any], forearm: str = STUDY_FOREARM) -> MeshGroup:
+        arm = scenario.apply_forearm(presets.forearm(forearm))
         variants = perturbations(base, names, FINITE_FACTORS) if finite else ()
-        return MeshGroup(design, base, variants, labels, model=SUCTION, forearm=forearm,
+        return MeshGroup(design, base, variants, labels, model=SUCTION, forearm=arm,
                          local=names if local else ())
 
     def suggest(self, trial: optuna.Trial, spec: StudySpec, bounds: dict[str, Bound],

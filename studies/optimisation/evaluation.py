@@ -52,7 +52,7 @@ def _group(spec: StudySpec, design: Any, sc: ThicknessScenario, names: tuple[str
     labels = {"scenario": sc.name, "skin_scale": sc.skin_scale,
               "adipose_scale": sc.adipose_scale, "muscle_scale": sc.muscle_scale}
     return spec.device.study_group(reference_tissue(spec), design, sc, names, finite, local,
-                                   labels)
+                                   labels, forearm=spec["forearm"])
 
 
 def _check(rows: pd.DataFrame, counts: dict[str, int]) -> None:

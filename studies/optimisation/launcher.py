@@ -33,6 +33,7 @@ from optuna.trial import FrozenTrial, TrialState
 
 from tissuebench.designspace.errors import DesignError
 from tissuebench.designspace.serial import to_json
+from tissuebench.studies.engine.pool import progress_labels
 from tissuebench.studies.optimisation import storage as st
 from tissuebench.studies.optimisation.evaluation import EvaluationFailed, evaluate_design
 from tissuebench.studies.optimisation.objectives import (constraint_values, non_dominated, objective_values,
@@ -90,7 +91,10 @@ def run_trial(study: optuna.Study, trial: optuna.Trial, spec: StudySpec) -> Tria
     trial.set_user_attr("columns", {k: (None if isinstance(v, float) and math.isnan(v) else v)
                                     for k, v in cols.items()})
     try:
-        answers, sens, counts = evaluate_design(spec, design)
+        # A slow reading's progress lines (studies.engine.pool.ReadingHeartbeat) name the
+        # trial: they go to this worker's stdout, its log under the launcher.
+        with progress_labels(trial=trial.number):
+            answers, sens, counts = evaluate_design(spec, design)
     except EvaluationFailed as exc:
         trial.set_user_attr("readings_computed", exc.counts["computed"])
         trial.set_user_attr("readings_cached", exc.counts["cached"])

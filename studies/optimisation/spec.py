@@ -77,6 +77,7 @@ DEFAULT_SPEC: dict[str, Any] = {
     "scenarios": "grid",  # "grid" (published), "nominal", "population", or [[skin, adipose, muscle], ...]
     "population": {"n": 9, "seed": 1},
     "mesh": "coarse",
+    "forearm": "forearm-nominal",  # suction: the forearm preset its scenarios scale
     "constraints": {"load_cell_N": LOAD_CELL_N, "min_pin_length_mm": 1.0,
                     "max_skin_log_strain": 0.5, "max_seal_half_angle_deg": 60.0},
     "sampler": "tpe",
@@ -252,6 +253,12 @@ def spec(config: dict[str, Any] | None = None) -> StudySpec:
     _check_number("population.n", data["population"]["n"], 1, 1000, integer=True)
     _check_number("population.seed", data["population"]["seed"], 0, 2**31 - 1, integer=True)
     thickness_scenarios(data)  # scale ranges (DesignError)
+    # The forearm of the 3D readings (the suction head's): a preset name.
+    if data["forearm"] not in presets.FOREARMS:
+        raise _fail("forearm", data["forearm"], ", ".join(presets.FOREARMS))
+    if data["device"] != "suction" and data["forearm"] != DEFAULT_SPEC["forearm"]:
+        raise _fail("forearm", data["forearm"], f"{DEFAULT_SPEC['forearm']!r} (only the "
+                    "suction head is read on a forearm)")
     c = data["constraints"]
     _check_number("constraints.load_cell_N", c["load_cell_N"], 0.01, 1000.0)
     _check_number("constraints.min_pin_length_mm", c["min_pin_length_mm"], 0.0, 20.0)
@@ -281,6 +288,6 @@ def spec(config: dict[str, Any] | None = None) -> StudySpec:
 
 QUESTION_KEYS = ("device", "target", "objectives", "robust", "quantile", "sensitivity",
                  "tissue", "state", "base_design", "search", "tip_families", "bounds",
-                 "scenarios", "population", "mesh", "constraints", "sampler")
+                 "scenarios", "population", "mesh", "forearm", "constraints", "sampler")
 """The keys that define the question a study answers: a study resumed with different
 values of these would mix answers to different questions, and is refused."""

@@ -1,0 +1,51 @@
+"""A suction-head study end to end: ``tissuebench optimise`` on the short forearm
+(``forearm-short``, a quarter model) with the coarse mesh, two trials, the nominal
+scenario and one more, local sensitivities of the rise from the seal; it writes the
+results table, the Pareto designs' dimension tables and the dashboard."""
+
+from __future__ import annotations
+
+import math
+
+import pandas as pd
+import pytest
+
+from tests.support.study_fixture import run_tiny_study
+
+pytestmark = pytest.mark.fe
+
+QUICK_SUCTION = {
+    "name": "tiny-suction", "device": "suction", "tissue": "suction-3d",
+    "forearm": "forearm-short", "mesh": "coarse", "sensitivity": "local",
+    "scenarios": [[2.0, 0.5, 1.0]], "trials": 2, "startup_trials": 2, "seed": 3,
+    "bounds": {"minor_axis_mm": [26.0, 30.0], "aspect_ratio": [1.0, 1.3],
+               "rim_width_mm": [3.0, 4.0]},
+}
+"""Large apertures: the coarse mesh is not refined for them (``aperture_mesh_sizes``)."""
+
+
+def test_suction_study_writes_results_dimensions_and_dashboard(tmp_path):
+    study = run_tiny_study(tmp_path, **QUICK_SUCTION)
+    table = pd.read_csv(study.out / "results" / "trials.csv")
+    assert len(table) == 2
+    assert (table.state == "COMPLETE").all(), table.fail_reason.tolist()
+    for col in ("minor_axis_mm", "aspect_ratio", "rim_width_mm", "major_axis_mm",
+                "robust_sensitivity_dlnR_dlnE", "selectivity_ratio", "confounding_ratio",
+                "g_seal", "g_skin_strain", "suction_rise_mm", "max_suction_rise_mm"):
+        assert col in table, col
+    # The rise from the seal is the reading: positive, and the thin-adipose, thick-skin
+    # scenario (stiffer under the aperture) rises less than the nominal forearm.
+    assert (table.suction_rise_mm > 0).all()
+    assert (table.max_suction_rise_mm >= table.suction_rise_mm).all()
+    # A stiffer skin lowers the dome: the skin's elasticity is negative, its magnitude
+    # the robust sensitivity (finite and positive for every trial).
+    assert (table.robust_sensitivity_dlnR_dlnE > 0).all()
+    assert all(math.isfinite(v) for v in table.confounding_ratio)
+    for n in table[table.pareto].trial:
+        d = study.out / "results" / "pareto" / f"trial-{n}"
+        assert (d / "dimensions.csv").is_file()
+    assert (study.out / "dashboard.html").is_file()
+    # The worker's log has a line per reading (and, for a slow one, its heartbeat lines:
+    # tests/studies/test_suction_progress.py).
+    logs = "".join(p.read_text() for p in (study.out / "workers").glob("*.log"))
+    assert "scenario=nominal" in logs and "scenario=skin200-adipose50-muscle100" in logs
