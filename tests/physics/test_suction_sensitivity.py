@@ -209,3 +209,76 @@ def test_local_keys_follow_the_forearm() -> None:
     thinner = dataclasses.replace(group, forearm=dataclasses.replace(FOREARM,
                                                                      skin_radius_mm=40.5))
     assert reading_keys(group, settings)[1] != reading_keys(thinner, settings)[1]
+
+
+# The rise from the seal (the studies' reading, ``reading="suction_rise"``). Measured
+# (docs/validation.md, Suction local sensitivities of the rise from the seal; tight_seal
+# settings, ln p +- 0.01): the 24 x 16 mm aperture, contact rim, 1 kPa, skin E local
+# -0.77260 against -0.77270 by finite differences (0.013 %); the 4 mm circle (a rise from
+# the undeformed skin of -0.219 mm, sealed at -0.230 mm, 0.0115 mm from the seal) skin E
+# -0.92575 against -0.95432 (3.0 %; -0.95923 at ln p +- 0.05), its rise and sealed rise
+# each off by 1.9 % and 5.2 % (the rim's active set at a small aperture's edge moves with
+# the tissue; a stiffer contact limit moves it by 0.6 % more, 1000x: -0.92034).
+
+
+def test_the_sealed_state_is_kept_and_read(forearm_mesh: TaggedMesh) -> None:
+    """The bonded rim is not lowered: its seal is the unloaded state (no rise, no
+    derivative), so both readings' sensitivities agree; state() / restore() carry the
+    sealed state across another solve."""
+    model = suction_model(DESIGN, TISSUE, FOREARM, small_settings("bonded"), mesh=forearm_mesh)
+    result = model.solve()
+    assert model.sealed is not None and not model.sealed.u_mm.any()
+    assert result.sealed_rise_mm == 0.0
+    rise = suction_local_sensitivities(model, NAMES[:2])
+    lift = suction_local_sensitivities(model, NAMES[:2], reading="suction_rise")
+    assert [s.elasticity for s in lift] == pytest.approx([s.elasticity for s in rise],
+                                                         rel=1e-12)
+    kept = model.state()
+    model.with_tissue(TISSUE.with_parameter("skin.E_MPa", 2 * TISSUE.skin.E_MPa)).solve()
+    model.with_tissue(TISSUE).restore(kept)
+    assert model.sealed is kept.sealed
+    with pytest.raises(ValueError, match="allowed: rise, suction_rise"):
+        suction_local_sensitivities(model, NAMES[:1], reading="lift")
+    model.restore(dataclasses.replace(kept, sealed=None))
+    with pytest.raises(ValueError, match="sealed state"):
+        suction_local_sensitivities(model, NAMES[:1], reading="suction_rise")
+
+
+@pytest.mark.fe
+def test_rise_from_the_seal_matches_finite_differences(forearm_mesh: TaggedMesh) -> None:
+    """Contact rim lowered 0.2 mm, 1 kPa: the sealed state is linearised at its own
+    multipliers and penalties. Measured (above): 0.013 % apart; 1 % as for the contact
+    rise. Without the sealed state's derivative (the rise's own dR/d ln p over the lift)
+    it is off by a factor, so the test fails without it."""
+    model = suction_model(DESIGN, TISSUE, FOREARM, small_settings("contact", tight_seal=True),
+                          mesh=forearm_mesh)
+    result = model.solve()
+    assert result.sealed_rise_mm < 0 < result.rise_mm
+    assert model.sealed is not None
+    assert float(model.probe(model.sealed.u_mm)[0]) == result.sealed_rise_mm
+    name = "skin.E_MPa"
+    lift = suction_local_sensitivities(model, [name], reading="suction_rise")[0].elasticity
+    rise = suction_local_sensitivities(model, [name])[0].elasticity
+    fd = _finite_difference(model, name, FD_STEP, "suction_rise_mm")
+    assert lift == pytest.approx(fd, rel=0.01)
+    assert rise * result.rise_mm / result.suction_rise_mm != pytest.approx(fd, rel=0.1)
+
+
+@pytest.mark.slow
+def test_rise_from_the_seal_of_a_sinking_aperture_matches_finite_differences() -> None:
+    """The 4 mm circle on the study's aperture-scaled mesh (16k DOFs, 12-25 s a solve):
+    its rise from the undeformed skin is negative, from the seal positive. Measured
+    (above): 3.0 % apart, the contact's active set at the small aperture's edge; 5 %
+    covers it, while the rise's own elasticity has the wrong sign."""
+    design = dataclasses.replace(DESIGN, major_axis_mm=4.0, minor_axis_mm=4.0)
+    settings = dataclasses.replace(small_settings("contact", tight_seal=True),
+                                   mesh_scale_semi_minor_mm=14.0)
+    model = suction_model(design, TISSUE, FOREARM, settings)
+    result = model.solve()
+    assert result.rise_mm < 0 < result.suction_rise_mm
+    name = "skin.E_MPa"
+    lift = suction_local_sensitivities(model, [name], reading="suction_rise")[0].elasticity
+    rise = suction_local_sensitivities(model, [name])[0].elasticity
+    fd = _finite_difference(model, name, FD_STEP, "suction_rise_mm")
+    assert lift == pytest.approx(fd, rel=0.05)
+    assert lift < 0 < rise  # d ln R of a negative R: a stiffer skin "raises" it
