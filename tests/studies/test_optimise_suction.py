@@ -12,7 +12,10 @@ import pytest
 
 from tests.support.study_fixture import run_tiny_study
 
-pytestmark = pytest.mark.fe
+# Not in the default suite: the two trials took 60 / 65 s (each two 3D readings to 13.3
+# kPa and their local sensitivities), and the report's tornado of the Pareto design 16
+# readings more (docs/performance.md, Suction studies): minutes, not seconds.
+pytestmark = [pytest.mark.fe, pytest.mark.slow]
 
 QUICK_SUCTION = {
     "name": "tiny-suction", "device": "suction", "tissue": "suction-3d",
