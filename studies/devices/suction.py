@@ -71,12 +71,16 @@ class SuctionAdapter:
     def solver_settings(self, mesh_level: str) -> Any:
         from tissuebench.physics.suction import MESH_LEVELS, SuctionSettings
 
-        base = SuctionSettings()
+        # A study needs the reading, not the curve: one increment to the full pressure
+        # (within 0.07 % of the adaptive reading and about half its cost;
+        # docs/validation.md, Suction direct against adaptive stepping).
+        base = SuctionSettings(stepping="direct")
         return dataclasses.replace(base, mesh=dataclasses.replace(
             base.mesh, **MESH_LEVELS[mesh_level]))
 
     def curve_settings(self, settings: Any) -> Any | None:
-        return None  # the reference's adaptive solve records the rise-pressure curve
+        # The plotted rise-pressure curve needs every increment: read once more, adaptive.
+        return dataclasses.replace(settings, stepping="adaptive")
 
     def study_group(self, base: TissueStack, design: Any, scenario: ThicknessScenario,
                     names: tuple[str, ...], finite: bool, local: bool,
