@@ -33,6 +33,9 @@ TABLE_COLUMNS: dict[str, tuple[str, ...]] = {
     "curves": ("trial",),
     "dimensions": ("trial", "name", "value", "unit", "tolerance", "reference", "note"),
     "importances": ("objective", "parameter", "importance"),
+    "fidelity": ("trial", "design_label", "pareto"),
+    "agreement": ("objective", "label", "unit", "direction", "n_designs", "spearman_rho",
+                  "spearman_p", "max_abs_diff", "max_rel_diff_pct"),
 }
 TABLES = ("trials", *TABLE_COLUMNS)
 
@@ -98,6 +101,12 @@ class StudyBundle:
         dimensions: Pareto trials: the CAD dimension table rows.
         drawings: trial number -> SVG text of the design drawn to scale.
         importances: objective, parameter, importance (may be empty).
+        fidelity: multi-fidelity studies: one row per confirmed trial, each objective
+            screened, confirmed and their difference (``screened_<column>``,
+            ``confirmed_<column>``, ``diff_<column>``, ``rel_diff_<column>_pct``); empty
+            otherwise (``meta["fidelity"]``, ``studies.optimisation.fidelity``).
+        agreement: multi-fidelity studies: per objective, Spearman's rank correlation of
+            the two fidelities over the confirmed designs and their largest difference.
     """
 
     meta: dict[str, Any]
@@ -111,6 +120,9 @@ class StudyBundle:
     drawings: dict[int, str] = field(default_factory=dict)
     importances: pd.DataFrame = field(
         default_factory=lambda: _empty(TABLE_COLUMNS["importances"]))
+    fidelity: pd.DataFrame = field(default_factory=lambda: _empty(TABLE_COLUMNS["fidelity"]))
+    agreement: pd.DataFrame = field(
+        default_factory=lambda: _empty(TABLE_COLUMNS["agreement"]))
 
     def __post_init__(self) -> None:
         check_meta(self.meta)
@@ -125,6 +137,19 @@ class StudyBundle:
             _require("robustness", self.robustness, [m["sensitivity"]["column"]])
         if len(self.curves):
             _require("curves", self.curves, [m["curve"]["x"], m["curve"]["y"]])
+        if self.multi_fidelity:
+            objectives = meta_columns(m, "objectives")
+            _require("trials", self.trials, ["fidelity", "confirmed_feasible",
+                                             *(f"confirmed_{c}" for c in objectives)])
+            if len(self.fidelity):
+                _require("fidelity", self.fidelity, [f"{k}_{c}" for c in objectives
+                                                     for k in ("screened", "confirmed")])
+
+    @property
+    def multi_fidelity(self) -> bool:
+        """Whether the study screened its trials and confirmed its front on a second
+        model (``meta["fidelity"]["mode"] == "multi"``; absent: a single-fidelity study)."""
+        return bool(self.meta.get("fidelity", {}).get("mode") == "multi")
 
     @property
     def pareto_trials(self) -> list[int]:

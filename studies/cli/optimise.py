@@ -147,9 +147,8 @@ def export_from_study(args: argparse.Namespace) -> int:
     import optuna
 
     from tissuebench.studies.optimisation import storage as st
-    from tissuebench.studies.optimisation.launcher import pareto_numbers
     from tissuebench.studies.optimisation.spec import spec
-    from tissuebench.studies.optimisation.results import export_trials
+    from tissuebench.studies.optimisation.results import export_trials, study_front
 
     if not args.storage:
         raise _usage("--study needs --storage URL")
@@ -158,8 +157,7 @@ def export_from_study(args: argparse.Namespace) -> int:
     try:
         study = optuna.load_study(study_name=args.study, storage=st.open_storage(args.storage))
         s = spec(st.spec_of(study))
-        numbers = ([args.trial] if args.trial is not None else
-                   pareto_numbers(study.get_trials(deepcopy=False), s.directions))
+        numbers = [args.trial] if args.trial is not None else study_front(study, s)
         written = export_trials(study, s, numbers, Path(args.out))
     except (KeyError, ValueError) as exc:
         raise _usage(str(exc)) from exc

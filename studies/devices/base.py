@@ -14,6 +14,7 @@ from collections.abc import Mapping, Sequence
 from typing import TYPE_CHECKING, Any, Protocol
 
 from tissuebench.designspace.bounds import Bound
+from tissuebench.designspace.forearm import ForearmGeometry
 from tissuebench.designspace.scenario import ThicknessScenario
 from tissuebench.designspace.tissue import TissueStack
 from tissuebench.studies.engine.groups import MeshGroup
@@ -41,6 +42,8 @@ class DeviceAdapter(Protocol):
         params: (column, label, unit) of each design column of the trials table.
         readings: the trials table's reading columns (column, label, unit).
         curve: the loading curve's axes (x, y, x_label, y_label).
+        confirm_models: the models a multi-fidelity study may confirm its front on (a
+            spec's ``confirm.model``; the first is the default).
     """
 
     kind: str
@@ -54,6 +57,7 @@ class DeviceAdapter(Protocol):
     params: tuple[tuple[str, str, str], ...]
     readings: tuple[dict[str, str], ...]
     curve: dict[str, str]
+    confirm_models: tuple[str, ...]
 
     def bounds(self) -> dict[str, Bound]:
         """Every search bound, keyed by its optuna parameter name."""
@@ -72,6 +76,14 @@ class DeviceAdapter(Protocol):
                     names: tuple[str, ...], finite: bool, local: bool,
                     labels: dict[str, Any]) -> MeshGroup:
         """One thickness scenario of a study as a mesh group."""
+
+    def confirm_group(self, group: MeshGroup, scenario: ThicknessScenario, model: str,
+                      forearm: ForearmGeometry) -> MeshGroup:
+        """A study group (:meth:`study_group`) read on the confirming model ``model``
+        instead; a 3D model reads ``forearm`` (mm) with the scenario's thicknesses."""
+
+    def confirm_settings(self, model: str, mesh_level: str) -> Any:
+        """The confirming model's solver settings at a mesh level."""
 
     def suggest(self, trial: optuna.Trial, spec: StudySpec, bounds: dict[str, Bound],
                 base: Any) -> tuple[Any, dict[str, Any]]:

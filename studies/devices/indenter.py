@@ -15,6 +15,7 @@ from collections.abc import Mapping, Sequence
 from typing import TYPE_CHECKING, Any
 
 from tissuebench.designspace.bounds import Bound, bound_by_name
+from tissuebench.designspace.forearm import ForearmGeometry
 from tissuebench.designspace.indenter import (
     INDENTER_BOUNDS, INDENTER_RATIO_BOUNDS, CornerTip, IndenterDesign, OvalTip, SphereTip,
     corner_from_ratio, oval_from_ratio,
@@ -57,6 +58,7 @@ class IndenterAdapter:
                 {"column": "max_skin_log_strain", "label": "peak skin log strain", "unit": "1"})
     curve: dict[str, str] = {"x": "total_force_N", "y": "indenter_force_N", "x_label": "total force (N)",
              "y_label": "indenter force (N)"}
+    confirm_models: tuple[str, ...] = ("forearm3d", "axisym")
 
     def bounds(self) -> dict[str, Bound]:
         table = {b.name: b for b in INDENTER_BOUNDS + INDENTER_RATIO_BOUNDS}
@@ -85,6 +87,22 @@ class IndenterAdapter:
         variants = perturbations(ref, names, FINITE_FACTORS) if finite else ()
         return MeshGroup(design, ref, variants, labels, model=INDENTATION,
                          local=names if local else ())
+
+    def confirm_group(self, group: MeshGroup, scenario: ThicknessScenario, model: str,
+                      forearm: ForearmGeometry) -> MeshGroup:
+        if model == "axisym":
+            return group  # the flat block at another mesh level: the settings differ
+        return dataclasses.replace(group, model=FOREARM_INDENTATION, warm_from=None,
+                                   forearm=scenario.apply_forearm(forearm))
+
+    def confirm_settings(self, model: str, mesh_level: str) -> Any:
+        if model == "axisym":
+            return self.solver_settings(mesh_level)
+        from tissuebench.physics.indentation.forearm3d import (
+            FOREARM_INDENT_MESHES, ForearmIndentationSettings,
+        )
+
+        return ForearmIndentationSettings(mesh=FOREARM_INDENT_MESHES[mesh_level])
 
     def suggest(self, trial: optuna.Trial, spec: StudySpec, bounds: dict[str, Bound],
                 base: IndenterDesign) -> tuple[IndenterDesign, dict[str, Any]]:

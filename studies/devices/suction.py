@@ -15,6 +15,7 @@ from typing import TYPE_CHECKING, Any
 
 from tissuebench.designspace import presets
 from tissuebench.designspace.bounds import Bound, bound_by_name
+from tissuebench.designspace.forearm import ForearmGeometry
 from tissuebench.designspace.scenario import ThicknessScenario
 from tissuebench.designspace.suction import SUCTION_BOUNDS, SUCTION_RATIO_BOUNDS, SuctionHeadDesign
 from tissuebench.designspace.tissue import TissueStack
@@ -59,6 +60,7 @@ class SuctionAdapter:
                 {"column": "max_skin_log_strain", "label": "peak skin log strain", "unit": "1"})
     curve: dict[str, str] = {"x": "pressure_kPa", "y": "rise_mm", "x_label": "suction pressure (kPa)",
              "y_label": "skin rise (mm)"}
+    confirm_models: tuple[str, ...] = ("forearm3d",)
 
     def bounds(self) -> dict[str, Bound]:
         table = {b.name: b for b in SUCTION_BOUNDS + SUCTION_RATIO_BOUNDS}
@@ -84,6 +86,13 @@ class SuctionAdapter:
         variants = perturbations(base, names, FINITE_FACTORS) if finite else ()
         return MeshGroup(design, base, variants, labels, model=SUCTION, forearm=forearm,
                          local=names if local else ())
+
+    def confirm_group(self, group: MeshGroup, scenario: ThicknessScenario, model: str,
+                      forearm: ForearmGeometry) -> MeshGroup:
+        return dataclasses.replace(group, forearm=scenario.apply_forearm(forearm))
+
+    def confirm_settings(self, model: str, mesh_level: str) -> Any:
+        return self.solver_settings(mesh_level)
 
     def suggest(self, trial: optuna.Trial, spec: StudySpec, bounds: dict[str, Bound],
                 base: SuctionHeadDesign) -> tuple[SuctionHeadDesign, dict[str, Any]]:

@@ -22,7 +22,7 @@ from tissuebench.designspace.tissue import TissueStack
 from tissuebench.physics.sensitivity import applicable_parameters, finite_metric_pct
 from tissuebench.studies.engine import MeshGroup, evaluate_groups, scenario_warm_starts
 from tissuebench.studies.optimisation.objectives import ScenarioReading
-from tissuebench.studies.optimisation.spec import StudySpec
+from tissuebench.studies.optimisation.spec import StudySpec, confirm_forearm
 
 
 class EvaluationFailed(Exception):
@@ -42,8 +42,12 @@ def reference_tissue(spec: StudySpec) -> TissueStack:
     return presets.apply_state(presets.tissue(spec["tissue"]), spec["state"])
 
 
-def solver_settings(spec: StudySpec) -> Any:
-    """The model's solver settings at the study's mesh level."""
+def solver_settings(spec: StudySpec, confirm: bool = False) -> Any:
+    """The model's solver settings at the study's mesh level, or (``confirm``) those of
+    the confirming model of a multi-fidelity study at its ``confirm.mesh`` level."""
+    if confirm:
+        c = spec["confirm"]
+        return spec.device.confirm_settings(c["model"], c["mesh"])
     return spec.device.solver_settings(spec["mesh"])
 
 
@@ -89,9 +93,11 @@ def sensitivities(spec: StudySpec, rows: pd.DataFrame) -> pd.DataFrame:
     return pd.DataFrame(out)
 
 
-def evaluate_design(spec: StudySpec, design: Any, say: Any = None
+def evaluate_design(spec: StudySpec, design: Any, say: Any = None, confirm: bool = False
                     ) -> tuple[list[ScenarioReading], pd.DataFrame, dict[str, int]]:
-    """The design read on every scenario of the study, with the objectives' sensitivities.
+    """The design read on every scenario of the study, with the objectives' sensitivities:
+    on the study's model, or (``confirm``) on the confirming model of a multi-fidelity
+    study (``spec["confirm"]``), over the same scenarios.
 
     Returns the per-scenario answers (nominal first), the long sensitivity table and the
     count of cache entries ``computed`` and ``cached`` (served from the cache).
@@ -100,15 +106,19 @@ def evaluate_design(spec: StudySpec, design: Any, say: Any = None
         EvaluationFailed: any reading failed.
     """
     local = spec["sensitivity"] == "local"
-    groups = [_group(spec, design, sc, spec.parameters, not local, local)
-              for sc in spec.scenarios()]
+    scenarios = spec.scenarios()
+    groups = [_group(spec, design, sc, spec.parameters, not local, local) for sc in scenarios]
+    if confirm:
+        c, forearm = spec["confirm"], confirm_forearm(spec.data)
+        groups = [spec.device.confirm_group(g, sc, c["model"], forearm)
+                  for g, sc in zip(groups, scenarios)]
     hub = NOMINAL.apply(reference_tissue(spec))
     if spec.device.scenario_warm_start and any(g.reference == hub for g in groups):
         # The other thickness scenarios start from the nominal reading (a hub no scenario
         # reads would cost a reading of its own).
         groups = scenario_warm_starts(groups, hub)
-    rows = evaluate_groups(groups, solver_settings(spec), spec["cache_dir"], workers=1,
-                           say=say or (lambda _: None))
+    rows = evaluate_groups(groups, solver_settings(spec, confirm), spec["cache_dir"],
+                           workers=1, say=say or (lambda _: None))
     keys = rows.drop_duplicates("key")  # the local rows of a group share one entry
     counts = {"computed": int((~keys.cached.astype(bool)).sum()),
               "cached": int(keys.cached.astype(bool).sum())}

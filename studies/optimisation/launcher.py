@@ -33,6 +33,7 @@ from optuna.trial import FrozenTrial, TrialState
 
 from tissuebench.designspace.errors import DesignError
 from tissuebench.designspace.serial import to_json
+from tissuebench.studies.optimisation import fidelity as fd
 from tissuebench.studies.optimisation import storage as st
 from tissuebench.studies.optimisation.evaluation import EvaluationFailed, evaluate_design
 from tissuebench.studies.optimisation.objectives import (constraint_values, non_dominated, objective_values,
@@ -119,8 +120,27 @@ def run_trial(study: optuna.Study, trial: optuna.Trial, spec: StudySpec) -> Tria
         return TrialState.FAIL
     for name, g in cons.items():
         trial.set_constraint(name, g)
+    if spec["fidelity"] == "multi":
+        confirm_trial(study, trial, spec, design, values, cons)
     study.tell(trial, values)
     return TrialState.COMPLETE
+
+
+def confirm_trial(study: optuna.Study, trial: optuna.Trial, spec: StudySpec, design: Any,
+                  values: list[float], cons: dict[str, float]) -> None:
+    """Confirm a screened trial on the accurate model if it is a candidate for the front,
+    judged against the trials its sampler saw finished; record it on the trial, before it
+    is told (:mod:`studies.optimisation.fidelity`)."""
+    window = int(spec["sampling_window"])
+    seen = [t.values for t in study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,))
+            if feasible(t) and t.values is not None
+            and (window == 0 or t.number <= trial.number - window)]
+    record = fd.blank_record()
+    if all(g <= 0 for g in cons.values()) and fd.candidates(
+            [values, *seen], spec.directions, float(spec["confirm"]["front_slack"]))[0]:
+        record = fd.confirm_design(spec, design)
+    for key, value in record.items():  # FIDELITY_ATTR last: a kill leaves no false record
+        trial.set_user_attr(key, value)
 
 
 def load(study_name: str, url: str) -> tuple[optuna.Study, StudySpec]:

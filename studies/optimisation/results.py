@@ -6,8 +6,16 @@ chosen designs, and the stored answers a dashboard reads.
 * ``trials.csv`` / ``trials.parquet``: one row per trial, every parameter, objective,
   constraint and reading with units in the column names, ``fail_reason`` of a failed
   trial and ``notes`` of a completed one whose sensitivities are less accurate than they
-  should be (per scenario; e.g. a local derivative whose contact polish failed);
-* ``pareto.csv``: the feasible non-dominated trials;
+  should be (per scenario; e.g. a local derivative whose contact polish failed); in a
+  multi-fidelity study the objective, constraint and reading columns are the screened
+  values (what the sampler saw), ``fidelity`` says whether the trial was also confirmed,
+  and ``confirmed_<column>`` holds the confirmed values (``confirm_fail_reason`` where
+  that failed);
+* ``pareto.csv``: the feasible non-dominated trials (of a multi-fidelity study: in
+  confirmed values, :func:`study_front`);
+* ``fidelity.csv`` and ``fidelity-agreement.csv`` (multi-fidelity studies): each
+  confirmed design's objectives on both models, and how well the two agree
+  (:func:`studies.optimisation.fidelity.fidelity_tables`);
 * ``pareto/trial-<N>/``: each Pareto design's dimension table, STEP solid and drawing
   (:func:`meshing.export.export_design`) and ``trial.csv`` with its readings, objectives
   and constraints next to them;
@@ -32,6 +40,7 @@ from optuna.trial import FrozenTrial, TrialState
 
 from tissuebench.designspace.dimensions import dimension_table
 from tissuebench.designspace.serial import from_json
+from tissuebench.studies.optimisation import fidelity as fd
 from tissuebench.studies.optimisation import storage as st
 from tissuebench.studies.design_grid import PARAMETER_LABELS
 from tissuebench.studies.optimisation.objectives import CONSTRAINT_WORDS, describe_objectives
@@ -53,7 +62,9 @@ def _design(t: FrozenTrial) -> Any:
 def trials_table(study: optuna.Study, s: StudySpec) -> pd.DataFrame:
     """One row per trial (module docstring); retried originals say ``retried_by``."""
     trials = study.get_trials(deepcopy=False)
-    pareto = set(pareto_numbers(trials, s.directions))
+    multi = s["fidelity"] == "multi"
+    records = confirmation_records(study) if multi else {}
+    pareto = set(study_front(study, s, records))
     retry_of = {int(t.system_attrs["failed_trial"]): t.number for t in trials
                 if "failed_trial" in t.system_attrs}
     objectives = describe_objectives(s)
@@ -94,12 +105,76 @@ def trials_table(study: optuna.Study, s: StudySpec) -> pd.DataFrame:
         row["notes"] = "; ".join(dict.fromkeys(
             f"{d.get('scenario')}: {d['note']}" for d in t.user_attrs.get("scenarios", [])
             if d.get("note")))
+        if multi:
+            row.update(_confirmed_columns(s, records.get(t.number), objectives, reads))
         rows.append(row)
     df = pd.DataFrame(rows)
     if len(df):
         df["datetime_start"] = pd.to_datetime(df["datetime_start"])
         df["datetime_complete"] = pd.to_datetime(df["datetime_complete"])
     return df
+
+
+def confirmation_records(study: optuna.Study) -> dict[int, dict[str, Any]]:
+    """The confirmation record of every complete trial that has one (trial number ->
+    :func:`studies.optimisation.fidelity.blank_record` keys)."""
+    attrs = study.user_attrs
+    out = {}
+    for t in study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,)):
+        record = fd.record_of(t.user_attrs, t.number, attrs)
+        if record is not None:
+            out[t.number] = record
+    return out
+
+
+def study_front(study: optuna.Study, s: StudySpec,
+                records: dict[int, dict[str, Any]] | None = None) -> list[int]:
+    """The study's Pareto front: of a multi-fidelity study, in confirmed values only
+    (:func:`studies.optimisation.fidelity.confirmed_front`; ``records`` from
+    :func:`confirmation_records`), else the feasible non-dominated trials."""
+    if s["fidelity"] == "multi":
+        return fd.confirmed_front(confirmation_records(study) if records is None
+                                  else records, s)
+    return pareto_numbers(study.get_trials(deepcopy=False), s.directions)
+
+
+def confirm_candidates(study: optuna.Study, s: StudySpec, say: Callable[[str], None]) -> int:
+    """Confirm every candidate of the final screened front that has no confirmation
+    (e.g. a trial told by a worker that could not confirm it), storing each record in
+    the study's user attributes; returns how many were confirmed or tried."""
+    ok = [t for t in study.get_trials(deepcopy=False) if feasible(t) and t.values is not None]
+    mask = fd.candidates([t.values for t in ok], s.directions,
+                         float(s["confirm"]["front_slack"]))
+    records = confirmation_records(study)
+    pending = [(t.number, _design(t)) for t, keep in zip(ok, mask)
+               if keep and (records.get(t.number) or {}).get(fd.FIDELITY_ATTR) != fd.CONFIRMED
+               and not (records.get(t.number) or {}).get("confirm_fail_reason")]
+    fd.confirm_pending(pending, s, lambda n, r: study.set_user_attr(fd.STUDY_ATTR.format(n), r),
+                       say)
+    return len(pending)
+
+
+def _confirmed_columns(s: StudySpec, record: dict[str, Any] | None,
+                       objectives: list[dict[str, str]], reads: list[str]) -> dict[str, Any]:
+    """The multi-fidelity columns of one trial's row (NaN where not confirmed)."""
+    r = record or fd.blank_record()
+    confirmed = r.get(fd.FIDELITY_ATTR) == fd.CONFIRMED
+    out: dict[str, Any] = {"fidelity": str(r.get(fd.FIDELITY_ATTR) or fd.SCREENED),
+                           "confirm_fail_reason": str(r.get("confirm_fail_reason") or "")}
+    for obj, meta in zip(s["objectives"], objectives):
+        v = r.get(f"confirmed_{obj}")
+        out[f"confirmed_{meta['column']}"] = math.nan if v is None else float(v)
+    cons = r.get("confirmed_constraints") or {}
+    for name, g in cons.items():
+        out[f"confirmed_g_{name}"] = float(g)
+    out["confirmed_feasible"] = confirmed and all(g <= 0 for g in cons.values())
+    values = [r.get("confirmed_reading_nominal"), r.get("confirmed_reading_max"),
+              r.get("confirmed_max_skin_log_strain")]
+    for c, v in zip(reads, values):
+        out[f"confirmed_{c}"] = math.nan if v is None else float(v)
+    wall = r.get("confirm_wall_s")
+    out["confirm_wall_s"] = math.nan if wall is None else float(wall)
+    return out
 
 
 def _value_of(i: int) -> Callable[[FrozenTrial], float]:
@@ -139,6 +214,15 @@ def _trial_csv(row: pd.Series, s: StudySpec) -> str:
     for meta in readings_meta(s):
         lines.append(f"{meta['column']},{row[meta['column']]:.6g},{meta['unit']},"
                      f"\"{meta['label']}\"")
+    if s["fidelity"] == "multi":
+        where = fd.describe_confirm(s)
+        for meta in [*describe_objectives(s), *readings_meta(s)]:
+            c = f"confirmed_{meta['column']}"
+            lines.append(f"{c},{row[c]:.6g},{meta['unit']},\"{meta.get('label')} on the "
+                         f"confirming model ({where})\"")
+        for c in [c for c in row.index if c.startswith("confirmed_g_")]:
+            lines.append(f"{c},{row[c]:.6g},1,\"{CONSTRAINT_WORDS.get(c[12:], '')}, "
+                         f"confirming model; feasible <= 0\"")
     return "\n".join(lines) + "\n"
 
 
@@ -188,7 +272,7 @@ def bundle_tables(study: optuna.Study, s: StudySpec, numbers: list[int],
         tor = details["tornado"].assign(trial=n)
         tor["parameter_label"] = tor.parameter.map(lambda p: PARAMETER_LABELS.get(p, p))
         tornado.append(tor)
-        sc = pd.DataFrame(t.user_attrs.get("scenarios", []))
+        sc = pd.DataFrame(_scenarios(study, s, t))
         if len(sc):
             sc = sc.rename(columns={"sensitivity": sens_col}).assign(trial=n)
             sc["parameter_label"] = sc.parameter.map(lambda p: PARAMETER_LABELS.get(p, p))
@@ -201,6 +285,16 @@ def bundle_tables(study: optuna.Study, s: StudySpec, numbers: list[int],
 
     return {"tornado": cat(tornado), "robustness": cat(robust), "curves": cat(curves),
             "dimensions": cat(dims)}
+
+
+def _scenarios(study: optuna.Study, s: StudySpec, t: FrozenTrial) -> list[dict[str, Any]]:
+    """A trial's per-scenario readings and sensitivities: the confirmed ones in a
+    multi-fidelity study (its front is confirmed), else the trial's own."""
+    if s["fidelity"] == "multi":
+        record = fd.record_of(t.user_attrs, t.number, study.user_attrs) or {}
+        if record.get("confirmed_scenarios"):
+            return list(record["confirmed_scenarios"])
+    return list(t.user_attrs.get("scenarios", []))
 
 
 def bundle_meta(study: optuna.Study, s: StudySpec, url: str) -> dict[str, Any]:
@@ -219,6 +313,10 @@ def bundle_meta(study: optuna.Study, s: StudySpec, url: str) -> dict[str, Any]:
                         "unit": "1" if local else "%"},
         "curve": curve, "scenarios": [sc.name for sc in s.scenarios()],
         "tissue": s["tissue"], "state": s["state"], "mesh": s["mesh"],
+        "fidelity": ({"mode": "multi", "screen": fd.describe_screen(s),
+                      "confirm": fd.describe_confirm(s),
+                      "front_slack": float(s["confirm"]["front_slack"])}
+                     if s["fidelity"] == "multi" else {"mode": "single"}),
     }
 
 
@@ -229,11 +327,17 @@ def write_results(study_name: str, url: str, out_dir: str | Path,
     study = optuna.load_study(study_name=study_name, storage=storage)
     s = spec(st.spec_of(study))
     out = Path(out_dir)
+    if s["fidelity"] == "multi":
+        confirm_candidates(study, s, say)
     table = trials_table(study, s)
     write_parquet(out, "trials.parquet", table)
     write_files(out, {"trials.csv": table.to_csv(index=False),
                       "pareto.csv": table[table.pareto].to_csv(index=False)
                       if len(table) else ""})
+    if s["fidelity"] == "multi":
+        per_design, agreement = fd.fidelity_tables(table, s)
+        write_files(out, {"fidelity.csv": per_design.to_csv(index=False),
+                          "fidelity-agreement.csv": agreement.to_csv(index=False)})
     numbers = [int(n) for n in table[table.pareto].trial] if len(table) else []
     export_trials(study, s, numbers, out / "pareto")
     say(f"{len(table)} trials, {len(numbers)} on the Pareto front; designs in {out / 'pareto'}")
@@ -247,6 +351,8 @@ def study_bundle(study: optuna.Study, s: StudySpec, url: str, table: pd.DataFram
     drawings of the Pareto trials ``numbers``, the importances and the meta. A per-design
     table with no rows (no Pareto design) is the bundle's empty table."""
     tables = bundle_tables(study, s, numbers, say)
+    if s["fidelity"] == "multi":
+        tables["fidelity"], tables["agreement"] = fd.fidelity_tables(table, s)
     by_number = {t.number: t for t in study.get_trials(deepcopy=False)}
     drawings = {n: s.device.drawing(_design(by_number[n])) for n in numbers}
     return StudyBundle(meta=bundle_meta(study, s, url), trials=table,

@@ -27,11 +27,21 @@ The objectives (docs/model.md), over the thickness scenarios of the study:
 however the workers are scheduled, so a rerun draws the same designs under the same
 numbers (:mod:`studies.optimisation.sampling`; ``sampling_window = 0`` gives that up for workers that
 never wait).
+
+``fidelity = "multi"`` screens every trial on the study's own model (``mesh``; the flat
+block for the meter) and confirms the candidates for the front on the accurate model of
+the ``confirm`` table (:mod:`studies.optimisation.fidelity`): ``model`` (the device's
+:attr:`~studies.devices.base.DeviceAdapter.confirm_models`, the first by default), its
+``mesh`` level, the ``forearm`` preset the scenarios scale (3D models) and its
+``forearm_length_mm`` (0: the preset's), and ``front_slack``, the relative distance to the
+screened front within which a trial is still confirmed. ``fidelity = "single"`` (the
+default) reads every trial on the study's model only.
 """
 
 from __future__ import annotations
 
 import copy
+import dataclasses
 import math
 import re
 from dataclasses import dataclass
@@ -39,6 +49,8 @@ from typing import Any
 
 from tissuebench.designspace import presets
 from tissuebench.designspace.bounds import Bound
+from tissuebench.designspace.errors import DesignError
+from tissuebench.designspace.forearm import ForearmGeometry
 from tissuebench.designspace.indenter import IndenterDesign
 from tissuebench.designspace.scenario import NOMINAL, ThicknessScenario, population_samples, published_grid
 from tissuebench.designspace.vocabulary import DEVICES, TARGETS
@@ -57,6 +69,7 @@ OBJECTIVES: dict[str, tuple[str, str]] = {
 
 SAMPLERS = ("tpe", "nsga2")
 MESH_LEVELS = ("coarse", "default", "fine")
+FIDELITIES = ("single", "multi")
 LOAD_CELL_N = 1.0 * 9.80665
 """Full scale of the 1000 g indenter load cell (docs/model.md), N."""
 
@@ -91,6 +104,9 @@ DEFAULT_SPEC: dict[str, Any] = {
     "output_dir": "",  # "" = tissuebench-out/optimise/<name>
     "cache_dir": "tissuebench-out/cache",
     "report": True,  # write results, dimension tables and the dashboard at the end
+    "fidelity": "single",  # "single", or "multi": screen every trial, confirm front candidates
+    "confirm": {"model": "", "mesh": "default", "forearm": "forearm-nominal",
+                "forearm_length_mm": 0.0, "front_slack": 0.0},  # fidelity = "multi" only
 }
 """Every key of a study file, with its default."""
 
@@ -276,11 +292,69 @@ def spec(config: dict[str, Any] | None = None) -> StudySpec:
         data["output_dir"] = f"tissuebench-out/optimise/{data['name']}"
     if not isinstance(data["report"], bool):
         raise _fail("report", data["report"], "true or false")
+    _check_fidelity(data, device)
     return StudySpec(data)
+
+
+def confirm_forearm(data: dict[str, Any]) -> ForearmGeometry:
+    """The forearm of the confirming model (``confirm.forearm``, with
+    ``confirm.forearm_length_mm`` if not 0), before the scenarios scale its layers."""
+    c = data["confirm"]
+    try:
+        forearm = presets.forearm(c["forearm"])
+    except DesignError:
+        raise _fail("confirm.forearm", c["forearm"],
+                    "a forearm preset: " + ", ".join(presets.FOREARMS)) from None
+    length = c["forearm_length_mm"]
+    return dataclasses.replace(forearm, length_mm=float(length)) if length else forearm
+
+
+def _check_fidelity(data: dict[str, Any], device: DeviceAdapter) -> None:
+    """``fidelity`` and the ``confirm`` table; ``confirm.model`` stored resolved."""
+    if data["fidelity"] not in FIDELITIES:
+        raise _fail("fidelity", data["fidelity"], ", ".join(FIDELITIES))
+    c = data["confirm"]
+    if data["fidelity"] == "single":
+        for k, v in c.items():
+            if v != DEFAULT_SPEC["confirm"][k]:
+                raise _fail(f"confirm.{k}", v, f"{DEFAULT_SPEC['confirm'][k]!r} (the default) "
+                            f"unless fidelity = 'multi': the confirming model is a "
+                            f"multi-fidelity study's")
+        return
+    if c["model"] == "":
+        c["model"] = device.confirm_models[0]  # stored resolved: a resume keeps it
+    if c["model"] not in device.confirm_models:
+        raise _fail("confirm.model", c["model"], f"for the {data['device']}: "
+                    + ", ".join(device.confirm_models))
+    if c["mesh"] not in MESH_LEVELS:
+        raise _fail("confirm.mesh", c["mesh"], ", ".join(MESH_LEVELS))
+    if not isinstance(c["forearm"], str):
+        raise _fail("confirm.forearm", c["forearm"], "a forearm preset name")
+    length = c["forearm_length_mm"]
+    if isinstance(length, bool) or length != 0:
+        _check_number("confirm.forearm_length_mm", length, 10.0, 2000.0)
+    _check_number("confirm.front_slack", c["front_slack"], 0.0, 1.0)
+    forearm = confirm_forearm(data)
+    study = StudySpec(data)
+    screen = device.study_group(presets.tissue(data["tissue"]), study.base(), NOMINAL,
+                                study.parameters, False, True, {})
+    confirm = device.confirm_group(screen, NOMINAL, c["model"], forearm)
+    if confirm.forearm is not None and screen.forearm is None:
+        for sc in thickness_scenarios(data):
+            if sc.muscle_scale != 1.0:
+                raise _fail("scenarios", data["scenarios"], f"muscle scale 1 in every scenario "
+                            f"with confirm.model = {c['model']!r} (the bones fix the muscle "
+                            f"radius in 3D; scenario {sc.name} scales it by "
+                            f"{sc.muscle_scale:g})")
+    if confirm == screen and (device.confirm_settings(c["model"], c["mesh"])
+                              == device.solver_settings(data["mesh"])):
+        raise _fail("confirm", c, "a confirming model other than the screening model itself "
+                    f"(mesh = {data['mesh']!r})")
 
 
 QUESTION_KEYS = ("device", "target", "objectives", "robust", "quantile", "sensitivity",
                  "tissue", "state", "base_design", "search", "tip_families", "bounds",
-                 "scenarios", "population", "mesh", "constraints", "sampler")
+                 "scenarios", "population", "mesh", "constraints", "sampler", "fidelity",
+                 "confirm")
 """The keys that define the question a study answers: a study resumed with different
 values of these would mix answers to different questions, and is refused."""

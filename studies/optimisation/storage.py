@@ -33,7 +33,7 @@ import optuna
 from optuna.storages import RetryHeartbeatStaleTrialCallback
 from optuna.trial import FrozenTrial, TrialState
 
-from tissuebench.studies.optimisation.spec import QUESTION_KEYS, StudySpec
+from tissuebench.studies.optimisation.spec import DEFAULT_SPEC, QUESTION_KEYS, StudySpec
 
 # Heartbeats, the retry callback and fail_stale_trials are marked experimental; they are
 # what the trial queue relies on, and are pinned by the tests.
@@ -156,8 +156,8 @@ def create_or_load(spec: StudySpec, storage: optuna.storages.BaseStorage) -> opt
         study.set_user_attr(SPEC_ATTR, spec.data)
         return study
     stored = spec_of(study)
-    for key in QUESTION_KEYS:
-        if stored.get(key) != spec[key]:
+    for key in QUESTION_KEYS:  # a key the study predates asks what its default asks
+        if stored.get(key, DEFAULT_SPEC.get(key)) != spec[key]:
             raise ValueError(f"study {name!r} exists with {key} = {stored.get(key)!r}, not "
                              f"{spec[key]!r}; use another name or the stored value")
     return study
