@@ -1,8 +1,9 @@
 """Data builders of the study-wide views: pure functions from bundle tables to plot data.
 
 Pareto points with their hover text, the feasible / infeasible / failed split, the
-non-dominated check, parallel-coordinate columns, optimisation history and parameter
-importances. No plotly here: :mod:`dashboards.figures` draws what these return, and the
+non-dominated check, parallel-coordinate columns, optimisation history, parameter
+importances, and a multi-fidelity study's trials as shown (:func:`display_trials`) with
+its screened-against-confirmed points (:func:`fidelity_points`). No plotly here: :mod:`dashboards.figures` draws what these return, and the
 tests check these values directly.
 """
 
@@ -17,10 +18,36 @@ import pandas as pd
 
 from tissuebench.dashboards.bundle import meta_columns
 
-CATEGORIES = ("infeasible", "feasible", "pareto")
-"""Plotted trial categories, drawn in this order (the Pareto designs on top)."""
+CATEGORIES = ("screened", "infeasible", "feasible", "pareto")
+"""Plotted trial categories, drawn in this order (the Pareto designs on top); ``screened``:
+a multi-fidelity study's trials read on the screening model only."""
 CATEGORY_LABELS = {"pareto": "Pareto-optimal", "feasible": "Feasible, dominated",
-                   "infeasible": "Infeasible (violates a constraint)"}
+                   "infeasible": "Infeasible (violates a constraint)",
+                   "screened": "Screened only (screening-model values)"}
+
+
+def multi_fidelity(meta: dict[str, Any]) -> bool:
+    """Whether the bundle's study confirmed its front on a second model."""
+    return bool(meta.get("fidelity", {}).get("mode") == "multi")
+
+
+def display_trials(trials: pd.DataFrame, meta: dict[str, Any]) -> pd.DataFrame:
+    """The trials as the study views show them. A multi-fidelity study shows each confirmed
+    trial at its confirmed objectives, constraints, readings and feasibility, its screened
+    ones kept as ``screened_<column>``; the others stay at their screened values (their
+    ``fidelity`` says so). Other studies' trials are returned as they are."""
+    if not multi_fidelity(meta):
+        return trials
+    t = trials.copy()
+    confirmed = (t.fidelity == "confirmed").to_numpy()
+    for item in [*meta["objectives"], *meta["constraints"], *meta["readings"]]:
+        col = item["column"]
+        t[f"screened_{col}"] = t[col]
+        if f"confirmed_{col}" in t:
+            t[col] = t[col].astype(float).where(~confirmed, t[f"confirmed_{col}"].astype(float))
+    t["feasible"] = np.where(confirmed, t.confirmed_feasible.astype(bool),
+                             t.feasible.astype(bool))
+    return t
 
 
 def unit_text(unit: str) -> str:
@@ -68,24 +95,32 @@ def non_dominated(values: np.ndarray, directions: Sequence[str]) -> np.ndarray:
 
 
 def trial_categories(trials: pd.DataFrame, meta: dict[str, Any]) -> pd.Series:
-    """Per trial: ``pareto``, ``feasible``, ``infeasible``, or ``failed`` (not complete, or
-    an objective missing: not plotted, only counted)."""
+    """Per trial: ``pareto``, ``feasible``, ``infeasible``, ``screened`` (a multi-fidelity
+    study's trial that was not confirmed), or ``failed`` (not complete, or an objective
+    missing: not plotted, only counted)."""
     objectives = trials[meta_columns(meta, "objectives")].astype(float)
     plotted = (trials.state == "COMPLETE") & np.isfinite(objectives).all(axis=1)
     cat = np.where(trials.pareto.astype(bool), "pareto",
                    np.where(trials.feasible.astype(bool), "feasible", "infeasible"))
+    if multi_fidelity(meta):
+        cat = np.where(trials.fidelity == "confirmed", cat, "screened")
     return pd.Series(np.where(plotted, cat, "failed"), index=trials.index, name="category")
 
 
 def trial_counts(trials: pd.DataFrame, meta: dict[str, Any]) -> dict[str, int]:
-    """Counts for the page header: trials, complete, feasible, Pareto, failed, and the
-    trials still running or pruned (``other``)."""
+    """Counts for the page header: trials, complete, feasible, Pareto, failed, the trials
+    still running or pruned (``other``), and of a multi-fidelity study those confirmed
+    on the second model (``confirmed``) and those screened only (``screened``)."""
     cat = trial_categories(trials, meta)
     state = trials.state.astype(str)
-    return {"trials": len(trials), "complete": int((state == "COMPLETE").sum()),
-            "feasible": int(cat.isin(["feasible", "pareto"]).sum()),
-            "pareto": int((cat == "pareto").sum()), "failed": int((state == "FAIL").sum()),
-            "other": int((~state.isin(["COMPLETE", "FAIL"])).sum())}
+    out = {"trials": len(trials), "complete": int((state == "COMPLETE").sum()),
+           "feasible": int(cat.isin(["feasible", "pareto"]).sum()),
+           "pareto": int((cat == "pareto").sum()), "failed": int((state == "FAIL").sum()),
+           "other": int((~state.isin(["COMPLETE", "FAIL"])).sum())}
+    if multi_fidelity(meta):
+        out.update(confirmed=int((trials.fidelity == "confirmed").sum()),
+                   screened=int((cat == "screened").sum()))
+    return out
 
 
 def _lines(items: list[dict[str, Any]], row: pd.Series) -> list[str]:
@@ -97,6 +132,8 @@ def hover_text(row: pd.Series, meta: dict[str, Any]) -> str:
     when infeasible, the violated constraints."""
     head = f"<b>Trial {int(row['trial'])}</b> {row['design_label']}"
     parts = [head, CATEGORY_LABELS.get(str(row.get("category", "")), "")]
+    if multi_fidelity(meta) and row.get("fidelity") == "confirmed":
+        parts.append(f"values on the confirming model ({meta['fidelity']['confirm']})")
     parts += ["<i>Objectives</i>", *_lines(meta["objectives"], row)]
     parts += ["<i>Design</i>", *_lines(meta["params"], row)]
     parts += ["<i>Readings</i>", *_lines(meta["readings"], row)]
@@ -168,10 +205,10 @@ def parcoords_columns(trials: pd.DataFrame, meta: dict[str, Any]) -> dict[str, A
 def history_frame(trials: pd.DataFrame, meta: dict[str, Any]) -> pd.DataFrame:
     """Plotted trials in trial order with their objectives, and ``best_so_far``: the best
     feasible value of the first objective up to each trial (its direction respected; NaN
-    before the first feasible trial)."""
+    before the first feasible trial; of a multi-fidelity study, confirmed trials only)."""
     pts = front_points(trials, meta).sort_values("trial").reset_index(drop=True)
     first = meta["objectives"][0]
-    v = pts[first["column"]].astype(float).where(pts.category != "infeasible")
+    v = pts[first["column"]].astype(float).where(pts.category.isin(["feasible", "pareto"]))
     best = v.cummax() if first["direction"] == "maximize" else v.cummin()
     return pts.assign(best_so_far=best.ffill())  # cummax leaves NaN at infeasible rows
 
@@ -190,3 +227,48 @@ def importance_matrix(importances: pd.DataFrame, meta: dict[str, Any]) -> pd.Dat
     order = [o for o in olabel.values() if o in wide.columns]
     wide = wide[order + [c for c in wide.columns if c not in order]]
     return wide.loc[wide.mean(axis=1).sort_values().index]
+
+
+def fidelity_points(fidelity: pd.DataFrame, objective: dict[str, Any],
+                    meta: dict[str, Any]) -> pd.DataFrame:
+    """One objective of a multi-fidelity study's confirmed designs (the bundle's
+    ``fidelity`` table): ``trial, design_label, pareto, screened, confirmed, hover``, and
+    ``line``, the identity line's two ends spanning every value (empty without designs)."""
+    col, unit = objective["column"], objective["unit"]
+    pts = pd.DataFrame({"trial": fidelity.trial.astype(int),
+                        "design_label": fidelity.design_label.astype(str),
+                        "pareto": fidelity.pareto.astype(bool),
+                        "screened": fidelity[f"screened_{col}"].astype(float),
+                        "confirmed": fidelity[f"confirmed_{col}"].astype(float)})
+    f = meta["fidelity"]
+    pts["hover"] = [f"<b>Trial {r.trial}</b> {r.design_label}<br>{objective['label']}<br>"
+                    f"screened ({f['screen']}): {fmt_value(r.screened, unit)}<br>"
+                    f"confirmed ({f['confirm']}): {fmt_value(r.confirmed, unit)}"
+                    + ("<br>on the confirmed Pareto front" if r.pareto else "")
+                    for r in pts.itertuples()]
+    return pts.reset_index(drop=True)
+
+
+def identity_range(points: pd.DataFrame) -> list[float]:
+    """Ends of the identity line of a screened-against-confirmed plot: the range of both
+    columns, widened by 5 % (a point's own value where there is only one)."""
+    v = np.concatenate([points.screened.to_numpy(float), points.confirmed.to_numpy(float)])
+    v = v[np.isfinite(v)]
+    if not len(v):
+        return []
+    lo, hi = float(v.min()), float(v.max())
+    pad = 0.05 * (hi - lo if hi > lo else max(abs(hi), 1.0))
+    return [lo - pad, hi + pad]
+
+
+def agreement_rows(agreement: pd.DataFrame) -> list[dict[str, str]]:
+    """The agreement table as display strings: objective label, designs, Spearman's rho,
+    the largest absolute (with unit) and relative difference."""
+    out = []
+    for r in agreement.itertuples():
+        out.append({"objective": str(r.label), "n": str(int(r.n_designs)),
+                    "rho": fmt_value(float(r.spearman_rho)),
+                    "abs": fmt_value(float(r.max_abs_diff), str(r.unit)),
+                    "rel": (fmt_value(float(r.max_rel_diff_pct)) + " %")
+                    if math.isfinite(float(r.max_rel_diff_pct)) else "n/a"})
+    return out

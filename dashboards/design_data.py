@@ -92,7 +92,9 @@ def _entries(items: list[dict[str, Any]], row: pd.Series) -> list[dict[str, Any]
 
 def design_details(bundle: StudyBundle, trial: int) -> dict[str, Any]:
     """Everything the details panel shows for one trial, JSON-ready: objectives, design
-    parameters, readings, constraints (each with ``ok``), dimension rows and the SVG."""
+    parameters, readings, constraints (each with ``ok``), dimension rows and the SVG, and
+    ``screened``: a multi-fidelity study's confirmed trial's screened objectives (else
+    empty)."""
     m = bundle.meta
     t = bundle.trials.assign(category=trial_categories(bundle.trials, m))
     row = _rows(t, trial, "trials").iloc[0]
@@ -101,10 +103,15 @@ def design_details(bundle: StudyBundle, trial: int) -> dict[str, Any]:
         g = float(row[c["column"]])
         constraints.append({"label": c["label"], "value": g, "text": f"{g:.3g}",
                             "ok": bool(g <= 0)})
+    # a multi-fidelity study's confirmed trial also shows its screened objectives
+    # (dashboards.data.display_trials keeps them as screened_<column>)
+    screened = [{**o, "column": f"screened_{o['column']}"} for o in m["objectives"]]
+    shown = all(o["column"] in row.index for o in screened) and row.get("fidelity") == "confirmed"
     return {
         "trial": int(trial), "design_label": str(row["design_label"]),
         "category": str(row["category"]), "state": str(row["state"]),
         "objectives": _entries(m["objectives"], row), "params": _entries(m["params"], row),
+        "screened": _entries(screened, row) if shown else [],
         "readings": _entries(m["readings"], row), "constraints": constraints,
         "dimensions": dimension_rows(bundle.dimensions, trial),
         "svg": bundle.drawings.get(int(trial), ""),

@@ -1,6 +1,7 @@
 """Figure builders of the study-wide views, from the data builders of
 :mod:`dashboards.data`: Pareto fronts (2D pairs, 3D), parallel coordinates, optimisation
-history, parameter importances. Each returns a ``go.Figure``; none computes anything.
+history, parameter importances, and a multi-fidelity study's screened-against-confirmed
+objectives. Each returns a ``go.Figure``; none computes anything.
 """
 
 from __future__ import annotations
@@ -12,7 +13,7 @@ import pandas as pd
 import plotly.graph_objects as go
 from plotly.subplots import make_subplots
 
-from tissuebench.dashboards.data import CATEGORIES, CATEGORY_LABELS, axis_title
+from tissuebench.dashboards.data import CATEGORIES, CATEGORY_LABELS, axis_title, identity_range
 from tissuebench.dashboards.style import (
     CATEGORY_STYLE, OKABE_ITO, SELECTED_STYLE, SERIES, base_layout, swatch,
 )
@@ -214,4 +215,34 @@ def importance_figure(matrix: pd.DataFrame) -> go.Figure:
                            showarrow=False, xref="paper", yref="paper", x=0.5, y=0.5)
         fig.update_xaxes(visible=False)
         fig.update_yaxes(visible=False)
+    return fig
+
+
+def fidelity_figure(points: pd.DataFrame, objective: dict[str, Any],
+                    fidelity: dict[str, Any]) -> go.Figure:
+    """One objective of the confirmed designs: confirmed (y) against screened (x), the
+    confirmed Pareto designs as diamonds, and the identity line where the two agree."""
+    fig = go.Figure()
+    ends = identity_range(points)
+    if ends:
+        fig.add_trace(go.Scatter(x=ends, y=ends, mode="lines", name="confirmed = screened",
+                                 hoverinfo="skip", line={"color": "#444", "width": 1,
+                                                         "dash": "dash"}))
+    for cat, on_front in (("feasible", False), ("pareto", True)):
+        p = points[points.pareto == on_front]
+        if p.empty:
+            continue
+        name = "On the confirmed front" if on_front else "Confirmed, not on the front"
+        fig.add_trace(go.Scatter(x=p.screened.tolist(), y=p.confirmed.tolist(),
+                                 mode="markers", name=f"{name} ({len(p)})",
+                                 marker=_marker(cat), text=p.hover.tolist(),
+                                 customdata=p.trial.astype(int).tolist(),
+                                 hovertemplate="%{text}<extra></extra>"))
+    unit = objective["unit"]
+    fig.update_layout(**base_layout(objective["label"], height=400, legend_below=True),
+                      xaxis_title=axis_title(f"screened: {fidelity['screen']}", unit),
+                      yaxis_title=axis_title(f"confirmed: {fidelity['confirm']}", unit))
+    if not ends:
+        fig.add_annotation(text="No confirmed design", showarrow=False, xref="paper",
+                           yref="paper", x=0.5, y=0.5)
     return fig

@@ -3,11 +3,15 @@
 Header (study, device, target, trial counts), a legend in words of every objective and
 constraint, the Pareto fronts, a details panel of the selected Pareto design with its
 dimension table, that design's tornado, robustness heatmap, reading curve and drawing,
-then parallel coordinates, history and importances.
+then parallel coordinates, history and importances. A multi-fidelity study's views show
+its confirmed trials at their confirmed values and the others as screened only
+(:func:`dashboards.data.display_trials`), and a section compares the two fidelities of
+every confirmed design.
 """
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 from typing import Any
 
@@ -15,16 +19,16 @@ import plotly.graph_objects as go
 
 from tissuebench.dashboards.bundle import StudyBundle
 from tissuebench.dashboards.data import (
-    axis_title, front_points, history_frame, importance_matrix, parcoords_columns,
-    trial_counts, unit_text,
+    agreement_rows, axis_title, display_trials, fidelity_points, fmt_value, front_points,
+    history_frame, importance_matrix, parcoords_columns, trial_counts, unit_text,
 )
 from tissuebench.dashboards.design_data import curve_points, heatmap_matrix, pareto_details, tornado_order
 from tissuebench.dashboards.design_figures import (
     context_trace, curve_figure, heatmap_figure, missing_figure, tornado_figure,
 )
 from tissuebench.dashboards.figures import (
-    front3d_figure, front_figure, history_figure, importance_figure, objective_pairs,
-    parcoords_figure,
+    fidelity_figure, front3d_figure, front_figure, history_figure, importance_figure,
+    objective_pairs, parcoords_figure,
 )
 from tissuebench.dashboards.page import div, esc, figure_json, write_page
 from tissuebench.dashboards.script import STUDY_SCRIPT
@@ -40,13 +44,21 @@ THREE_NOTE = ("<b>Reading the three panels.</b> Each shows two of the three obje
 def _header(bundle: StudyBundle) -> str:
     m, c = bundle.meta, trial_counts(bundle.trials, bundle.meta)
     other = f", {c['other']} running or pruned" if c["other"] else ""
+    models, feasible = "", f"{c['feasible']} feasible"
+    if bundle.multi_fidelity:
+        f = m["fidelity"]
+        models = (f"<p class='sub' id='fidelity-models'>Multi-fidelity: every trial screened "
+                  f"on the {esc(f['screen'])}, the candidates for the front confirmed on the "
+                  f"{esc(f['confirm'])}; the Pareto front is in confirmed values only</p>")
+        feasible = (f"{c['confirmed']} confirmed ({c['feasible']} feasible), {c['screened']} "
+                    f"screened only")
     return (f"<h1>tissuebench study <code>{esc(m['study'])}</code></h1>"
             f"<p class='sub'>{esc(DEVICE_WORDS[m['device']])}, optimised for a reading "
             f"sensitive to <b>{esc(m['target'])}</b> stiffness across layer thicknesses "
             f"&middot; sampler {esc(m['sampler'])} &middot; storage {esc(m['storage'])}</p>"
-            f"<p class='counts' id='counts'>{c['trials']} trials: {c['complete']} complete, "
-            f"{c['feasible']} feasible, {c['pareto']} Pareto-optimal, {c['failed']} failed "
-            f"(not plotted){other}</p>")
+            f"{models}<p class='counts' id='counts'>{c['trials']} trials: {c['complete']} "
+            f"complete, {feasible}, {c['pareto']} Pareto-optimal, "
+            f"{c['failed']} failed (not plotted){other}</p>")
 
 
 def _legend(meta: dict[str, Any]) -> str:
@@ -57,12 +69,18 @@ def _legend(meta: dict[str, Any]) -> str:
     cons = "".join(f"<li><b>{esc(k['label'])}</b>: {esc(k['description'])}</li>"
                    for k in meta["constraints"])
     mark = {c: f"<span style='color:{CATEGORY_STYLE[c]['color']}'>{s}</span>"
-            for c, s in (("pareto", "\u25c6"), ("feasible", "\u25cf"), ("infeasible", "\u2716"))}
+            for c, s in (("pareto", "\u25c6"), ("feasible", "\u25cf"), ("infeasible", "\u2716"),
+                         ("screened", "\u25cb"))}
+    screened = ""
+    if meta.get("fidelity", {}).get("mode") == "multi":
+        screened = (f" {mark['screened']} screened only: read on the screening model, not "
+                    f"confirmed (their values are the screening model's; every other mark "
+                    f"shows confirmed values).")
     return (f"<section class='legend' id='legend'><div><h4>Objectives</h4><ul>{objs}</ul></div>"
             f"<div><h4>Constraints (a design is feasible when all hold)</h4><ul>{cons}</ul>"
             f"<p class='note'>{mark['pareto']} Pareto-optimal: feasible, and no feasible design "
             f"is as good in every objective and better in one. {mark['feasible']} feasible but "
-            f"dominated. {mark['infeasible']} infeasible. Click a diamond, or pick a design in "
+            f"dominated. {mark['infeasible']} infeasible.{screened} Click a diamond, or pick a design in "
             f"the list on the right, to see its sensitivity, robustness, reading curve, drawing "
             f"and dimensions.</p></div></section>")
 
@@ -90,6 +108,10 @@ def _design_figures(bundle: StudyBundle) -> tuple[dict[str, Any], Any]:
     m = bundle.meta
     sens, curve = m["sensitivity"], m["curve"]
     z_title = axis_title(sens["label"], sens["unit"])
+    # a multi-fidelity study's tornado and curve are read on the screening model, its
+    # robustness on the confirming one
+    screen = f" ({m['fidelity']['screen']})" if bundle.multi_fidelity else ""
+    confirm = f" ({m['fidelity']['confirm']})" if bundle.multi_fidelity else ""
     curves = {str(t): curve_points(bundle.curves, t, curve["x"], curve["y"])
               for t in bundle.pareto_trials if (bundle.curves.trial == t).any()}
     out = {}
@@ -101,18 +123,63 @@ def _design_figures(bundle: StudyBundle) -> tuple[dict[str, Any], Any]:
         if (bundle.tornado.trial == t).any():
             per["tornado"] = figure_json(tornado_figure(
                 tornado_order(bundle.tornado, t),
-                "Sensitivity to each tissue parameter"))
+                "Sensitivity to each tissue parameter" + screen))
         if (bundle.robustness.trial == t).any():
             per["heatmap"] = figure_json(heatmap_figure(
                 heatmap_matrix(bundle.robustness, t, sens["column"], m["scenarios"]),
-                "Robustness across thicknesses", z_title))
+                "Robustness across thicknesses" + confirm, z_title))
         if str(t) in curves:
             per["curve"] = figure_json(curve_figure(
                 {name: curves[str(t)]}, curve["x"], curve["y"], curve["x_label"],
-                curve["y_label"], "Reading curve, nominal thickness"))
+                curve["y_label"], "Reading curve, nominal thickness" + screen))
         out[str(t)] = per
     context = figure_json(go.Figure(context_trace(curves, curve["x"], curve["y"])))["data"]
     return out, context
+
+
+def _fidelity_figures(bundle: StudyBundle) -> dict[str, Any]:
+    """A multi-fidelity study's confirmed-against-screened figure of each objective."""
+    if not bundle.multi_fidelity:
+        return {}
+    m = bundle.meta
+    return {f"fidelity-{k}": figure_json(fidelity_figure(
+        fidelity_points(bundle.fidelity, o, m), o, m["fidelity"]))
+        for k, o in enumerate(m["objectives"])}
+
+
+def _fidelity_section(bundle: StudyBundle, figures: dict[str, Any]) -> str:
+    """Both fidelities of every confirmed design, and how well they agree."""
+    if not bundle.multi_fidelity:
+        return ""
+    m, f = bundle.meta, bundle.meta["fidelity"]
+    plots = "".join(div(k) for k in figures if k.startswith("fidelity-"))
+    agree = "".join(
+        f"<tr><td>{esc(r['objective'])}</td><td class='num'>{r['n']}</td>"
+        f"<td class='num'>{esc(r['rho'])}</td><td class='num'>{esc(r['abs'])}</td>"
+        f"<td class='num'>{esc(r['rel'])}</td></tr>" for r in agreement_rows(bundle.agreement))
+    cols = m["objectives"]
+    head = "".join(f"<th class='num'>{esc(o['label'])}, screened</th>"
+                   f"<th class='num'>confirmed</th>" for o in cols)
+    body = ""
+    for _, r in bundle.fidelity.sort_values("trial").iterrows():
+        cells = "".join(f"<td class='num'>{esc(fmt_value(r[k + o['column']], o['unit']))}</td>"
+                        for o in cols for k in ("screened_", "confirmed_"))
+        body += (f"<tr><td>{int(r['trial'])}</td><td>{esc(r['design_label'])}</td>"
+                 f"<td>{'yes' if r['pareto'] else ''}</td>{cells}</tr>")
+    slack = float(f["front_slack"])
+    which = (f"Trials within {100 * slack:g} % of the screened front" if slack > 0
+             else "The trials on the screened front")
+    return (f"<h2 id='fidelity'>Screening against confirmation</h2><p class='note'>Each "
+            f"confirmed design's objectives on the screening model ({esc(f['screen'])}) and "
+            f"on the confirming model ({esc(f['confirm'])}), over the same thickness "
+            f"scenarios; on the dashed line the two agree. {which} (when they finished) "
+            f"were confirmed.</p>"
+            f"<div class='grid2'>{plots}</div><h4>Agreement</h4>"
+            f"<table id='agreement-table'><tr><th>objective</th><th class='num'>designs</th>"
+            f"<th class='num'>Spearman rank correlation</th><th class='num'>largest "
+            f"difference</th><th class='num'>largest relative difference</th></tr>{agree}"
+            f"</table><h4>Confirmed designs</h4><table id='fidelity-table'><tr><th>trial</th>"
+            f"<th>design</th><th>Pareto</th>{head}</tr>{body}</table>")
 
 
 def _body(bundle: StudyBundle, figures: dict[str, Any], details: dict[str, Any]) -> str:
@@ -137,6 +204,7 @@ def _body(bundle: StudyBundle, figures: dict[str, Any], details: dict[str, Any])
     return (_legend(bundle.meta)
             + f"<div class='cols'><div><h2>Trade-offs between the objectives</h2>{front_html}"
             f"{design}</div>{panel}</div>"
+            f"{_fidelity_section(bundle, figures)}"
             f"<h2>How the design parameters drive the objectives</h2>{div('parcoords')}"
             f"<h2>The optimisation</h2><div class='grid2'>{div('fig-history')}"
             f"{div('fig-importance')}</div>")
@@ -149,6 +217,7 @@ def render_study_html(bundle: StudyBundle, out_path: str | Path) -> Path:
         ValueError: when the bundle has no Pareto design to show.
     """
     m = bundle.meta
+    bundle = dataclasses.replace(bundle, trials=display_trials(bundle.trials, m))
     details = pareto_details(bundle)
     if not details:
         raise ValueError(f"study {m['study']!r}: no Pareto design (no feasible complete trial)")
@@ -158,6 +227,7 @@ def render_study_html(bundle: StudyBundle, out_path: str | Path) -> Path:
     figures["fig-history"] = figure_json(history_figure(history_frame(bundle.trials, m), m))
     figures["fig-importance"] = figure_json(importance_figure(
         importance_matrix(bundle.importances, m)))
+    figures.update(_fidelity_figures(bundle))
     designs, context = _design_figures(bundle)
     payload = {"study": m["study"], "figures": figures, "fronts": fronts, "designs": designs,
                "curve_context": context, "details": details, "default": default}

@@ -70,7 +70,9 @@ function showDetails(rec) {
     `<h3 id="details-title">Trial ${rec.trial} \u00b7 ${esc(rec.design_label)}</h3>` +
     `<span class="badge">${rec.category === 'pareto' ? 'Pareto-optimal' : esc(rec.category)}` +
     `${allOk ? ', all constraints met' : ''}</span>` +
-    kvTable('Objectives', rec.objectives) + kvTable('Design parameters', rec.params) +
+    (rec.screened.length ? kvTable('Objectives, confirmed', rec.objectives) +
+     kvTable('Objectives, screening model', rec.screened)
+     : kvTable('Objectives', rec.objectives)) + kvTable('Design parameters', rec.params) +
     kvTable('Readings', rec.readings) + constraintTable(rec.constraints) +
     dimensionTable(rec.dimensions);
   document.getElementById('dims-csv').onclick = () => downloadCsv(rec);

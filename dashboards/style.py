@@ -24,6 +24,8 @@ CATEGORY_STYLE: dict[str, dict[str, Any]] = {
     "feasible": {"color": OKABE_ITO["blue"], "symbol": "circle", "size": 7, "opacity": 0.75,
                  "line": {"color": "#FFFFFF", "width": 0.5}},
     "infeasible": {"color": GREY, "symbol": "x", "size": 7, "opacity": 0.8},
+    "screened": {"color": OKABE_ITO["sky_blue"], "symbol": "circle-open", "size": 7,
+                 "opacity": 0.8, "line": {"width": 1.5}},
 }
 SELECTED_STYLE: dict[str, Any] = {"color": "#000000", "symbol": "circle-open", "size": 22,
                                   "line": {"width": 2.5}}
