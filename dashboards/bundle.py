@@ -56,6 +56,12 @@ def meta_columns(meta: dict[str, Any], key: str) -> list[str]:
     return [str(item["column"]) for item in meta[key]]
 
 
+def multi_fidelity(meta: dict[str, Any]) -> bool:
+    """Whether the study screened its trials and confirmed its front on a second model
+    (``meta["fidelity"]["mode"] == "multi"``; absent: a single-fidelity study)."""
+    return bool(meta.get("fidelity", {}).get("mode") == "multi")
+
+
 def check_meta(meta: dict[str, Any]) -> None:
     """Raise ValueError naming the first key of ``meta`` that breaks the contract."""
     missing = [k for k in META_KEYS if k not in meta]
@@ -147,9 +153,8 @@ class StudyBundle:
 
     @property
     def multi_fidelity(self) -> bool:
-        """Whether the study screened its trials and confirmed its front on a second
-        model (``meta["fidelity"]["mode"] == "multi"``; absent: a single-fidelity study)."""
-        return bool(self.meta.get("fidelity", {}).get("mode") == "multi")
+        """Whether the study confirmed its front on a second model (:func:`multi_fidelity`)."""
+        return multi_fidelity(self.meta)
 
     @property
     def pareto_trials(self) -> list[int]:

@@ -3,8 +3,9 @@
 Pareto points with their hover text, the feasible / infeasible / failed split, the
 non-dominated check, parallel-coordinate columns, optimisation history, parameter
 importances, and a multi-fidelity study's trials as shown (:func:`display_trials`) with
-its screened-against-confirmed points (:func:`fidelity_points`). No plotly here: :mod:`dashboards.figures` draws what these return, and the
-tests check these values directly.
+its screened-against-confirmed points (:func:`fidelity_points`). No plotly here:
+:mod:`dashboards.figures` draws what these return, and the tests check these values
+directly.
 """
 
 from __future__ import annotations
@@ -16,7 +17,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from tissuebench.dashboards.bundle import meta_columns
+from tissuebench.dashboards.bundle import meta_columns, multi_fidelity
 
 CATEGORIES = ("screened", "infeasible", "feasible", "pareto")
 """Plotted trial categories, drawn in this order (the Pareto designs on top); ``screened``:
@@ -24,11 +25,6 @@ a multi-fidelity study's trials read on the screening model only."""
 CATEGORY_LABELS = {"pareto": "Pareto-optimal", "feasible": "Feasible, dominated",
                    "infeasible": "Infeasible (violates a constraint)",
                    "screened": "Screened only (screening-model values)"}
-
-
-def multi_fidelity(meta: dict[str, Any]) -> bool:
-    """Whether the bundle's study confirmed its front on a second model."""
-    return bool(meta.get("fidelity", {}).get("mode") == "multi")
 
 
 def display_trials(trials: pd.DataFrame, meta: dict[str, Any]) -> pd.DataFrame:

@@ -17,7 +17,7 @@ from typing import Any
 
 import plotly.graph_objects as go
 
-from tissuebench.dashboards.bundle import StudyBundle
+from tissuebench.dashboards.bundle import StudyBundle, multi_fidelity
 from tissuebench.dashboards.data import (
     agreement_rows, axis_title, display_trials, fidelity_points, fmt_value, front_points,
     history_frame, importance_matrix, parcoords_columns, trial_counts, unit_text,
@@ -72,7 +72,7 @@ def _legend(meta: dict[str, Any]) -> str:
             for c, s in (("pareto", "\u25c6"), ("feasible", "\u25cf"), ("infeasible", "\u2716"),
                          ("screened", "\u25cb"))}
     screened = ""
-    if meta.get("fidelity", {}).get("mode") == "multi":
+    if multi_fidelity(meta):
         screened = (f" {mark['screened']} screened only: read on the screening model, not "
                     f"confirmed (their values are the screening model's; every other mark "
                     f"shows confirmed values).")
@@ -80,9 +80,9 @@ def _legend(meta: dict[str, Any]) -> str:
             f"<div><h4>Constraints (a design is feasible when all hold)</h4><ul>{cons}</ul>"
             f"<p class='note'>{mark['pareto']} Pareto-optimal: feasible, and no feasible design "
             f"is as good in every objective and better in one. {mark['feasible']} feasible but "
-            f"dominated. {mark['infeasible']} infeasible.{screened} Click a diamond, or pick a design in "
-            f"the list on the right, to see its sensitivity, robustness, reading curve, drawing "
-            f"and dimensions.</p></div></section>")
+            f"dominated. {mark['infeasible']} infeasible.{screened} Click a diamond, or pick a "
+            f"design in the list on the right, to see its sensitivity, robustness, reading "
+            f"curve, drawing and dimensions.</p></div></section>")
 
 
 def _front_figures(bundle: StudyBundle, selected: int) -> tuple[dict[str, Any], dict[str, Any]]:

@@ -37,8 +37,7 @@ from tissuebench.designspace.errors import DesignError
 from tissuebench.studies.engine.groups import FOREARM_KINDS
 from tissuebench.studies.optimisation.evaluation import EvaluationFailed, evaluate_design
 from tissuebench.studies.optimisation.objectives import (
-    constraint_values, describe_objectives, non_dominated, objective_values,
-    signed_for_minimisation,
+    constraint_values, non_dominated, objective_values, signed_for_minimisation,
 )
 from tissuebench.studies.optimisation.spec import OBJECTIVES, StudySpec
 
@@ -167,24 +166,25 @@ def describe_screen(spec: StudySpec) -> str:
     return f"{where}, {spec['mesh']} mesh"
 
 
-def fidelity_tables(table: pd.DataFrame, spec: StudySpec) -> tuple[pd.DataFrame, pd.DataFrame]:
-    """From the trials table of a multi-fidelity study: one row per confirmed trial with
-    both fidelities of every objective (``screened_<column>``, ``confirmed_<column>``,
-    ``diff_<column>`` = confirmed - screened in the objective's unit, ``rel_diff_<column>_pct``
-    = that over the confirmed magnitude, %), and the agreement of the two per objective:
-    ``n_designs``, Spearman's rank correlation ``spearman_rho`` (NaN below 2 designs or for
-    a constant column; with 2 it only says whether the two keep their order) and its
-    ``spearman_p``, the largest absolute difference
-    ``max_abs_diff`` (in ``unit``) and relative one ``max_rel_diff_pct``."""
+def fidelity_tables(table: pd.DataFrame, objectives: Sequence[Mapping[str, str]]
+                    ) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """From the trials table of a multi-fidelity study (``objectives``: its
+    :func:`~studies.optimisation.objectives.describe_objectives`): one row per confirmed
+    trial with both fidelities of every objective (``screened_<column>``,
+    ``confirmed_<column>``, ``diff_<column>`` = confirmed - screened in the objective's unit,
+    ``rel_diff_<column>_pct`` = that over the confirmed magnitude, %), and the agreement of
+    the two per objective: ``n_designs``, Spearman's rank correlation ``spearman_rho`` (NaN
+    below 2 designs or for a constant column; with 2 it only says whether the two keep
+    their order) and ``spearman_p``, the largest absolute difference ``max_abs_diff`` (in
+    ``unit``) and the largest relative one ``max_rel_diff_pct``."""
     from scipy.stats import spearmanr
 
-    meta = describe_objectives(spec)
     done = table[table.fidelity == CONFIRMED] if "fidelity" in table else table.iloc[:0]
     rows = pd.DataFrame({"trial": done.trial.astype(int).to_numpy(),
                          "design_label": done.design_label.astype(str).to_numpy(),
                          "pareto": done.pareto.astype(bool).to_numpy()})
     agreement = []
-    for m in meta:
+    for m in objectives:
         col = m["column"]
         screened = done[col].astype(float).to_numpy()
         confirmed = done[f"confirmed_{col}"].astype(float).to_numpy()

@@ -334,14 +334,14 @@ def write_results(study_name: str, url: str, out_dir: str | Path,
     write_files(out, {"trials.csv": table.to_csv(index=False),
                       "pareto.csv": table[table.pareto].to_csv(index=False)
                       if len(table) else ""})
-    if s["fidelity"] == "multi":
-        per_design, agreement = fd.fidelity_tables(table, s)
-        write_files(out, {"fidelity.csv": per_design.to_csv(index=False),
-                          "fidelity-agreement.csv": agreement.to_csv(index=False)})
     numbers = [int(n) for n in table[table.pareto].trial] if len(table) else []
     export_trials(study, s, numbers, out / "pareto")
     say(f"{len(table)} trials, {len(numbers)} on the Pareto front; designs in {out / 'pareto'}")
-    save_bundle(study_bundle(study, s, url, table, numbers, say), out / "bundle")
+    bundle = study_bundle(study, s, url, table, numbers, say)
+    if bundle.multi_fidelity:
+        write_files(out, {"fidelity.csv": bundle.fidelity.to_csv(index=False),
+                          "fidelity-agreement.csv": bundle.agreement.to_csv(index=False)})
+    save_bundle(bundle, out / "bundle")
     return out
 
 
@@ -352,7 +352,8 @@ def study_bundle(study: optuna.Study, s: StudySpec, url: str, table: pd.DataFram
     table with no rows (no Pareto design) is the bundle's empty table."""
     tables = bundle_tables(study, s, numbers, say)
     if s["fidelity"] == "multi":
-        tables["fidelity"], tables["agreement"] = fd.fidelity_tables(table, s)
+        tables["fidelity"], tables["agreement"] = fd.fidelity_tables(
+            table, describe_objectives(s))
     by_number = {t.number: t for t in study.get_trials(deepcopy=False)}
     drawings = {n: s.device.drawing(_design(by_number[n])) for n in numbers}
     return StudyBundle(meta=bundle_meta(study, s, url), trials=table,
