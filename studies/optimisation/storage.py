@@ -157,8 +157,9 @@ def create_or_load(spec: StudySpec, storage: optuna.storages.BaseStorage) -> opt
         return study
     stored = spec_of(study)
     for key in QUESTION_KEYS:  # a key the study predates asks what its default asks
-        if stored.get(key, DEFAULT_SPEC.get(key)) != spec[key]:
-            raise ValueError(f"study {name!r} exists with {key} = {stored.get(key)!r}, not "
+        have = stored.get(key, DEFAULT_SPEC.get(key))
+        if have != spec[key]:
+            raise ValueError(f"study {name!r} exists with {key} = {have!r}, not "
                              f"{spec[key]!r}; use another name or the stored value")
     return study
 
