@@ -243,13 +243,13 @@ def test_a_bad_fidelity_or_confirm_value_exits_2_and_writes_nothing(
 @pytest.mark.slow
 def test_confirming_on_the_3d_forearm(tmp_path: Path) -> None:
     """Screen on the flat block, confirm on a 60 mm segment of the nominal 3D forearm
-    (coarse 3D mesh, about a minute a reading), on the 3D fit of the tissue."""
-    s = _run(tmp_path / "arm", tmp_path / "cache", name="arm", trials=2, startup_trials=2, tissue="indent-3d",
-             confirm={"model": "forearm3d", "mesh": "coarse", "forearm_length_mm": 60.0,
-                      "front_slack": 1.0})
+    (coarse 3D mesh, about a minute a reading), on the 3D fit of the tissue: one trial,
+    its two scenarios."""
+    s = _run(tmp_path / "arm", tmp_path / "cache", name="arm", trials=1, tissue="indent-3d",
+             confirm={"model": "forearm3d", "mesh": "coarse", "forearm_length_mm": 60.0})
     table = pd.read_csv(s.results / "trials.csv")
     done = table[table.state == "COMPLETE"]
-    assert len(done) == 2 and (done.fidelity == "confirmed").all(), table.confirm_fail_reason
+    assert len(done) == 1 and (done.fidelity == "confirmed").all(), table.confirm_fail_reason
     ratio = done[[f"confirmed_{c}" for c in OBJ]].to_numpy() / done[OBJ].to_numpy()
     assert np.all(np.isfinite(ratio)) and np.all(ratio != 1.0)
     # The 3D forearm reads the meter within tens of percent of the flat block

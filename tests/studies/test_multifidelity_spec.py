@@ -18,6 +18,7 @@ from tissuebench.studies.optimisation import launcher
 from tissuebench.studies.optimisation import storage as st
 from tissuebench.studies.optimisation.evaluation import EvaluationFailed
 from tissuebench.studies.optimisation.objectives import ScenarioReading
+from tissuebench.studies.optimisation.sampling import make_sampler
 from tissuebench.studies.optimisation.spec import DEFAULT_SPEC, QUESTION_KEYS, spec
 
 SUCTION = {"device": "suction", "sensitivity": "finite", "tissue": "suction-3d"}
@@ -136,9 +137,11 @@ def test_a_failed_confirmation_is_recorded_and_the_study_goes_on(
 
     monkeypatch.setattr(launcher, "evaluate_design", evaluate)
     monkeypatch.setattr(fd, "evaluate_design", evaluate)
+    # every design feasible (no pin length limit; the fake readings meet the others)
     s = spec({"name": "fails", "fidelity": "multi", "trials": 2,
-              "confirm": {"front_slack": 1.0}})
+              "constraints": {"min_pin_length_mm": 0.0}, "confirm": {"front_slack": 1.0}})
     study = st.create_or_load(s, optuna.storages.InMemoryStorage())
+    study.sampler = make_sampler(s)
     st.top_up(study, 2)
     for _ in range(2):
         trial = st.take_ticket(study)
@@ -154,3 +157,14 @@ def test_a_failed_confirmation_is_recorded_and_the_study_goes_on(
     assert second.user_attrs["confirm_fail_reason"] == ""
     assert second.user_attrs["confirmed_robust_sensitivity"] == pytest.approx(0.5 * 1.4)
     assert second.values[0] == pytest.approx(0.5 * 1.3)  # optuna keeps the screened value
+
+
+def test_the_example_multi_fidelity_study_is_valid() -> None:
+    import tomllib
+
+    from tests.support.study_fixture import REPO
+
+    path = REPO / "examples" / "multi-fidelity-skin-indenter.toml"
+    s = spec(tomllib.loads(path.read_text(encoding="utf-8")))
+    assert s["fidelity"] == "multi" and s["confirm"]["model"] == "forearm3d"
+    assert s["tissue"] == "indent-3d"
