@@ -7,7 +7,6 @@ values. The 3D confirming model is the ``slow`` test at the end."""
 from __future__ import annotations
 
 import json
-import math
 import re
 from dataclasses import dataclass
 from pathlib import Path
@@ -115,9 +114,10 @@ def test_front_is_in_confirmed_values_and_screened_trials_are_marked(multi: Stud
     assert screened[[f"confirmed_{c}" for c in OBJ]].isna().all().all()
     diff = confirmed[[f"confirmed_{c}" for c in OBJ]].to_numpy() - confirmed[OBJ].to_numpy()
     assert np.all(diff != 0)
-    # Coarse against default flat-block mesh on this study's designs: robust sensitivity
-    # +0.3 / +0.8 %, selectivity +2.6 / +0.5 % (docs/validation.md, Multi-fidelity:
-    # coarse against default mesh); 10 % is 4x the largest.
+    # Coarse against default flat-block mesh (docs/validation.md, Multi-fidelity: the
+    # flat block's coarse mesh against its default): this study's designs +0.3 / +0.8 %
+    # (robust sensitivity) and +2.5 / +0.5 % (selectivity), seed 7's up to +6.6 %; 10 %
+    # is 1.5x the largest.
     assert np.all(np.abs(diff / confirmed[OBJ].to_numpy()) < 0.10)
     # The front: the confirmed trials feasible on the confirming model that no other
     # such trial dominates in confirmed values.
@@ -247,14 +247,24 @@ def test_confirming_on_the_3d_forearm(tmp_path: Path) -> None:
     its two scenarios."""
     s = _run(tmp_path / "arm", tmp_path / "cache", name="arm", trials=1, tissue="indent-3d",
              confirm={"model": "forearm3d", "mesh": "coarse", "forearm_length_mm": 60.0})
-    table = pd.read_csv(s.results / "trials.csv")
-    done = table[table.state == "COMPLETE"]
-    assert len(done) == 1 and (done.fidelity == "confirmed").all(), table.confirm_fail_reason
-    ratio = done[[f"confirmed_{c}" for c in OBJ]].to_numpy() / done[OBJ].to_numpy()
-    assert np.all(np.isfinite(ratio)) and np.all(ratio != 1.0)
-    # The 3D forearm reads the meter within tens of percent of the flat block
-    # (docs/validation.md, Multi-fidelity: flat block against the 3D forearm).
-    assert np.all((ratio > 0.5) & (ratio < 2.0)), ratio
-    assert all(math.isfinite(v) for v in done.confirmed_reading_N)
-    assert load_bundle(s.results / "bundle").meta["fidelity"]["confirm"].startswith(
-        "3D forearm forearm-nominal, 60 mm segment, coarse mesh")
+    check_3d_confirmation(s.results)
+
+
+def check_3d_confirmation(results: Path) -> None:
+    """The slow test's checks on its results directory."""
+    table = pd.read_csv(results / "trials.csv")
+    assert len(table) == 1 and table.fidelity.tolist() == ["confirmed"], \
+        table.confirm_fail_reason
+    row = table.iloc[0]
+    assert row.design_label == "d2.25-L1.05-sphere" and bool(row.pareto)
+    # Measured (docs/validation.md, Multi-fidelity: the flat block against the 3D forearm):
+    # reading 0.22886 -> 0.25151 N, robust sensitivity 0.28814 -> 0.20621, selectivity
+    # 3.6244 -> 1.4361 (the segment's muscle sensitivity 0.171 against the block's 0.047).
+    # 2 % as the engine's curved-forearm test: wider than the 0.45 % spread between the
+    # 3D solution paths (docs/validation.md, Curved-forearm indentation through the engine).
+    assert row.confirmed_reading_N == pytest.approx(0.25151, rel=0.02)
+    assert row[f"confirmed_{OBJ[0]}"] == pytest.approx(0.20621, rel=0.02)
+    assert row[f"confirmed_{OBJ[1]}"] == pytest.approx(1.4361, rel=0.02)
+    assert row[OBJ[1]] == pytest.approx(3.6244, rel=0.02)  # the screened value, flat block
+    assert load_bundle(results / "bundle").meta["fidelity"]["confirm"] == \
+        "3D forearm forearm-nominal, 60 mm segment, coarse mesh"
