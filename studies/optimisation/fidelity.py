@@ -12,10 +12,12 @@ study's own model, the candidates for the front are confirmed on the accurate on
   dominated, so every trial of the final screened front was a candidate at its end.
 * Confirmation (:func:`confirm_design`): the same objectives and constraints on the
   confirming model (``confirm`` table) over the same thickness scenarios, every reading
-  through the engine and its cache. The worker stores it on the trial before telling it
-  (optuna freezes a finished trial), so a killed trial's retry reads it back from the
-  cache; the results step confirms any candidate of the final screened front that has no
-  record (:func:`confirm_pending`, in the study's user attribute ``confirmation:<N>``). A
+  through the engine and its cache. The worker confirms its trial right after telling it,
+  so the trials after it sample without waiting for the (much slower) confirmation, and
+  stores the record in the study's user attribute ``confirmation:<N>`` (optuna freezes a
+  finished trial's own attributes). A confirmation a kill cut short is done by the
+  results step, which confirms every candidate of the final screened front that has no
+  record (:func:`confirm_pending`), reading back from the cache what was computed. A
   failed confirmation records its reason and the trial stays ``screened``.
 * The front (:func:`confirmed_front`): confirmed trials feasible under their confirmed
   constraints that no other such trial dominates in confirmed values.
@@ -42,10 +44,12 @@ from tissuebench.studies.optimisation.objectives import (
 from tissuebench.studies.optimisation.spec import OBJECTIVES, StudySpec
 
 FIDELITY_ATTR = "fidelity"
-"""Trial user attribute of a multi-fidelity study: ``confirmed`` or ``screened``."""
+"""Key of a confirmation record (and column of the trials table): ``confirmed`` or
+``screened`` (a confirmation that failed)."""
 CONFIRMED, SCREENED = "confirmed", "screened"
 STUDY_ATTR = "confirmation:{}"
-"""Study user attribute holding the record of trial N confirmed by the results step."""
+"""Study user attribute holding trial N's confirmation record (:func:`confirm_design`),
+written by its worker or by the results step."""
 
 
 def candidates(points: Sequence[Sequence[float]], directions: Sequence[str],
@@ -66,8 +70,7 @@ def candidates(points: Sequence[Sequence[float]], directions: Sequence[str],
 
 
 def blank_record() -> dict[str, Any]:
-    """The record of a trial not confirmed: every key a confirmation writes, values None
-    (a retried trial inherits its original's attributes; all of them are overwritten)."""
+    """The record of a trial not confirmed: every key a confirmation writes, values None."""
     out: dict[str, Any] = {f"confirmed_{o}": None for o in OBJECTIVES}
     out.update({"confirmed_constraints": None, "confirmed_scenarios": None,
                 "confirmed_reading_nominal": None, "confirmed_reading_max": None,
@@ -89,7 +92,7 @@ def confirm_design(spec: StudySpec, design: Any) -> dict[str, Any]:
                    confirm_readings_cached=exc.counts["cached"],
                    confirm_fail_reason=f"{type(exc).__name__}: {exc}"[:2000])
         return out
-    except Exception as exc:  # noqa: BLE001 - recorded on the trial, the study goes on
+    except Exception as exc:  # noqa: BLE001 - recorded in the study, the study goes on
         tail = "" if isinstance(exc, DesignError) else "".join(
             traceback.format_exception(exc)[-3:])
         out["confirm_fail_reason"] = f"{type(exc).__name__}: {exc}\n{tail}".strip()[:2000]
@@ -111,17 +114,11 @@ def confirm_design(spec: StudySpec, design: Any) -> dict[str, Any]:
     return out
 
 
-def record_of(user_attrs: Mapping[str, Any], number: int,
-              study_attrs: Mapping[str, Any]) -> dict[str, Any] | None:
-    """Trial ``number``'s confirmation record: the results step's (in the study's user
-    attributes, written after the trial's own), else the worker's (the trial's user
-    attributes); None where it has none."""
+def record_of(number: int, study_attrs: Mapping[str, Any]) -> dict[str, Any] | None:
+    """Trial ``number``'s confirmation record (:func:`blank_record` keys) from the study's
+    user attributes, or None where it has none (not a candidate, or not confirmed yet)."""
     record = study_attrs.get(STUDY_ATTR.format(number))
-    if record is not None:
-        return dict(record)
-    if FIDELITY_ATTR in user_attrs:
-        return {k: user_attrs.get(k, v) for k, v in blank_record().items()}
-    return None
+    return {**blank_record(), **record} if record is not None else None
 
 
 def confirmed_front(records: Mapping[int, Mapping[str, Any]], spec: StudySpec) -> list[int]:

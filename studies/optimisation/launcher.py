@@ -4,7 +4,9 @@ A trial draws a design (:mod:`studies.optimisation.searchspace`), reads it on ev
 (:mod:`studies.optimisation.evaluation`, through the result cache), and reports the study's objectives
 and its constraints (``trial.set_constraint``, feasible where ``g <= 0``). A design that
 is not valid, or a reading that fails, makes the trial FAIL with the reason in its user
-attribute ``fail_reason``; the study goes on.
+attribute ``fail_reason``; the study goes on. In a multi-fidelity study the worker then confirms
+the trial on the accurate model if it is a candidate for the front
+(:func:`confirm_trial`, :mod:`studies.optimisation.fidelity`).
 
 Workers are processes, never threads (gmsh is process-global). Each takes tickets from the
 study's queue (:mod:`studies.optimisation.storage`) until none is left. The launcher
@@ -120,27 +122,25 @@ def run_trial(study: optuna.Study, trial: optuna.Trial, spec: StudySpec) -> Tria
         return TrialState.FAIL
     for name, g in cons.items():
         trial.set_constraint(name, g)
-    if spec["fidelity"] == "multi":
-        confirm_trial(study, trial, spec, design, values, cons)
     study.tell(trial, values)
+    if spec["fidelity"] == "multi":
+        confirm_trial(study, trial.number, spec, design, values, cons)
     return TrialState.COMPLETE
 
 
-def confirm_trial(study: optuna.Study, trial: optuna.Trial, spec: StudySpec, design: Any,
+def confirm_trial(study: optuna.Study, number: int, spec: StudySpec, design: Any,
                   values: list[float], cons: dict[str, float]) -> None:
-    """Confirm a screened trial on the accurate model if it is a candidate for the front,
-    judged against the trials its sampler saw finished; record it on the trial, before it
-    is told (:mod:`studies.optimisation.fidelity`)."""
+    """Confirm screened trial ``number`` on the accurate model if it is a candidate for
+    the front, judged against the trials its sampler saw finished, and store the record
+    in the study (:mod:`studies.optimisation.fidelity`). It runs once the trial is told,
+    so the trials after it sample without waiting for the confirmation."""
     window = int(spec["sampling_window"])
     seen = [t.values for t in study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,))
-            if feasible(t) and t.values is not None
-            and (window == 0 or t.number <= trial.number - window)]
-    record = fd.blank_record()
+            if feasible(t) and t.values is not None and t.number != number
+            and (window == 0 or t.number <= number - window)]
     if all(g <= 0 for g in cons.values()) and fd.candidates(
             [values, *seen], spec.directions, float(spec["confirm"]["front_slack"]))[0]:
-        record = fd.confirm_design(spec, design)
-    for key, value in record.items():  # FIDELITY_ATTR last: a kill leaves no false record
-        trial.set_user_attr(key, value)
+        study.set_user_attr(fd.STUDY_ATTR.format(number), fd.confirm_design(spec, design))
 
 
 def load(study_name: str, url: str) -> tuple[optuna.Study, StudySpec]:
@@ -276,7 +276,7 @@ def optimise(s: StudySpec, url: str, say: Callable[[str], None], tty: bool = Fal
                             + progress_text(trials, total, s.directions, t0))
             waiting = sum(t.state == TrialState.WAITING for t in trials)
             running = sum(t.state == TrialState.RUNNING for t in trials)
-            if waiting + running == 0:
+            if waiting + running == 0 and not procs:  # a worker may still confirm a trial
                 break
             while waiting > 0 and len(procs) < min(int(s["workers"]), waiting + running):
                 if spawned >= int(s["workers"]) + 2 * total:

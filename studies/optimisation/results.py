@@ -121,7 +121,7 @@ def confirmation_records(study: optuna.Study) -> dict[int, dict[str, Any]]:
     attrs = study.user_attrs
     out = {}
     for t in study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,)):
-        record = fd.record_of(t.user_attrs, t.number, attrs)
+        record = fd.record_of(t.number, attrs)
         if record is not None:
             out[t.number] = record
     return out
@@ -140,8 +140,8 @@ def study_front(study: optuna.Study, s: StudySpec,
 
 def confirm_candidates(study: optuna.Study, s: StudySpec, say: Callable[[str], None]) -> int:
     """Confirm every candidate of the final screened front that has no confirmation
-    (e.g. a trial told by a worker that could not confirm it), storing each record in
-    the study's user attributes; returns how many were confirmed or tried."""
+    (e.g. one whose worker was killed while confirming it), storing each record in the
+    study's user attributes; returns how many were confirmed or tried."""
     ok = [t for t in study.get_trials(deepcopy=False) if feasible(t) and t.values is not None]
     mask = fd.candidates([t.values for t in ok], s.directions,
                          float(s["confirm"]["front_slack"]))
@@ -291,7 +291,7 @@ def _scenarios(study: optuna.Study, s: StudySpec, t: FrozenTrial) -> list[dict[s
     """A trial's per-scenario readings and sensitivities: the confirmed ones in a
     multi-fidelity study (its front is confirmed), else the trial's own."""
     if s["fidelity"] == "multi":
-        record = fd.record_of(t.user_attrs, t.number, study.user_attrs) or {}
+        record = fd.record_of(t.number, study.user_attrs) or {}
         if record.get("confirmed_scenarios"):
             return list(record["confirmed_scenarios"])
     return list(t.user_attrs.get("scenarios", []))

@@ -24,7 +24,7 @@ from tissuebench.studies.cli import main
 from tissuebench.studies.optimisation import launcher
 from tissuebench.studies.optimisation import storage as st
 from tissuebench.studies.optimisation.launcher import run_worker
-from tissuebench.studies.optimisation.results import write_results
+from tissuebench.studies.optimisation.results import confirmation_records, write_results
 from tissuebench.studies.optimisation.spec import spec
 from tests.support.study_fixture import toml
 
@@ -53,9 +53,9 @@ class Study:
 
 
 def _run(root: Path, cache: Path, name: str = "multi", dashboard: bool = False,
-         **changes: Any) -> Study:
+         write: bool = True, **changes: Any) -> Study:
     """Create the study under ``root`` (readings cached in ``cache``), run one worker in
-    this process, write the results (and the dashboard)."""
+    this process, write the results (``write``) and the dashboard (``dashboard``)."""
     cfg = {**MULTI, "name": name, "output_dir": str(root / "study"),
            "cache_dir": str(cache), **changes}
     s = spec(cfg)
@@ -63,7 +63,9 @@ def _run(root: Path, cache: Path, name: str = "multi", dashboard: bool = False,
     study = st.create_or_load(s, st.open_storage(url, 2))
     st.top_up(study, int(s["trials"]))
     run_worker(name, url)
-    results = write_results(name, url, root / "study" / "results", say=lambda _: None)
+    results = root / "study" / "results"
+    if write:
+        write_results(name, url, results, say=lambda _: None)
     html = root / "study" / "dashboard.html"
     if dashboard:
         render_study_html(load_bundle(results / "bundle"), html)
@@ -76,8 +78,12 @@ def multi(tmp_path_factory: pytest.TempPathFactory) -> Study:
     return _run(root / "first", root / "cache", dashboard=True)
 
 
+def _study(s: Study, name: str = "multi") -> optuna.Study:
+    return optuna.load_study(study_name=name, storage=st.open_storage(s.url))
+
+
 def _trials(s: Study, name: str = "multi") -> list[optuna.trial.FrozenTrial]:
-    return optuna.load_study(study_name=name, storage=st.open_storage(s.url)).get_trials()
+    return _study(s, name).get_trials()
 
 
 def _cache_files(root: Path) -> int:
@@ -180,16 +186,18 @@ def test_both_fidelities_and_their_agreement_are_written(multi: Study) -> None:
 
 def test_a_restart_recomputes_nothing(multi: Study, tmp_path: Path) -> None:
     files = _cache_files(multi.cache)
-    computed = {t.number: (t.user_attrs["readings_computed"],
-                           t.user_attrs["confirm_readings_computed"]) for t in _trials(multi)}
-    assert all(a > 0 for a, _ in computed.values())
-    assert sum(b > 0 for _, b in computed.values()) >= 2  # the confirmations were solved
+    screened = [t.user_attrs["readings_computed"] for t in _trials(multi)]
+    confirmed = [r["confirm_readings_computed"]
+                 for r in confirmation_records(_study(multi)).values()]
+    assert all(n > 0 for n in screened) and len(confirmed) >= 2
+    assert all(n > 0 for n in confirmed)  # the confirmations were solved
     # The same study again from nothing but the cache: every reading, screened or
     # confirming, is read from it.
     again = _run(tmp_path / "again", multi.cache)
-    trials = _trials(again)
-    assert [t.user_attrs["readings_computed"] for t in trials] == [0, 0, 0]
-    assert [t.user_attrs["confirm_readings_computed"] for t in trials] == [0, 0, 0]
+    assert [t.user_attrs["readings_computed"] for t in _trials(again)] == [0, 0, 0]
+    records = confirmation_records(_study(again))
+    assert len(records) == len(confirmed)
+    assert [r["confirm_readings_computed"] for r in records.values()] == [0] * len(confirmed)
     first = pd.read_csv(multi.results / "trials.csv")
     second = pd.read_csv(again.results / "trials.csv")
     cols = ["fidelity", "pareto", *OBJ, *(f"confirmed_{c}" for c in OBJ)]
@@ -200,14 +208,15 @@ def test_a_restart_recomputes_nothing(multi: Study, tmp_path: Path) -> None:
 def test_the_results_step_confirms_candidates_the_workers_did_not(
         multi: Study, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setattr(launcher, "confirm_trial", lambda *args: None)
-    later = _run(tmp_path / "later", multi.cache, name="later")
-    study = optuna.load_study(study_name="later", storage=st.open_storage(later.url))
-    assert not any("fidelity" in t.user_attrs for t in study.get_trials())
+    later = _run(tmp_path / "later", multi.cache, name="later", write=False)
+    study = _study(later, "later")
+    assert not any(k.startswith("confirmation:") for k in study.user_attrs)
+    write_results("later", later.url, later.results, say=lambda _: None)
     first = pd.read_csv(multi.results / "trials.csv")
     table = pd.read_csv(later.results / "trials.csv")
     assert table.fidelity.tolist() == first.fidelity.tolist()
     assert table.pareto.tolist() == first.pareto.tolist()
-    stored = sorted(int(k.split(":")[1]) for k in study.user_attrs if k.startswith("confirmation:"))
+    stored = sorted(confirmation_records(_study(later, "later")))
     assert stored == sorted(first.trial[first.fidelity == "confirmed"])
 
 

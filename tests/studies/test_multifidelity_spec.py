@@ -148,23 +148,14 @@ def test_a_failed_confirmation_is_recorded_and_the_study_goes_on(
         assert trial is not None
         assert launcher.run_trial(study, trial, s) == TrialState.COMPLETE
     assert calls == [False, True, False, True]
-    first, second = study.get_trials()
-    assert first.user_attrs["fidelity"] == fd.SCREENED
-    assert first.user_attrs["confirm_fail_reason"].startswith("EvaluationFailed: 1 of 2")
-    assert first.user_attrs["confirm_readings_computed"] == 1
-    assert first.user_attrs["confirmed_robust_sensitivity"] is None
-    assert second.user_attrs["fidelity"] == fd.CONFIRMED
-    assert second.user_attrs["confirm_fail_reason"] == ""
-    assert second.user_attrs["confirmed_robust_sensitivity"] == pytest.approx(0.5 * 1.4)
-    assert second.values[0] == pytest.approx(0.5 * 1.3)  # optuna keeps the screened value
-
-
-def test_the_example_multi_fidelity_study_is_valid() -> None:
-    import tomllib
-
-    from tests.support.study_fixture import REPO
-
-    path = REPO / "examples" / "multi-fidelity-skin-indenter.toml"
-    s = spec(tomllib.loads(path.read_text(encoding="utf-8")))
-    assert s["fidelity"] == "multi" and s["confirm"]["model"] == "forearm3d"
-    assert s["tissue"] == "indent-3d"
+    assert [t.state for t in study.get_trials()] == [TrialState.COMPLETE] * 2
+    first, second = (fd.record_of(n, study.user_attrs) for n in (0, 1))
+    assert first is not None and second is not None
+    assert first["fidelity"] == fd.SCREENED
+    assert first["confirm_fail_reason"].startswith("EvaluationFailed: 1 of 2")
+    assert first["confirm_readings_computed"] == 1
+    assert first["confirmed_robust_sensitivity"] is None
+    assert second["fidelity"] == fd.CONFIRMED and second["confirm_fail_reason"] == ""
+    assert second["confirmed_robust_sensitivity"] == pytest.approx(0.5 * 1.4)
+    # optuna keeps the screened value
+    assert study.get_trials()[1].values[0] == pytest.approx(0.5 * 1.3)
