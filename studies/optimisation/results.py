@@ -8,7 +8,7 @@ chosen designs, and the stored answers a dashboard reads.
   trial and ``notes`` of a completed one whose sensitivities are less accurate than they
   should be (per scenario; e.g. a local derivative whose contact polish failed); in a
   multi-fidelity study the objective, constraint and reading columns are the screened
-  values (what the sampler saw), ``fidelity`` says whether the trial was also confirmed,
+  values (what the sampler saw), ``fidelity`` says whether a complete trial was confirmed
   and ``confirmed_<column>`` holds the confirmed values (``confirm_fail_reason`` where
   that failed);
 * ``pareto.csv``: the feasible non-dominated trials (of a multi-fidelity study: in
@@ -107,6 +107,8 @@ def trials_table(study: optuna.Study, s: StudySpec) -> pd.DataFrame:
             if d.get("note")))
         if multi:
             row.update(_confirmed_columns(s, records.get(t.number), objectives, reads))
+            if t.state != TrialState.COMPLETE:
+                row["fidelity"] = ""  # no objectives to confirm
         rows.append(row)
     df = pd.DataFrame(rows)
     if len(df):

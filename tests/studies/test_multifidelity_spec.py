@@ -159,3 +159,39 @@ def test_a_failed_confirmation_is_recorded_and_the_study_goes_on(
     assert second["confirmed_robust_sensitivity"] == pytest.approx(0.5 * 1.4)
     # optuna keeps the screened value
     assert study.get_trials()[1].values[0] == pytest.approx(0.5 * 1.3)
+
+
+def test_the_adapters_confirming_groups_and_settings() -> None:
+    import dataclasses
+
+    from tissuebench.designspace import presets
+    from tissuebench.designspace.scenario import ThicknessScenario
+    from tissuebench.physics.indentation.forearm3d import (
+        FOREARM_INDENT_MESHES, ForearmIndentationSettings,
+    )
+    from tissuebench.studies.devices import INDENTER, SUCTION_HEAD
+    from tissuebench.studies.engine import FOREARM_INDENTATION, INDENTATION, SUCTION
+
+    thin = ThicknessScenario(0.5, 2.0, 1.0, name="thin")
+    arm = dataclasses.replace(presets.forearm("forearm-nominal"), length_mm=60.0)
+    tissue = presets.tissue("indent-3d")
+    names = ("skin.E_MPa", "adipose.E_MPa", "muscle.E_MPa")
+    meter = INDENTER.study_group(tissue, presets.device("stiffness-meter"), thin, names,
+                                 False, True, {"scenario": "thin"})
+    on_arm = INDENTER.confirm_group(meter, thin, "forearm3d", arm)
+    assert meter.model == INDENTATION and on_arm.model == FOREARM_INDENTATION
+    assert on_arm.forearm == thin.apply_forearm(arm) and on_arm.local == meter.local
+    assert on_arm.reference == meter.reference and on_arm.labels == meter.labels
+    assert INDENTER.confirm_group(meter, thin, "axisym", arm) is meter
+    assert INDENTER.confirm_settings("forearm3d", "coarse") == ForearmIndentationSettings(
+        mesh=FOREARM_INDENT_MESHES["coarse"])
+    assert INDENTER.confirm_settings("axisym", "default") == INDENTER.solver_settings("default")
+    head = SUCTION_HEAD.study_group(presets.tissue("suction-3d"),
+                                    presets.device("lymphatouch-head"), thin, names, True,
+                                    False, {})
+    confirmed = SUCTION_HEAD.confirm_group(head, thin, "forearm3d", arm)
+    assert head.model == confirmed.model == SUCTION and confirmed.forearm == \
+        thin.apply_forearm(arm) != head.forearm
+    assert confirmed.variants == head.variants
+    assert SUCTION_HEAD.confirm_settings("forearm3d", "coarse") == \
+        SUCTION_HEAD.solver_settings("coarse")
