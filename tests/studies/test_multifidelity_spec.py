@@ -195,3 +195,14 @@ def test_the_adapters_confirming_groups_and_settings() -> None:
     assert confirmed.variants == head.variants
     assert SUCTION_HEAD.confirm_settings("forearm3d", "coarse") == \
         SUCTION_HEAD.solver_settings("coarse")
+
+
+def test_the_example_multi_fidelity_study_is_valid() -> None:
+    import tomllib
+
+    from tests.support.study_fixture import REPO
+
+    path = REPO / "examples" / "multi-fidelity-skin-indenter.toml"
+    s = spec(tomllib.loads(path.read_text(encoding="utf-8")))
+    assert s["fidelity"] == "multi" and s["confirm"]["model"] == "forearm3d"
+    assert s["tissue"] == "indent-3d" and s["confirm"]["forearm_length_mm"] == 0.0
