@@ -264,11 +264,18 @@ def bundle_tables(study: optuna.Study, s: StudySpec, numbers: list[int],
     # evaluate_groups spawns no more workers than it has groups to solve (an indenter
     # design has two: its tornado and its loading curve).
     workers = max(1, int(s["workers"]))
-    if designs:
-        say(f"details of {len(designs)} Pareto design(s) (tornado and loading curve) on "
-            f"up to {workers} worker(s): " + ", ".join(f"trial {n} {d.label}"
-                                                  for n, d in zip(numbers, designs)))
-    all_details = design_details(s, designs, workers=workers, say=say)
+    if s["details"] == "none":  # the dashboard goes without tornados and curves
+        curve = s.device.curve
+        all_details = [{"tornado": pd.DataFrame(columns=["parameter", "factor", "change_pct",
+                                                         "sensitivity_pct"]),
+                        "curve": pd.DataFrame(columns=[curve["x"], curve["y"]])}
+                       for _ in designs]
+    else:
+        if designs:
+            say(f"details of {len(designs)} Pareto design(s) (tornado and loading curve) "
+                f"on up to {workers} worker(s): " + ", ".join(
+                    f"trial {n} {d.label}" for n, d in zip(numbers, designs)))
+        all_details = design_details(s, designs, workers=workers, say=say)
     for n, design, details in zip(numbers, designs, all_details):
         t = by_number[n]
         tor = details["tornado"].assign(trial=n)

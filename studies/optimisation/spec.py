@@ -68,6 +68,10 @@ OBJECTIVES: dict[str, tuple[str, str]] = {
 """Objective name -> (direction, what it means in words)."""
 
 SAMPLERS = ("tpe", "nsga2")
+DETAILS = ("pareto", "none")
+"""``details``: the report reads each Pareto design's tornado (every tissue parameter at
+50 % / 200 %) and loading curve, or none of them (a 3D suction design's tornado is 16
+readings)."""
 MESH_LEVELS = ("coarse", "default", "fine")
 FIDELITIES = ("single", "multi")
 LOAD_CELL_N = 1.0 * 9.80665
@@ -105,6 +109,7 @@ DEFAULT_SPEC: dict[str, Any] = {
     "output_dir": "",  # "" = tissuebench-out/optimise/<name>
     "cache_dir": "tissuebench-out/cache",
     "report": True,  # write results, dimension tables and the dashboard at the end
+    "details": "pareto",  # tornado and loading curve of each Pareto design; "none": without
     "fidelity": "single",  # "single", or "multi": screen every trial, confirm front candidates
     "confirm": {"model": "", "mesh": "default", "forearm": "forearm-nominal",
                 "forearm_length_mm": 0.0, "front_slack": 0.0},  # fidelity = "multi" only
@@ -299,6 +304,8 @@ def spec(config: dict[str, Any] | None = None) -> StudySpec:
         data["output_dir"] = f"tissuebench-out/optimise/{data['name']}"
     if not isinstance(data["report"], bool):
         raise _fail("report", data["report"], "true or false")
+    if data["details"] not in DETAILS:
+        raise _fail("details", data["details"], ", ".join(DETAILS))
     _check_fidelity(data, device)
     return StudySpec(data)
 
