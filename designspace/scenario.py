@@ -5,9 +5,10 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import TYPE_CHECKING, Literal
 
-import numpy as np
+if TYPE_CHECKING:
+    import numpy as np
 
 from tissuebench.designspace.errors import DesignError, check_range
 from tissuebench.designspace.forearm import ForearmGeometry
@@ -102,6 +103,8 @@ class ThicknessDistribution:
 
     def sample(self, rng: np.random.Generator, n: int) -> np.ndarray:
         """``n`` thicknesses (mm), exactly the truncated law (rejection sampling)."""
+        import numpy as np
+
         out = np.empty(0)
         while out.size < n:
             m = max(2 * (n - out.size), 16)
@@ -127,6 +130,8 @@ def population_samples(n: int, seed: int, stack: TissueStack,
                        ) -> tuple[ThicknessScenario, ...]:
     """``n`` seeded thickness scenarios drawn from the population, as scale factors of
     ``stack``'s thicknesses (named ``pop{seed}-{i}``)."""
+    import numpy as np
+
     check_range("n", n, 1, 100_000)
     rng = np.random.default_rng(seed)
     draws = {d.layer: d.sample(rng, n) for d in population}

@@ -12,6 +12,16 @@
   :mod:`studies.aperture_sweep`, each with ``main(config)``.
 """
 
-from tissuebench.studies.engine import MeshGroup, ResultCache, Variant, evaluate_groups, reading_key
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+from tissuebench._lazy import attach
+
+if TYPE_CHECKING:
+    from tissuebench.studies.engine import MeshGroup, ResultCache, Variant, evaluate_groups, reading_key
 
 __all__ = ["MeshGroup", "ResultCache", "Variant", "evaluate_groups", "reading_key"]
+
+if not TYPE_CHECKING:
+    __getattr__, __dir__ = attach(__name__, __file__)

@@ -11,8 +11,18 @@ Profiles come from :mod:`tissuebench.meshing.profile` segment by segment (arcs a
 drawing is exactly the geometry that the STEP solids and the contact model use.
 """
 
-from tissuebench.meshing.drawing.indenter import indenter_drawing_svg
-from tissuebench.meshing.drawing.sheet import Sheet, chain_path
-from tissuebench.meshing.drawing.suction import suction_drawing_svg
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+from tissuebench._lazy import attach
+
+if TYPE_CHECKING:
+    from tissuebench.meshing.drawing.indenter import indenter_drawing_svg
+    from tissuebench.meshing.drawing.sheet import Sheet, chain_path
+    from tissuebench.meshing.drawing.suction import suction_drawing_svg
 
 __all__ = ["Sheet", "chain_path", "indenter_drawing_svg", "suction_drawing_svg"]
+
+if not TYPE_CHECKING:
+    __getattr__, __dir__ = attach(__name__, __file__)

@@ -5,16 +5,23 @@ Modules: ``finite`` (the parameters and the finite metric, device-independent), 
 local sensitivities).
 """
 
-from tissuebench.physics.sensitivity.finite import (
-    FINITE_FACTORS, NU_LIMIT, FiniteSensitivity, applicable_parameters, check_parameter,
-    finite_from_readings, finite_metric_pct, finite_sensitivity, perturbed_value,
-)
-from tissuebench.physics.sensitivity.indentation import (
-    HARD_CONTACT_FACTOR, LOCAL_GAP_TOL_MM, POLISH_PENALTY_FACTOR, indentation_local_sensitivities,
-    polished_contact,
-)
-from tissuebench.physics.sensitivity.local import LocalSensitivity, hard_contact, residual_derivative
-from tissuebench.physics.sensitivity.suction import suction_local_sensitivities
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+from tissuebench._lazy import attach
+
+if TYPE_CHECKING:
+    from tissuebench.physics.sensitivity.finite import (
+        FINITE_FACTORS, NU_LIMIT, FiniteSensitivity, applicable_parameters, check_parameter,
+        finite_from_readings, finite_metric_pct, finite_sensitivity, perturbed_value,
+    )
+    from tissuebench.physics.sensitivity.indentation import (
+        HARD_CONTACT_FACTOR, LOCAL_GAP_TOL_MM, POLISH_PENALTY_FACTOR, indentation_local_sensitivities,
+        polished_contact,
+    )
+    from tissuebench.physics.sensitivity.local import LocalSensitivity, hard_contact, residual_derivative
+    from tissuebench.physics.sensitivity.suction import suction_local_sensitivities
 
 __all__ = [
     "FINITE_FACTORS", "FiniteSensitivity", "HARD_CONTACT_FACTOR", "LOCAL_GAP_TOL_MM",
@@ -23,3 +30,6 @@ __all__ = [
     "hard_contact", "indentation_local_sensitivities", "perturbed_value",
     "polished_contact", "residual_derivative", "suction_local_sensitivities",
 ]
+
+if not TYPE_CHECKING:
+    __getattr__, __dir__ = attach(__name__, __file__)

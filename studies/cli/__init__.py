@@ -4,6 +4,12 @@ One module per command or command family (``export``, ``presets``, ``indent``,
 ``calibrate``, ``suction``, ``study``; ``optimise`` holds optimise, worker, results and
 dashboard); :mod:`studies.cli.common` holds what they share. Invalid input exits with
 status 2, a solver divergence with status 3 (:mod:`studies.cli.common`).
+
+Start-up: the command modules import only the light ``designspace`` modules at their
+top; the physics, meshing, optimisation and dashboard modules (numba, pandas, gmsh,
+optuna, plotly) are imported inside the command that runs, so building the parser,
+``--help`` and ``--version`` load none of them (docs/performance.md, Start-up;
+``tests/test_startup.py``).
 """
 
 from __future__ import annotations
@@ -13,7 +19,6 @@ import signal
 import sys
 from collections.abc import Callable, Sequence
 
-from tissuebench import __version__
 from tissuebench.designspace.errors import DesignError
 from tissuebench.studies.cli import calibrate, export, indent, optimise, presets, study, suction
 from tissuebench.studies.cli.calibrate import cmd_calibrate
@@ -39,13 +44,30 @@ __all__ = [
 ]
 
 
+class _VersionAction(argparse.Action):
+    """``--version``: prints ``tissuebench VERSION`` and exits; the version is read from
+    the installed metadata only then (:data:`tissuebench.__version__`)."""
+
+    def __init__(self, option_strings: Sequence[str], dest: str = argparse.SUPPRESS,
+                 help: str = "show program's version number and exit") -> None:
+        super().__init__(option_strings, dest=dest, default=argparse.SUPPRESS, nargs=0,
+                         help=help)
+
+    def __call__(self, parser: argparse.ArgumentParser, namespace: argparse.Namespace,
+                 values: object, option_string: str | None = None) -> None:
+        import tissuebench
+
+        print(f"tissuebench {tissuebench.__version__}")
+        parser.exit()
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The parser of every subcommand (each module's ``add_parser``, in help order)."""
     parser = argparse.ArgumentParser(
         prog="tissuebench",
         description="Design the probes of hand-held soft-tissue meters (units: mm, N, MPa).",
     )
-    parser.add_argument("--version", action="version", version=f"tissuebench {__version__}")
+    parser.add_argument("--version", action=_VersionAction)
     sub = parser.add_subparsers(dest="command", required=True)
     for module in (export, indent, calibrate, study, suction):
         module.add_parser(sub)

@@ -12,14 +12,12 @@ from typing import Any
 from tissuebench.designspace.indenter import IndenterDesign
 from tissuebench.designspace.tissue import TissueStack
 from tissuebench.designspace.units import KPA
-from tissuebench.physics.indentation import MESH_LEVELS
 from tissuebench.studies.cli.common import (
-    DEFAULT_INDENT_TISSUE, DEFAULT_SUCTION_TISSUE, SET_HELP, SUCTION_STEPPINGS, Progress,
-    UsageError, add_device_args, add_forearm_args, device_from_args, diverged,
+    DEFAULT_INDENT_TISSUE, DEFAULT_SUCTION_TISSUE, MESH_LEVEL_NAMES, SET_HELP, SUCTION_STEPPINGS,
+    Progress, UsageError, add_device_args, add_forearm_args, device_from_args, diverged,
     forearm_from_args, json_value, out_from_args, settings_from_args, settings_record,
     suction_settings_from_args, tissue_from_args,
 )
-from tissuebench.studies.devices import INDENTER, SUCTION_HEAD
 from tissuebench.studies.outputs import json_text, write_files
 
 SUCTION_ONLY_FLAGS = ("rise_mm", "pressure_kPa", "forearm", "forearm_length_mm", "rim",
@@ -38,6 +36,8 @@ def _refuse_flags(args: argparse.Namespace, dests: Sequence[str], kind: str) -> 
 
 def cmd_calibrate(args: argparse.Namespace) -> int:
     """``tissuebench calibrate``: the device's own fit, the other device's flags refused."""
+    from tissuebench.studies.devices import INDENTER, SUCTION_HEAD
+
     if not args.preset and not args.design:
         args.preset = INDENTER.base_preset
     design = device_from_args(args)
@@ -233,7 +233,7 @@ def add_parser(sub: Any) -> None:
                    help="suction head: as for `tissuebench suction`; direct (each solve the "
                    "target pressure in one increment, several times faster) only for "
                    "one measured point (--rise-mm, or --data of one row)")
-    p.add_argument("--mesh", choices=list(MESH_LEVELS), default="default",
+    p.add_argument("--mesh", choices=MESH_LEVEL_NAMES, default="default",
                    help="mesh level, as for `tissuebench indent` (indenter) or `tissuebench "
                    "suction` (suction head): coarse, default, fine")
     p.add_argument("--out", help="write calibration.json into this directory")

@@ -24,10 +24,7 @@ from tissuebench.designspace.indenter import IndenterDesign
 from tissuebench.designspace.serial import load, to_json
 from tissuebench.designspace.tissue import LAYER_NAMES, TissueStack
 from tissuebench.designspace.units import GPA, KPA, PERCENT
-from tissuebench.physics.indentation import MESH_LEVELS
-from tissuebench.physics.suction import MESH_LEVELS as SUCTION_MESH_LEVELS
 from tissuebench.designspace.suction import SuctionHeadDesign
-from tissuebench.studies.devices import DESIGN_CLASSES, SUCTION_HEAD
 from tissuebench.studies.outputs import check_out_dir
 
 EXIT_BAD_INPUT = 2
@@ -56,6 +53,11 @@ SUCTION_STEPPINGS = ("adaptive", "direct")
 """``physics.suction.STEPPINGS``, spelled here so that the parser needs no physics import
 (``tests/test_suction_cli.py`` checks that the two agree)."""
 
+MESH_LEVEL_NAMES = ("coarse", "default", "fine")
+"""``--mesh``: the keys of ``physics.indentation.MESH_LEVELS`` and of
+``physics.suction.MESH_LEVELS``, spelled here for the same reason (``tests/test_startup.py``
+checks that the three agree)."""
+
 
 class UsageError(Exception):
     """Bad command-line input (exit status 2)."""
@@ -71,6 +73,8 @@ def device_from_args(args: argparse.Namespace) -> IndenterDesign | SuctionHeadDe
         raise UsageError("give exactly one of --preset NAME or --design FILE.json")
     if args.preset:
         return presets.device(args.preset)
+    from tissuebench.studies.devices import DESIGN_CLASSES
+
     value = load(args.design)
     if not isinstance(value, DESIGN_CLASSES):
         raise DesignError("kind", getattr(value, "kind", None), "'indenter' or 'suction'")
@@ -95,6 +99,8 @@ def indenter_from_args(args: argparse.Namespace) -> IndenterDesign:
 def suction_from_args(args: argparse.Namespace) -> SuctionHeadDesign:
     """The suction head of ``--preset`` / ``--design`` (default the as-built head)."""
     if not args.preset and not args.design:
+        from tissuebench.studies.devices import SUCTION_HEAD
+
         args.preset = SUCTION_HEAD.base_preset
     design = device_from_args(args)
     if not isinstance(design, SuctionHeadDesign):
@@ -136,7 +142,7 @@ def tissue_from_args(args: argparse.Namespace) -> TissueStack:
 
 
 def settings_from_args(args: argparse.Namespace, total_force_N: float) -> Any:
-    from tissuebench.physics.indentation import IndentationSettings, settings_with_mesh
+    from tissuebench.physics.indentation import MESH_LEVELS, IndentationSettings, settings_with_mesh
 
     # The command writes the loading curve: descent steps all the way (no force jump).
     return settings_with_mesh(MESH_LEVELS[args.mesh], IndentationSettings(
@@ -144,6 +150,7 @@ def settings_from_args(args: argparse.Namespace, total_force_N: float) -> Any:
 
 
 def suction_settings_from_args(args: argparse.Namespace) -> Any:
+    from tissuebench.physics.suction import MESH_LEVELS as SUCTION_MESH_LEVELS
     from tissuebench.physics.suction import SuctionSettings
 
     base = SuctionSettings()

@@ -10,9 +10,8 @@ from collections.abc import Callable, Mapping
 from typing import Any
 
 from tissuebench.designspace.serial import content_hash
-from tissuebench.physics.indentation import MESH_LEVELS
 from tissuebench.studies.cli.common import (
-    DEFAULT_INDENT_TISSUE, MESH_HELP, SET_HELP, Progress, UsageError,
+    DEFAULT_INDENT_TISSUE, MESH_HELP, MESH_LEVEL_NAMES, SET_HELP, Progress, UsageError,
     add_device_args, add_forearm_args, diverged, forearm_from_args, indenter_from_args,
     json_value, out_from_args, settings_from_args, settings_record, solve_with_progress,
     tissue_from_args,
@@ -124,7 +123,7 @@ def add_parser(sub: Any) -> None:
     p.add_argument("--set", action="append", metavar="LAYER.NAME=VALUE", help=SET_HELP)
     p.add_argument("--total-force-N", type=float, default=3.93,
                    help="total force of the reading, N (default 3.93)")
-    p.add_argument("--mesh", choices=list(MESH_LEVELS), default="default", help=MESH_HELP)
+    p.add_argument("--mesh", choices=MESH_LEVEL_NAMES, default="default", help=MESH_HELP)
     p.add_argument("--model", choices=INDENT_MODELS, default="axisym",
                    help="axisym (default: the flat layered block, fast) or forearm3d (the "
                    "device pressed radially onto the 3D forearm cylinder; --mesh coarse / "

@@ -8,8 +8,7 @@ import tomllib
 from pathlib import Path
 from typing import Any
 
-from tissuebench.physics.indentation import MESH_LEVELS
-from tissuebench.studies.cli.common import MESH_HELP, UsageError
+from tissuebench.studies.cli.common import MESH_HELP, MESH_LEVEL_NAMES, UsageError
 
 STUDIES = ("design-grid", "parameter-table", "aperture-sweep")
 
@@ -50,6 +49,8 @@ def study_config(args: argparse.Namespace) -> dict[str, Any]:
         if cfg.get("model") == "forearm3d":
             cfg["forearm_mesh"] = args.mesh  # the 3D forearm's own levels
         else:
+            from tissuebench.physics.indentation import MESH_LEVELS
+
             cfg["mesh"] = dict(MESH_LEVELS[args.mesh])
     if args.name != "design-grid" and (args.designs or args.states):
         raise UsageError(f"--designs and --states do not apply to {args.name}")
@@ -119,6 +120,6 @@ def add_parser(sub: Any) -> None:
     p.add_argument("--model", choices=["axisym", "forearm3d"],
                    help="design-grid: the flat layered block (default, fast) or the 3D "
                    "curved forearm (minutes per reading; --mesh then picks its levels)")
-    p.add_argument("--mesh", choices=list(MESH_LEVELS), help=MESH_HELP)
+    p.add_argument("--mesh", choices=MESH_LEVEL_NAMES, help=MESH_HELP)
     p.add_argument("-q", "--quiet", action="store_true", help="no progress lines")
     p.set_defaults(func=cmd_study)

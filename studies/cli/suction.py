@@ -10,9 +10,8 @@ from typing import Any
 
 from tissuebench.designspace.serial import content_hash
 from tissuebench.designspace.units import KPA
-from tissuebench.physics.suction import MESH_LEVELS as SUCTION_MESH_LEVELS
 from tissuebench.studies.cli.common import (
-    DEFAULT_SUCTION_TISSUE, SET_HELP, SUCTION_STEPPINGS, Progress, add_device_args,
+    DEFAULT_SUCTION_TISSUE, MESH_LEVEL_NAMES, SET_HELP, SUCTION_STEPPINGS, Progress, add_device_args,
     add_forearm_args, diverged, forearm_from_args, json_value, out_from_args,
     suction_from_args, suction_settings_from_args, tissue_from_args,
 )
@@ -141,7 +140,7 @@ def add_parser(sub: Any) -> None:
                    "curve in curve.csv) or direct (the reading alone: the target pressure "
                    "in one increment from the seal, descending the potential; several times "
                    "faster)")
-    p.add_argument("--mesh", choices=list(SUCTION_MESH_LEVELS), default="default",
+    p.add_argument("--mesh", choices=MESH_LEVEL_NAMES, default="default",
                    help="mesh level: coarse (aperture zone 4 mm, far field 24 mm; for "
                    "tests), default (3 mm), fine (2 mm); their errors: docs/validation.md")
     p.add_argument("--out", help="write result.json, curve.csv and profiles.csv here")

@@ -20,18 +20,25 @@ solving its reference again.
 Groups run in worker processes (:func:`evaluate_groups`, :mod:`studies.engine.pool`).
 """
 
-from tissuebench.studies.engine.cache import (
-    SOURCES, ResultCache, code_fingerprint, known_fingerprints, reading_key,
-    seed_fingerprints, settings_dict, source_code_hash, source_files,
-)
-from tissuebench.studies.engine.groups import (
-    FOREARM_INDENTATION, FOREARM_KINDS, INDENTATION, INDENTATION_KINDS, MODEL_KINDS,
-    READING_UNITS, SUCTION, MeshGroup, Variant, perturbations, scenario_warm_starts,
-)
-from tissuebench.studies.engine.indentation import hub_state, run_indentation_group
-from tissuebench.studies.engine.pool import default_workers, evaluate_groups, run_group
-from tissuebench.studies.engine.rows import cached_rows, flush_say, reading_keys
-from tissuebench.studies.engine.suction import run_suction_group
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+from tissuebench._lazy import attach
+
+if TYPE_CHECKING:
+    from tissuebench.studies.engine.cache import (
+        SOURCES, ResultCache, code_fingerprint, known_fingerprints, reading_key,
+        seed_fingerprints, settings_dict, source_code_hash, source_files,
+    )
+    from tissuebench.studies.engine.groups import (
+        FOREARM_INDENTATION, FOREARM_KINDS, INDENTATION, INDENTATION_KINDS, MODEL_KINDS,
+        READING_UNITS, SUCTION, MeshGroup, Variant, perturbations, scenario_warm_starts,
+    )
+    from tissuebench.studies.engine.indentation import hub_state, run_indentation_group
+    from tissuebench.studies.engine.pool import default_workers, evaluate_groups, run_group
+    from tissuebench.studies.engine.rows import cached_rows, flush_say, reading_keys
+    from tissuebench.studies.engine.suction import run_suction_group
 
 __all__ = [
     "FOREARM_INDENTATION", "FOREARM_KINDS", "INDENTATION", "INDENTATION_KINDS", "MODEL_KINDS",
@@ -41,3 +48,6 @@ __all__ = [
     "run_group", "run_indentation_group", "run_suction_group", "scenario_warm_starts",
     "seed_fingerprints", "settings_dict", "source_code_hash", "source_files",
 ]
+
+if not TYPE_CHECKING:
+    __getattr__, __dir__ = attach(__name__, __file__)

@@ -9,24 +9,31 @@ the design space (:mod:`~studies.optimisation.searchspace`), reproducible sampli
 optuna is imported here and in no other package of tissuebench.
 """
 
-from tissuebench.studies.optimisation.evaluation import (
-    EvaluationFailed, design_details, evaluate_design, sensitivities,
-)
-from tissuebench.studies.optimisation.launcher import (
-    feasible, optimise, pareto_numbers, run_trial, run_worker,
-)
-from tissuebench.studies.optimisation.objectives import (
-    CONSTRAINT_WORDS, ScenarioReading, constraint_values, describe_objectives, non_dominated,
-    objective_values, signed_for_minimisation,
-)
-from tissuebench.studies.optimisation.results import (
-    bundle_meta, export_trials, study_bundle, trials_table, write_results,
-)
-from tissuebench.studies.optimisation.sampling import make_sampler, sampling_study
-from tissuebench.studies.optimisation.searchspace import suggest
-from tissuebench.studies.optimisation.spec import (
-    DEFAULT_SPEC, OBJECTIVES, QUESTION_KEYS, StudySpec, spec,
-)
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+from tissuebench._lazy import attach
+
+if TYPE_CHECKING:
+    from tissuebench.studies.optimisation.evaluation import (
+        EvaluationFailed, design_details, evaluate_design, sensitivities,
+    )
+    from tissuebench.studies.optimisation.launcher import (
+        feasible, optimise, pareto_numbers, run_trial, run_worker,
+    )
+    from tissuebench.studies.optimisation.objectives import (
+        CONSTRAINT_WORDS, ScenarioReading, constraint_values, describe_objectives, non_dominated,
+        objective_values, signed_for_minimisation,
+    )
+    from tissuebench.studies.optimisation.results import (
+        bundle_meta, export_trials, study_bundle, trials_table, write_results,
+    )
+    from tissuebench.studies.optimisation.sampling import make_sampler, sampling_study
+    from tissuebench.studies.optimisation.searchspace import suggest
+    from tissuebench.studies.optimisation.spec import (
+        DEFAULT_SPEC, OBJECTIVES, QUESTION_KEYS, StudySpec, spec,
+    )
 
 __all__ = [
     "CONSTRAINT_WORDS", "DEFAULT_SPEC", "OBJECTIVES", "QUESTION_KEYS", "EvaluationFailed",
@@ -37,3 +44,6 @@ __all__ = [
     "signed_for_minimisation", "spec", "study_bundle", "suggest", "trials_table",
     "write_results",
 ]
+
+if not TYPE_CHECKING:
+    __getattr__, __dir__ = attach(__name__, __file__)
