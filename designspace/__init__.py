@@ -25,10 +25,14 @@ if TYPE_CHECKING:
         OvalTip, SphereTip, Tip, corner_from_ratio, oval_from_ratio, tip_height_mm,
     )
     from tissuebench.designspace.scenario import NOMINAL, ThicknessScenario, published_grid
-    from tissuebench.designspace.serial import content_hash, from_dict, from_json, load, to_dict, to_json
+    from tissuebench.designspace.serial import (
+        content_hash, from_dict, from_json, load, to_dict, to_json,
+    )
     from tissuebench.designspace.suction import SUCTION_BOUNDS, SUCTION_RATIO_BOUNDS
     from tissuebench.designspace.vocabulary import DEVICE_WORDS, DEVICES, TARGETS
-    from tissuebench.designspace.tissue import LAYER_NAMES, TISSUE_BOUNDS, TISSUE_PARAMETERS, Layer, TissueStack
+    from tissuebench.designspace.tissue import (
+        LAYER_NAMES, TISSUE_BOUNDS, TISSUE_PARAMETERS, Layer, TissueStack,
+    )
 
 DeviceDesign = IndenterDesign | SuctionHeadDesign
 """A design of either device (the union the studies pass around)."""

@@ -19,7 +19,9 @@ from typing import TYPE_CHECKING
 from tissuebench._lazy import attach
 
 if TYPE_CHECKING:
-    from tissuebench.studies.engine import MeshGroup, ResultCache, Variant, evaluate_groups, reading_key
+    from tissuebench.studies.engine import (
+        MeshGroup, ResultCache, Variant, evaluate_groups, reading_key,
+    )
 
 __all__ = ["MeshGroup", "ResultCache", "Variant", "evaluate_groups", "reading_key"]
 

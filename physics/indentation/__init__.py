@@ -14,7 +14,9 @@ from typing import TYPE_CHECKING
 from tissuebench._lazy import attach
 
 if TYPE_CHECKING:
-    from tissuebench.physics.indentation.model import AxisymIndentationModel, TUNNEL_DEPTH_FRACTION, indent
+    from tissuebench.physics.indentation.model import (
+        AxisymIndentationModel, TUNNEL_DEPTH_FRACTION, indent,
+    )
     from tissuebench.physics.indentation.settings import (
         MESH_LEVELS, TARGET_TOTAL_FORCE_N, IndentationResult, IndentationSettings, replace_settings,
         settings_with_mesh,

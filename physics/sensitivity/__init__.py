@@ -17,10 +17,12 @@ if TYPE_CHECKING:
         finite_from_readings, finite_metric_pct, finite_sensitivity, perturbed_value,
     )
     from tissuebench.physics.sensitivity.indentation import (
-        HARD_CONTACT_FACTOR, LOCAL_GAP_TOL_MM, POLISH_PENALTY_FACTOR, indentation_local_sensitivities,
-        polished_contact,
+        HARD_CONTACT_FACTOR, LOCAL_GAP_TOL_MM, POLISH_PENALTY_FACTOR,
+        indentation_local_sensitivities, polished_contact,
     )
-    from tissuebench.physics.sensitivity.local import LocalSensitivity, hard_contact, residual_derivative
+    from tissuebench.physics.sensitivity.local import (
+        LocalSensitivity, hard_contact, residual_derivative,
+    )
     from tissuebench.physics.sensitivity.suction import suction_local_sensitivities
 
 __all__ = [

@@ -15,9 +15,12 @@ optuna, plotly) are imported inside the command that runs, so building the parse
 from __future__ import annotations
 
 import argparse
+import gc
+import os
 import signal
 import sys
 from collections.abc import Callable, Sequence
+from typing import NoReturn
 
 from tissuebench.designspace.errors import DesignError
 from tissuebench.studies.cli import calibrate, export, indent, optimise, presets, study, suction
@@ -39,8 +42,8 @@ __all__ = [
     "EXIT_DIVERGED", "INDENT_MODELS", "QUICK_STUDY", "SET_NAMES", "STUDIES", "STUDY_FIGURES",
     "SUCTION_CHECKPOINT", "SUCTION_STEPPINGS", "Progress", "SolveFailed", "UsageError",
     "build_parser", "cmd_calibrate", "cmd_export", "cmd_indent", "cmd_presets", "cmd_study",
-    "cmd_suction", "main", "parse_set", "reading_line", "solve_with_progress", "study_config",
-    "study_figures", "suction_line", "suction_settings_from_args",
+    "cmd_suction", "main", "parse_set", "reading_line", "run", "solve_with_progress",
+    "study_config", "study_figures", "suction_line", "suction_settings_from_args",
 ]
 
 
@@ -90,3 +93,20 @@ def main(argv: Sequence[str] | None = None) -> int:
     except SolveFailed as exc:
         print(f"tissuebench {args.command}: {exc}", file=sys.stderr)
         return EXIT_DIVERGED
+
+
+def run() -> NoReturn:
+    """The console script ``tissuebench`` and ``python -m tissuebench``: :func:`main` in a
+    process that ends with the command (docs/performance.md, Start-up).
+
+    OpenBLAS runs one thread unless the environment sets ``OPENBLAS_NUM_THREADS``, as in
+    the tests, the benchmarks and the study workers: the sparse factorisations are MKL's
+    (one thread, :mod:`physics.solver.linsolve`), and OpenBLAS's idle threads spin,
+    CPU for nothing. At the end every object is frozen out of the collector
+    (``gc.freeze``): the interpreter's exit then skips a full collection of numba's,
+    pandas' and scipy's long-lived objects.
+    """
+    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+    code = main()
+    gc.freeze()
+    sys.exit(code)

@@ -11,8 +11,8 @@ from typing import Any
 from tissuebench.designspace.serial import content_hash
 from tissuebench.designspace.units import KPA
 from tissuebench.studies.cli.common import (
-    DEFAULT_SUCTION_TISSUE, MESH_LEVEL_NAMES, SET_HELP, SUCTION_STEPPINGS, Progress, add_device_args,
-    add_forearm_args, diverged, forearm_from_args, json_value, out_from_args,
+    DEFAULT_SUCTION_TISSUE, MESH_LEVEL_NAMES, SET_HELP, SUCTION_STEPPINGS, Progress,
+    add_device_args, add_forearm_args, diverged, forearm_from_args, json_value, out_from_args,
     suction_from_args, suction_settings_from_args, tissue_from_args,
 )
 from tissuebench.studies.outputs import json_text, write_files

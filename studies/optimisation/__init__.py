@@ -15,6 +15,12 @@ from typing import TYPE_CHECKING
 
 from tissuebench._lazy import attach
 
+# Imported now: the function ``spec`` shares its name with its module, which importing
+# the module would otherwise put in its place here (the module is light: no optuna).
+from tissuebench.studies.optimisation.spec import (
+    DEFAULT_SPEC, OBJECTIVES, QUESTION_KEYS, StudySpec, spec,
+)
+
 if TYPE_CHECKING:
     from tissuebench.studies.optimisation.evaluation import (
         EvaluationFailed, design_details, evaluate_design, sensitivities,
@@ -31,9 +37,6 @@ if TYPE_CHECKING:
     )
     from tissuebench.studies.optimisation.sampling import make_sampler, sampling_study
     from tissuebench.studies.optimisation.searchspace import suggest
-    from tissuebench.studies.optimisation.spec import (
-        DEFAULT_SPEC, OBJECTIVES, QUESTION_KEYS, StudySpec, spec,
-    )
 
 __all__ = [
     "CONSTRAINT_WORDS", "DEFAULT_SPEC", "OBJECTIVES", "QUESTION_KEYS", "EvaluationFailed",
