@@ -11,7 +11,7 @@ stiffness-meter`` (one reading, 3864 DOFs; its reading line is printed once). A
 benchmark, not a test: nothing here asserts a time. Figures: docs/performance.md,
 Start-up.
 
-Run: ``.venv/bin/python -m benchmarks.bench_startup [--runs 5] [--skip-indent]``
+Run: ``.venv/bin/python -m benchmarks.bench_startup [--runs 5] [--skip-indent] [--python-m]``
 """
 
 from __future__ import annotations
@@ -30,11 +30,13 @@ INDENT = ("indent", "--preset", "stiffness-meter")
 """The reading timed: the as-built stiffness meter on the axisymmetric block."""
 
 
-def command_prefix() -> list[str]:
+def command_prefix(module: bool = False) -> list[str]:
     """How a user starts the command line: the ``tissuebench`` console script beside this
-    interpreter, else ``python -m tissuebench``."""
+    interpreter, else (or with ``module``) ``python -m tissuebench``."""
     script = Path(sys.executable).with_name("tissuebench")
-    return [str(script)] if script.is_file() else [sys.executable, "-m", "tissuebench"]
+    if script.is_file() and not module:
+        return [str(script)]
+    return [sys.executable, "-m", "tissuebench"]
 
 
 def run_once(argv: Sequence[str]) -> tuple[float, float, str, str]:
@@ -103,10 +105,13 @@ def main(argv: Sequence[str] | None = None) -> dict[str, dict[str, float]]:
     ap.add_argument("--runs", type=int, default=5, help="timed runs per command (default 5)")
     ap.add_argument("--skip-indent", action="store_true",
                     help="time --version, --help and the import only (no reading)")
+    ap.add_argument("--python-m", action="store_true",
+                    help="start the commands as `python -m tissuebench` (default: the console "
+                    "script), e.g. to compare with a checkout that has another entry point")
     args = ap.parse_args(argv)
     if args.runs < 1:
         ap.error(f"--runs = {args.runs}; allowed: >= 1")
-    prefix = command_prefix()
+    prefix = command_prefix(args.python_m)
     print(f"command: {' '.join(prefix)}; {args.runs} runs each after one warm-up; "
           f"seconds, min median max", flush=True)
     results = {
