@@ -3,7 +3,8 @@
 Runs each command ``--runs`` times as its own process (after one warm-up run, so the OS
 file cache and numba's on-disk cache are warm) and prints per command the min / median /
 max of its CPU time (user + sys of the process and the children it waited for, from
-``os.wait4``) and of its wall time; then the same for the import of
+``os.wait4``) and of its wall time, between two host references
+(:mod:`benchmarks.hostspeed`); then the same for the import of
 ``tissuebench.studies.cli`` alone (``python -X importtime``: the cumulative microseconds
 of that module, and the whole ``python -c "import ..."`` process). The commands:
 ``tissuebench --version``, ``tissuebench --help`` and ``tissuebench indent --preset
@@ -111,7 +112,12 @@ def main(argv: Sequence[str] | None = None) -> dict[str, dict[str, float]]:
     args = ap.parse_args(argv)
     if args.runs < 1:
         ap.error(f"--runs = {args.runs}; allowed: >= 1")
+    if not __package__:  # run as a file: the repo root on the path, for `benchmarks.*`
+        sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+    from benchmarks.hostspeed import host_reference_ms
+
     prefix = command_prefix(args.python_m)
+    print(f"host reference before: {host_reference_ms():.1f} ms (benchmarks.hostspeed)")
     print(f"command: {' '.join(prefix)}; {args.runs} runs each after one warm-up; "
           f"seconds, min median max", flush=True)
     results = {
@@ -121,6 +127,7 @@ def main(argv: Sequence[str] | None = None) -> dict[str, dict[str, float]]:
     if not args.skip_indent:
         results["indent"] = time_command(f"{' '.join(INDENT)}", [*prefix, *INDENT], args.runs)
     results["import"] = time_import("tissuebench.studies.cli", args.runs)
+    print(f"host reference after: {host_reference_ms():.1f} ms", flush=True)
     return results
 
 
