@@ -4,16 +4,24 @@ One module per command or command family (``export``, ``presets``, ``indent``,
 ``calibrate``, ``suction``, ``study``; ``optimise`` holds optimise, worker, results and
 dashboard); :mod:`studies.cli.common` holds what they share. Invalid input exits with
 status 2, a solver divergence with status 3 (:mod:`studies.cli.common`).
+
+Start-up: the command modules import only the light ``designspace`` modules at their
+top; the physics, meshing, optimisation and dashboard modules (numba, pandas, gmsh,
+optuna, plotly) are imported inside the command that runs, so building the parser,
+``--help`` and ``--version`` load none of them (docs/performance.md, Start-up;
+``tests/test_startup.py``).
 """
 
 from __future__ import annotations
 
 import argparse
+import gc
+import os
 import signal
 import sys
 from collections.abc import Callable, Sequence
+from typing import NoReturn
 
-from tissuebench import __version__
 from tissuebench.designspace.errors import DesignError
 from tissuebench.studies.cli import calibrate, export, indent, optimise, presets, study, suction
 from tissuebench.studies.cli.calibrate import cmd_calibrate
@@ -34,9 +42,26 @@ __all__ = [
     "EXIT_DIVERGED", "INDENT_MODELS", "QUICK_STUDY", "SET_NAMES", "STUDIES", "STUDY_FIGURES",
     "SUCTION_CHECKPOINT", "SUCTION_STEPPINGS", "Progress", "SolveFailed", "UsageError",
     "build_parser", "cmd_calibrate", "cmd_export", "cmd_indent", "cmd_presets", "cmd_study",
-    "cmd_suction", "main", "parse_set", "reading_line", "solve_with_progress", "study_config",
-    "study_figures", "suction_line", "suction_settings_from_args",
+    "cmd_suction", "main", "parse_set", "reading_line", "run", "solve_with_progress",
+    "study_config", "study_figures", "suction_line", "suction_settings_from_args",
 ]
+
+
+class _VersionAction(argparse.Action):
+    """``--version``: prints ``tissuebench VERSION`` and exits; the version is read from
+    the installed metadata only then (:data:`tissuebench.__version__`)."""
+
+    def __init__(self, option_strings: Sequence[str], dest: str = argparse.SUPPRESS,
+                 help: str = "show program's version number and exit") -> None:
+        super().__init__(option_strings, dest=dest, default=argparse.SUPPRESS, nargs=0,
+                         help=help)
+
+    def __call__(self, parser: argparse.ArgumentParser, namespace: argparse.Namespace,
+                 values: object, option_string: str | None = None) -> None:
+        import tissuebench
+
+        print(f"tissuebench {tissuebench.__version__}")
+        parser.exit()
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -45,7 +70,7 @@ def build_parser() -> argparse.ArgumentParser:
         prog="tissuebench",
         description="Design the probes of hand-held soft-tissue meters (units: mm, N, MPa).",
     )
-    parser.add_argument("--version", action="version", version=f"tissuebench {__version__}")
+    parser.add_argument("--version", action=_VersionAction)
     sub = parser.add_subparsers(dest="command", required=True)
     for module in (export, indent, calibrate, study, suction):
         module.add_parser(sub)
@@ -68,3 +93,20 @@ def main(argv: Sequence[str] | None = None) -> int:
     except SolveFailed as exc:
         print(f"tissuebench {args.command}: {exc}", file=sys.stderr)
         return EXIT_DIVERGED
+
+
+def run() -> NoReturn:
+    """The console script ``tissuebench`` and ``python -m tissuebench``: :func:`main` in a
+    process that ends with the command (docs/performance.md, Start-up).
+
+    OpenBLAS runs one thread unless the environment sets ``OPENBLAS_NUM_THREADS``, as in
+    the tests, the benchmarks and the study workers: the sparse factorisations are MKL's
+    (one thread, :mod:`physics.solver.linsolve`), and OpenBLAS's idle threads spin,
+    CPU for nothing. At the end every object is frozen out of the collector
+    (``gc.freeze``): the interpreter's exit then skips a full collection of numba's,
+    pandas' and scipy's long-lived objects.
+    """
+    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+    code = main()
+    gc.freeze()
+    sys.exit(code)
