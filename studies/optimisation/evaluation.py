@@ -160,7 +160,7 @@ def design_details(spec: StudySpec, designs: Sequence[Any], workers: int = 1,
         # taken on the same path. The longest groups go first: the tornados, then the
         # curves.
         curves = [MeshGroup(g.design, g.reference, (), {**g.labels, "part": "curve"},
-                            model=g.model) for g in groups]
+                            model=g.model, forearm=g.forearm) for g in groups]
         groups = [dataclasses.replace(g, labels={**g.labels, "part": "tornado"})
                   for g in groups] + curves
         each += [curve_settings] * len(curves)

@@ -51,3 +51,26 @@ def test_suction_study_writes_results_dimensions_and_dashboard(tmp_path):
     # tests/studies/test_suction_progress.py).
     logs = "".join(p.read_text() for p in (study.out / "workers").glob("*.log"))
     assert "scenario=nominal" in logs and "scenario=skin200-adipose50-muscle100" in logs
+
+
+def test_the_reports_curve_of_a_suction_design_is_read_on_its_forearm(monkeypatch):
+    """The report's loading curve is a mesh group of its own (adaptive stepping), on the
+    same forearm as the design's tornado: a group without one cannot be built."""
+    from tissuebench.studies.optimisation import evaluation
+    from tissuebench.studies.optimisation.spec import spec
+
+    s = spec({k: v for k, v in QUICK_SUCTION.items() if k != "details"})
+    seen = []
+
+    def capture(groups, settings, cache_dir, workers, say, group_settings):
+        seen.extend(zip(groups, group_settings))
+        raise RuntimeError("stop")
+
+    monkeypatch.setattr(evaluation, "evaluate_groups", capture)
+    with pytest.raises(RuntimeError, match="stop"):
+        evaluation.design_details(s, [s.base()])
+    parts = {g.labels["part"]: (g, st) for g, st in seen}
+    assert set(parts) == {"tornado", "curve"}
+    assert parts["curve"][0].forearm == parts["tornado"][0].forearm is not None
+    assert parts["tornado"][1].stepping == "direct"
+    assert parts["curve"][1].stepping == "adaptive"
