@@ -71,6 +71,7 @@ def solve_warm(model: AxisymIndentationModel, start: TissueStack | None = None,
         return model.solve()
     t_start = time.perf_counter()
     stats = NewtonStats(linear=model._linear)
+    model.newton_stats = stats  # read by a study's progress lines
     target_tissue = model.tissue
     u, lam, d = model.u, model.converged_lam.copy(), model.descent_mm
 

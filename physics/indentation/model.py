@@ -90,6 +90,9 @@ class AxisymIndentationModel:
     """Axisymmetric kernel; the contact area carries the ``2 pi r`` weight."""
     _force_factor = 1.0
     """Device forces = model forces times this (symmetry of a 3D model)."""
+    newton_stats: NewtonStats | None = None
+    """The counters of the solve in progress or last run (a study's progress lines read
+    its iterations from another thread)."""
 
     def __init__(self, design: IndenterDesign | None, tissue: TissueStack,
                  settings: IndentationSettings | None = None, mesh: TaggedMesh | None = None,
@@ -343,6 +346,7 @@ class AxisymIndentationModel:
         """
         t_start = time.perf_counter()
         stats = NewtonStats(linear=self._linear)
+        self.newton_stats = stats  # read by a study's progress lines
         # From zero, whatever came before: a warm start that failed may have stiffened
         # the penalty (docs/performance.md, Penalty reset).
         self.contact.reset_penalty()

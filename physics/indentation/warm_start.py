@@ -215,6 +215,7 @@ def solve_from_scenario(model: AxisymIndentationModel, state: ConvergedState,
         raise ValueError("scenario warm starts need the axisymmetric model")
     t_start = time.perf_counter()
     stats = NewtonStats(linear=model._linear)
+    model.newton_stats = stats  # read by a study's progress lines
     model.contact.reset_penalty()
     try:
         u, lam, d = carry_over(state, model.basis, _thicknesses(model),

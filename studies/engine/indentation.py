@@ -13,6 +13,7 @@ from tissuebench.designspace.indenter import IndenterDesign
 from tissuebench.designspace.tissue import TissueStack
 from tissuebench.studies.engine.cache import ResultCache
 from tissuebench.studies.engine.groups import MeshGroup
+from tissuebench.studies.engine.progress import ReadingHeartbeat, reading_what
 from tissuebench.studies.engine.rows import (
     FAILED_ENTRY, local_rows, reading_failures, reading_keys,
 )
@@ -155,23 +156,30 @@ def run_indentation_group(group: MeshGroup, settings: SolverSettings, cache_root
             return m.solve()
         return m.solve_from_scenario(state)
 
+    def status() -> str:
+        """Newton iterations of the solve in progress (a 3D reading takes minutes)."""
+        stats = getattr(model, "newton_stats", None)
+        return "meshing" if model is None else (
+            f"Newton iteration {stats.iterations}" if stats is not None else "")
+
     for k, ((tissue, labels), key) in enumerate(zip(group.tissues(), keys)):
         entry = cache.get(key)
         cached = entry is not None
         if entry is None:
             t0 = time.perf_counter()
             try:
-                if k == 0 or ref_failed or group.variants_from_zero:
-                    if model is None:
-                        model = new_model(group.reference)
-                    model.with_tissue(tissue)
-                    result = solve_reference(model) if k == 0 else model.solve()
-                    if k == 0:
-                        ref_state = model.state()
-                        save_state(states, key, model)
-                else:
-                    m = reference_model()
-                    result = m.with_tissue(tissue).solve_warm(start=group.reference)
+                with ReadingHeartbeat(reading_what(labels), status):
+                    if k == 0 or ref_failed or group.variants_from_zero:
+                        if model is None:
+                            model = new_model(group.reference)
+                        model.with_tissue(tissue)
+                        result = solve_reference(model) if k == 0 else model.solve()
+                        if k == 0:
+                            ref_state = model.state()
+                            save_state(states, key, model)
+                    else:
+                        m = reference_model()
+                        result = m.with_tissue(tissue).solve_warm(start=group.reference)
                 entry = _entry_from_result(result)
             except failures as exc:
                 entry = {"status": "failed", "reason": f"{type(exc).__name__}: {exc}",

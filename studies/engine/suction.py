@@ -19,7 +19,7 @@ from typing import TYPE_CHECKING, Any
 from tissuebench.designspace.tissue import TissueStack
 from tissuebench.studies.engine.cache import ResultCache
 from tissuebench.studies.engine.groups import MeshGroup
-from tissuebench.studies.engine.pool import ReadingHeartbeat
+from tissuebench.studies.engine.progress import ReadingHeartbeat, reading_what
 from tissuebench.studies.engine.rows import (
     SUCTION_READING, flush_say, local_rows, reading_failures, reading_keys,
 )
@@ -50,14 +50,6 @@ def _suction_entry(result: Any) -> dict[str, Any]:
             "warm_start": False,
             "max_log_strain_skin": float(result.layers.set_index("layer")
                                          .loc["skin", "max_log_strain"])}
-
-
-def _what(labels: dict[str, Any]) -> str:
-    """What a reading of a group is, for progress lines: scenario and tissue variant."""
-    where = f"scenario {labels['scenario']}, " if "scenario" in labels else ""
-    if labels.get("variant") == "perturbed":
-        return f"{where}{labels.get('parameter')} x {labels.get('factor'):g}"
-    return f"{where}{labels.get('variant', 'reference')}"
 
 
 class _SolveStatus:
@@ -100,8 +92,8 @@ def run_suction_group(group: MeshGroup, settings: SolverSettings, cache_root: st
     """Every tissue of a suction group on one 3D mesh (cold solves; cached ones skipped),
     then one row per local sensitivity of the rise from the seal at the reference's fixed
     pressure if asked for. A reading that runs longer than
-    :data:`studies.engine.pool.PROGRESS_INTERVAL_S` says how far it is
-    (:class:`studies.engine.pool.ReadingHeartbeat`)."""
+    :data:`studies.engine.progress.PROGRESS_INTERVAL_S` says how far it is
+    (:class:`studies.engine.progress.ReadingHeartbeat`)."""
     from tissuebench.physics.solver.state import SolvedState
     from tissuebench.physics.suction import SuctionModel
     from tissuebench.studies.devices import model_device  # the devices build on the engine
@@ -113,7 +105,7 @@ def run_suction_group(group: MeshGroup, settings: SolverSettings, cache_root: st
     ref_state: SolvedState | None = None
     ref_failed = False
     device = model_device(group.model)
-    reference_what = _what({**group.labels, "variant": "reference"})
+    reference_what = reading_what({**group.labels, "variant": "reference"})
 
     def model_for(tissue: TissueStack) -> SuctionModel:
         nonlocal model
@@ -145,9 +137,9 @@ def run_suction_group(group: MeshGroup, settings: SolverSettings, cache_root: st
         if entry is None:
             t0 = time.perf_counter()
             try:
-                with ReadingHeartbeat(f"{_what(labels)}, meshing"):
+                with ReadingHeartbeat(f"{reading_what(labels)}, meshing"):
                     m = model_for(tissue)
-                entry = _suction_entry(solve(m, key, _what(labels)))
+                entry = _suction_entry(solve(m, key, reading_what(labels)))
                 if k == 0:
                     ref_state = m.state()
             except failures as exc:
@@ -165,7 +157,8 @@ def run_suction_group(group: MeshGroup, settings: SolverSettings, cache_root: st
             cache.put(key, entry)
             # A 3D reading takes minutes and a group several of them: a line per reading
             # from the worker (the parent prints one per group).
-            what = " ".join(f"{n}={v}" for n, v in labels.items() if n != "variant")
+            what = " ".join(f"{n}={v:.6g}" if isinstance(v, float) else f"{n}={v}"
+                            for n, v in labels.items() if n != "variant")
             flush_say(f"  {what}: {entry['status']}, rise {entry['rise_mm']:.4f} mm "
                       f"(from the seal {entry['suction_rise_mm']:.4f} mm), "
                       f"{time.perf_counter() - t0:.0f} s")

@@ -35,7 +35,7 @@ from optuna.trial import FrozenTrial, TrialState
 
 from tissuebench.designspace.errors import DesignError
 from tissuebench.designspace.serial import to_json
-from tissuebench.studies.engine.pool import progress_labels
+from tissuebench.studies.engine.progress import progress_labels
 from tissuebench.studies.optimisation import fidelity as fd
 from tissuebench.studies.optimisation import storage as st
 from tissuebench.studies.optimisation.evaluation import EvaluationFailed, evaluate_design
@@ -94,7 +94,7 @@ def run_trial(study: optuna.Study, trial: optuna.Trial, spec: StudySpec) -> Tria
     trial.set_user_attr("columns", {k: (None if isinstance(v, float) and math.isnan(v) else v)
                                     for k, v in cols.items()})
     try:
-        # A slow reading's progress lines (studies.engine.pool.ReadingHeartbeat) name the
+        # A slow reading's progress lines (studies.engine.progress.ReadingHeartbeat) name the
         # trial: they go to this worker's stdout, its log under the launcher.
         with progress_labels(trial=trial.number):
             answers, sens, counts = evaluate_design(spec, design)

@@ -48,7 +48,7 @@ def test_suction_study_writes_results_dimensions_and_dashboard(tmp_path):
         assert (d / "dimensions.csv").is_file()
     assert (study.out / "dashboard.html").is_file()
     # The worker's log has a line per reading (and, for a slow one, its heartbeat lines:
-    # tests/studies/test_suction_progress.py).
+    # tests/studies/test_reading_progress.py).
     logs = "".join(p.read_text() for p in (study.out / "workers").glob("*.log"))
     assert "scenario=nominal" in logs and "scenario=skin200-adipose50-muscle100" in logs
 

@@ -1,7 +1,8 @@
-"""A slow suction reading says what it is doing: a heartbeat line every
+"""A slow reading says what it is doing: a heartbeat line every
 ``PROGRESS_INTERVAL_S`` with the trial, the scenario, the reading and its last converged
-increment, Newton iterations and the time elapsed. The reading is a stand-in whose solve
-sleeps in small steps and reports progress as the real one does; no solve is timed."""
+increment, Newton iterations and the time elapsed. The suction reading is a stand-in whose
+solve sleeps in small steps and reports progress as the real one does, the indentation
+reading a real one on the coarse test mesh; no solve is timed."""
 
 from __future__ import annotations
 
@@ -17,7 +18,7 @@ import pytest
 from tissuebench.designspace import presets
 from tissuebench.physics.sensitivity import applicable_parameters
 from tissuebench.physics.suction import SuctionResult, SuctionSettings
-from tissuebench.studies.engine import pool
+from tissuebench.studies.engine import progress as pool
 from tissuebench.studies.engine.groups import SUCTION, MeshGroup, Variant
 from tissuebench.studies.engine.suction import run_suction_group
 from tests.support.models import patch_model
@@ -119,3 +120,23 @@ def test_local_sensitivities_in_progress_are_named(monkeypatch, capsys) -> None:
     assert [r["elasticity"] for r in rows if r["variant"] == "local"] == [-0.5, -0.5]
     out = capsys.readouterr().out
     assert f"reference, local sensitivities of {', '.join(names)}" in out
+
+
+@pytest.mark.fe
+def test_indentation_readings_beat_too(monkeypatch, capsys) -> None:
+    """The stiffness meter's readings (minutes each on the 3D forearm) say the same: a
+    real flat-block reading on the coarse test mesh lasts many heartbeat intervals."""
+    from tissuebench.studies.engine.groups import INDENTATION
+    from tissuebench.studies.engine.indentation import run_indentation_group
+    from tests.support.fe_models import coarse_settings
+
+    monkeypatch.setattr(pool, "PROGRESS_INTERVAL_S", INTERVAL_S)
+    group = MeshGroup(presets.device("stiffness-meter"), presets.tissue("indent-axisym"), (),
+                      {"scenario": "nominal"}, model=INDENTATION)
+    with pool.progress_labels(trial=2):
+        rows = run_indentation_group(group, coarse_settings(), None)
+    assert [r["status"] for r in rows] == ["ok"]
+    beats = [line for line in capsys.readouterr().out.splitlines() if "elapsed" in line]
+    assert beats and all(b.lstrip().startswith("... trial=2 scenario nominal, reference")
+                         for b in beats), beats
+    assert any(re.search(r"Newton iteration \d+", b) for b in beats), beats
