@@ -35,6 +35,7 @@ from __future__ import annotations
 import dataclasses
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from tissuebench.designspace import presets
@@ -262,6 +263,24 @@ def test_rise_from_the_seal_matches_finite_differences(forearm_mesh: TaggedMesh)
     fd = _finite_difference(model, name, FD_STEP, "suction_rise_mm")
     assert lift == pytest.approx(fd, rel=0.01)
     assert rise * result.rise_mm / result.suction_rise_mm != pytest.approx(fd, rel=0.1)
+
+
+@pytest.mark.fe
+def test_a_sinking_aperture_has_a_positive_reading_and_a_meaningful_sensitivity() -> None:
+    """The 4 mm circle (one solve, 12-25 s): the skin under it ends below the undeformed
+    skin, so ``ln R`` of the rise from the undeformed skin is undefined there; the
+    objectives' reading, the rise from the seal, is positive, and a stiffer skin lowers
+    it (the elasticity of the rise itself has the wrong sign). Its agreement with finite
+    differences: the slow test below."""
+    design = dataclasses.replace(DESIGN, major_axis_mm=4.0, minor_axis_mm=4.0)
+    settings = dataclasses.replace(small_settings("contact", tight_seal=True),
+                                   mesh_scale_semi_minor_mm=14.0)
+    model = suction_model(design, TISSUE, FOREARM, settings)
+    result = model.solve()
+    assert result.rise_mm < 0 < result.suction_rise_mm
+    lift = suction_local_sensitivities(model, ["skin.E_MPa"], reading="suction_rise")[0]
+    rise = suction_local_sensitivities(model, ["skin.E_MPa"])[0]
+    assert np.isfinite(lift.elasticity) and lift.elasticity < 0 < rise.elasticity
 
 
 @pytest.mark.slow
