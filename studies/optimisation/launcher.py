@@ -35,6 +35,7 @@ from optuna.trial import FrozenTrial, TrialState
 
 from tissuebench.designspace.errors import DesignError
 from tissuebench.designspace.serial import to_json
+from tissuebench.studies.engine import progress
 from tissuebench.studies.engine.progress import progress_labels
 from tissuebench.studies.optimisation import fidelity as fd
 from tissuebench.studies.optimisation import storage as st
@@ -247,6 +248,33 @@ def _spawn(name: str, url: str, offset: int, log_dir: Path) -> subprocess.Popen[
                             stdout=log, stderr=subprocess.STDOUT, env=env)
 
 
+class HeartbeatRelay:
+    """The workers' latest progress lines (``studies.engine.progress.ReadingHeartbeat``,
+    lines starting ``  ... ``) read from their logs in ``log_dir``, so that the terminal
+    of ``optimise`` says what each worker is doing while a reading takes minutes."""
+
+    def __init__(self, log_dir: Path) -> None:
+        self.log_dir = log_dir
+        self._offsets: dict[Path, int] = {}
+
+    def latest(self) -> list[str]:
+        """Per worker log, its last progress line written since the previous call."""
+        out = []
+        for path in sorted(self.log_dir.glob("worker-*.log")):
+            try:
+                with open(path, "rb") as f:
+                    f.seek(self._offsets.get(path, 0))
+                    new = f.read()
+                    self._offsets[path] = f.tell()
+            except OSError:
+                continue
+            beats = [ln for ln in new.decode(errors="replace").splitlines()
+                     if ln.startswith("  ... ")]
+            if beats:
+                out.append(f"{path.stem}:{beats[-1][1:]}")
+        return out
+
+
 def optimise(s: StudySpec, url: str, say: Callable[[str], None], tty: bool = False,
              poll_s: float = 1.0) -> optuna.Study:
     """Create or resume the study and run it to its budget with ``s["workers"]`` worker
@@ -265,6 +293,7 @@ def optimise(s: StudySpec, url: str, say: Callable[[str], None], tty: bool = Fal
     spawned = 0
     seen: set[int] = set()
     t0 = time.perf_counter()
+    relay, relayed_at = HeartbeatRelay(log_dir), t0
     try:
         while True:
             dead = [st.worker_id(p.pid) for p in procs.values()
@@ -290,6 +319,10 @@ def optimise(s: StudySpec, url: str, say: Callable[[str], None], tty: bool = Fal
                 spawned += 1
             if not procs and running:
                 st.requeue_dead(study, (), float(s["stale_after_s"]))
+            if time.perf_counter() - relayed_at >= progress.PROGRESS_INTERVAL_S:
+                relayed_at = time.perf_counter()
+                for line in relay.latest():
+                    say(("\r" if tty else "") + line)
             if tty:
                 sys.stdout.write("\r" + progress_text(trials, total, s.directions, t0))
                 sys.stdout.flush()

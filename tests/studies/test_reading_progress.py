@@ -140,3 +140,20 @@ def test_indentation_readings_beat_too(monkeypatch, capsys) -> None:
     assert beats and all(b.lstrip().startswith("... trial=2 scenario nominal, reference")
                          for b in beats), beats
     assert any(re.search(r"Newton iteration \d+", b) for b in beats), beats
+
+
+def test_the_launcher_relays_each_workers_latest_progress_line(tmp_path) -> None:
+    """``optimise``'s terminal shows what each worker is doing: the last heartbeat line
+    of each worker log written since the last look, and nothing when none is new."""
+    from tissuebench.studies.optimisation.launcher import HeartbeatRelay
+
+    a, b = tmp_path / "worker-0.log", tmp_path / "worker-1.log"
+    a.write_text("trial 0 ...\n  ... trial=0 scenario nominal, reference: 10 s elapsed\n"
+                 "  ... trial=0 scenario nominal, reference: 20 s elapsed\n")
+    b.write_text("  scenario=nominal: ok, rise 1.2 mm, 4 s\n")
+    relay = HeartbeatRelay(tmp_path)
+    assert relay.latest() == ["worker-0: ... trial=0 scenario nominal, reference: 20 s elapsed"]
+    assert relay.latest() == []
+    with open(b, "a") as f:
+        f.write("  ... trial=1 scenario nominal, reference: 10 s elapsed\n")
+    assert relay.latest() == ["worker-1: ... trial=1 scenario nominal, reference: 10 s elapsed"]
