@@ -21,9 +21,16 @@ LOOKUPS: dict[str, tuple[str, ...]] = {
 
 
 def patch_model(monkeypatch: pytest.MonkeyPatch, name: str, replacement: Any) -> None:
-    """Replace the model factory ``name`` (a key of :data:`LOOKUPS`) everywhere."""
-    for module in LOOKUPS[name]:
-        monkeypatch.setattr(importlib.import_module(module), name, replacement)
+    """Replace the model factory ``name`` (a key of :data:`LOOKUPS`) everywhere.
+
+    Every lookup place is resolved before any is patched: a package resolves its
+    re-exports lazily from the defining module, so one resolved after that module was
+    patched would keep the replacement once the test is over."""
+    modules = [importlib.import_module(m) for m in LOOKUPS[name]]
+    for module in modules:
+        getattr(module, name)
+    for module in modules:
+        monkeypatch.setattr(module, name, replacement)
 
 
 def _refuse(*args: Any, **kwargs: Any) -> None:
