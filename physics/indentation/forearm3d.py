@@ -112,28 +112,15 @@ class ForearmIndentationMesh:
         pin_zone_radius_mm: plan radius of the finer disc about the device axis, mm
             (covers the pin and the gap that opens around it).
         pin_h_mm: element size in that disc, mm (at most ``plate.h_fine_mm``).
-        segment_mm: length of forearm modelled about the device, mm (the forearm's own
-            ``length_mm`` where that is shorter; None: the whole forearm): the muscle is
-            held at the segment's ends, as the flat block is truncated at
-            ``block_radius_mm``. Truncation study: docs/validation.md, Forearm segment.
     """
 
     plate: ForearmMeshSizes
     pin_zone_radius_mm: float = 3.0
     pin_h_mm: float = 0.4
-    segment_mm: float | None = None
 
     def __post_init__(self) -> None:
         check_range("pin_zone_radius_mm", self.pin_zone_radius_mm, 0.1, 50.0, "mm")
         check_range("pin_h_mm", self.pin_h_mm, 0.01, self.plate.h_fine_mm, "mm")
-        if self.segment_mm is not None:
-            check_range("segment_mm", self.segment_mm, 10.0, 2000.0, "mm")
-
-    def modelled(self, forearm: ForearmGeometry) -> ForearmGeometry:
-        """``forearm`` cut to the modelled segment (itself where it is no longer)."""
-        if self.segment_mm is None or forearm.length_mm <= self.segment_mm:
-            return forearm
-        return dataclasses.replace(forearm, length_mm=self.segment_mm)
 
 
 def _plate_sizes(h_mm: float, far_mm: float, margin_mm: float, grading: float,
@@ -208,14 +195,13 @@ class ForearmIndentationModel(AxisymIndentationModel):
                  settings: IndentationSettings | None = None,
                  mesh_sizes: ForearmIndentationMesh | None = None,
                  mesh: TaggedMesh | None = None) -> None:
-        self.mesh_sizes = mesh_sizes or FOREARM_INDENT_MESHES["default"]
-        forearm = self.mesh_sizes.modelled(forearm)
         self.design, self.forearm = design, forearm
         self._pin_radius_mm = design.pin_radius_mm  # as AxisymIndentationModel's
         self.settings = settings or FOREARM_INDENT_SETTINGS
         # Here the cells are tetrahedra and the contact facets triangles.
         check_order("intorder", self.settings.intorder, TET_ORDERS)
         check_order("contact_intorder", self.settings.contact_intorder, TRI_ORDERS)
+        self.mesh_sizes = mesh_sizes or FOREARM_INDENT_MESHES["default"]
         self.profile = indenter_profile(design)
         plate_r = design.plate_diameter_mm / 2
         ms = self.mesh_sizes
