@@ -37,6 +37,7 @@ def main(argv: list[str] | None = None) -> dict[str, float]:
                     help="Cholesky precision (default: the model's settings)")
     args = ap.parse_args(argv)
 
+    from benchmarks.bench_indentation import timed_solves
     from benchmarks.hostspeed import host_reference_ms
     from tissuebench.designspace import presets
     from tissuebench.designspace.indenter import IndenterDesign
@@ -61,17 +62,10 @@ def main(argv: list[str] | None = None) -> dict[str, float]:
     print(f"{args.preset} on {args.tissue}, {forearm.length_mm:g} mm forearm, {args.mesh} "
           f"mesh: {model.ndofs} DOFs, {model.mesh.mesh.t.shape[1]} tetrahedra, "
           f"precision {settings.precision}; set-up {setup_s:.1f} s", flush=True)
-    walls, cpus, last = [], [], None
-    for k in range(args.runs):
-        t0, c0 = time.perf_counter(), time.process_time()
-        last = model.with_tissue(tissue).solve()
-        walls.append(time.perf_counter() - t0)
-        cpus.append(time.process_time() - c0)
-        st = last.stats
-        print(f"run {k + 1}: {walls[-1]:.1f} s wall, {cpus[-1]:.1f} s CPU, reading "
-              f"{last.indenter_force_N:.6f} N at {last.descent_mm:.4f} mm; "
-              f"{int(st['newton_iterations'])} Newton iterations", flush=True)
-    assert last is not None
+    walls, cpus, last = timed_solves(
+        model, tissue, args.runs, 1,
+        lambda r: (f"reading {r.indenter_force_N:.6f} N at {r.descent_mm:.4f} mm; "
+                   f"{int(r.stats['newton_iterations'])} Newton iterations"))
     st = last.stats
     out = {"median_wall_s": statistics.median(walls), "median_cpu_s": statistics.median(cpus),
            "setup_s": setup_s, "dofs": st["dofs"], "steps": st["steps"],

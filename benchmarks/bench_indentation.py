@@ -13,6 +13,8 @@ import argparse
 import os
 import statistics
 import time
+from collections.abc import Callable
+from typing import Any
 
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 os.environ.setdefault("OMP_NUM_THREADS", "1")
@@ -20,6 +22,26 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 from tissuebench.designspace import presets  # noqa: E402
 from tissuebench.designspace.indenter import IndenterDesign  # noqa: E402
 from tissuebench.physics.indentation import AxisymIndentationModel, IndentationSettings  # noqa: E402
+
+
+def timed_solves(model: Any, tissue: Any, runs: int, digits: int,
+                 describe: Callable[[Any], str]) -> tuple[list[float], list[float], Any]:
+    """``runs`` solves of ``model`` from zero with the materials of ``tissue``, a line per
+    run (wall and CPU time to ``digits`` decimals, then ``describe(result)``); returns the
+    wall times (s), CPU times (s) and the last result."""
+    walls: list[float] = []
+    cpus: list[float] = []
+    last = None
+    for k in range(runs):
+        t0, c0 = time.perf_counter(), time.process_time()
+        last = model.with_tissue(tissue).solve()
+        walls.append(time.perf_counter() - t0)
+        cpus.append(time.process_time() - c0)
+        print(f"run {k + 1}: {walls[-1]:.{digits}f} s wall, {cpus[-1]:.{digits}f} s CPU, "
+              f"{describe(last)}", flush=True)
+    if last is None:
+        raise SystemExit("--runs must be at least 1")
+    return walls, cpus, last
 
 
 def main(argv: list[str] | None = None) -> dict[str, float]:
@@ -34,15 +56,8 @@ def main(argv: list[str] | None = None) -> dict[str, float]:
     t0 = time.perf_counter()
     model = AxisymIndentationModel(design, tissue, IndentationSettings())
     setup_s = time.perf_counter() - t0
-    walls, cpus, last = [], [], None
-    for k in range(args.runs):
-        t0, c0 = time.perf_counter(), time.process_time()
-        last = model.with_tissue(tissue).solve()
-        walls.append(time.perf_counter() - t0)
-        cpus.append(time.process_time() - c0)
-        print(f"run {k + 1}: {walls[-1]:.2f} s wall, {cpus[-1]:.2f} s CPU, indenter force "
-              f"{last.indenter_force_N:.5f} N", flush=True)
-    assert last is not None
+    walls, cpus, last = timed_solves(
+        model, tissue, args.runs, 2, lambda r: f"indenter force {r.indenter_force_N:.5f} N")
     st = last.stats
     out = {"median_wall_s": statistics.median(walls), "median_cpu_s": statistics.median(cpus),
            "setup_s": setup_s,

@@ -34,6 +34,7 @@ from __future__ import annotations
 
 import dataclasses
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -265,18 +266,26 @@ def test_rise_from_the_seal_matches_finite_differences(forearm_mesh: TaggedMesh)
     assert rise * result.rise_mm / result.suction_rise_mm != pytest.approx(fd, rel=0.1)
 
 
-@pytest.mark.fe
-def test_a_sinking_aperture_has_a_positive_reading_and_a_meaningful_sensitivity() -> None:
-    """The 4 mm circle (one solve, 12-25 s): the skin under it ends below the undeformed
-    skin, so ``ln R`` of the rise from the undeformed skin is undefined there; the
-    objectives' reading, the rise from the seal, is positive, and a stiffer skin lowers
-    it (the elasticity of the rise itself has the wrong sign). Its agreement with finite
-    differences: the slow test below."""
+@pytest.fixture(scope="module")
+def sinking() -> tuple[Any, Any]:
+    """The 4 mm circle on the study's aperture-scaled mesh (16k DOFs, 12-25 s a solve),
+    solved once: ``(model, result)``."""
     design = dataclasses.replace(DESIGN, major_axis_mm=4.0, minor_axis_mm=4.0)
     settings = dataclasses.replace(small_settings("contact", tight_seal=True),
                                    mesh_scale_semi_minor_mm=14.0)
     model = suction_model(design, TISSUE, FOREARM, settings)
-    result = model.solve()
+    return model, model.solve()
+
+
+@pytest.mark.fe
+def test_a_sinking_aperture_has_a_positive_reading_and_a_meaningful_sensitivity(
+        sinking: tuple[Any, Any]) -> None:
+    """The 4 mm circle: the skin under it ends below the undeformed skin, so ``ln R`` of
+    the rise from the undeformed skin is undefined there; the objectives' reading, the
+    rise from the seal, is positive, and a stiffer skin lowers it (the elasticity of the
+    rise itself has the wrong sign). Its agreement with finite differences: the slow test
+    below."""
+    model, result = sinking
     assert result.rise_mm < 0 < result.suction_rise_mm
     lift = suction_local_sensitivities(model, ["skin.E_MPa"], reading="suction_rise")[0]
     rise = suction_local_sensitivities(model, ["skin.E_MPa"])[0]
@@ -284,16 +293,12 @@ def test_a_sinking_aperture_has_a_positive_reading_and_a_meaningful_sensitivity(
 
 
 @pytest.mark.slow
-def test_rise_from_the_seal_of_a_sinking_aperture_matches_finite_differences() -> None:
-    """The 4 mm circle on the study's aperture-scaled mesh (16k DOFs, 12-25 s a solve):
-    its rise from the undeformed skin is negative, from the seal positive. Measured
-    (above): 3.0 % apart, the contact's active set at the small aperture's edge; 5 %
-    covers it, while the rise's own elasticity has the wrong sign."""
-    design = dataclasses.replace(DESIGN, major_axis_mm=4.0, minor_axis_mm=4.0)
-    settings = dataclasses.replace(small_settings("contact", tight_seal=True),
-                                   mesh_scale_semi_minor_mm=14.0)
-    model = suction_model(design, TISSUE, FOREARM, settings)
-    result = model.solve()
+def test_rise_from_the_seal_of_a_sinking_aperture_matches_finite_differences(
+        sinking: tuple[Any, Any]) -> None:
+    """The 4 mm circle: its rise from the undeformed skin is negative, from the seal
+    positive. Measured (above): 3.0 % apart, the contact's active set at the small
+    aperture's edge; 5 % covers it, while the rise's own elasticity has the wrong sign."""
+    model, result = sinking
     assert result.rise_mm < 0 < result.suction_rise_mm
     name = "skin.E_MPa"
     lift = suction_local_sensitivities(model, [name], reading="suction_rise")[0].elasticity
