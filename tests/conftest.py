@@ -29,7 +29,15 @@ def tiny_study(tmp_path_factory):  # type: ignore[no-untyped-def]
 
 def pytest_collection_modifyitems(config, items):  # type: ignore[no-untyped-def]
     """``slow`` tests (long studies and solves) run only when asked for by ``-m`` (e.g.
-    ``-m slow``); the default suite skips them with the reason."""
+    ``-m slow``); the default suite skips them with the reason.
+
+    Under ``pytest -n`` (``--dist loadgroup``, pyproject) a module's tests stay in one worker,
+    so its module-scoped models are built once, and every test of :func:`tiny_study` joins
+    one group, so the session's study runs once, not once per worker."""
+    for item in items:
+        group = "tiny-study" if "tiny_study" in getattr(item, "fixturenames", ()) \
+            else item.nodeid.split("::", 1)[0]
+        item.add_marker(pytest.mark.xdist_group(group))
     if "slow" in (config.getoption("markexpr") or ""):
         return
     skip = pytest.mark.skip(reason="slow: run with -m slow")
