@@ -1,7 +1,7 @@
 """The ``tissuebench`` command line: :func:`build_parser` and :func:`main`.
 
 One module per command or command family (``export``, ``presets``, ``indent``,
-``calibrate``, ``suction``, ``study``; ``optimise`` holds optimise, worker, results and
+``calibrate``, ``suction``, ``study``, ``calculix``; ``optimise`` holds optimise, worker, results and
 dashboard); :mod:`studies.cli.common` holds what they share. Invalid input exits with
 status 2, a solver divergence with status 3 (:mod:`studies.cli.common`).
 
@@ -23,7 +23,9 @@ from collections.abc import Callable, Sequence
 from typing import NoReturn
 
 from tissuebench.designspace.errors import DesignError, one_line
-from tissuebench.studies.cli import calibrate, export, indent, optimise, presets, study, suction
+from tissuebench.studies.cli import (
+    calculix, calibrate, export, indent, optimise, presets, study, suction,
+)
 from tissuebench.studies.cli.calibrate import cmd_calibrate
 from tissuebench.studies.cli.common import (
     DEFAULT_FOREARM, DEFAULT_INDENT_TISSUE, DEFAULT_SUCTION_TISSUE, EXIT_BAD_INPUT,
@@ -83,7 +85,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--version", action=_VersionAction)
     sub = parser.add_subparsers(dest="command", required=True)
-    for module in (export, indent, calibrate, study, suction):
+    for module in (export, indent, calibrate, study, suction, calculix):
         module.add_parser(sub)
     optimise.add_commands(sub)
     presets.add_parser(sub)

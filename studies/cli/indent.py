@@ -10,6 +10,7 @@ from collections.abc import Callable, Mapping
 from typing import Any
 
 from tissuebench.designspace.serial import content_hash
+from tissuebench.studies.cli.calculix import add_deck_arg, deck_from_args, write_deck
 from tissuebench.studies.cli.common import (
     DEFAULT_INDENT_TISSUE, MESH_HELP, MESH_LEVEL_NAMES, SET_HELP, Progress, UsageError,
     add_device_args, add_fields_arg, add_forearm_args, diverged, fields_from_args,
@@ -70,6 +71,9 @@ def cmd_indent(args: argparse.Namespace) -> int:
     settings, record, forearm = _indent_settings_from_args(args)
     out = out_from_args(args)
     fields = fields_from_args(args)
+    deck = deck_from_args(args, tissue)
+    if deck is not None and forearm is not None:
+        raise UsageError("--deck writes the axisymmetric model (--model axisym) only")
     progress = Progress(sys.stderr, args.quiet)
     t0 = time.perf_counter()
     progress(f"meshing {design.name or design.label} on {tissue.name} ({args.model}, "
@@ -98,6 +102,8 @@ def cmd_indent(args: argparse.Namespace) -> int:
     finally:
         progress.close()
     print(reading_line(result))
+    if deck is not None:
+        write_deck(deck, model, result)
     if writer is not None:
         for path in writer.finish(list(result.curve_rows))[0]:
             print(f"wrote {path}")
@@ -146,5 +152,6 @@ def add_parser(sub: Any) -> None:
     add_forearm_args(p, "--model forearm3d: ")
     p.add_argument("--out", help="write result.json and curve.csv into this directory")
     add_fields_arg(p)
+    add_deck_arg(p)
     p.add_argument("-q", "--quiet", action="store_true", help="no progress lines on stderr")
     p.set_defaults(func=cmd_indent)
