@@ -8,7 +8,7 @@ strip of ``CAX4`` elements one per chord of its profile (arcs cut into chords of
 its own node set's reaction total. Every device node is prescribed (``u_r = 0``, ``u_z =
 -descent``): a rigid body without rigid-body constraints, which both solvers read alike.
 Contact: the skin surface (slave, element faces) on the device strips (master),
-node-to-face penalty, frictionless (no ``*FRICTION``), a linear pressure-overclosure of
+face-to-face penalty, frictionless (no ``*FRICTION``), a linear pressure-overclosure of
 slope :data:`PENALTY_FACTOR` times skin E over the finest facet.
 
 Load: displacement control to the descent tissuebench's force-controlled solve ended at
@@ -37,11 +37,16 @@ AXISYM_FORCE_FACTOR = 180.0
 for the whole ring (its applied forces, in contrast, are for the whole ring)."""
 
 PENALTY_FACTOR = 1000.0
-"""Contact stiffness (MPa/mm) = this times skin E (MPa) over the finest contact facet (mm)."""
+"""Contact stiffness (MPa/mm) = this times skin E (MPa) over the finest contact facet (mm).
+Against 100: the stiffness meter's pin force on the coarse mesh moved from -0.66 % to
+-0.35 % of tissuebench's (docs/validation.md, Input decks)."""
 
-TENSION_FRACTION = 1e-6
-"""CalculiX's node-to-face penalty pulls an open point near the device with a small tension
-(its ``sigma_inf``): this times skin E, MPa, far below any contact pressure here."""
+PLATE_INCREMENT = 0.05
+"""Largest load increment (fraction of the descent) with a plate: CalculiX's contact
+iterations diverge where the plate lands in larger ones."""
+
+BARE_INCREMENT = 0.5
+"""Largest load increment of a bare profile (a sphere, a punch: no landing)."""
 
 AXIS_OFFSET_MM = 2e-3
 """The device strip starts this far off the axis: a master face with a node on the axis of
@@ -109,7 +114,7 @@ def axisym_deck(model: Any, descent_mm: float, title: str = "tissuebench indenta
     nel = m.t.shape[1]
     w = DeckWriter(title, [
         "Model: axisymmetric P2 block (CAX6; x = r, y = z), rigid device (prescribed CAX4 "
-        "strips), frictionless node-to-face penalty contact.",
+        "strips), frictionless face-to-face penalty contact.",
         f"Load: device descent {num(descent_mm)} mm (displacement control); readings: the "
         "reaction totals of the node sets PIN and PLATE (N, whole circumference)."])
     w.nodes(nodes.x)
@@ -153,21 +158,21 @@ def axisym_deck(model: Any, descent_mm: float, title: str = "tissuebench indenta
         w.card(f"*SOLID SECTION, ELSET={name.upper()}, MATERIAL={name.upper()}")
     w.card("*MATERIAL, NAME=DEVICE", ["*ELASTIC", "1000000.0, 0.3"])
     w.card("*SOLID SECTION, ELSET=DEVICE, MATERIAL=DEVICE")
-    # Contact: node-to-face penalty, frictionless.
+    # Contact: face-to-face penalty, frictionless.
     h_min = float(np.min(model._facet_h))
     slope = PENALTY_FACTOR * tissue.skin.E_MPa / h_min
     w.card("*SURFACE INTERACTION, NAME=FRICTIONLESS", [
-        "*SURFACE BEHAVIOR, PRESSURE-OVERCLOSURE=LINEAR",
-        f"{num(slope)}, {num(TENSION_FRACTION * tissue.skin.E_MPa)}"])
-    w.card("*CONTACT PAIR, INTERACTION=FRICTIONLESS, TYPE=NODE TO SURFACE",
+        "*SURFACE BEHAVIOR, PRESSURE-OVERCLOSURE=LINEAR", num(slope)])
+    w.card("*CONTACT PAIR, INTERACTION=FRICTIONLESS, TYPE=SURFACE TO SURFACE",
            ["SKIN_TOP, DEVICE_FACE"])
     _supports(w, model.fixed, nodes)
     w.comment("DOF 3 is CalculiX's circumferential direction of the expanded CAX elements "
               "(held, as the device does not turn); Abaqus's CAX nodes have no DOF 3.")
     w.card("*BOUNDARY", [line for part in parts for line in (
         f"{part}, 1, 1, 0.0", f"{part}, 3, 3, 0.0")])
+    inc = PLATE_INCREMENT if "PLATE" in parts else BARE_INCREMENT
     w.card("*STEP, NLGEOM, INC=1000", [
-        "*STATIC", "0.25, 1.0, 1e-06, 0.5",
+        "*STATIC", f"{num(inc)}, 1.0, 1e-06, {num(inc)}",
         "*BOUNDARY", *(f"{part}, 2, 2, {num(-descent_mm)}" for part in parts)])
     for part in parts:
         w.card(f"*NODE PRINT, NSET={part}, TOTALS=ONLY, FREQUENCY={FINAL_ONLY}", ["RF"])

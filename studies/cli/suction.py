@@ -8,8 +8,10 @@ import time
 from collections.abc import Mapping
 from typing import Any
 
+from tissuebench.designspace.errors import DesignError
 from tissuebench.designspace.serial import content_hash
 from tissuebench.designspace.units import KPA
+from tissuebench.studies.cli.calculix import add_deck_arg, deck_from_args, write_deck
 from tissuebench.studies.cli.common import (
     DEFAULT_SUCTION_TISSUE, MESH_LEVEL_NAMES, SET_HELP, SUCTION_STEPPINGS, Progress,
     add_device_args, add_fields_arg, add_forearm_args, diverged, fields_from_args,
@@ -55,6 +57,13 @@ def cmd_suction(args: argparse.Namespace) -> int:
     settings = suction_settings_from_args(args)
     out = out_from_args(args)
     fields = fields_from_args(args)
+    deck = deck_from_args(args, tissue)
+    if deck is not None:
+        from tissuebench.physics.deck.solid3d import DECK_RIMS
+
+        if settings.rim not in DECK_RIMS:
+            raise DesignError("--rim", settings.rim, " or ".join(DECK_RIMS) + " with --deck",
+                              "the deck has no rigid rim yet")
     progress = Progress(sys.stderr, args.quiet)
     t0 = time.perf_counter()
     progress(f"meshing {forearm.name} under {design.name or design.label} ({args.mesh} mesh)")
@@ -96,6 +105,8 @@ def cmd_suction(args: argparse.Namespace) -> int:
     finally:
         progress.close()
     print(suction_line(result))
+    if deck is not None:
+        write_deck(deck, model, result)
     if writer is not None:
         paths, missing = writer.finish(result.curve.to_dict("records"))
         if missing:
@@ -165,5 +176,6 @@ def add_parser(sub: Any) -> None:
                    "tests), default (3 mm), fine (2 mm); their errors: docs/validation.md")
     p.add_argument("--out", help="write result.json, curve.csv and profiles.csv here")
     add_fields_arg(p)
+    add_deck_arg(p)
     p.add_argument("-q", "--quiet", action="store_true", help="no progress lines on stderr")
     p.set_defaults(func=cmd_suction)

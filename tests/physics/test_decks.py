@@ -1,0 +1,277 @@
+"""Input decks (``physics.deck``): what they hold, their bytes, the reader, and CalculiX.
+
+The unmarked tests need no CalculiX. The ``calculix`` ones run decks in Debian's ``ccx``
+(``bash .ci/setup --test`` installs it) and compare with tissuebench on the same mesh:
+the Hertz sphere in the default suite, the stiffness meter and the suction head
+``slow``. Tolerances: the reading within 1 % (the issue's bar; measured differences in
+docs/validation.md, Input decks: Hertz -0.14 %, stiffness meter pin -0.35 %, suction
+rise +0.02 % at 1 kPa and +0.22 % at 13.3 kPa).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+from skfem import CellBasis, ElementTetP2, ElementTriP2, ElementVector, MeshTet, MeshTri
+
+from tissuebench.designspace.errors import DesignError
+from tissuebench.designspace.presets import device, tissue
+from tissuebench.designspace.tissue import Layer, TissueStack
+from tissuebench.meshing.axisym import AxisymMeshSizes, build_axisym_mesh
+from tissuebench.meshing.profile import sphere_profile
+from tissuebench.physics.deck.axisym import AXISYM_FORCE_FACTOR, axisym_deck
+from tissuebench.physics.deck.calculix import (
+    ccx_path, deck_result, meta_lines, read_dat, read_meta,
+)
+from tissuebench.physics.deck.inp import UNITS_HEADER, check_no_fibres, num, p2_nodes
+from tissuebench.physics.indentation import (
+    AxisymIndentationModel, IndentationSettings, replace_settings,
+)
+from tissuebench.studies import cli
+
+needs_ccx = pytest.mark.skipif(ccx_path() is None, reason="CalculiX (ccx) not on PATH: "
+                               "bash .ci/setup --test installs calculix-ccx")
+
+E_MPA, NU = 1.0, 0.4
+SPHERE_R_MM, SPHERE_D_MM = 1.0, 0.02
+
+
+def hertz_model(h_mm: float = 0.02) -> AxisymIndentationModel:
+    """A rigid 1 mm sphere on a homogeneous 6 mm block of radius 12 mm (E 1 MPa)."""
+    a = math.sqrt(SPHERE_R_MM * SPHERE_D_MM)
+    stack = TissueStack(Layer(2, E_MPA, NU), Layer(2, E_MPA, NU), Layer(2, E_MPA, NU), name="h")
+    sizes = AxisymMeshSizes(h_fine_mm=h_mm, h_contact_mm=0.2, h_far_mm=2.0,
+                            block_radius_mm=12.0, fine_radius_mm=0.65 * a)
+    mesh = build_axisym_mesh(stack, sizes, 1.3 * a, 1.3 * a + 0.5)
+    settings = replace_settings(
+        IndentationSettings(mesh=sizes, first_step_mm=SPHERE_D_MM / 4,
+                            max_step_mm=SPHERE_D_MM / 2, contact_margin_mm=0.5),
+        contact__gap_tol_mm=1e-5)
+    return AxisymIndentationModel(None, stack, settings, mesh, profile=sphere_profile(SPHERE_R_MM))
+
+
+def run(argv: list[str], capsys: pytest.CaptureFixture[str]) -> tuple[int, str, str]:
+    code = cli.main(argv)
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+# ---------------------------------------------------------------------------------------
+# What a deck holds (no CalculiX)
+@pytest.mark.parametrize("dim", [2, 3])
+def test_p2_nodes_put_each_midside_node_at_its_edge_midpoint(dim: int) -> None:
+    # CAX6 / C3D10 order the midside nodes (1,2), (2,3), (3,1) [, (1,4), (2,4), (3,4)].
+    mesh = MeshTri().refined(2) if dim == 2 else MeshTet().refined(1)
+    element = ElementTriP2() if dim == 2 else ElementTetP2()
+    nodes = p2_nodes(CellBasis(mesh, ElementVector(element)))
+    pairs = [(0, 1), (1, 2), (2, 0)] + ([(0, 3), (1, 3), (2, 3)] if dim == 3 else [])
+    x = nodes.x[nodes.cells - 1]  # (nel, nodes, dim)
+    for k, (i, j) in enumerate(pairs):
+        np.testing.assert_allclose(x[:, dim + 1 + k], 0.5 * (x[:, i] + x[:, j]), atol=1e-15)
+    # Every DOF maps to a node and a component, each (node, component) once.
+    keys = nodes.dof_node * 3 + nodes.dof_comp
+    assert len(np.unique(keys)) == len(keys) == len(nodes.x) * dim
+
+
+def test_numbers_fit_calculix_s_20_character_fields() -> None:
+    # A 21-character field is cut by CalculiX without a word: 3.807693582869032e-05
+    # became 3.8 (an inverted element).
+    for v in (3.807693582869032e-05, -1.2345678901234567e-300, 0.1 + 0.2, -0.0, 1e22, 7.0):
+        text = num(v)
+        assert len(text) <= 20
+        assert float(text) == pytest.approx(v, rel=1e-11, abs=0.0)
+    assert num(-0.0) == "0.0"
+
+
+def test_axisym_deck_is_deterministic_and_states_its_units() -> None:
+    model = hertz_model(0.04)
+    first = axisym_deck(model, SPHERE_D_MM)
+    assert axisym_deck(hertz_model(0.04), SPHERE_D_MM) == first  # a new mesh, same bytes
+    assert UNITS_HEADER in first.splitlines()[:4]
+    assert "*HYPERELASTIC, NEO HOOKE" in first and "*FRICTION" not in first
+    c10, d1 = E_MPA / (4 * (1 + NU)), 6 * (1 - 2 * NU) / E_MPA
+    assert f"{num(c10)}, {num(d1)}" in first
+    meta = read_meta(first)
+    assert meta["force_factor"] == AXISYM_FORCE_FACTOR and meta["parts"] == ["PIN"]
+    assert f"PIN, 2, 2, {num(-SPHERE_D_MM)}" in first
+    elements = sum(1 for line in first.splitlines() if line[:1].isdigit() and line.count(",") == 6)
+    assert elements == model.mesh.mesh.t.shape[1]  # every triangle as a CAX6 line
+
+
+def test_a_deck_refuses_fibres() -> None:
+    with pytest.raises(DesignError, match=r"skin\.eps0 = 0\.0278.*--set skin\.eps0=none"):
+        check_no_fibres(dict(tissue("suction-3d").layers()))
+    check_no_fibres(dict(tissue("indent-axisym").layers()))  # no fibres: written
+
+
+def test_meta_lines_round_trip_and_stay_short() -> None:
+    meta = {"model": "suction-3d", "rise": [[1, 2, 0.5]] * 40, "force_factor": 4.0}
+    lines = meta_lines(meta)
+    assert all(len(line) <= 132 for line in lines)
+    assert read_meta("*HEADING\n" + "\n".join(lines) + "\n*NODE\n") == meta
+
+
+DAT = """
+ total force (fx,fy,fz) for set PIN and time  0.5000000E+00
+
+        1.0E-03 -2.000000E-03  0.0E+00
+
+ total force (fx,fy,fz) for set PIN and time  0.1000000E+01
+
+        2.0E-03 -2.500000E-03  0.0E+00
+
+ stresses (elem, integ.pnt.,sxx,syy,szz,sxy,sxz,syz) for set SKIN and time  0.1000000E+01
+
+         7   1  1.0E-03  0.0E+00  0.0E+00  0.0E+00  0.0E+00  0.0E+00
+         9   2  0.0E+00  0.0E+00  0.0E+00  2.0E-03  0.0E+00  0.0E+00
+
+ strains (elem, integ.pnt.,exx,eyy,ezz,exy,exz,eyz) forset SKIN and time  0.1000000E+01
+
+         7   1  1.0E-01  0.0E+00  0.0E+00  0.0E+00  0.0E+00  0.0E+00
+         9   2  0.0E+00  0.0E+00  0.0E+00  0.0E+00  0.0E+00  0.0E+00
+"""
+
+
+def test_reader_takes_the_last_block_and_the_whole_ring() -> None:
+    deck = "\n".join(meta_lines({"model": "indentation-axisym", "force_factor": 180.0,
+                                 "parts": ["PIN"], "descent_mm": 0.5, "layers": ["skin"]}))
+    blocks = read_dat(DAT)
+    assert blocks[("total force", "PIN")][-1][1] == -2.5e-3  # the step's end, not t = 0.5
+    out = deck_result(deck, DAT)
+    assert out["indenter_force_N"] == pytest.approx(180 * 2.5e-3)  # upward on the device
+    skin = out["layers"][0]
+    # Uniaxial 1 kPa in element 7, pure shear 2 kPa (von Mises sqrt(3) * 2) in element 9.
+    assert skin["max_von_mises_kPa"] == pytest.approx(2 * math.sqrt(3))
+    assert skin["von_mises_element"] == 9
+    # Lagrange strain 0.1: stretch sqrt(1.2), log strain 0.5 ln 1.2.
+    assert skin["max_log_strain"] == pytest.approx(0.5 * math.log(1.2))
+
+
+# ---------------------------------------------------------------------------------------
+# The command line (no CalculiX)
+@pytest.fixture
+def no_model(monkeypatch: pytest.MonkeyPatch) -> None:
+    from tests.support.models import refuse_models
+
+    # The forearm model first: its module subclasses the axisymmetric one on import.
+    refuse_models(monkeypatch, "ForearmIndentationModel", "AxisymIndentationModel",
+                  "suction_model")
+
+
+@pytest.mark.parametrize(("argv", "words"), [
+    (["suction", "--preset", "lymphatouch-head", "--deck", "{tmp}/a.inp"],
+     ["skin.eps0 = 0.0278", "--set skin.eps0=none"]),
+    (["suction", "--preset", "lymphatouch-head", "--set", "skin.eps0=none", "--deck",
+      "{tmp}/a.inp"], ["--rim = 'contact'", "bonded"]),
+    (["indent", "--preset", "stiffness-meter", "--deck", "{tmp}/a.txt"], ["--deck", ".inp"]),
+    (["indent", "--preset", "stiffness-meter", "--model", "forearm3d", "--deck",
+      "{tmp}/a.inp"], ["--deck", "axisym"]),
+    (["calculix", "{tmp}/none.inp"], ["DECK", "an existing .inp file"]),
+])
+def test_deck_input_is_refused_before_any_model(argv: list[str], words: list[str],
+                                                tmp_path: Path, no_model: None,
+                                                capsys: pytest.CaptureFixture[str]) -> None:
+    code, out, err = run([a.replace("{tmp}", str(tmp_path)) for a in argv], capsys)
+    assert code == 2 and out == "" and len(err.strip().splitlines()) == 1
+    for word in words:
+        assert word in err
+    assert not list(tmp_path.iterdir())
+
+
+# ---------------------------------------------------------------------------------------
+# CalculiX against tissuebench
+@needs_ccx
+@pytest.mark.calculix
+@pytest.mark.fe
+def test_hertz_deck_in_calculix_reads_tissuebench_s_force(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    model = hertz_model(0.04)
+    ours = model.solve(descent_mm=SPHERE_D_MM)
+    deck = tmp_path / "hertz.inp"
+    deck.write_text(axisym_deck(model, SPHERE_D_MM))
+    (tmp_path / "ours.json").write_text(json.dumps(ours.summary()))
+    code, out, _ = run(["calculix", str(deck), "--compare", str(tmp_path / "ours.json")], capsys)
+    assert code == 0, out
+    theirs = json.loads((tmp_path / "result.json").read_text())
+    # Measured -0.14 % on the 0.02 mm mesh (docs/validation.md, Input decks).
+    assert theirs["indenter_force_N"] == pytest.approx(ours.indenter_force_N, rel=0.01)
+    assert "indenter_force_N" in out and "skin.max_von_mises_kPa" in out
+
+
+@needs_ccx
+@pytest.mark.calculix
+@pytest.mark.slow
+def test_stiffness_meter_deck_on_the_coarse_mesh(tmp_path: Path,
+                                                 capsys: pytest.CaptureFixture[str]) -> None:
+    code, out, err = run(["indent", "--preset", "stiffness-meter", "--mesh", "coarse", "-q",
+                          "--out", str(tmp_path / "tb"), "--deck", str(tmp_path / "m.inp")],
+                         capsys)
+    assert code == 0, err
+    code, out, err = run(["calculix", str(tmp_path / "m.inp"), "--out", str(tmp_path / "ccx"),
+                          "--compare", str(tmp_path / "tb" / "result.json")], capsys)
+    assert code == 0, err
+    ours = json.loads((tmp_path / "tb" / "result.json").read_text())
+    theirs = json.loads((tmp_path / "ccx" / "result.json").read_text())
+    # Pin -0.35 %, total -0.03 % measured (docs/validation.md, Input decks).
+    assert theirs["indenter_force_N"] == pytest.approx(ours["indenter_force_N"], rel=0.01)
+    assert theirs["total_force_N"] == pytest.approx(ours["total_force_N"], rel=0.01)
+
+
+def _suction_rises(pressure_kPa: float, tmp_path: Path) -> dict[str, tuple[float, float]]:
+    """(tissuebench, CalculiX) rise of the small bonded model at the base materials and at
+    skin / adipose E times 0.5 and 2, mm."""
+    from tests.support.suction_fixtures import SMALL_DESIGN, SMALL_FOREARM, small_settings
+    from tissuebench.physics.deck.calculix import run_calculix
+    from tissuebench.physics.deck.solid3d import suction_deck
+    from tissuebench.physics.suction import suction_model
+
+    base = tissue("suction-3d").with_parameter("skin.eps0", None)
+    model = suction_model(SMALL_DESIGN, base, SMALL_FOREARM,
+                          small_settings("bonded", pressure_kPa))
+    out: dict[str, tuple[float, float]] = {}
+    cases: list[tuple[str, Any]] = [("base", base)] + [
+        (f"{name}*{f}", base.with_parameter(name, base.get(name) * f))
+        for name in ("skin.E_MPa", "adipose.E_MPa") for f in (0.5, 2.0)]
+    for label, stack in cases:
+        model.with_tissue(stack)
+        ours = model.solve().rise_mm
+        text = suction_deck(model)
+        deck = tmp_path / f"s{len(out)}.inp"
+        deck.write_text(text)
+        out[label] = (ours, deck_result(text, run_calculix(deck).read_text())["rise_mm"])
+    return out
+
+
+@needs_ccx
+@pytest.mark.calculix
+@pytest.mark.slow
+@pytest.mark.parametrize("pressure_kPa", [1.0, 13.3])
+def test_suction_rise_and_its_sensitivities_agree(pressure_kPa: float, tmp_path: Path) -> None:
+    rises = _suction_rises(pressure_kPa, tmp_path)
+    ours, theirs = rises["base"]
+    assert theirs == pytest.approx(ours, rel=0.01)  # +0.02 % / +0.22 % measured
+
+    def sensitivity(name: str, k: int) -> float:  # d ln rise / d ln E over 0.5 .. 2
+        return math.log(rises[f"{name}*2.0"][k] / rises[f"{name}*0.5"][k]) / math.log(4.0)
+
+    for k in (0, 1):
+        assert sensitivity("skin.E_MPa", k) < 0 and sensitivity("adipose.E_MPa", k) < 0
+    ratio = [sensitivity("skin.E_MPa", k) / sensitivity("adipose.E_MPa", k) for k in (0, 1)]
+    assert ratio[1] == pytest.approx(ratio[0], rel=0.10)
+
+
+def test_as_built_meter_deck_has_pin_and_plate() -> None:
+    # The coarse stiffness meter, not solved: both parts, a plate's small increments.
+    from tissuebench.physics.indentation import MESH_LEVELS, settings_with_mesh
+
+    model = AxisymIndentationModel(device("stiffness-meter"), tissue("indent-axisym"),
+                                   settings_with_mesh(MESH_LEVELS["coarse"]))
+    text = axisym_deck(model, 2.66)
+    assert read_meta(text)["parts"] == ["PIN", "PLATE"]
+    assert "*CONTACT PAIR, INTERACTION=FRICTIONLESS, TYPE=SURFACE TO SURFACE" in text
+    assert "0.05, 1.0, 1e-06, 0.05" in text
