@@ -61,7 +61,7 @@ def suction_deck(model: Any, title: str = "tissuebench suction") -> str:
         if name in tm.subdomains:
             idx = tm.subdomains[name]
             w.elements("C3D10", name.upper(), idx + 1, nodes.cells[idx])
-    w.nset("RISE", sorted({n for n, _, _ in rise}))
+    w.nset("RISE", sorted({int(n) for n, _, _ in rise}))
     for name in LAYERS:
         if name in tm.subdomains:
             w.neo_hookean(name.upper(), model.materials[name])
