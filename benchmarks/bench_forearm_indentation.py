@@ -8,7 +8,7 @@ reference (``benchmarks.hostspeed``) is printed before and after. A benchmark, n
 nothing here asserts a time.
 
 Run: ``python -m benchmarks.bench_forearm_indentation [--mesh coarse] [--runs 3]
-[--precision double|mixed] [--length-mm 300] [--tissue indent-3d]``
+[--precision double|mixed] [--length-mm 300] [--tissue indent-3d] [--symmetry quarter]``
 """
 
 from __future__ import annotations
@@ -35,6 +35,9 @@ def main(argv: list[str] | None = None) -> dict[str, float]:
     ap.add_argument("--mesh", default="default", choices=("coarse", "default", "fine"))
     ap.add_argument("--precision", default=None, choices=("double", "mixed"),
                     help="Cholesky precision (default: the model's settings)")
+    ap.add_argument("--symmetry", default=None, choices=("auto", "quarter", "half"),
+                    help="forearm mesh symmetry (default: the mesh level's; quarter mirrors "
+                         "unequal bones)")
     args = ap.parse_args(argv)
 
     from benchmarks.bench_indentation import timed_solves
@@ -56,12 +59,14 @@ def main(argv: list[str] | None = None) -> dict[str, float]:
     print(f"host reference before: {host_reference_ms():.1f} ms (benchmarks.hostspeed)",
           flush=True)
     t0 = time.perf_counter()
-    model = ForearmIndentationModel(design, tissue, forearm, settings,
-                                    FOREARM_INDENT_MESHES[args.mesh])
+    sizes = FOREARM_INDENT_MESHES[args.mesh]
+    if args.symmetry is not None:
+        sizes = dataclasses.replace(sizes, symmetry=args.symmetry)
+    model = ForearmIndentationModel(design, tissue, forearm, settings, sizes)
     setup_s = time.perf_counter() - t0
     print(f"{args.preset} on {args.tissue}, {forearm.length_mm:g} mm forearm, {args.mesh} "
           f"mesh: {model.ndofs} DOFs, {model.mesh.mesh.t.shape[1]} tetrahedra, "
-          f"precision {settings.precision}; set-up {setup_s:.1f} s", flush=True)
+          f"{model.mesh.info['symmetry']} model, precision {settings.precision}; set-up {setup_s:.1f} s", flush=True)
     walls, cpus, last = timed_solves(
         model, tissue, args.runs, 1,
         lambda r: (f"reading {r.indenter_force_N:.6f} N at {r.descent_mm:.4f} mm; "

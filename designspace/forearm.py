@@ -9,6 +9,8 @@ to the axis, so that they lie side by side below the device and symmetric about 
 
 from __future__ import annotations
 
+import dataclasses
+
 from dataclasses import dataclass, field
 from typing import Literal
 
@@ -66,6 +68,17 @@ class ForearmGeometry:
     def bones_symmetric(self) -> bool:
         """Whether the bones mirror each other about ``x = 0`` (quarter model allowed)."""
         return abs(self.radius_bone_radius_mm - self.ulna_radius_mm) < 1e-12
+
+    def mirrored_bones(self) -> ForearmGeometry:
+        """This forearm with both bones at their mean radius (mm), mirror images about
+        ``x = 0``: the geometry a quarter model of an arm with unequal bones solves
+        (``meshing.forearm3d``, ``symmetry="quarter"``). The bones are rigid and lie
+        about 30 mm below the skin of the nominal arm; what the mirroring moves:
+        docs/validation.md, Forearm symmetry."""
+        if self.bones_symmetric:
+            return self
+        mean = 0.5 * (self.radius_bone_radius_mm + self.ulna_radius_mm)
+        return dataclasses.replace(self, radius_bone_radius_mm=mean, ulna_radius_mm=mean)
 
     @property
     def skin_thickness_mm(self) -> float:

@@ -3,7 +3,9 @@
 Coordinates as in :class:`designspace.forearm.ForearmGeometry`: the forearm axis is ``y``,
 the device footprint is centred on top at ``(0, 0, skin_radius_mm)``, ``x`` runs across.
 Symmetry: the mid-length plane ``y = 0`` always (``y >= 0`` kept, SYM_Y), and ``x = 0``
-too (``x >= 0`` kept, SYM_X) when the bones mirror each other; a quarter model then holds
+too (``x >= 0`` kept, SYM_X) when the bones mirror each other, or when asked for with
+unequal bones (``symmetry="quarter"``: both bones at their mean radius,
+:meth:`~designspace.forearm.ForearmGeometry.mirrored_bones`); a quarter model then holds
 only the ulna (``x > 0``), the radius bone being its mirror image.
 
 How it is built. Skin and adipose are thin shells (1.6 and 3.1 mm on a 300 mm
@@ -47,8 +49,8 @@ from tissuebench.meshing.tagged import (
     TaggedMesh, add_group, add_min_size_field, assemble, mathex_float, read_gmsh,
 )
 
-Symmetry = Literal["auto", "half", "full"]
-SYMMETRIES: tuple[str, ...] = ("auto", "half", "full")
+Symmetry = Literal["auto", "quarter", "half", "full"]
+SYMMETRIES: tuple[str, ...] = ("auto", "quarter", "half", "full")
 _OUTER = "_muscle_outer"  # helper group: outer muscle surface, the base of the extrusion
 
 
@@ -135,8 +137,10 @@ def build_forearm_mesh(forearm: ForearmGeometry,
             centred at the top, mm.
         sizes: mesh sizes.
         symmetry: ``"auto"``: quarter model (``x, y >= 0``) if the bones are symmetric,
-            else half (``y >= 0``); ``"half"``: half model always; ``"full"``: no symmetry
-            (``|y| <= L/2``, both sides).
+            else half (``y >= 0``); ``"quarter"``: quarter model always, unequal bones
+            both at their mean radius (``ForearmGeometry.mirrored_bones``, recorded as
+            ``info["bones_mirrored"]``); ``"half"``: half model always; ``"full"``: no
+            symmetry (``|y| <= L/2``, both sides).
         core_zone: ``(radius_mm, h_mm)``: a second, finer zone, a disc of that plan
             radius centred at the top (through skin and adipose), meshed at ``h_mm`` and
             graded out like the footprint (an indenter pin inside a plate footprint).
@@ -154,13 +158,16 @@ def build_forearm_mesh(forearm: ForearmGeometry,
         MeshingError: if gmsh fails.
     """
     check_choice("symmetry", symmetry, SYMMETRIES)
+    mirrored = symmetry == "quarter" and not forearm.bones_symmetric
+    if symmetry == "quarter":
+        forearm = forearm.mirrored_bones()
     rs, ra, rm = forearm.skin_radius_mm, forearm.adipose_radius_mm, forearm.muscle_radius_mm
     a = check_range("footprint_semi_axes_mm[0]", footprint_semi_axes_mm[0], 0.0,
                     forearm.length_mm / 2, "mm", low_open=True)
     b = check_range("footprint_semi_axes_mm[1]", footprint_semi_axes_mm[1], 0.0, rs, "mm",
                     low_open=True)
     kind = "full" if symmetry == "full" else (
-        "quarter" if symmetry == "auto" and forearm.bones_symmetric else "half")
+        "quarter" if symmetry in ("auto", "quarter") and forearm.bones_symmetric else "half")
     ts, ta = forearm.skin_thickness_mm, forearm.adipose_thickness_mm
     n_skin, n_adipose = sizes.skin_elements, sizes.adipose_layers(ta)
     A, B = a + sizes.margin_mm, b + sizes.margin_mm
@@ -200,6 +207,7 @@ def build_forearm_mesh(forearm: ForearmGeometry,
     radii = [rm + (ra - rm) * k / n_adipose for k in range(1, n_adipose)] + [ra] + \
             [ra + (rs - ra) * k / n_skin for k in range(1, n_skin)] + [rs]
     info: dict[str, Any] = {"sizes": dataclasses.asdict(sizes), "symmetry": kind,
+                            "bones_mirrored": mirrored,
                             "footprint_semi_axes_mm": (a, b),
                             **({} if core_zone is None else {"core_zone": tuple(core_zone)}),
                             "layers": {SKIN: n_skin, ADIPOSE: n_adipose},

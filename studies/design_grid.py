@@ -22,7 +22,8 @@ call :func:`main` with a config dict. Writes ``readings.csv`` (one row per solve
 ``sensitivities.csv`` and ``.parquet`` (one row per design, scenario and parameter),
 ``summary.csv`` / ``.parquet`` (one row per design and scenario, wide) and ``summary.md``.
 ``model = "forearm3d"`` reads every design on the 3D curved forearm instead
-(``physics.indentation.forearm3d``; ``forearm`` preset, ``forearm_mesh`` level), its layer
+(``physics.indentation.forearm3d``; ``forearm`` preset, ``forearm_mesh`` level,
+``forearm_symmetry``), its layer
 thicknesses scaled by the same scenarios (radii moved, ``ThicknessScenario.apply_forearm``):
 the high-fidelity check of the flat block, at minutes per reading.
 """
@@ -71,6 +72,7 @@ DEFAULT_CONFIG: dict[str, Any] = {
     "forearm": "forearm-nominal",  # forearm3d: forearm preset
     "forearm_mesh": "default",  # forearm3d: "coarse", "default" or "fine"
     "forearm_length_mm": None,  # forearm3d: segment length override, mm (None: the preset's)
+    "forearm_symmetry": "quarter",  # forearm3d: "quarter" (bones mirrored) or "half"
     "mode": "finite",  # "finite" (50 %/200 %), "local" (d ln R / d ln p) or "both"
     "mesh": {},  # AxisymMeshSizes overrides, e.g. {"h_fine_mm": 0.4}
     "scenario_warm_start": True,  # axisym: thickness scenarios start from the nominal reading
@@ -133,6 +135,9 @@ def validate_config(config: dict[str, Any] | None) -> dict[str, Any]:
                              "block); allowed with model = 'forearm3d': {} (set forearm_mesh "
                              "instead)")
         base_forearm(cfg)  # DesignError naming the preset or the length
+        if cfg["forearm_symmetry"] not in FOREARM_SYMMETRIES:
+            raise ValueError(f"forearm_symmetry = {shown(cfg['forearm_symmetry'])}; allowed: "
+                             f"{', '.join(map(repr, FOREARM_SYMMETRIES))}")
         if any(layer == "muscle" for layer, _ in cfg["thickness"]):
             raise ValueError("thickness: muscle scenarios do not apply to model = 'forearm3d' "
                              "(the bones fix the muscle radius); allowed layers: skin, adipose")
@@ -146,6 +151,11 @@ def validate_config(config: dict[str, Any] | None) -> dict[str, Any]:
 
 MODELS = ("axisym", "forearm3d")
 """``model``: the flat layered block (axisymmetric) or the 3D curved forearm."""
+
+FOREARM_SYMMETRIES = ("quarter", "half")
+"""``forearm_symmetry``: a quarter model with the bones mirrored at their mean radius (the
+mesh levels' own), or a half model with the bones as they are (docs/validation.md,
+Forearm symmetry)."""
 
 
 def base_forearm(cfg: dict[str, Any]) -> ForearmGeometry:
@@ -164,7 +174,10 @@ def study_settings(cfg: dict[str, Any]) -> Any:
     if cfg["model"] == "forearm3d":
         from tissuebench.physics.indentation.forearm3d import FOREARM_INDENT_MESHES, ForearmIndentationSettings
 
-        return ForearmIndentationSettings(mesh=FOREARM_INDENT_MESHES[cfg["forearm_mesh"]])
+        mesh = FOREARM_INDENT_MESHES[cfg["forearm_mesh"]]
+        if cfg["forearm_symmetry"] != mesh.symmetry:
+            mesh = dataclasses.replace(mesh, symmetry=cfg["forearm_symmetry"])
+        return ForearmIndentationSettings(mesh=mesh)
     return settings_with_mesh(cfg["mesh"])
 
 

@@ -19,7 +19,8 @@ pin-labelled profile segments there. Forces are for the whole device (model forc
 times the symmetry factor). The tissue stack gives the materials only: the forearm's radii set the
 thicknesses (nominal forearm: skin 1.6 mm, adipose 3.1 mm, muscle 36.2 mm radius). The
 nominal forearm's bones differ (radius 6.8, ulna 7.1 mm), so only the mid-length plane
-is a symmetry plane there (half model, forces x 2); equal bones give the quarter model.
+is a symmetry plane there (half model, forces x 2) unless the mesh level mirrors them
+(``ForearmIndentationMesh.symmetry``, quarter by default: forces x 4).
 
 Quadrature order 6 on the tetrahedra (:data:`FOREARM_INDENT_SETTINGS`): order 2
 under-enforces the skin fibres' strain limiter where the skin bends. Readings against the
@@ -36,11 +37,11 @@ from typing import Any
 import numpy as np
 from skfem import CellBasis, ElementTetP2, ElementVector, FacetBasis
 
-from tissuebench.designspace.errors import check_order, check_range
+from tissuebench.designspace.errors import check_choice, check_order, check_range
 from tissuebench.designspace.forearm import ForearmGeometry
 from tissuebench.designspace.indenter import IndenterDesign
 from tissuebench.designspace.tissue import TissueStack
-from tissuebench.meshing.forearm3d import ForearmMeshSizes, build_forearm_mesh
+from tissuebench.meshing.forearm3d import SYMMETRIES, ForearmMeshSizes, Symmetry, build_forearm_mesh
 from tissuebench.meshing.profile import PIN_LABELS, PLATE_LABELS, ROD_LABELS, Profile, indenter_profile
 from tissuebench.meshing.tagged import LAYERS, SURFACE, SYM_X, SYM_Y, TaggedMesh
 from tissuebench.physics.solver.contact import ContactSettings
@@ -111,15 +112,19 @@ class ForearmIndentationMesh:
         pin_zone_radius_mm: plan radius of the finer disc about the device axis, mm
             (covers the pin and the gap that opens around it).
         pin_h_mm: element size in that disc, mm (at most ``plate.h_fine_mm``).
+        symmetry: the forearm mesh's symmetry (``meshing.forearm3d.build_forearm_mesh``):
+            ``"auto"`` keeps unequal bones (a half model), ``"quarter"`` mirrors them.
     """
 
     plate: ForearmMeshSizes
     pin_zone_radius_mm: float = 3.0
     pin_h_mm: float = 0.4
+    symmetry: Symmetry = "auto"
 
     def __post_init__(self) -> None:
         check_range("pin_zone_radius_mm", self.pin_zone_radius_mm, 0.1, 50.0, "mm")
         check_range("pin_h_mm", self.pin_h_mm, 0.01, self.plate.h_fine_mm, "mm")
+        check_choice("symmetry", self.symmetry, SYMMETRIES)
 
 
 def _plate_sizes(h_mm: float, far_mm: float, margin_mm: float, grading: float,
@@ -130,14 +135,17 @@ def _plate_sizes(h_mm: float, far_mm: float, margin_mm: float, grading: float,
 
 
 FOREARM_INDENT_MESHES: dict[str, ForearmIndentationMesh] = {
-    "coarse": ForearmIndentationMesh(_plate_sizes(4.0, 40.0, 1.0, 2.0, 6), 2.5, 0.8),
-    "default": ForearmIndentationMesh(_plate_sizes(2.5, 40.0, 1.5, 1.8, 6), 3.0, 0.4),
-    "fine": ForearmIndentationMesh(_plate_sizes(1.5, 24.0, 2.0, 1.5, 8), 3.0, 0.25),
+    "coarse": ForearmIndentationMesh(_plate_sizes(4.0, 40.0, 1.0, 2.0, 6), 2.5, 0.8, "quarter"),
+    "default": ForearmIndentationMesh(_plate_sizes(2.5, 40.0, 1.5, 1.8, 6), 3.0, 0.4, "quarter"),
+    "fine": ForearmIndentationMesh(_plate_sizes(1.5, 24.0, 2.0, 1.5, 8), 3.0, 0.25, "quarter"),
 }
-"""``indent --model forearm3d --mesh`` levels. On the nominal forearm (half model: its
-bones differ, 6.8 / 7.1 mm) with the as-built meter: about 29k, 55k and 134k P2 DOFs.
-The far field is graded fast (1 mm per mm at coarse) and sized by the bones' 6 elements
-around: the 300 mm segment at the suction model's grading 1.5 alone costs ~45k DOFs."""
+"""``indent --model forearm3d --mesh`` levels. Quarter models: the nominal forearm's bones
+(6.8 / 7.1 mm, about 30 mm below the skin) mirrored at their mean radius, which moves
+the reading by less than the spread between solution paths and halves the DOFs (half
+model with the bones as they are: ``symmetry="auto"``; docs/validation.md, Forearm
+symmetry). The far field is graded fast (1 mm per mm at coarse) and sized by the bones'
+6 elements around: the 300 mm segment at the suction model's grading 1.5 alone costs
+~45k DOFs of a half model."""
 
 FOREARM_INDENT_SETTINGS = IndentationSettings(
     intorder=6, contact_intorder=4, contact=ContactSettings(penalty_factor=100.0),
@@ -205,7 +213,7 @@ class ForearmIndentationModel(AxisymIndentationModel):
         plate_r = design.plate_diameter_mm / 2
         ms = self.mesh_sizes
         self.mesh = mesh or build_forearm_mesh(
-            forearm, (plate_r, plate_r), ms.plate, "auto",
+            forearm, (plate_r, plate_r), ms.plate, ms.symmetry,
             core_zone=(ms.pin_zone_radius_mm, ms.pin_h_mm))
         self.body = forearm_body(forearm, tissue, self.mesh)
         self._force_factor = self.body.symmetry_factor

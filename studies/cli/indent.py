@@ -48,7 +48,8 @@ def _indent_settings_from_args(args: argparse.Namespace) -> tuple[Any, dict[str,
     """(settings, settings record, forearm or None) of ``indent --model``; validates all."""
     if args.model != "forearm3d":
         for flag, value in (("--forearm", args.forearm),
-                            ("--forearm-length-mm", args.forearm_length_mm)):
+                            ("--forearm-length-mm", args.forearm_length_mm),
+                            ("--symmetry", args.symmetry)):
             if value is not None:
                 raise UsageError(f"{flag} applies only to --model forearm3d")
         settings = settings_from_args(args, args.total_force_N)
@@ -59,8 +60,16 @@ def _indent_settings_from_args(args: argparse.Namespace) -> tuple[Any, dict[str,
     settings = dataclasses.replace(fi.FOREARM_INDENT_SETTINGS, total_force_N=args.total_force_N)
     record = {"total_force_N": args.total_force_N, "mesh_level": args.mesh,
               "model": "forearm3d", "forearm": json_value(forearm),
-              "mesh": dataclasses.asdict(fi.FOREARM_INDENT_MESHES[args.mesh])}
+              "mesh": dataclasses.asdict(forearm_mesh(args))}
     return settings, record, forearm
+
+
+def forearm_mesh(args: argparse.Namespace) -> Any:
+    """The 3D meter's mesh sizes of ``--mesh``, with ``--symmetry`` if given."""
+    from tissuebench.physics.indentation import forearm3d as fi
+
+    sizes = fi.FOREARM_INDENT_MESHES[args.mesh]
+    return sizes if args.symmetry is None else dataclasses.replace(sizes, symmetry=args.symmetry)
 
 
 def cmd_indent(args: argparse.Namespace) -> int:
@@ -87,7 +96,7 @@ def cmd_indent(args: argparse.Namespace) -> int:
         from tissuebench.physics.indentation import forearm3d as fi
 
         model = fi.ForearmIndentationModel(design, tissue, forearm, settings,
-                                           fi.FOREARM_INDENT_MESHES[args.mesh])
+                                           forearm_mesh(args))
     progress(f"solving: {model.ndofs} DOFs, to a total force of {settings.total_force_N:g} N")
     line = _step_line(t0)
     writer = None
@@ -150,6 +159,10 @@ def add_parser(sub: Any) -> None:
                    "device pressed radially onto the 3D forearm cylinder; --mesh coarse / "
                    "default / fine: minutes to hours a reading; docs/performance.md)")
     add_forearm_args(p, "--model forearm3d: ")
+    p.add_argument("--symmetry", choices=("quarter", "half"), default=None,
+                   help="--model forearm3d: quarter model with the bones mirrored at their "
+                   "mean radius, or half model with the bones as they are (default: the "
+                   "mesh level's, quarter; docs/validation.md, Forearm symmetry)")
     p.add_argument("--out", help="write result.json and curve.csv into this directory")
     add_fields_arg(p)
     add_deck_arg(p)

@@ -464,6 +464,20 @@ def test_forearm_is_deterministic(forced_half: TaggedMesh) -> None:
     _assert_same(forced_half, build_forearm_mesh(SYMMETRIC, FOOTPRINT, COARSE, "half"))
 
 
+def test_forearm_quarter_mirrors_unequal_bones() -> None:
+    """``symmetry="quarter"`` on unequal bones meshes the arm with both at their mean radius:
+    the same mesh as the forearm built with that radius, flagged as mirrored."""
+    mean = 0.5 * (FOREARM.radius_bone_radius_mm + FOREARM.ulna_radius_mm)
+    assert FOREARM.radius_bone_radius_mm != FOREARM.ulna_radius_mm
+    mirrored = build_forearm_mesh(FOREARM, FOOTPRINT, COARSE, "quarter")
+    assert mirrored.info["symmetry"] == "quarter" and mirrored.info["bones_mirrored"]
+    equal = dataclasses.replace(FOREARM, radius_bone_radius_mm=mean, ulna_radius_mm=mean)
+    built = build_forearm_mesh(equal, FOOTPRINT, COARSE, "auto")
+    assert not built.info["bones_mirrored"]
+    _assert_same(mirrored, built)
+    assert FOREARM.mirrored_bones() == equal and equal.mirrored_bones() is equal
+
+
 def test_forearm_default_stays_cheap(half: TaggedMesh) -> None:
     # the budget for the default 3D mesh: ~10-15k linear vertices
     assert half.mesh.nvertices <= 15_000
@@ -507,7 +521,7 @@ def test_forearm_invalid_sizes_raise(bad: dict[str, object]) -> None:
 @pytest.mark.parametrize(("footprint", "symmetry", "sizes"), [
     ((0.0, 14.0), "auto", FA),
     ((21.75, 50.0), "auto", FA),                          # wider than the forearm
-    (FOOTPRINT, "quarter", FA),                           # not a symmetry option
+    (FOOTPRINT, "eighth", FA),                            # not a symmetry option
     (FOOTPRINT, "auto", ForearmMeshSizes(h_fine_mm=0.05)),  # refined zone far too big
 ])
 def test_forearm_rejects_bad_requests(footprint: tuple[float, float], symmetry: str,

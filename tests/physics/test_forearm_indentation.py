@@ -155,8 +155,10 @@ def test_forearm_meter_pin_only_matches_the_flat_block() -> None:
     assert result.plate_force_N == 0.0
     assert result.indenter_force_N == pytest.approx(result.total_force_N)
     assert np.all(np.diff(curve["total_force_N"]) > 0)
-    # Bones of unequal radii (6.8, 7.1 mm): only the mid-length plane is a symmetry plane.
-    assert result.stats["symmetry_factor"] == (4.0 if forearm.bones_symmetric else 2.0)
+    # Bones of unequal radii (6.8, 7.1 mm), mirrored at their mean by the mesh level: a
+    # quarter model, its forces x 4.
+    assert not forearm.bones_symmetric and model.mesh.info["bones_mirrored"]
+    assert result.stats["symmetry_factor"] == 4.0
     flat = (tissue.with_parameter("skin.thickness_mm", forearm.skin_thickness_mm)
             .with_parameter("adipose.thickness_mm", forearm.adipose_thickness_mm))
     reference = AxisymIndentationModel(design, flat).solve(descent_mm=0.3)
@@ -166,7 +168,8 @@ def test_forearm_meter_pin_only_matches_the_flat_block() -> None:
 @pytest.mark.slow
 @pytest.mark.fe
 def test_full_forearm_meter_with_skin_fibres_reaches_the_protocol_force() -> None:
-    """The fibre set on the whole 300 mm nominal forearm, coarse sizes (28,665 DOFs): the
+    """The fibre set on the whole 300 mm nominal forearm, coarse sizes, half model with the
+    bones as they are (28,665 DOFs): the
     jumps from 0.045 N fail and the descent steps carry the load past 2 mm, where a
     line search found no admissible descent before Newton's Levenberg-Marquardt fallback.
     Measured at quadrature order 6: 0.33843 N, 437 Newton iterations, 380 s on one core
@@ -176,9 +179,9 @@ def test_full_forearm_meter_with_skin_fibres_reaches_the_protocol_force() -> Non
     than the path spread of the fibre set's end points)."""
     from tissuebench.physics.indentation.forearm3d import FOREARM_INDENT_MESHES, ForearmIndentationModel
 
+    half = dataclasses.replace(FOREARM_INDENT_MESHES["coarse"], symmetry="half")  # as measured
     model = ForearmIndentationModel(presets.device("stiffness-meter"), presets.tissue("indent-3d"),
-                                    presets.forearm("forearm-nominal"),
-                                    mesh_sizes=FOREARM_INDENT_MESHES["coarse"])
+                                    presets.forearm("forearm-nominal"), mesh_sizes=half)
     result = model.solve()
     assert result.total_force_N == pytest.approx(3.93, rel=1e-6)
     assert result.indenter_force_N == pytest.approx(0.33843, rel=0.02)
@@ -194,8 +197,9 @@ def test_the_curved_forearm_model_refuses_a_folded_skin() -> None:
     from tissuebench.physics.indentation.folds import FoldedState, SurfacePatch
 
     forearm = dataclasses.replace(presets.forearm("forearm-nominal"), length_mm=60.0)
+    half = dataclasses.replace(FOREARM_INDENT_MESHES["coarse"], symmetry="half")  # x < 0 too
     model = ForearmIndentationModel(presets.device("stiffness-meter"), presets.tissue("indent-3d"),
-                                    forearm, mesh_sizes=FOREARM_INDENT_MESHES["coarse"])
+                                    forearm, mesh_sizes=half)
     patch = model._surface
     assert isinstance(patch, SurfacePatch)
     model.check_unfolded(np.zeros(model.ndofs))

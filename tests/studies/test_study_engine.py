@@ -109,6 +109,12 @@ def test_design_grid_config_is_checked_before_any_solve() -> None:
         design_grid.validate_config({"model": "forearm3d", "forearm_mesh": "huge"})
     with pytest.raises(ValueError, match="forearm_mesh instead"):
         design_grid.validate_config({"model": "forearm3d", "mesh": {"h_fine_mm": 0.4}})
+    with pytest.raises(ValueError, match="forearm_symmetry = 'eighth'; allowed: 'quarter', 'half'"):
+        design_grid.validate_config({"model": "forearm3d", "forearm_symmetry": "eighth"})
+    half = design_grid.validate_config({"model": "forearm3d", "forearm_symmetry": "half"})
+    assert design_grid.study_settings(half).mesh.symmetry == "half"
+    assert design_grid.study_settings(design_grid.validate_config(
+        {"model": "forearm3d"})).mesh.symmetry == "quarter"
     with pytest.raises(ValueError, match="muscle"):
         design_grid.validate_config({"model": "forearm3d", "thickness": [["muscle", 2.0]]})
     with pytest.raises(Exception, match="forearm"):
@@ -380,7 +386,8 @@ def test_aperture_sweep_summary_states_the_depth_trend_from_the_numbers() -> Non
 def test_design_grid_on_the_curved_forearm(tmp_path: Path) -> None:
     """The as-built meter on a 60 mm segment of the nominal 3D forearm (coarse mesh) with
     the fibre set (indent-3d), local mode, through the engine, cached: the curved-forearm
-    reading at the protocol force and d ln R / d ln E_skin.
+    reading at the protocol force and d ln R / d ln E_skin, on the half model with the
+    bones as they are (``forearm_symmetry``, the measured model of the record).
 
     The 2 % bounds are a regression of the measured numbers (docs/validation.md,
     Curved-forearm indentation through the engine), wider than the spread between solution
@@ -389,8 +396,8 @@ def test_design_grid_on_the_curved_forearm(tmp_path: Path) -> None:
     """
     cfg = {"designs": ["stiffness-meter"], "tissue": "indent-3d",
            "parameters": ["skin.E_MPa"], "thickness": [], "model": "forearm3d",
-           "forearm_mesh": "coarse", "forearm_length_mm": 60.0, "mode": "local",
-           "workers": 1, "cache_dir": str(tmp_path / "cache"),
+           "forearm_mesh": "coarse", "forearm_length_mm": 60.0, "forearm_symmetry": "half",
+           "mode": "local", "workers": 1, "cache_dir": str(tmp_path / "cache"),
            "output_dir": str(tmp_path / "out"), "verbose": False}
     summary = design_grid.main(cfg)
     row = summary.iloc[0]
