@@ -1,9 +1,9 @@
 """The ``tissuebench`` command line: :func:`build_parser` and :func:`main`.
 
 One module per command or command family (``export``, ``presets``, ``indent``,
-``calibrate``, ``suction``, ``study``; ``optimise`` holds optimise, worker, results and
-dashboard); :mod:`studies.cli.common` holds what they share. Invalid input exits with
-status 2, a solver divergence with status 3 (:mod:`studies.cli.common`).
+``calibrate``, ``suction``, ``study``, ``optuna_dashboard``; ``optimise`` holds optimise,
+worker, results and dashboard); :mod:`studies.cli.common` holds what they share. Invalid
+input exits with status 2, a solver divergence with status 3 (:mod:`studies.cli.common`).
 
 Start-up: the command modules import only the light ``designspace`` modules at their
 top; the physics, meshing, optimisation and dashboard modules (numba, pandas, gmsh,
@@ -23,7 +23,9 @@ from collections.abc import Callable, Sequence
 from typing import NoReturn
 
 from tissuebench.designspace.errors import DesignError, one_line
-from tissuebench.studies.cli import calibrate, export, indent, optimise, presets, study, suction
+from tissuebench.studies.cli import (
+    calibrate, export, indent, optimise, optuna_dashboard, presets, study, suction,
+)
 from tissuebench.studies.cli.calibrate import cmd_calibrate
 from tissuebench.studies.cli.common import (
     DEFAULT_FOREARM, DEFAULT_INDENT_TISSUE, DEFAULT_SUCTION_TISSUE, EXIT_BAD_INPUT,
@@ -86,6 +88,7 @@ def build_parser() -> argparse.ArgumentParser:
     for module in (export, indent, calibrate, study, suction):
         module.add_parser(sub)
     optimise.add_commands(sub)
+    optuna_dashboard.add_parser(sub)
     presets.add_parser(sub)
     return parser
 
