@@ -24,16 +24,20 @@ from tissuebench.studies.outputs import check_out_dir, check_out_file
 
 QUICK_STUDY: dict[str, Any] = {
     "name": "quick-skin-indenter",
-    "objectives": ["robust_sensitivity", "selectivity", "confounding"],
+    # Relative sensitivity and selectivity favour thin, short pins; the absolute signal (N)
+    # favours the wider and longer pins that carry more force: the front is that trade-off
+    # (docs/concepts.md, Signal).
+    "objectives": ["robust_sensitivity", "selectivity", "signal"],
     "scenarios": [[0.5, 2.0, 1.0], [2.0, 0.5, 1.0]],
     "mesh": "coarse",
     "trials": 10,
     "startup_trials": 6,
     "workers": 2,
     # Pins thinner than 1.5 mm and longer than 1.5 mm strain the skin so far that the
-    # coarse-mesh solve often fails before 3.93 N (the trial is recorded as failed);
-    # the quick study keeps to the part of the space that reads.
-    "bounds": {"pin_diameter_mm": [1.5, 3.0], "pin_length_mm": [0.8, 1.5]},
+    # coarse-mesh solve often fails before 3.93 N (the trial is recorded as failed), and
+    # pins shorter than 1 mm fail the min_pin_length_mm constraint: the quick study keeps
+    # to the part of the space that reads and can be built.
+    "bounds": {"pin_diameter_mm": [1.5, 3.0], "pin_length_mm": [1.0, 1.5]},
 }
 """The embedded default: a small but real study (10 trials, 3 scenarios, coarse mesh)."""
 

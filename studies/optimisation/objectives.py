@@ -75,11 +75,21 @@ def objective_values(spec: StudySpec, rows: Sequence[ScenarioReading]) -> dict[s
     """Every objective of :data:`studies.optimisation.spec.OBJECTIVES` (not only the study's).
 
     Raises:
-        ObjectiveUndefined: a reading is not finite and positive (:func:`check_readings`).
+        ObjectiveUndefined: a reading is not finite and positive (:func:`check_readings`),
+            or the study's ``signal`` is not positive (the target moves no reading).
     """
     check_readings(spec, rows)
     target, *others = spec.parameters
     s_target = [abs(r.sensitivity[target]) for r in rows]
+    # The reading's change for E_target x 1/2 or x 2: ln 2 in ln E, linearised (local), or
+    # the finite metric's mean relative change (%) times the reading.
+    per_unit = math.log(2.0) if spec["sensitivity"] == "local" else 0.01
+    signal = aggregate([per_unit * s * r.reading for s, r in zip(s_target, rows)],
+                       spec["robust"], spec["quantile"])
+    if "signal" in spec["objectives"] and not (math.isfinite(signal) and signal > 0):
+        raise ObjectiveUndefined(
+            f"signal = {signal:.4g} {spec.device.readings[0]['unit']}: the target's modulus "
+            f"moves the reading by nothing in the worst scenario")
     selectivity = [abs(r.sensitivity[target]) / max(abs(r.sensitivity[o]) for o in others)
                    if max(abs(r.sensitivity[o]) for o in others) > 0 else math.inf
                    for r in rows]
@@ -94,6 +104,7 @@ def objective_values(spec: StudySpec, rows: Sequence[ScenarioReading]) -> dict[s
         "robust_sensitivity": aggregate(s_target, spec["robust"], spec["quantile"]),
         "selectivity": aggregate(selectivity, spec["robust"], spec["quantile"]),
         "confounding": spread / s_nom if s_nom > 0 else math.inf,
+        "signal": signal,
     }
 
 
@@ -129,6 +140,9 @@ def objective_unit(spec: StudySpec, name: str) -> tuple[str, str]:
     """(column suffix, unit text) of an objective's value in this study."""
     if name == "robust_sensitivity":
         return ("dlnR_dlnE", "1") if spec["sensitivity"] == "local" else ("pct", "%")
+    if name == "signal":  # the reading's own unit: N (indenter force) or mm (suction rise)
+        unit = spec.device.readings[0]["unit"]
+        return (unit, unit)
     return ("ratio", "1")
 
 
@@ -146,7 +160,8 @@ def describe_objectives(spec: StudySpec) -> list[dict[str, str]]:
         direction, words = OBJECTIVES[name]
         label = {"robust_sensitivity": f"robust sensitivity to E_{target}",
                  "selectivity": f"selectivity for {target}",
-                 "confounding": "thickness confounding"}[name]
+                 "confounding": "thickness confounding",
+                 "signal": f"signal for E_{target} halved or doubled"}[name]
         out.append({"column": objective_column(spec, name), "label": label,
                     "direction": direction, "unit": objective_unit(spec, name)[1],
                     "description": words})

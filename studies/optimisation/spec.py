@@ -21,6 +21,12 @@ The objectives (docs/model.md), over the thickness scenarios of the study:
   reference stiffness, divided by the nominal ``|d ln R / d ln E_target|`` (local), i.e. the
   change of ``ln E_target`` that would move the reading as much as the thickness spread; or
   the spread in % over the nominal finite metric in % (finite).
+* ``signal`` (maximised): the absolute change of the reading (N for the indenter's force, mm
+  for the suction head's rise) when the target's modulus halves or doubles, aggregated like
+  the sensitivity: ``ln 2 * |d ln R / d ln E_target| * R`` (local, linearised) or the mean
+  ``|R(E/2) - R|, |R(2E) - R|`` (finite, ``|S| / 100 * R``). A relative sensitivity of a
+  small reading is a small change against the instrument's resolution: thin pins are
+  relatively sensitive but carry little force (docs/concepts.md, Signal).
 
 ``scenarios = "population"`` draws ``population.n`` scenarios seeded by
 ``population.seed``: from the published summary statistics, or from measured subjects
@@ -78,6 +84,8 @@ OBJECTIVES: dict[str, tuple[str, str]] = {
                     "sensitivity, worst (or low-quantile) scenario"),
     "confounding": ("minimize", "how far thickness variation alone moves the reading, as a "
                     "multiple of the change the target's stiffness causes"),
+    "signal": ("maximize", "change of the reading, in its unit, when the target's modulus "
+               "halves or doubles, worst (or low-quantile) scenario"),
 }
 """Objective name -> (direction, what it means in words)."""
 

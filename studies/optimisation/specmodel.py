@@ -32,7 +32,9 @@ DETAILS = ("pareto", "none")
 """``details``: the report reads each Pareto design's tornado (every tissue parameter at
 50 % / 200 %) and loading curve, or none of them (a 3D suction design's tornado is 16
 readings)."""
-OBJECTIVE_NAMES = ("robust_sensitivity", "selectivity", "confounding")
+OBJECTIVE_NAMES = ("robust_sensitivity", "selectivity", "confounding", "signal")
+"""Every objective a study may ask for (``studies.optimisation.spec.OBJECTIVES``)."""
+DEFAULT_OBJECTIVES = ("robust_sensitivity", "selectivity", "confounding")
 TIP_FAMILIES = ("corner", "sphere", "oval")
 
 
@@ -130,7 +132,7 @@ class StudyModel(Table):
                       "suction head's aperture", ", ".join(DEVICES), enum=DEVICES)
     target: str = key("skin", "the tissue layer whose stiffness the reading should follow",
                       ", ".join(TARGETS), enum=TARGETS)
-    objectives: list[str] = key(list(OBJECTIVE_NAMES), "objectives (docs/concepts.md)",
+    objectives: list[str] = key(list(DEFAULT_OBJECTIVES), "objectives (docs/concepts.md)",
                                 "1 to 3 distinct of " + ", ".join(OBJECTIVE_NAMES),
                                 min_length=1, max_length=3)
     robust: Literal["worst", "quantile"] = key("worst", "how the scenarios are aggregated: "
