@@ -1,5 +1,6 @@
 """optuna-dashboard (the PyPI package, a test extra) serving a storage on 127.0.0.1 on a
-free port: started with its own command line as a user types it, stopped at the end."""
+free port, started as a user types it: the plain ``optuna-dashboard`` command, or
+``tissuebench optuna-dashboard`` (its best trials feasible only); stopped at the end."""
 
 from __future__ import annotations
 
@@ -18,7 +19,7 @@ from typing import Any
 START_TIMEOUT_S = 30.0
 
 
-def _free_port() -> int:
+def free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         return int(s.getsockname()[1])
@@ -30,29 +31,25 @@ def get_json(url: str) -> Any:
 
 
 @contextmanager
-def optuna_dashboard(storage: str) -> Iterator[str]:
-    """Run ``optuna-dashboard STORAGE --host 127.0.0.1 --port PORT``; yields its base URL
-    once ``/api/studies`` answers."""
-    command = Path(sys.executable).with_name("optuna-dashboard")
-    if not command.exists():
-        raise RuntimeError(f"{command.name} is not installed beside {sys.executable}; "
-                           "run `bash .ci/setup --test` (a test extra)")
-    port = _free_port()
+def _served(argv: list[str], what: str) -> Iterator[str]:
+    """Run ``argv --host 127.0.0.1 --port PORT``; yields its base URL once
+    ``/api/studies`` answers."""
+    port = free_port()
     base = f"http://127.0.0.1:{port}"
-    proc = subprocess.Popen([str(command), storage, "--host", "127.0.0.1", "--port", str(port)],
+    proc = subprocess.Popen([*argv, "--host", "127.0.0.1", "--port", str(port)],
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
     try:
         deadline = time.monotonic() + START_TIMEOUT_S
         while True:
             if proc.poll() is not None:
                 out = proc.stdout.read().decode(errors="replace") if proc.stdout else ""
-                raise RuntimeError(f"optuna-dashboard exited ({proc.returncode}): {out}")
+                raise RuntimeError(f"{what} exited ({proc.returncode}): {out}")
             try:
                 get_json(f"{base}/api/studies")
                 break
             except (urllib.error.URLError, ConnectionError):
                 if time.monotonic() > deadline:
-                    raise RuntimeError("optuna-dashboard did not answer within "
+                    raise RuntimeError(f"{what} did not answer within "
                                        f"{START_TIMEOUT_S:g} s") from None
                 time.sleep(0.2)
         yield base
@@ -65,3 +62,29 @@ def optuna_dashboard(storage: str) -> Iterator[str]:
             proc.wait()
         if proc.stdout:
             proc.stdout.close()
+
+
+@contextmanager
+def optuna_dashboard(storage: str) -> Iterator[str]:
+    """The plain ``optuna-dashboard STORAGE``."""
+    command = Path(sys.executable).with_name("optuna-dashboard")
+    if not command.exists():
+        raise RuntimeError(f"{command.name} is not installed beside {sys.executable}; "
+                           "run `bash .ci/setup --test` (a test extra)")
+    with _served([str(command), storage], "optuna-dashboard") as base:
+        yield base
+
+
+@contextmanager
+def tissuebench_optuna_dashboard(storage: str) -> Iterator[str]:
+    """``tissuebench optuna-dashboard --storage STORAGE``."""
+    with _served([sys.executable, "-m", "tissuebench", "optuna-dashboard", "--storage",
+                  storage], "tissuebench optuna-dashboard") as base:
+        yield base
+
+
+def study_detail(base: str, name: str) -> Any:
+    """``/api/studies/{id}`` of the study ``name``."""
+    summaries = get_json(f"{base}/api/studies")["study_summaries"]
+    (sid,) = [x["study_id"] for x in summaries if x["study_name"] == name]
+    return get_json(f"{base}/api/studies/{sid}")
