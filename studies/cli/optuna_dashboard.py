@@ -10,9 +10,10 @@ only, replaces the name ``get_pareto_front_trials`` of the module ``optuna_dashb
 own rule, and makes the ``get_best_trial`` of the storage object it serves (what the app
 calls for one objective) the best feasible trial by that rule. The app is then built by
 optuna-dashboard's public ``wsgi(storage)`` and served on a threaded wsgiref server, as
-``optuna-dashboard`` serves it; nothing else of it changes, and nothing is written to the
-study. The start checks that the replaced name is there, so an optuna-dashboard that
-renames it fails with one line instead of serving constraint-blind best trials.
+``optuna-dashboard`` serves it; nothing else of it changes (its own writes, e.g. notes,
+go through tissuebench's journal lock). The start checks that the replaced name is there,
+so an optuna-dashboard that renames it fails with one line instead of serving
+constraint-blind best trials (docs/cli.md, optuna-dashboard).
 """
 
 from __future__ import annotations
