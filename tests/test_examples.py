@@ -89,3 +89,10 @@ def test_the_model_s_refusals_are_one_line_naming_field_and_allowed(config, fiel
     msg = str(info.value)
     assert msg.startswith(f"{field} = ") and "\n" not in msg, msg
     assert f"allowed: {words}" in msg, msg
+
+
+def test_the_quick_example_is_the_embedded_quick_study() -> None:
+    from tissuebench.studies.cli.optimise import QUICK_STUDY
+
+    example = _config(Path(__file__).resolve().parents[1] / "examples" / "quick-skin-indenter.toml")
+    assert spec(example).data == spec(dict(QUICK_STUDY)).data
