@@ -12,8 +12,10 @@ from optuna.trial import TrialState
 
 from tissuebench.designspace.indenter import CornerTip, OvalTip, SphereTip
 from tissuebench.studies.optimisation import storage as st
-from tissuebench.studies.optimisation.objectives import (ScenarioReading, aggregate, constraint_values, non_dominated,
-                                objective_values, signed_for_minimisation)
+from tissuebench.studies.optimisation.objectives import (
+    ObjectiveUndefined, ScenarioReading, aggregate, constraint_values, describe_objectives,
+    non_dominated, objective_values, signed_for_minimisation,
+)
 from tissuebench.studies.optimisation.spec import DEFAULT_SPEC, spec
 from tissuebench.studies.devices import seal_half_angle_deg
 from tissuebench.studies.optimisation.searchspace import suggest
@@ -131,6 +133,33 @@ def test_objectives_by_hand():
     assert objective_values(f, rows)["confounding"] == pytest.approx(
         100 * (0.36 - 0.25) / 0.30 / 0.60)
     assert aggregate([3.0, 1.0, 2.0], "worst", 0.1) == 1.0
+
+
+def test_signal_by_hand():
+    """The reading's change (N) for E_skin halved or doubled: ln 2 |S| R (local), the finite
+    metric in % times R / 100; the worst scenario is the smallest change, not the one of
+    the smallest |S|."""
+    s = spec({"objectives": ["robust_sensitivity", "signal"]})
+    rows = _rows([(0.30, 0.60, -0.10, 0.20, 0.30), (0.25, 0.40, -0.20, 0.05, 0.35),
+                  (0.10, 0.50, -0.05, 0.25, 0.25)])
+    assert objective_values(s, rows)["signal"] == pytest.approx(math.log(2) * 0.50 * 0.10)
+    f = spec({"objectives": ["signal"], "sensitivity": "finite"})
+    assert objective_values(f, _rows([(0.30, 40.0, 1, 1, 0.3), (0.25, 50.0, 1, 1, 0.3)])
+                            )["signal"] == pytest.approx(0.40 * 0.30)
+    q = spec({"objectives": ["signal"], "robust": "quantile", "quantile": 0.5})
+    assert objective_values(q, rows)["signal"] == pytest.approx(math.log(2) * 0.40 * 0.25)
+    assert s.directions == ["maximize", "maximize"]
+    (unit,) = [m["unit"] for m in describe_objectives(s) if m["column"] == "signal_N"]
+    assert unit == "N"
+    suction = spec({"device": "suction", "tissue": "suction-3d", "objectives": ["signal"]})
+    assert [m["column"] for m in describe_objectives(suction)] == ["signal_mm"]
+
+
+def test_a_signal_of_nothing_fails_the_trial_only_where_the_study_asks_for_it():
+    rows = _rows([(0.30, 0.60, -0.10, 0.20, 0.30), (0.25, 0.0, -0.20, 0.05, 0.35)])
+    with pytest.raises(ObjectiveUndefined, match=r"^signal = 0 N: the target's modulus"):
+        objective_values(spec({"objectives": ["selectivity", "signal"]}), rows)
+    assert objective_values(spec(), rows)["signal"] == 0.0  # not asked for: recorded only
 
 
 def test_constraints_by_hand():
