@@ -37,7 +37,7 @@ QUICK_STUDY: dict[str, Any] = {
     # coarse-mesh solve often fails before 3.93 N (the trial is recorded as failed), and
     # pins shorter than 1 mm fail the min_pin_length_mm constraint: the quick study keeps
     # to the part of the space that reads and can be built.
-    "bounds": {"pin_diameter_mm": [1.5, 3.0], "pin_length_mm": [1.0, 1.5]},
+    "bounds": {"pin_diameter_mm": [1.5, 3.0], "pin_length_mm": [1.0, 1.4]},
 }
 """The embedded default: a small but real study (10 trials, 3 scenarios, coarse mesh)."""
 
