@@ -34,9 +34,11 @@ QUICK_STUDY: dict[str, Any] = {
     "startup_trials": 6,
     "workers": 2,
     # Pins thinner than 1.5 mm and longer than 1.5 mm strain the skin so far that the
-    # coarse-mesh solve often fails before 3.93 N (the trial is recorded as failed), and
-    # pins shorter than 1 mm fail the min_pin_length_mm constraint: the quick study keeps
-    # to the part of the space that reads and can be built.
+    # coarse-mesh solve often fails before 3.93 N; thin pins longer than 1.4 mm sit at the
+    # skin-strain limit and read slowest, and pins shorter than 1 mm fail the
+    # min_pin_length_mm constraint: the quick study keeps to the part of the space that
+    # reads, can be built and fits its minute (docs/performance.md, Quick study: Pareto
+    # designs).
     "bounds": {"pin_diameter_mm": [1.5, 3.0], "pin_length_mm": [1.0, 1.4]},
 }
 """The embedded default: a small but real study (10 trials, 3 scenarios, coarse mesh)."""
