@@ -1,9 +1,10 @@
 """The ``tissuebench`` command line: :func:`build_parser` and :func:`main`.
 
 One module per command or command family (``export``, ``presets``, ``indent``,
-``calibrate``, ``suction``, ``study``, ``calculix``; ``optimise`` holds optimise, worker, results and
-dashboard); :mod:`studies.cli.common` holds what they share. Invalid input exits with
-status 2, a solver divergence with status 3 (:mod:`studies.cli.common`).
+``calibrate``, ``suction``, ``study``, ``calculix``, ``optuna_dashboard``; ``optimise`` holds
+optimise, worker, results and dashboard); :mod:`studies.cli.common` holds what they share.
+Invalid input exits with status 2, a solver divergence with status 3
+(:mod:`studies.cli.common`).
 
 Start-up: the command modules import only the light ``designspace`` modules at their
 top; the physics, meshing, optimisation and dashboard modules (numba, pandas, gmsh,
@@ -24,7 +25,7 @@ from typing import NoReturn
 
 from tissuebench.designspace.errors import DesignError, one_line
 from tissuebench.studies.cli import (
-    calculix, calibrate, export, indent, optimise, presets, study, suction,
+    calculix, calibrate, export, indent, optimise, optuna_dashboard, presets, study, suction,
 )
 from tissuebench.studies.cli.calibrate import cmd_calibrate
 from tissuebench.studies.cli.common import (
@@ -88,6 +89,7 @@ def build_parser() -> argparse.ArgumentParser:
     for module in (export, indent, calibrate, study, suction, calculix):
         module.add_parser(sub)
     optimise.add_commands(sub)
+    optuna_dashboard.add_parser(sub)
     presets.add_parser(sub)
     return parser
 
