@@ -149,7 +149,7 @@ symmetry). The far field is graded fast (1 mm per mm at coarse) and sized by the
 
 FOREARM_INDENT_SETTINGS = IndentationSettings(
     intorder=6, contact_intorder=4, contact=ContactSettings(penalty_factor=100.0),
-    force_jump_fraction=0.01)
+    force_jump_fraction=0.25)
 """Solver settings of the 3D model: P2 tetrahedra at ``intorder=6`` (15 points: order 2,
 exact for the linear stiffness and 3-4x cheaper to assemble, under-enforces the skin
 fibres' strain limiter and read 2.3 % low, module docstring; scikit-fem's order 4 has a
@@ -160,12 +160,11 @@ pin zone 0.8 mm, grading 1.5: 25.6k DOFs), as-built meter, indent-3d, to 1.2 mm 
 penalty factor 10 / 100 / 1000 took 229 / 103 / 205 Newton iterations (1000: Newton
 itself struggles), pin force 0.08337 / 0.08341 / 0.08342 N.
 
-The force-controlled jump waits for 1 % of the target (0.04 N), not the flat block's
-1e-4: from first contact the 3D jump can land on another equilibrium than the loading
-path's. Measured on a 60 mm segment, coarse sizes (17,145 DOFs), as built, indent-axisym:
-descent steps to the end 0.34418 N (d ln R / d ln E_skin 0.499 local, 0.494 central
-differences), the jump at 1 % 0.34410 N (0.506 / 0.492), the jump at 1e-4 0.33809 N
-(0.619 / 0.608): a state 1.8 % and 24 % away."""
+The force-controlled jump waits for a quarter of the target (0.98 N), not the flat
+block's 1e-4: from early contact the 3D jump can land on another equilibrium than the
+loading path's (the descent steps to the end). On the whole forearm with the fibre set the
+jump from 1 % read 2.9 % off the loading path, the jump from 25 % 0.05 % (docs/validation.md,
+Force jump on the 3D forearm)."""
 
 
 @dataclass(frozen=True)
