@@ -180,7 +180,8 @@ class AxisymIndentationModel:
         # (coarse facets), so that Newton does not chatter where the plate lands.
         eps = self.settings.contact.penalty_factor * tissue.skin.E_MPa / self._facet_h
         self.contact = RigidContact(self.facet_basis, self.axisymmetric, eps,
-                                    self.settings.contact.smoothing_MPa)
+                                    self.settings.contact.smoothing_MPa,
+                                    self.settings.contact.friction)
         return self
 
     # ------------------------------------------------------------------------------------
@@ -198,7 +199,9 @@ class AxisymIndentationModel:
         (:func:`physics.solver.contact.remember_last`; docs/performance.md, Gap memo)."""
         memo = self.__dict__.get("_gap_memo")
         if memo is None or memo[0] != descent:
-            memo = (descent, remember_last(lambda x: self._device_gap(x, descent)))
+            device = np.zeros(int(self.mesh.mesh.dim()))
+            device[self._axis] = -descent  # the rigid body's displacement, mm
+            memo = (descent, remember_last(lambda x: self._device_gap(x, descent), device))
             self._gap_memo = memo
         return memo[1]
 

@@ -41,24 +41,50 @@ GapFunction = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray, np.ndarray, n
 segment id (N,))."""
 
 
-def remember_last(gap_fn: GapFunction) -> GapFunction:
+class _Remembered:
+    """A gap function with its last answer kept (:func:`remember_last`) and the rigid
+    body's displacement it was made for (``device_mm``, mm, or None)."""
+
+    def __init__(self, gap_fn: GapFunction, device_mm: np.ndarray | None) -> None:
+        self._gap_fn = gap_fn
+        self._last: list[Any] = [None, None]
+        self.device_mm = device_mm
+
+    def __call__(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        last = self._last
+        if last[0] is not None and last[0].shape == x.shape and np.array_equal(last[0], x):
+            return last[1]  # type: ignore[no-any-return]
+        out = self._gap_fn(x)
+        last[0], last[1] = np.array(x, copy=True), out
+        return out
+
+
+def remember_last(gap_fn: GapFunction, device_mm: np.ndarray | None = None) -> GapFunction:
     """``gap_fn`` answering a repeated query at the same points from its last result.
 
     One Newton evaluation of the force-controlled indentation asks the gap of the same
     positions three times (energy and tangent, ``dR/dd``, ``d^2 E/dd^2``); the profile
     projection took about 1 ms a call on the default axisymmetric mesh. The returned
-    arrays are shared between such calls and must not be modified.
+    arrays are shared between such calls and must not be modified. ``device_mm``: the
+    rigid body's displacement (dim,), mm, that the gap is taken at; friction measures the
+    slip relative to it (:meth:`RigidContact.evaluate`).
     """
-    last: list[Any] = [None, None]
+    return _Remembered(gap_fn, device_mm)
 
-    def fn(x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        if last[0] is not None and last[0].shape == x.shape and np.array_equal(last[0], x):
-            return last[1]  # type: ignore[no-any-return]
-        out = gap_fn(x)
-        last[0], last[1] = np.array(x, copy=True), out
-        return out
 
-    return fn
+def device_of(gap_fn: GapFunction) -> np.ndarray:
+    """The rigid body's displacement (mm) a gap function was made for; refuses one made
+    without it (friction would then measure the slip against a body it thinks is still)."""
+    device = getattr(gap_fn, "device_mm", None)
+    if device is None:
+        raise ValueError("friction needs the gap function's device displacement "
+                         "(remember_last(..., device_mm=...))")
+    return np.asarray(device, dtype=float)
+
+
+FRICTION_MAX = 1e3
+"""Largest accepted Coulomb coefficient: far above any skin on steel or elastomer (0.1-1),
+high enough to stand for full stick (a bonded contact) in the closed-form checks."""
 
 
 @dataclass(frozen=True)
@@ -76,18 +102,23 @@ class ContactSettings:
         max_updates: largest number of augmented-Lagrangian updates per load level.
         smoothing_MPa: width of the C1 ramp that replaces the kink of ``<t>_+`` at first
             contact, MPa (see the module docstring).
+        friction: Coulomb coefficient ``mu`` >= 0 of the skin on the rigid body (0, the
+            default: frictionless, the frictionless code path untouched). Law and
+            regularisation: :meth:`RigidContact.evaluate`; docs/model.md, Friction.
     """
 
     penalty_factor: float = 10.0
     gap_tol_mm: float = 2e-3
     max_updates: int = 12
     smoothing_MPa: float = 1e-4
+    friction: float = 0.0
 
     def __post_init__(self) -> None:
         check_range("penalty_factor", self.penalty_factor, 0.0, 1e8, low_open=True)
         check_range("gap_tol_mm", self.gap_tol_mm, 0.0, 1.0, "mm", low_open=True)
         check_range("max_updates", self.max_updates, 1, 1000)
         check_range("smoothing_MPa", self.smoothing_MPa, 0.0, 1.0, "MPa")
+        check_range("friction", self.friction, 0.0, FRICTION_MAX)
 
 
 class RigidContact:
@@ -100,11 +131,12 @@ class RigidContact:
         penalty_MPa_per_mm: the penalty ``eps``, MPa/mm: one value, or one per contact
             point (facet-major, ``n_facets * n_quadrature_points``).
         smoothing_MPa: ramp smoothing band ``delta``, MPa (0: the plain positive part).
+        friction: Coulomb coefficient ``mu`` >= 0 (0: frictionless; see :meth:`evaluate`).
     """
 
     def __init__(self, facet_basis: object, axisymmetric: bool,
                  penalty_MPa_per_mm: float | np.ndarray,
-                 smoothing_MPa: float = 0.0) -> None:
+                 smoothing_MPa: float = 0.0, friction: float = 0.0) -> None:
         fb = facet_basis
         self.dim = int(fb.mesh.dim())  # type: ignore[attr-defined]
         x = np.asarray(fb.global_coordinates())  # type: ignore[attr-defined]
@@ -146,6 +178,12 @@ class RigidContact:
         self._eps0 = self.eps.copy()
         self.delta = float(smoothing_MPa)
         self.lam = np.zeros(self.n_points)  # augmented-Lagrangian pressures, MPa
+        if not (friction >= 0 and np.isfinite(friction)):
+            raise ValueError(f"friction = {friction}: expected a finite value >= 0")
+        self.mu = float(friction)
+        self.eps_t = self._eps0.copy()  # tangential (stick) penalty, MPa/mm
+        self.anchor = self.X.copy()  # device-frame positions at the last commit, mm
+        self.traction_hist = np.zeros((self.n_points, self.dim))  # committed traction, MPa
         self._block_map: tuple[sp.csr_matrix, np.ndarray, np.ndarray] | None = None
         self._add_memo: tuple[tuple[np.ndarray, np.ndarray], np.ndarray | None] | None = None
 
@@ -169,21 +207,109 @@ class RigidContact:
 
     def evaluate(self, u: np.ndarray, gap_fn: GapFunction, want_tangent: bool = True
                  ) -> "ContactState":
-        """Energy, residual and tangent of the contact potential at ``u``."""
-        g, n, hess, seg = gap_fn(self.positions(u))
+        """Energy, residual and tangent of the contact potential at ``u``.
+
+        With friction (``mu > 0``) the tangential traction of :meth:`_friction` is added
+        to the force and its (unsymmetric) linearisation to the tangent; the energy is
+        then the normal potential alone (friction has none: a residual-norm line search,
+        ``physics.solver.newton``).
+        """
+        x = self.positions(u)
+        g, n, hess, seg = gap_fn(x)
         Q, p, dp = self._ramp(self.lam - self.eps * g)
         energy = float(np.sum(self.weight * (Q - 0.5 * self.lam * self.lam) / self.eps))
         # Residual: d(energy)/du = -N^T (w p n), laid out component-major like N.
         force = (self.weight * p)[:, None] * n  # force on the skin per point, N
+        traction = dt = None
+        if self.mu > 0:
+            traction, dt = self._friction(x, gap_fn, n, hess, p, dp, want_tangent)
+            force = force + self.weight[:, None] * traction
         residual = -(self._NT @ force.T.reshape(-1))
         tangent = None
         if want_tangent:
             d = self.dim
             blocks = (self.eps * dp * self.weight)[:, None, None] * np.einsum("ni,nj->nij", n, n)
             blocks -= (self.weight * p)[:, None, None] * hess
+            if dt is not None:
+                blocks -= self.weight[:, None, None] * dt
             vv = np.concatenate([blocks[:, i, j] for i in range(d) for j in range(d)])
             tangent = self._assemble_blocks(vv)
-        return ContactState(energy, residual, tangent, g, p, n, seg, force)
+        return ContactState(energy, residual, tangent, g, p, n, seg, force, traction)
+
+    def _friction(self, x: np.ndarray, gap_fn: GapFunction, n: np.ndarray, hess: np.ndarray,
+                  p: np.ndarray, slope: np.ndarray, want_tangent: bool
+                  ) -> tuple[np.ndarray, np.ndarray | None]:
+        """Coulomb tangential traction on the skin per point (MPa, (Nq, dim)) and its
+        derivative w.r.t. the point's position (MPa/mm, (Nq, dim, dim), or None).
+
+        Regularised stick with a return mapping: the slip is measured from the last
+        committed state (:meth:`commit_friction`) in the device's frame ``y = x - device``;
+        the trial traction is the committed one less ``eps_t`` times the slip,
+        projected onto the current tangent plane, ``s = P (t_n - eps_t (y - y_n))`` with
+        ``P = I - n n``; stick where ``|s| < mu p``, else slip ``t = mu p s / |s|``.
+        ``eps_t`` is the initial normal penalty (not the stiffened one: the stick
+        regularisation stays fixed through the multiplier updates).
+        """
+        y = x - device_of(gap_fn)[None, :]
+        eps_t = self.eps_t[:, None]
+        v = self.traction_hist - eps_t * (y - self.anchor)
+        nv = np.einsum("ni,ni->n", n, v)
+        s = v - n * nv[:, None]
+        snorm = np.linalg.norm(s, axis=1)
+        limit = self.mu * p
+        stick = snorm < limit
+        safe = np.where(snorm > 0, snorm, 1.0)
+        ratio = np.where(stick, 1.0, np.where(snorm > 0, limit / safe, 0.0))
+        t = s * ratio[:, None]
+        if not want_tangent:
+            return t, None
+        eye = np.eye(self.dim)[None]
+        proj = eye - np.einsum("ni,nj->nij", n, n)
+        hv = np.einsum("nij,nj->ni", hess, v)
+        ds = (-eps_t[:, :, None] * proj - nv[:, None, None] * hess
+              - np.einsum("ni,nj->nij", n, hv))
+        shat = s / safe[:, None]
+        dpdx = -(self.eps * slope)[:, None] * n
+        dt_slip = (self.mu * np.einsum("ni,nj->nij", shat, dpdx)
+                   + ratio[:, None, None] * np.einsum(
+                       "nij,njk->nik", eye - np.einsum("ni,nj->nij", shat, shat), ds))
+        return t, np.where(stick[:, None, None], ds, dt_slip)
+
+    def _friction_jacobian(self, u: np.ndarray, gap_fn: GapFunction) -> np.ndarray:
+        """``d(w t)/dx`` per point (N/mm, (Nq, dim, dim)) at ``u`` (zeros when frictionless)."""
+        if self.mu <= 0:
+            return np.zeros((self.n_points, self.dim, self.dim))
+        x = self.positions(u)
+        g, n, hess, _ = gap_fn(x)
+        _, p, slope = self._ramp(self.lam - self.eps * g)
+        dt = self._friction(x, gap_fn, n, hess, p, slope, True)[1]
+        assert dt is not None
+        return self.weight[:, None, None] * dt
+
+    def commit_friction(self, u: np.ndarray, gap_fn: GapFunction, state: "ContactState"
+                        ) -> None:
+        """Make the converged load step ``u`` (mm; its contact ``state``) the origin of
+        the next step's slip: the points' device-frame positions and their tangential
+        tractions. The load steppers call it once per converged step, never otherwise."""
+        if self.mu <= 0:
+            return
+        assert state.traction is not None
+        self.anchor = self.positions(u) - device_of(gap_fn)[None, :]
+        self.traction_hist = np.array(state.traction, copy=True)
+
+    def reset_friction(self) -> None:
+        """The unloaded history: points at their reference positions, no traction (a solve
+        from zero starts from it)."""
+        self.anchor = self.X.copy()
+        self.traction_hist = np.zeros((self.n_points, self.dim))
+
+    def friction_history(self) -> tuple[np.ndarray, np.ndarray]:
+        """Copies of the committed (anchor mm, traction MPa), to restore after a trial."""
+        return self.anchor.copy(), self.traction_hist.copy()
+
+    def set_friction_history(self, history: tuple[np.ndarray, np.ndarray]) -> None:
+        """Restore a history taken by :meth:`friction_history`."""
+        self.anchor, self.traction_hist = history[0].copy(), history[1].copy()
 
     def pressure(self, u: np.ndarray, gap_fn: GapFunction, lam: np.ndarray | None = None
                  ) -> np.ndarray:
@@ -240,6 +366,8 @@ class RigidContact:
         _, p, slope = self._ramp(self.lam - self.eps * g)
         dp = -self.eps * slope * n[:, axis]
         dforce = self.weight[:, None] * (dp[:, None] * n + p[:, None] * hess[:, :, axis])
+        if self.mu > 0:  # friction depends on x + d e_axis too
+            dforce = dforce + self._friction_jacobian(u, gap_fn)[:, :, axis]
         return -(self._NT @ dforce.T.reshape(-1)), dp
 
     def rates(self, u: np.ndarray, du: np.ndarray, gap_fn: GapFunction, axis: int
@@ -268,7 +396,10 @@ class RigidContact:
         dg = np.einsum("ni,ni->n", n, dx)
         dn = np.einsum("nij,nj->ni", hess, dx)
         dp = -self.eps * slope * dg
-        return self.weight[:, None] * (dp[:, None] * n + p[:, None] * dn)
+        out = self.weight[:, None] * (dp[:, None] * n + p[:, None] * dn)
+        if self.mu > 0:
+            out = out + np.einsum("nij,nj->ni", self._friction_jacobian(u, gap_fn), dx)
+        return out
 
     def stiffen(self, gap: np.ndarray, tol_mm: float, factor: float = 4.0,
                 limit: float = 1e4, pressure: np.ndarray | None = None) -> int:
@@ -394,7 +525,9 @@ class ContactState:
         pressure: contact pressure per point (reference area), MPa.
         normal: gap gradient per point (away from the device).
         segment: closest device segment per point.
-        force: force on the skin per point, (Nq, dim), N.
+        force: force on the skin per point, (Nq, dim), N (normal and tangential).
+        traction: tangential (friction) traction on the skin per point, (Nq, dim), MPa
+            per reference area; None when frictionless.
     """
 
     energy: float
@@ -405,6 +538,7 @@ class ContactState:
     normal: np.ndarray
     segment: np.ndarray
     force: np.ndarray
+    traction: np.ndarray | None = None
 
     @property
     def max_penetration_mm(self) -> float:
