@@ -7,7 +7,8 @@ P2 displacement triangles with the ``2 pi r`` weight and hoop stretch ``1 + u_r 
 (``physics.solver.kernel``). The bottom cannot move vertically (``u_z = 0``), the axis has
 ``u_r = 0``, the far edge is free. The rigid device (pin, inner-rod face, plate; exact
 profile from ``meshing.profile``) descends under displacement control and touches the
-skin through frictionless unilateral contact (``physics.solver.contact``).
+skin through unilateral contact (``physics.solver.contact``), frictionless by default,
+Coulomb friction with ``ContactSettings.friction`` > 0.
 
 Loading (:mod:`physics.indentation.stepping`). The descent grows in adaptive steps to the
 protocol's total force; the reading is the indenter force there. Warm starts:
@@ -297,7 +298,7 @@ class AxisymIndentationModel:
                     u, self.free, evaluate, lambda v: self._admissible(v, descent), scale,
                     newton_settings, stats,
                     lambda v: self.contact.evaluate(v, gap_fn, False).max_penetration_mm,
-                    tol, self.settings.path_rtol, tight)
+                    tol, self.settings.path_rtol, tight, unsymmetric=self.contact.mu > 0)
                 state = self.contact.evaluate(u, gap_fn, False)
                 history.append(state.max_violation_mm)
                 if state.max_violation_mm <= tol:
@@ -329,7 +330,7 @@ class AxisymIndentationModel:
             "contact_radius_mm": float(r[touching].max()) if touching.any() else 0.0,
             "pin_contact_radius_mm": float(r[on_pin].max()) if on_pin.any() else 0.0,
             "newton_iterations": iters,
-        }
+        } | ({} if self.contact.mu <= 0 else {"friction": self.contact.mu})
 
     # ------------------------------------------------------------------------------------
     def solve(self, descent_mm: float | None = None,
@@ -355,6 +356,7 @@ class AxisymIndentationModel:
         # From zero, whatever came before: a warm start that failed may have stiffened
         # the penalty (docs/performance.md, Penalty reset).
         self.contact.reset_penalty()
+        self.contact.reset_friction()
         return stepping.load(self, np.zeros(self.ndofs), np.zeros(self.contact.n_points), None,
                              stats, t_start, descent_mm, progress, states=states)
 
@@ -369,7 +371,11 @@ class AxisymIndentationModel:
     def solve_warm(self, start: TissueStack | None = None, max_updates: int = 8,
                    max_depth: int = 3) -> IndentationResult:
         """The reading of the current materials, started from the last converged reading
-        (:func:`material_warm_start.solve_warm`); ``start``: the materials of that one."""
+        (:func:`material_warm_start.solve_warm`); ``start``: the materials of that one.
+        With friction, :meth:`solve` (from zero): changing the materials under a loaded
+        device is not the loading path a frictional reading depends on."""
+        if self.contact.mu > 0:
+            return self.solve()
         return material_warm_start.solve_warm(self, start, max_updates, max_depth)
 
     def converged_state(self) -> ConvergedState:
@@ -380,7 +386,10 @@ class AxisymIndentationModel:
     def solve_from_scenario(self, state: ConvergedState, attempts: int = 2
                             ) -> IndentationResult:
         """The reading started from another scenario's converged ``state``
-        (:func:`warm_start.solve_from_scenario`)."""
+        (:func:`warm_start.solve_from_scenario`); with friction, :meth:`solve`, as
+        :meth:`solve_warm`."""
+        if self.contact.mu > 0:
+            return self.solve()
         return warm_start.solve_from_scenario(self, state, attempts)
 
     def state(self) -> SolvedState:
@@ -418,7 +427,8 @@ class AxisymIndentationModel:
             K = self.contact.add_to(K, c.tangent)
             stats.assembly_s += time.perf_counter() - t0
             t0 = time.perf_counter()
-            solve = factorise(stats.linear.free_block(K, self.free), stats)
+            solve = factorise(stats.linear.free_block(K, self.free), stats,
+                              unsymmetric=self.contact.mu > 0)
             stats.solve_s += time.perf_counter() - t0
         du = np.zeros(self.ndofs)
         du[self.free] = -solve(dR[self.free])

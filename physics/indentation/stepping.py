@@ -4,7 +4,10 @@ The descent grows in adaptive steps (halved on failure, grown when Newton is qui
 started from the Euler prediction of the last converged state. Once a step carries
 ``IndentationSettings.force_jump_fraction`` of the target, one force-controlled
 equilibrium (:mod:`physics.indentation.force_control`) goes to the target; a step that
-overshoots the target ends in :func:`root`. Functions of the model: its ``solve`` and
+overshoots the target ends in :func:`root`. With friction every converged step is
+committed as the origin of the next step's slip (``RigidContact.commit_friction``), no
+force jump is taken and the end point is found by regula falsi from the last committed
+step: the reading follows the loading path. Functions of the model: its ``solve`` and
 ``_at_force`` delegate here, and every call back into the model goes through its methods
 (the 3D forearm model overrides some of them).
 """
@@ -60,7 +63,8 @@ def load(model: AxisymIndentationModel, u: np.ndarray, lam: np.ndarray,
                       "pin_contact_radius_mm": 0.0, "newton_iterations": 0}]
     d = d_prev = float(rows[0]["descent_mm"])
     f_total = float(rows[0]["total_force_N"])
-    jump = s.force_jump_fraction
+    # Friction: descent steps to the end (the force jump would skip the loading path).
+    jump = None if model.contact.mu > 0 else s.force_jump_fraction
     jump_at = None if jump is None else max(jump * target, f_total * (1 + 1e-9))
     step = s.first_step_mm
 
@@ -110,11 +114,13 @@ def load(model: AxisymIndentationModel, u: np.ndarray, lam: np.ndarray,
         rec = model._record(u_try, d_try, state, iters)
         if final:
             u_end = u_try
+            model.contact.commit_friction(u_end, model._gap_fn(d_try), state)
             rows.append(rec)
             report(rec, u_end)
             break
         if descent_mm is None and rec["total_force_N"] >= target * (1 - s.force_rtol):
             u_end, state_end, rec = root(model, u, lam, d, f_total, u_try, d_try, rec, stats)
+            model.contact.commit_friction(u_end, model._gap_fn(rec["descent_mm"]), state_end)
             rows.append(rec)
             report(rec, u_end)
             break
@@ -131,6 +137,7 @@ def load(model: AxisymIndentationModel, u: np.ndarray, lam: np.ndarray,
                 return jumped
         d_prev = d
         u, d, f_total = u_try, d_try, rec["total_force_N"]
+        model.contact.commit_friction(u, model._gap_fn(d), state)  # the next step's origin
         lam = state.pressure.copy()
         model.contact.lam = lam.copy()
         rate = model.rates(u, d, stats)
@@ -252,12 +259,15 @@ def root(model: AxisymIndentationModel, u_lo: np.ndarray, lam_lo: np.ndarray, d_
     hi_nearer = abs(f_hi - target) <= abs(f_lo - target)
     u0, lam0, d0 = (u_hi, lam_now, d_hi) if hi_nearer else (u_lo, lam_lo, d_lo)
     it0 = stats.iterations
-    try:
-        model.contact.lam = lam0.copy()
-        u_f, d_f, state_f = force_equilibrium(model, u0, d0, stats)
-        return u_f, state_f, model._record(u_f, d_f, state_f, stats.iterations - it0)
-    except NewtonFailure:
-        model.contact.lam = lam_now
+    # With friction, regula falsi only: each trial is one load step from the committed
+    # lower end (the force control's bordered system is symmetric).
+    if model.contact.mu <= 0:
+        try:
+            model.contact.lam = lam0.copy()
+            u_f, d_f, state_f = force_equilibrium(model, u0, d0, stats)
+            return u_f, state_f, model._record(u_f, d_f, state_f, stats.iterations - it0)
+        except NewtonFailure:
+            model.contact.lam = lam_now
     if abs(f_hi - target) <= s.force_rtol * target:
         # The load step was converged only to path_rtol: polish it as the end point.
         u_hi, state_hi = model.equilibrium(u_hi, d_hi, stats)

@@ -116,6 +116,21 @@ def superlu(K: sp.spmatrix) -> Solve:
     return lu.solve  # type: ignore[no-any-return]
 
 
+def unsymmetric_lu(K: sp.spmatrix) -> Solve:
+    """SuperLU factorisation of an unsymmetric square sparse matrix (the frictional
+    contact's tangent: PARDISO is set up here for symmetric matrices only), COLAMD
+    ordering and partial pivoting.
+
+    Raises:
+        SingularTangent: the matrix is singular.
+    """
+    try:
+        lu = spla.splu(sp.csc_matrix(K), permc_spec="COLAMD")
+    except RuntimeError as exc:  # "Factor is exactly singular"
+        raise SingularTangent(str(exc)) from exc
+    return lu.solve  # type: ignore[no-any-return]
+
+
 def same_pattern(pattern: tuple[np.ndarray, np.ndarray] | None, K: sp.csr_matrix) -> bool:
     """Whether the CSR matrix ``K`` has the stored ``(indptr, indices)`` pattern (None: no
     pattern stored yet); the test of the layouts kept per pattern here and in

@@ -5,6 +5,12 @@ potential, or a fixed-direction pressure), so every load level is a minimisation
 line search accepts a step when the potential decreases (Armijo) or, where the tangent is
 indefinite, when the free residual norm decreases; it never accepts a step that inverts
 an element (a full first step into undeformed skin inverts elements at a pin edge).
+
+Friction (``unsymmetric=True``) makes the problem non-conservative: the tangent is
+unsymmetric and there is no potential to decrease. Such a solve factorises by LU
+(``linsolve.unsymmetric_lu``), takes no CG steps and no ``convexify`` shifts, and its
+line search accepts a step where the free residual norm decreases (the potential it is
+given, the normal contact's, is not used).
 """
 
 from __future__ import annotations
@@ -18,7 +24,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from tissuebench.designspace.errors import check_range
-from tissuebench.physics.solver.linsolve import SingularTangent, SymmetricSolver
+from tissuebench.physics.solver.linsolve import SingularTangent, SymmetricSolver, unsymmetric_lu
 
 
 class NewtonFailure(RuntimeError):
@@ -107,14 +113,16 @@ the line search finds no admissible descent along the Newton step."""
 def _line_search(u: np.ndarray, free: np.ndarray, du_free: np.ndarray, r_free: np.ndarray,
                  energy: float, rnorm: float, evaluate: Evaluate,
                  admissible: Callable[[np.ndarray], bool], settings: NewtonSettings,
-                 stats: NewtonStats, descent_only: bool = False, eager: bool = True
+                 stats: NewtonStats, descent_only: bool = False, eager: bool = True,
+                 residual_only: bool = False
                  ) -> tuple[np.ndarray, float, np.ndarray, "sp.csr_matrix | None", float] | None:
     """Backtracking along ``du_free``: the first admissible step (halving from 1) that
     decreases the potential (Armijo) or (unless ``descent_only``) the free residual norm,
     as (state, potential, residual, tangent or None, step factor); None if none does.
     ``eager``: assemble the full step's tangent with its residual (the tangent is
-    returned only then)."""
-    slope = float(r_free @ du_free)
+    returned only then). ``residual_only``: the residual norm alone decides (no
+    potential: friction)."""
+    slope = 0.0 if residual_only else float(r_free @ du_free)
     alpha = 1.0
     for _ in range(settings.max_backtracks + 1):
         trial = u.copy()
@@ -133,15 +141,17 @@ def _line_search(u: np.ndarray, free: np.ndarray, du_free: np.ndarray, r_free: n
     return None
 
 
-def factorise(K: sp.spmatrix, stats: NewtonStats) -> Callable[[np.ndarray], np.ndarray]:
+def factorise(K: sp.spmatrix, stats: NewtonStats, unsymmetric: bool = False
+              ) -> Callable[[np.ndarray], np.ndarray]:
     """Sparse direct factorisation of a (free-dof) symmetric tangent with the solver in
-    ``stats`` (``physics.solver.linsolve``); returns a solve function.
+    ``stats`` (``physics.solver.linsolve``), or with ``unsymmetric`` by LU; returns a
+    solve function.
 
     Raises:
         NewtonFailure: the tangent is singular.
     """
     try:
-        solve = stats.linear.factorise(K)
+        solve = unsymmetric_lu(K) if unsymmetric else stats.linear.factorise(K)
     except SingularTangent as exc:
         raise NewtonFailure(f"singular tangent ({exc})") from exc
     stats.factorisations += 1
@@ -276,6 +286,7 @@ def newton(
     settings: NewtonSettings,
     stats: NewtonStats,
     convexify: float | None = None,
+    unsymmetric: bool = False,
 ) -> np.ndarray:
     """Minimise the potential over the ``free`` dofs starting from ``u0``.
 
@@ -297,6 +308,8 @@ def newton(
             eigenvalue's magnitude the shifted tangent is positive definite. Iterates with
             a positive definite tangent take the plain Newton step, so the convergence at
             the minimum stays quadratic.
+        unsymmetric: a frictional, non-potential problem (module docstring): LU steps,
+            a residual-norm line search; ``convexify`` and CG steps are not used.
 
     Raises:
         NewtonFailure: no convergence within ``max_iterations`` or no admissible step.
@@ -317,9 +330,12 @@ def newton(
         assert K is not None
         t0 = time.perf_counter()
         Kf = stats.linear.free_block(K, free)
-        du_free = _krylov_step(Kf, r_free, rnorm, scale, settings, stats)
+        du_free = None if unsymmetric else _krylov_step(Kf, r_free, rnorm, scale, settings,
+                                                        stats)
         if du_free is None:
-            if convexify is None:
+            if unsymmetric:
+                solve = factorise(Kf, stats, unsymmetric=True)
+            elif convexify is None:
                 solve = factorise(Kf, stats)
                 if stats.linear.last_was_cholesky:
                     _keep_preconditioner(solve, stats)
@@ -336,7 +352,8 @@ def newton(
         # Leaving a saddle (convexify): only steps that lower the potential, or a
         # residual-decreasing step could lead back to it.
         found = _line_search(u, free, du_free, r_free, energy, rnorm, evaluate, admissible,
-                             settings, stats, descent_only=convexify is not None, eager=eager)
+                             settings, stats, descent_only=convexify is not None and
+                             not unsymmetric, eager=eager, residual_only=unsymmetric)
         if found is None:
             # Levenberg-Marquardt fallback: shift the tangent by mu I, which shortens the
             # step and turns it towards steepest descent (for a large enough shift the
@@ -348,7 +365,7 @@ def newton(
                 t0 = time.perf_counter()
                 shifted = Kf + sp.identity(Kf.shape[0], format="csr") * (tau * scale)
                 try:
-                    du_lm = -factorise(shifted, stats)(r_free)
+                    du_lm = -factorise(shifted, stats, unsymmetric)(r_free)
                 except NewtonFailure:
                     continue
                 finally:
@@ -356,7 +373,7 @@ def newton(
                 stats.last_solve = None  # the shifted factor is not the tangent's
                 stats.shifted_steps += 1
                 found = _line_search(u, free, du_lm, r_free, energy, rnorm, evaluate,
-                                     admissible, settings, stats)
+                                     admissible, settings, stats, residual_only=unsymmetric)
                 if found is not None:
                     break
         stats.iterations += 1
@@ -382,15 +399,16 @@ def uzawa_stage(u: np.ndarray, free: np.ndarray, evaluate: Evaluate,
                 reaction_scale: Callable[[np.ndarray], float], settings: NewtonSettings,
                 stats: NewtonStats, penetration: Callable[[np.ndarray], float],
                 gap_tol_mm: float, loose_rtol: float, tight: bool,
-                convexify: float | None = None, polish: bool = True
-                ) -> tuple[np.ndarray, bool]:
+                convexify: float | None = None, polish: bool = True,
+                unsymmetric: bool = False) -> tuple[np.ndarray, bool]:
     """One Newton solve of an inexact augmented-Lagrangian (Uzawa) loop; the caller
     updates the multipliers.
 
     Until ``tight``, the solve stops at ``loose_rtol`` (its multipliers are still to be
     updated, so only the end state needs ``settings.rtol``); the first state whose
     ``penetration`` (mm) is within ``gap_tol_mm`` is polished to ``settings.rtol`` at the
-    same multipliers, and every later solve is tight. ``convexify``: see :func:`newton`.
+    same multipliers, and every later solve is tight. ``convexify``, ``unsymmetric``: see
+    :func:`newton`.
     Measured: a mesh group of the design
     benchmark 289 -> 254 Newton iterations (readings within 2.2e-6), the coarse suction
     solve 151 -> 133. ``polish=False``: a stage whose state cannot be the end point (the
@@ -402,8 +420,9 @@ def uzawa_stage(u: np.ndarray, free: np.ndarray, evaluate: Evaluate,
     """
     loose = settings if tight else dataclasses.replace(
         settings, rtol=max(loose_rtol, settings.rtol))
-    u = newton(u, free, evaluate, admissible, reaction_scale, loose, stats, convexify)
+    u = newton(u, free, evaluate, admissible, reaction_scale, loose, stats, convexify,
+               unsymmetric)
     if not tight and polish and penetration(u) <= gap_tol_mm:
         return newton(u, free, evaluate, admissible, reaction_scale, settings, stats,
-                      convexify), True
+                      convexify, unsymmetric), True
     return u, tight
