@@ -61,6 +61,8 @@ def load(model: AxisymIndentationModel, u: np.ndarray, lam: np.ndarray,
     rows = [start or {"descent_mm": 0.0, "total_force_N": 0.0, "plate_force_N": 0.0,
                       "indenter_force_N": 0.0, "contact_radius_mm": 0.0,
                       "pin_contact_radius_mm": 0.0, "newton_iterations": 0}]
+    if model.contact.mu > 0:  # every row carries the friction (``model._record``)
+        rows[0] = {**rows[0], "friction": model.contact.mu}
     d = d_prev = float(rows[0]["descent_mm"])
     f_total = float(rows[0]["total_force_N"])
     # Friction: descent steps to the end (the force jump would skip the loading path).

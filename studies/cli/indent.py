@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import math
 import sys
 import time
 from collections.abc import Callable, Mapping
@@ -53,7 +54,16 @@ def _indent_settings_from_args(args: argparse.Namespace) -> tuple[Any, dict[str,
             if value is not None:
                 raise UsageError(f"{flag} applies only to --model forearm3d")
         settings = settings_from_args(args, args.total_force_N)
-        return settings, settings_record(settings, args.mesh), None
+        record = settings_record(settings, args.mesh)
+        if args.friction != 0.0 or math.isnan(args.friction):
+            from tissuebench.physics.indentation import replace_settings
+
+            settings = replace_settings(settings, contact__friction=args.friction)
+            record["friction"] = settings.contact.friction  # frictionless: the record as before
+        return settings, record, None
+    if args.friction != 0.0 or math.isnan(args.friction):
+        raise UsageError(f"--friction = {args.friction}: the 3D meter is frictionless "
+                         "(--friction applies to --model axisym)")
     forearm = forearm_from_args(args)
     from tissuebench.physics.indentation import forearm3d as fi
 
@@ -83,6 +93,8 @@ def cmd_indent(args: argparse.Namespace) -> int:
     deck = deck_from_args(args, tissue)
     if deck is not None and forearm is not None:
         raise UsageError("--deck writes the axisymmetric model (--model axisym) only")
+    if deck is not None and settings.contact.friction > 0:
+        raise UsageError("--deck writes frictionless contact only; drop --friction")
     progress = Progress(sys.stderr, args.quiet)
     t0 = time.perf_counter()
     progress(f"meshing {design.name or design.label} on {tissue.name} ({args.model}, "
@@ -124,7 +136,8 @@ def cmd_indent(args: argparse.Namespace) -> int:
         from tissuebench.studies.provenance import provenance
 
         kind = "indentation-axisym" if forearm is None else "indentation-forearm3d"
-        payload = {"command": "indent", **summary, "design": json_value(design),
+        payload = {"command": "indent", **summary, "friction": settings.contact.friction,
+                   "design": json_value(design),
                    "tissue": json_value(tissue), "settings": record,
                    "content_hash": content_hash(design, tissue, record),
                    "provenance": provenance([kind], mesh_level=args.mesh,
@@ -163,6 +176,10 @@ def add_parser(sub: Any) -> None:
                    help="--model forearm3d: quarter model with the bones mirrored at their "
                    "mean radius, or half model with the bones as they are (default: the "
                    "mesh level's, quarter; docs/validation.md, Forearm symmetry)")
+    p.add_argument("--friction", type=float, default=0.0, metavar="MU",
+                   help="--model axisym: Coulomb friction coefficient of the skin on the pin, "
+                   "rod and plate, >= 0 (default 0: frictionless); the descent is then "
+                   "stepped to the end (docs/model.md, Friction)")
     p.add_argument("--out", help="write result.json and curve.csv into this directory")
     add_fields_arg(p)
     add_deck_arg(p)
