@@ -280,8 +280,11 @@ class AxisymIndentationModel:
         evaluate = self._evaluate(descent)
         gap_fn = self._gap_fn(descent)
         lam0 = self.contact.lam.copy()
+        # With friction an intermediate state is the history of the next step: converged
+        # as tightly as the end point (docs/validation.md, Friction step convergence).
+        loose = intermediate and self.contact.mu <= 0
         newton_settings = (dataclasses.replace(self.settings.newton, rtol=self.settings.path_rtol)
-                           if intermediate else self.settings.newton)
+                           if loose else self.settings.newton)
         tight = intermediate  # inexact Uzawa (physics.solver.newton.uzawa_stage) at the end point
         u = u0
         tol = self.settings.contact.gap_tol_mm
