@@ -47,6 +47,12 @@ BAD_INDENT = [
     (["--preset", "stiffness-meter", "--tissue", "no-such-tissue"], ["tissue", "allowed"]),
     ([], ["exactly one of --preset"]),
     (["--design", "missing.json"], ["design file", "existing JSON file"]),
+    (["--preset", "stiffness-meter", "--friction", "-0.1"], ["friction", "-0.1", "[0, 1000]"]),
+    (["--preset", "stiffness-meter", "--friction", "nan"], ["friction", "nan", "finite"]),
+    (["--preset", "stiffness-meter", "--friction", "0.3", "--model", "forearm3d"],
+     ["--friction", "--model axisym"]),
+    (["--preset", "stiffness-meter", "--friction", "0.3", "--deck", "x.inp"],
+     ["--deck", "frictionless"]),
 ]
 
 
@@ -243,3 +249,20 @@ def test_indent_coarse_run_writes_result_and_curve(tmp_path: Path,
     text = (out / "curve.csv").read_text()
     assert pd.read_csv(out / "curve.csv").to_csv(index=False, lineterminator="\n") == text
     assert sorted(p.name for p in tmp_path.iterdir()) == ["run"]
+
+
+@pytest.mark.fe
+def test_indent_friction_is_recorded_in_result_and_curve(tmp_path: Path,
+                                                         capsys: pytest.CaptureFixture[str]
+                                                         ) -> None:
+    """Coarse mesh, mu = 0.5: a few seconds."""
+    out = tmp_path / "run"
+    code, stdout, err = run(["indent", "--preset", "stiffness-meter", "--mesh", "coarse",
+                             "--friction", "0.5", "--out", str(out), "-q"], capsys)
+    assert code == 0, err
+    result = json.loads((out / "result.json").read_text())
+    assert result["friction"] == 0.5 and result["settings"]["friction"] == 0.5
+    with open(out / "curve.csv", newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    assert all(float(row["friction"]) == 0.5 for row in rows)
+    assert float(rows[-1]["indenter_force_N"]) == pytest.approx(result["indenter_force_N"])
