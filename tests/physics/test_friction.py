@@ -12,6 +12,7 @@ from tissuebench.meshing.axisym import AxisymMeshSizes
 from tissuebench.physics.indentation import (
     AxisymIndentationModel, IndentationSettings, replace_settings,
 )
+from tests.physics.test_contact import _state as pressed_state
 
 COARSE = replace_settings(IndentationSettings(), mesh=AxisymMeshSizes(
     h_fine_mm=0.2, h_contact_mm=1.0, h_far_mm=20.0), contact__friction=0.3)
@@ -27,14 +28,9 @@ def model() -> AxisymIndentationModel:
 def _state(model: AxisymIndentationModel) -> np.ndarray:
     """A displacement pressing the surface on the pin and the plate, multipliers, and a
     committed history (anchors shifted, tangential tractions) giving stick and slip."""
+    u = pressed_state(model, DESCENT_MM)  # the frictionless tangent test's state
     rng = np.random.default_rng(3)
-    u = np.zeros(model.ndofs)
-    x = model.basis.doflocs
-    u[1::2] = -0.6 * np.exp(-x[0, 1::2] / 3.0) * (1 + 0.05 * rng.standard_normal(x.shape[1] // 2))
-    u[0::2] = 0.02 * rng.standard_normal(x.shape[1] // 2)
-    u[model.fixed] = 0.0
     c = model.contact
-    c.lam = np.abs(rng.standard_normal(c.n_points)) * 1e-3
     gap_fn = model._gap_fn(DESCENT_MM)
     y = c.positions(u) + np.array([0.0, DESCENT_MM])
     # Anchors 1 um to 0.2 mm from the current device-frame positions: the trial traction
