@@ -63,8 +63,8 @@ def test_friction_tangent_matches_finite_differences(model: AxisymIndentationMod
     fd = (model.contact.evaluate(u + h * v, gap_fn, False).residual
           - model.contact.evaluate(u - h * v, gap_fn, False).residual) / (2 * h)
     an = c.tangent @ v
-    # Measured relative error 2e-8 (central differences at h = 1e-6 mm; the cone's kink
-    # is crossed by no point at this step).
+    # Measured relative error 1.2e-7 with 70 stick and 15 slip points (central
+    # differences at h = 1e-6 mm; about 2e-6 at 1e-7 mm: round-off).
     assert np.linalg.norm(fd - an) <= 1e-5 * np.linalg.norm(an)
     # The tangent is not symmetric any more.
     K = c.tangent
