@@ -7,7 +7,8 @@ P2 displacement triangles with the ``2 pi r`` weight and hoop stretch ``1 + u_r 
 (``physics.solver.kernel``). The bottom cannot move vertically (``u_z = 0``), the axis has
 ``u_r = 0``, the far edge is free. The rigid device (pin, inner-rod face, plate; exact
 profile from ``meshing.profile``) descends under displacement control and touches the
-skin through frictionless unilateral contact (``physics.solver.contact``).
+skin through unilateral contact (``physics.solver.contact``), frictionless by default,
+Coulomb friction with ``ContactSettings.friction`` > 0.
 
 Loading (:mod:`physics.indentation.stepping`). The descent grows in adaptive steps to the
 protocol's total force; the reading is the indenter force there. Warm starts:
@@ -180,7 +181,8 @@ class AxisymIndentationModel:
         # (coarse facets), so that Newton does not chatter where the plate lands.
         eps = self.settings.contact.penalty_factor * tissue.skin.E_MPa / self._facet_h
         self.contact = RigidContact(self.facet_basis, self.axisymmetric, eps,
-                                    self.settings.contact.smoothing_MPa)
+                                    self.settings.contact.smoothing_MPa,
+                                    self.settings.contact.friction)
         return self
 
     # ------------------------------------------------------------------------------------
@@ -198,7 +200,9 @@ class AxisymIndentationModel:
         (:func:`physics.solver.contact.remember_last`; docs/performance.md, Gap memo)."""
         memo = self.__dict__.get("_gap_memo")
         if memo is None or memo[0] != descent:
-            memo = (descent, remember_last(lambda x: self._device_gap(x, descent)))
+            device = np.zeros(int(self.mesh.mesh.dim()))
+            device[self._axis] = -descent  # the rigid body's displacement, mm
+            memo = (descent, remember_last(lambda x: self._device_gap(x, descent), device))
             self._gap_memo = memo
         return memo[1]
 
@@ -276,8 +280,11 @@ class AxisymIndentationModel:
         evaluate = self._evaluate(descent)
         gap_fn = self._gap_fn(descent)
         lam0 = self.contact.lam.copy()
+        # With friction an intermediate state is the history of the next step: converged
+        # as tightly as the end point (docs/validation.md, Friction step convergence).
+        loose = intermediate and self.contact.mu <= 0
         newton_settings = (dataclasses.replace(self.settings.newton, rtol=self.settings.path_rtol)
-                           if intermediate else self.settings.newton)
+                           if loose else self.settings.newton)
         tight = intermediate  # inexact Uzawa (physics.solver.newton.uzawa_stage) at the end point
         u = u0
         tol = self.settings.contact.gap_tol_mm
@@ -294,7 +301,7 @@ class AxisymIndentationModel:
                     u, self.free, evaluate, lambda v: self._admissible(v, descent), scale,
                     newton_settings, stats,
                     lambda v: self.contact.evaluate(v, gap_fn, False).max_penetration_mm,
-                    tol, self.settings.path_rtol, tight)
+                    tol, self.settings.path_rtol, tight, unsymmetric=self.contact.mu > 0)
                 state = self.contact.evaluate(u, gap_fn, False)
                 history.append(state.max_violation_mm)
                 if state.max_violation_mm <= tol:
@@ -326,7 +333,7 @@ class AxisymIndentationModel:
             "contact_radius_mm": float(r[touching].max()) if touching.any() else 0.0,
             "pin_contact_radius_mm": float(r[on_pin].max()) if on_pin.any() else 0.0,
             "newton_iterations": iters,
-        }
+        } | ({} if self.contact.mu <= 0 else {"friction": self.contact.mu})
 
     # ------------------------------------------------------------------------------------
     def solve(self, descent_mm: float | None = None,
@@ -352,6 +359,7 @@ class AxisymIndentationModel:
         # From zero, whatever came before: a warm start that failed may have stiffened
         # the penalty (docs/performance.md, Penalty reset).
         self.contact.reset_penalty()
+        self.contact.reset_friction()
         return stepping.load(self, np.zeros(self.ndofs), np.zeros(self.contact.n_points), None,
                              stats, t_start, descent_mm, progress, states=states)
 
@@ -366,7 +374,11 @@ class AxisymIndentationModel:
     def solve_warm(self, start: TissueStack | None = None, max_updates: int = 8,
                    max_depth: int = 3) -> IndentationResult:
         """The reading of the current materials, started from the last converged reading
-        (:func:`material_warm_start.solve_warm`); ``start``: the materials of that one."""
+        (:func:`material_warm_start.solve_warm`); ``start``: the materials of that one.
+        With friction, :meth:`solve` (from zero): changing the materials under a loaded
+        device is not the loading path a frictional reading depends on."""
+        if self.contact.mu > 0:
+            return self.solve()
         return material_warm_start.solve_warm(self, start, max_updates, max_depth)
 
     def converged_state(self) -> ConvergedState:
@@ -377,7 +389,10 @@ class AxisymIndentationModel:
     def solve_from_scenario(self, state: ConvergedState, attempts: int = 2
                             ) -> IndentationResult:
         """The reading started from another scenario's converged ``state``
-        (:func:`warm_start.solve_from_scenario`)."""
+        (:func:`warm_start.solve_from_scenario`); with friction, :meth:`solve`, as
+        :meth:`solve_warm`."""
+        if self.contact.mu > 0:
+            return self.solve()
         return warm_start.solve_from_scenario(self, state, attempts)
 
     def state(self) -> SolvedState:
@@ -415,7 +430,8 @@ class AxisymIndentationModel:
             K = self.contact.add_to(K, c.tangent)
             stats.assembly_s += time.perf_counter() - t0
             t0 = time.perf_counter()
-            solve = factorise(stats.linear.free_block(K, self.free), stats)
+            solve = factorise(stats.linear.free_block(K, self.free), stats,
+                              unsymmetric=self.contact.mu > 0)
             stats.solve_s += time.perf_counter() - t0
         du = np.zeros(self.ndofs)
         du[self.free] = -solve(dR[self.free])
