@@ -281,7 +281,7 @@ class AxisymIndentationModel:
         gap_fn = self._gap_fn(descent)
         lam0 = self.contact.lam.copy()
         # With friction an intermediate state is the history of the next step: converged
-        # as tightly as the end point (docs/validation.md, Friction step convergence).
+        # as tightly as the end point (docs/validation.md, Friction, Step convergence).
         loose = intermediate and self.contact.mu <= 0
         newton_settings = (dataclasses.replace(self.settings.newton, rtol=self.settings.path_rtol)
                            if loose else self.settings.newton)
