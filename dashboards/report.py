@@ -72,14 +72,17 @@ def _header(bundle: StudyBundle) -> str:
 
 
 def context_text(m: dict[str, Any]) -> str:
-    """The study's question in one line: tissue set and state, mesh level, each thickness
-    scenario's skin/adipose/muscle thickness in mm, sampler and trial budget (the parts a
-    bundle holds)."""
+    """The study's question in one line: tissue set and state, mesh level, the contact's
+    friction coefficient (where not frictionless), each thickness scenario's
+    skin/adipose/muscle thickness in mm, sampler and trial budget (the parts a bundle
+    holds)."""
     parts = []
     if m.get("tissue"):
         parts.append(f"tissue {m['tissue']}" + (f" ({m['state']})" if m.get("state") else ""))
     if m.get("mesh"):
         parts.append(f"{m['mesh']} mesh")
+    if m.get("friction"):
+        parts.append(f"friction \u03bc = {float(m['friction']):g}")
     thick = m.get("scenario_thickness_mm") or []
     if thick:
         each = ", ".join(f"{t['skin_mm']:.3g}/{t['adipose_mm']:.3g}/{t['muscle_mm']:.3g}"

@@ -182,7 +182,8 @@ class AxisymIndentationModel:
         eps = self.settings.contact.penalty_factor * tissue.skin.E_MPa / self._facet_h
         self.contact = RigidContact(self.facet_basis, self.axisymmetric, eps,
                                     self.settings.contact.smoothing_MPa,
-                                    self.settings.contact.friction)
+                                    self.settings.contact.friction,
+                                    self.settings.contact.stick_penalty_factor)
         return self
 
     # ------------------------------------------------------------------------------------

@@ -105,6 +105,11 @@ class ContactSettings:
         friction: Coulomb coefficient ``mu`` >= 0 of the skin on the rigid body (0, the
             default: frictionless, the frictionless code path untouched). Law and
             regularisation: :meth:`RigidContact.evaluate`; docs/model.md, Friction.
+        stick_penalty_factor: the stick penalty ``eps_t`` over the initial normal penalty
+            (friction only). 10: at 1 the elastic slip ``t / eps_t`` of the stick (not
+            corrected by the multiplier updates, as the gap is) moved the as-built reading
+            by +0.6 % at mu = 0.9 and made it drift with the step size (docs/validation.md,
+            Friction, Stick penalty).
     """
 
     penalty_factor: float = 10.0
@@ -112,6 +117,7 @@ class ContactSettings:
     max_updates: int = 12
     smoothing_MPa: float = 1e-4
     friction: float = 0.0
+    stick_penalty_factor: float = 10.0
 
     def __post_init__(self) -> None:
         check_range("penalty_factor", self.penalty_factor, 0.0, 1e8, low_open=True)
@@ -119,6 +125,7 @@ class ContactSettings:
         check_range("max_updates", self.max_updates, 1, 1000)
         check_range("smoothing_MPa", self.smoothing_MPa, 0.0, 1.0, "MPa")
         check_range("friction", self.friction, 0.0, FRICTION_MAX)
+        check_range("stick_penalty_factor", self.stick_penalty_factor, 0.0, 1e4, low_open=True)
 
 
 class RigidContact:
@@ -132,11 +139,14 @@ class RigidContact:
             point (facet-major, ``n_facets * n_quadrature_points``).
         smoothing_MPa: ramp smoothing band ``delta``, MPa (0: the plain positive part).
         friction: Coulomb coefficient ``mu`` >= 0 (0: frictionless; see :meth:`evaluate`).
+        stick_factor: the stick penalty ``eps_t`` over the initial normal penalty
+            (``ContactSettings.stick_penalty_factor``).
     """
 
     def __init__(self, facet_basis: object, axisymmetric: bool,
                  penalty_MPa_per_mm: float | np.ndarray,
-                 smoothing_MPa: float = 0.0, friction: float = 0.0) -> None:
+                 smoothing_MPa: float = 0.0, friction: float = 0.0,
+                 stick_factor: float = 1.0) -> None:
         fb = facet_basis
         self.dim = int(fb.mesh.dim())  # type: ignore[attr-defined]
         x = np.asarray(fb.global_coordinates())  # type: ignore[attr-defined]
@@ -181,7 +191,9 @@ class RigidContact:
         if not (friction >= 0 and np.isfinite(friction)):
             raise ValueError(f"friction = {friction}: expected a finite value >= 0")
         self.mu = float(friction)
-        self.eps_t = self._eps0.copy()  # tangential (stick) penalty, MPa/mm
+        if not (stick_factor > 0 and np.isfinite(stick_factor)):
+            raise ValueError(f"stick_factor = {stick_factor}: expected a finite value > 0")
+        self.eps_t = stick_factor * self._eps0  # tangential (stick) penalty, MPa/mm
         self.anchor = self.X.copy()  # device-frame positions at the last commit, mm
         self.traction_hist = np.zeros((self.n_points, self.dim))  # committed traction, MPa
         self._block_map: tuple[sp.csr_matrix, np.ndarray, np.ndarray] | None = None
@@ -247,8 +259,9 @@ class RigidContact:
         the trial traction is the committed one less ``eps_t`` times the slip,
         projected onto the current tangent plane, ``s = P (t_n - eps_t (y - y_n))`` with
         ``P = I - n n``; stick where ``|s| < mu p``, else slip ``t = mu p s / |s|``.
-        ``eps_t`` is the initial normal penalty (not the stiffened one: the stick
-        regularisation stays fixed through the multiplier updates).
+        ``eps_t`` is a fixed multiple of the initial normal penalty (not of the
+        stiffened one: the stick regularisation stays fixed through the multiplier
+        updates).
         """
         y = x - device_of(gap_fn)[None, :]
         eps_t = self.eps_t[:, None]

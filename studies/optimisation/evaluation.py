@@ -25,7 +25,7 @@ from tissuebench.studies.engine import (
     INDENTATION_KINDS, MeshGroup, evaluate_groups, scenario_warm_starts,
 )
 from tissuebench.studies.optimisation.objectives import ScenarioReading
-from tissuebench.studies.optimisation.spec import StudySpec, confirm_forearm
+from tissuebench.studies.optimisation.spec import StudySpec, confirm_forearm, with_friction
 
 
 class EvaluationFailed(Exception):
@@ -50,8 +50,8 @@ def solver_settings(spec: StudySpec, confirm: bool = False) -> Any:
     the confirming model of a multi-fidelity study at its ``confirm.mesh`` level."""
     if confirm:
         c = spec["confirm"]
-        return spec.device.confirm_settings(c["model"], c["mesh"])
-    return spec.device.solver_settings(spec["mesh"])
+        return with_friction(spec.device.confirm_settings(c["model"], c["mesh"]), spec.data)
+    return with_friction(spec.device.solver_settings(spec["mesh"]), spec.data)
 
 
 def _group(spec: StudySpec, design: Any, sc: ThicknessScenario, names: tuple[str, ...],

@@ -440,6 +440,7 @@ def bundle_meta(study: optuna.Study, s: StudySpec, url: str) -> dict[str, Any]:
                         "unit": "1" if local else "%"},
         "curve": curve, "scenarios": [sc.name for sc in s.scenarios()],
         "tissue": s["tissue"], "state": s["state"], "mesh": s["mesh"],
+        "friction": float(s["friction"]),
         "provenance": study_provenance(s),
         "scenario_thickness_mm": scenario_thicknesses(s), "budget": int(s["trials"]),
         "fidelity": ({"mode": "multi", "screen": fd.describe_screen(s),
@@ -463,6 +464,8 @@ def write_results(study_name: str, url: str, out_dir: str | Path,
     prov = study_provenance(s)
     write_parquet(out, "trials.parquet", table, prov)
     tidy = with_columns(table, prov)
+    if s["friction"] > 0:  # the contact's Coulomb coefficient, as the curve rows carry it
+        tidy = tidy.assign(friction=float(s["friction"]))
     write_files(out, {"trials.csv": tidy.to_csv(index=False),
                       "pareto.csv": tidy[tidy.pareto].to_csv(index=False)
                       if len(table) else "",

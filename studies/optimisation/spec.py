@@ -307,7 +307,32 @@ def spec(config: dict[str, Any] | None = None) -> StudySpec:
         data[k] = str(Path(data[k]).absolute())
     reference_design(data, device)
     _check_fidelity(data, device)
+    _check_friction(data)
     return StudySpec(data)
+
+
+def _check_friction(data: dict[str, Any]) -> None:
+    """``friction``: the indenter's axisymmetric readings only (the suction rim and the 3D
+    meter are frictionless so far)."""
+    mu = data["friction"]
+    if mu == 0:
+        return
+    if data["device"] == "suction":
+        raise _fail("friction", mu, "0 for the suction head (its rim has no friction yet)")
+    if data["fidelity"] == "multi" and data["confirm"]["model"] != "axisym":
+        raise _fail("friction", mu, f"0 with confirm.model = {data['confirm']['model']!r} "
+                    "(the 3D meter has no friction yet; confirm.model = 'axisym' takes it)")
+
+
+def with_friction(settings: Any, data: dict[str, Any]) -> Any:
+    """The indenter's solver ``settings`` with the study's ``friction`` as the contact's
+    Coulomb coefficient; ``settings`` themselves when it is 0 (the frictionless readings,
+    their cache keys included, unchanged)."""
+    mu = float(data.get("friction", 0.0))
+    if mu == 0:
+        return settings
+    contact = dataclasses.replace(settings.contact, friction=mu)
+    return dataclasses.replace(settings, contact=contact)
 
 
 def reference_design(data: dict[str, Any], device: DeviceAdapter | None = None
@@ -387,7 +412,7 @@ def _check_fidelity(data: dict[str, Any], device: DeviceAdapter) -> None:
 
 QUESTION_KEYS = ("device", "target", "objectives", "robust", "quantile", "sensitivity",
                  "tissue", "state", "base_design", "search", "tip_families", "bounds",
-                 "scenarios", "population", "mesh", "warm_start", "forearm", "constraints",
+                 "scenarios", "population", "mesh", "friction", "warm_start", "forearm", "constraints",
                  "sampler", "fidelity", "confirm")
 """The keys that define the question a study answers: a study resumed with different
 values of these would mix answers to different questions, and is refused."""

@@ -34,7 +34,7 @@ def _state(model: AxisymIndentationModel) -> np.ndarray:
     gap_fn = model._gap_fn(DESCENT_MM)
     y = c.positions(u) + np.array([0.0, DESCENT_MM])
     # Anchors 1 um to 0.2 mm from the current device-frame positions: the trial traction
-    # (eps_t about 2 MPa/mm) falls inside the cone (mu p about 0.08 MPa) or outside it.
+    # (eps_t about 20 MPa/mm) falls inside the cone (mu p about 0.08 MPa) or outside it.
     c.anchor = y + rng.standard_normal(y.shape) * 10 ** rng.uniform(-3, -0.7, (len(y), 1))
     c.traction_hist = 1e-4 * rng.standard_normal(y.shape)
     state = c.evaluate(u, gap_fn, False)
