@@ -16,7 +16,9 @@ scikit-fem's node order being VTK's) with
 The contact pressure lives on its own surface mesh, ``contact_NNNN.vtu``: the skin facets
 of the model's contact search (linear ``line`` / ``triangle`` cells at the deformed
 vertices) with cell data ``contact_pressure_kPa_mean`` (the facet's contact points,
-weighted by reference area) and ``contact_pressure_kPa_max``. The index lists both as
+weighted by reference area) and ``contact_pressure_kPa_max``, with friction also
+``tangential_traction_kPa_mean`` / ``_max`` (the magnitude of the step's committed
+friction traction, per reference area). The index lists both as
 parts of each time step (ParaView shows them as two blocks). The axisymmetric model also
 writes ``revolved_NNNN.vtu`` / ``revolved_contact_NNNN.vtu`` and ``revolved.pvd``: the
 meridian revolved about the axis over :data:`REVOLVED_DEGREES` in
@@ -133,6 +135,7 @@ class FieldWriter:
         for name, idx in subdomains.items():
             self.layer[idx] = codes.setdefault(name, len(codes))
         self._contact = None
+        self._rigid = contact
         if contact_basis is not None and contact is not None:
             facets = m.facets[:, contact_basis.find]  # (2 or 3 vertices, nf)
             verts, local = np.unique(facets, return_inverse=True)
@@ -203,6 +206,12 @@ class FieldWriter:
                             p.mean(axis=1))
             surface = {"contact_pressure_kPa_mean": mean * 1e3,
                        "contact_pressure_kPa_max": p.max(axis=1) * 1e3}
+            if getattr(self._rigid, "mu", 0.0) > 0:  # the step's committed friction traction
+                t = np.linalg.norm(self._rigid.traction_hist, axis=1).reshape(weight.shape)
+                surface["tangential_traction_kPa_mean"] = np.where(
+                    total > 0, (t * weight).sum(axis=1) / np.where(total > 0, total, 1),
+                    t.mean(axis=1)) * 1e3
+                surface["tangential_traction_kPa_max"] = t.max(axis=1) * 1e3
             nodes = self._vertex_node[verts]
             cname = f"contact_{step:04d}.vtu"
             _atomic_write(meshio.Mesh(self._pad(self._X[nodes] + U[nodes]),

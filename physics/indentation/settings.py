@@ -124,7 +124,9 @@ class IndentationResult:
             plate_force_N, indenter_force_N, contact_radius_mm, pin_contact_radius_mm,
             newton_iterations``.
         layer_rows: per layer: ``max_von_mises_kPa`` and ``max_log_strain`` with the
-            reference (r, z) in mm where each occurs.
+            reference (r, z) in mm where each occurs; with friction the skin's row also
+            ``max_contact_pressure_kPa``, ``max_tangential_traction_kPa`` and
+            ``tangential_traction_r_mm`` (:func:`stepping.contact_peaks`).
         stats: ``dofs, steps, newton_iterations, factorisations, wall_s, assembly_s,
             solve_s``.
     """

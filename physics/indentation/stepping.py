@@ -126,6 +126,9 @@ def load(model: AxisymIndentationModel, u: np.ndarray, lam: np.ndarray,
             rows.append(rec)
             report(rec, u_end)
             break
+        # The next step's origin, committed before the report: field output reads the
+        # committed traction (a no-op when frictionless, the only case with a jump).
+        model.contact.commit_friction(u_try, model._gap_fn(d_try), state)
         rows.append(rec)
         report(rec, u_try)
         if jump_at is not None and descent_mm is None and rec["total_force_N"] >= jump_at:
@@ -139,7 +142,6 @@ def load(model: AxisymIndentationModel, u: np.ndarray, lam: np.ndarray,
                 return jumped
         d_prev = d
         u, d, f_total = u_try, d_try, rec["total_force_N"]
-        model.contact.commit_friction(u, model._gap_fn(d), state)  # the next step's origin
         lam = state.pressure.copy()
         model.contact.lam = lam.copy()
         rate = model.rates(u, d, stats)
@@ -173,6 +175,8 @@ def result(model: AxisymIndentationModel, u_end: np.ndarray, rows: list[dict[str
     model.descent_mm = float(rec["descent_mm"])
     fields = model.kernel.fields(u_end)
     layers = model._layer_summary(fields)
+    if model.contact.mu > 0:
+        layers = contact_peaks(model, u_end, float(rec["descent_mm"]), layers)
     wall = time.perf_counter() - t_start
     result_stats = {
         "dofs": float(model.ndofs), "steps": float(len(rows) - 1),
@@ -186,6 +190,24 @@ def result(model: AxisymIndentationModel, u_end: np.ndarray, rows: list[dict[str
         plate_force_N=rec["plate_force_N"], descent_mm=rec["descent_mm"],
         curve_rows=tuple(rows), layer_rows=tuple(layers), stats=result_stats,
     )
+
+
+def contact_peaks(model: AxisymIndentationModel, u_end: np.ndarray, descent: float,
+                  layers: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """``layers`` with the skin's row carrying the contact's peaks at the end state
+    ``u_end`` (mm; device at ``descent``, mm): ``max_contact_pressure_kPa`` and
+    ``max_tangential_traction_kPa`` (the magnitude of the committed friction traction,
+    per reference area) with the current radius ``tangential_traction_r_mm`` of its peak.
+    Friction only (the frictionless rows stay as they were)."""
+    c = model.contact
+    p = converged_pressure(model, u_end, descent)
+    t = np.linalg.norm(c.traction_hist, axis=1)
+    i = int(np.argmax(t))
+    r = model._device_radius(c.positions(u_end))
+    peaks = {"max_contact_pressure_kPa": float(p.max(initial=0.0)) * 1e3,
+             "max_tangential_traction_kPa": float(t[i]) * 1e3,
+             "tangential_traction_r_mm": float(r[i])}
+    return [row | peaks if row["layer"] == "skin" else row for row in layers]
 
 
 def check_indentation_reading(rec: dict[str, float]) -> None:

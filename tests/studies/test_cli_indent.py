@@ -255,10 +255,15 @@ def test_indent_coarse_run_writes_result_and_curve(tmp_path: Path,
 def test_indent_friction_is_recorded_in_result_and_curve(tmp_path: Path,
                                                          capsys: pytest.CaptureFixture[str]
                                                          ) -> None:
-    """Coarse mesh, mu = 0.5: a few seconds."""
-    out = tmp_path / "run"
+    """Coarse mesh, mu = 0.5: a few seconds. The skin's peaks and the contact surface's
+    fields carry the tangential traction, inside the Coulomb cone."""
+    import meshio
+    import numpy as np
+
+    out, fields = tmp_path / "run", tmp_path / "fields"
     code, stdout, err = run(["indent", "--preset", "stiffness-meter", "--mesh", "coarse",
-                             "--friction", "0.5", "--out", str(out), "-q"], capsys)
+                             "--friction", "0.5", "--out", str(out), "--fields", str(fields),
+                             "-q"], capsys)
     assert code == 0, err
     result = json.loads((out / "result.json").read_text())
     assert result["friction"] == 0.5 and result["settings"]["friction"] == 0.5
@@ -266,3 +271,14 @@ def test_indent_friction_is_recorded_in_result_and_curve(tmp_path: Path,
         rows = list(csv.DictReader(fh))
     assert all(float(row["friction"]) == 0.5 for row in rows)
     assert float(rows[-1]["indenter_force_N"]) == pytest.approx(result["indenter_force_N"])
+    skin = next(r for r in result["layers"] if r["layer"] == "skin")
+    assert 0 < skin["max_tangential_traction_kPa"] <= 0.5 * skin["max_contact_pressure_kPa"]
+    assert 0 <= skin["tangential_traction_r_mm"] < 20
+    assert all("max_tangential_traction_kPa" not in r for r in result["layers"]
+               if r["layer"] != "skin")
+    first, last = sorted(fields.glob("contact_*.vtu"))[::len(rows) - 1]
+    assert np.all(meshio.read(first).cell_data["tangential_traction_kPa_max"][0] == 0)
+    cells = meshio.read(last).cell_data
+    t, p = cells["tangential_traction_kPa_max"][0], cells["contact_pressure_kPa_max"][0]
+    assert t.max() == pytest.approx(skin["max_tangential_traction_kPa"])
+    assert np.all(t <= 0.5 * p * (1 + 1e-9) + 1e-12)
