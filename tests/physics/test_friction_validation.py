@@ -110,9 +110,14 @@ def test_friction_reading_follows_the_path_and_converges_in_the_step() -> None:
     # No force jump with friction: the jump setting is ignored, descent steps to the end.
     assert r.stats["steps"] > 3 and all(row["friction"] == mu for row in r.curve_rows)
     halved = _coarse_meter(contact__friction=mu, max_step_mm=0.5, touchdown_mm=0.15).solve()
-    # Halving the steps: measured -0.11 % (docs/validation.md, Friction step
-    # convergence, at most 0.11 % a halving over four halvings); tolerance 0.3 %.
-    assert halved.indenter_force_N == pytest.approx(r.indenter_force_N, rel=3e-3)
+    # Halving the steps: measured 0 % (the same 12 steps; docs/validation.md, Friction,
+    # Step convergence: at most 0.08 % a halving over four, at mu 0.1, 0.5 and 0.9).
+    assert halved.indenter_force_N == pytest.approx(r.indenter_force_N, rel=1e-3)
+    # The drift it had with the stick penalty at the normal one (+0.18 % over two
+    # halvings at mu = 0.9, +0.36 % over three): measured -0.018 % at one halving now.
+    rough = [_coarse_meter(contact__friction=0.9, max_step_mm=f, touchdown_mm=0.3 * f).solve()
+             for f in (1.0, 0.5)]
+    assert rough[1].indenter_force_N == pytest.approx(rough[0].indenter_force_N, rel=1e-3)
     frictionless = _coarse_meter().solve()
-    # The plate's friction holds the skin: the pin reads less (measured -2.9 %).
+    # The plate's friction holds the skin: the pin reads less (measured -3.6 %).
     assert r.indenter_force_N < frictionless.indenter_force_N
