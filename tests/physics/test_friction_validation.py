@@ -113,10 +113,10 @@ def test_friction_reading_follows_the_path_and_converges_in_the_step() -> None:
     # Halving the steps: measured 0 % (the same 12 steps; docs/validation.md, Friction,
     # Step convergence: at most 0.08 % a halving over four, at mu 0.1, 0.5 and 0.9).
     assert halved.indenter_force_N == pytest.approx(r.indenter_force_N, rel=1e-3)
-    # The drift it had with the stick penalty at the normal one (+0.18 % over two
-    # halvings at mu = 0.9, +0.36 % over three): measured -0.018 % at one halving now.
+    # Two halvings at mu = 0.9: +0.18 % with the stick penalty at the normal one (the
+    # drift of docs/validation.md, Friction, Stick penalty), measured -0.001 % now.
     rough = [_coarse_meter(contact__friction=0.9, max_step_mm=f, touchdown_mm=0.3 * f).solve()
-             for f in (1.0, 0.5)]
+             for f in (1.0, 0.25)]
     assert rough[1].indenter_force_N == pytest.approx(rough[0].indenter_force_N, rel=1e-3)
     frictionless = _coarse_meter().solve()
     # The plate's friction holds the skin: the pin reads less (measured -3.6 %).
