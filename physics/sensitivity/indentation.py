@@ -108,10 +108,15 @@ def indentation_local_sensitivities(model: Any, names: Sequence[str],
     descent and one per parameter.
 
     Raises:
-        ValueError: the model has not been solved, or a parameter does not apply.
+        ValueError: the model has not been solved, its contact has friction, or a
+            parameter does not apply.
     """
     if getattr(model, "u", None) is None or getattr(model, "converged_lam", None) is None:
         raise ValueError("solve the model before asking for local sensitivities")
+    if getattr(model.contact, "mu", 0.0) > 0:
+        raise ValueError(f"friction = {model.contact.mu:g}: local sensitivities of a "
+                         "frictional reading are not defined here (they would hold the "
+                         "stick history fixed); use the finite metric")
     tissue: TissueStack = model.tissue
     refs = {name: check_parameter(tissue, name) for name in names}
     note = ""

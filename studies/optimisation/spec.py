@@ -319,6 +319,11 @@ def _check_friction(data: dict[str, Any]) -> None:
         return
     if data["device"] == "suction":
         raise _fail("friction", mu, "0 for the suction head (its rim has no friction yet)")
+    if data["sensitivity"] == "local":
+        raise _fail("friction", mu, "0 with sensitivity = 'local' (the local derivative "
+                    "holds the stick history fixed, so it is not the derivative of a "
+                    "path-dependent reading; sensitivity = 'finite' re-solves each "
+                    "perturbed tissue along its own loading path)")
     if data["fidelity"] == "multi" and data["confirm"]["model"] != "axisym":
         raise _fail("friction", mu, f"0 with confirm.model = {data['confirm']['model']!r} "
                     "(the 3D meter has no friction yet; confirm.model = 'axisym' takes it)")

@@ -121,3 +121,16 @@ def test_friction_reading_follows_the_path_and_converges_in_the_step() -> None:
     frictionless = _coarse_meter().solve()
     # The plate's friction holds the skin: the pin reads less (measured -3.6 %).
     assert r.indenter_force_N < frictionless.indenter_force_N
+
+
+@pytest.mark.fe
+def test_local_sensitivities_of_a_frictional_reading_are_refused() -> None:
+    """The local derivative holds the stick history fixed, so for a path-dependent reading
+    it is not the derivative of the reading: refused with the friction named, where a
+    number would be silently wrong (the finite metric re-solves along each path)."""
+    from tissuebench.physics.sensitivity import indentation_local_sensitivities
+
+    model = _coarse_meter(contact__friction=0.5)
+    model.solve()
+    with pytest.raises(ValueError, match="friction = 0.5: local sensitivities"):
+        indentation_local_sensitivities(model, ["skin.E_MPa"])

@@ -37,17 +37,21 @@ def test_friction_is_refused_where_the_contact_has_none_yet() -> None:
         spec({"device": "suction", "friction": 0.5})
     assert exc.value.field == "friction"
     with pytest.raises(DesignError, match="3D meter") as exc:
-        spec({"fidelity": "multi", "friction": 0.5})
+        spec({"fidelity": "multi", "friction": 0.5, "sensitivity": "finite"})
+    assert exc.value.field == "friction"
+    # the local derivative holds the stick history fixed: not a frictional reading's
+    with pytest.raises(DesignError, match="sensitivity = 'local'") as exc:
+        spec({"friction": 0.5})
     assert exc.value.field == "friction"
     assert spec({"device": "suction", "friction": 0})["friction"] == 0
 
 
 def test_friction_reaches_the_solver_settings_and_the_cache_key() -> None:
-    plain, rough = spec(), spec({"friction": 0.5})
+    plain, rough = spec(), spec({"friction": 0.5, "sensitivity": "finite"})
     assert solver_settings(plain) == solver_settings(spec({"friction": 0.0}))
     assert solver_settings(plain).contact.friction == 0.0
     assert solver_settings(rough).contact.friction == 0.5
-    confirm = spec({"friction": 0.5, "fidelity": "multi",
+    confirm = spec({"friction": 0.5, "sensitivity": "finite", "fidelity": "multi",
                     "confirm": {"model": "axisym", "mesh": "default"}})
     assert solver_settings(confirm, confirm=True).contact.friction == 0.5
     design, tissue = presets.device("stiffness-meter"), presets.tissue("indent-axisym")
