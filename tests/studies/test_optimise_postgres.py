@@ -48,7 +48,7 @@ def test_two_workers_share_a_study_and_a_killed_trial_is_retried(tmp_path):
         victim = None
         try:
             deadline = time.monotonic() + 600
-            while time.monotonic() < deadline and victim is None:
+            while time.monotonic() < deadline and victim is None and a.poll() is None:
                 time.sleep(0.1)
                 trials = study.get_trials(deepcopy=False)
                 mine = [t for t in trials if t.user_attrs.get(st.WORKER_ATTR) == victim_id]
@@ -58,7 +58,10 @@ def test_two_workers_share_a_study_and_a_killed_trial_is_retried(tmp_path):
                 if done and running:
                     os.kill(a.pid, signal.SIGKILL)
                     victim = running[0].number
-            assert victim is not None, "worker a finished before it could be killed"
+            if victim is None:  # worker a ended on its own: say how, with its output
+                out_a = a.communicate(timeout=60)[0].decode(errors="replace")
+                raise AssertionError(f"worker a ended (exit {a.returncode}) before it could "
+                                     f"be killed; its output ends:\n{out_a[-3000:]}")
             out_b, _ = b.communicate(timeout=900)
             assert b.returncode == 0, out_b.decode(errors="replace")
         finally:
