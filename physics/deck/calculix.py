@@ -89,12 +89,13 @@ def run_calculix(deck: Path, timeout_s: float = 3600.0) -> Path:
     return deck.parent / f"{deck.stem}.dat"
 
 
-def read_dat(text: str) -> dict[tuple[str, str], np.ndarray]:
+def read_dat(text: str, until: float | None = None) -> dict[tuple[str, str], np.ndarray]:
     """The last block of every print request of a ``.dat``: ``(what, SET)`` -> rows.
 
     ``what`` is the block's first words (``total force``, ``displacements``,
     ``stresses``, ``strains``, ``forces``); rows are the numbers of each line (node or
-    element and integration point first).
+    element and integration point first). ``until``: the last block at or before that
+    total time (CalculiX counts it on across steps: step 2 of unit steps ends at 2).
     """
     out: dict[tuple[str, str], np.ndarray] = {}
     key: tuple[str, str] | None = None
@@ -109,6 +110,8 @@ def read_dat(text: str) -> dict[tuple[str, str], np.ndarray]:
         if head:
             close()
             key, rows = (head["what"].strip(), head["set"].upper()), []
+            if until is not None and float(head["time"]) > until * (1 + 1e-9):
+                key = None
         elif key is not None and line.strip():
             rows.append([float(v) for v in line.split()])
     close()
@@ -152,22 +155,34 @@ def deck_result(deck_text: str, dat_text: str) -> dict[str, Any]:
 
     factor = float(meta["force_factor"])
     out: dict[str, Any] = {"solver": "calculix", "model": meta["model"]}
-    if meta["model"] == "indentation-axisym":
-        # The device's reactions hold it down: the skin's force on it, upward, is -RF_y.
-        force = {part: -factor * float(block("total force", part)[-1][1])
+    if meta["model"].startswith("indentation-"):
+        # The device's reactions hold it down: the skin's force on it, upward, is -RF
+        # along the device axis (y of the axisymmetric model, z of the 3D one).
+        axis = int(meta.get("force_axis", 1))
+        force = {part: -factor * float(block("total force", part)[-1][axis])
                  for part in meta["parts"]}
         out["indenter_force_N"] = force.get("PIN", 0.0)
         out["plate_force_N"] = force.get("PLATE", 0.0)
         out["total_force_N"] = sum(force.values())
         out["descent_mm"] = float(meta["descent_mm"])
     else:
-        u = block("displacements", "RISE")
-        value = {(int(r[0]), c): r[1 + c] for r in u for c in range(3)}
-        out["rise_mm"] = float(sum(w * value[(int(n), int(c))] for n, c, w in meta["rise"]))
+        def rise(u: np.ndarray) -> float:
+            value = {(int(r[0]), c): r[1 + c] for r in u for c in range(3)}
+            return float(sum(w * value[(int(n), int(c))] for n, c, w in meta["rise"]))
+
+        out["rise_mm"] = rise(block("displacements", "RISE"))
         out["pressure_kPa"] = float(meta["pressure_kPa"])
+        if meta.get("steps") == 2:  # the pre-compression, then the pressure
+            sealed = read_dat(dat_text, until=1.0).get(("displacements", "RISE"))
+            if sealed is None or not len(sealed):
+                raise CalculixError("no 'displacements' block for set RISE at the end of "
+                                    "step 1 in the .dat")
+            out["sealed_rise_mm"] = rise(sealed)
+            out["suction_rise_mm"] = out["rise_mm"] - out["sealed_rise_mm"]
         if meta.get("rim_sets"):
+            # The rim's reactions hold it down: the skin's force on it, upward, is -RF_z.
             out["rim_force_N"] = float(sum(
-                factor * float(block("total force", name)[-1][2]) for name in meta["rim_sets"]))
+                -factor * float(block("total force", name)[-1][2]) for name in meta["rim_sets"]))
     out["layers"] = [{"layer": name, **_peaks(block("stresses", name.upper()),
                                               block("strains", name.upper()))}
                      for name in meta["layers"]]

@@ -21,7 +21,7 @@ from tissuebench.studies.outputs import check_out_dir, check_out_file, json_text
 COMPARED = {
     "indentation-axisym": ("indenter_force_N", "total_force_N", "plate_force_N"),
     "indentation-forearm3d": ("indenter_force_N", "total_force_N", "plate_force_N"),
-    "suction-3d": ("rise_mm",),
+    "suction-3d": ("rise_mm", "sealed_rise_mm", "suction_rise_mm", "rim_force_N"),
 }
 """The readings ``calculix --compare`` sets side by side, per model kind."""
 
@@ -98,7 +98,8 @@ def cmd_calculix(args: argparse.Namespace) -> int:
     written = write_files(out, {"result.json": json_text({"command": "calculix",
                                                           "deck": deck.name, **result})})
     for key in COMPARED.get(result["model"], ()):
-        print(f"{key}: {result[key]:.6g}")
+        if key in result:
+            print(f"{key}: {result[key]:.6g}")
     if ours is not None:
         print("\n".join(_compare(ours, result)))
     print(f"wrote {written['result.json']}", file=sys.stderr if args.quiet else sys.stdout)

@@ -72,8 +72,6 @@ def cmd_indent(args: argparse.Namespace) -> int:
     out = out_from_args(args)
     fields = fields_from_args(args)
     deck = deck_from_args(args, tissue)
-    if deck is not None and forearm is not None:
-        raise UsageError("--deck writes the axisymmetric model (--model axisym) only")
     progress = Progress(sys.stderr, args.quiet)
     t0 = time.perf_counter()
     progress(f"meshing {design.name or design.label} on {tissue.name} ({args.model}, "
