@@ -1,15 +1,21 @@
 """Suction rise and its skin / adipose sensitivities from tissuebench and from CalculiX.
 
-For each pressure the bonded-rim suction model (fibres removed: the decks are the matrix)
-is solved by tissuebench at the base materials and at skin E and adipose E times 0.5 and
-2, and each state's deck (``physics.deck.solid3d``) is run in CalculiX. The table gives
-both rises and the 50 % / 200 % sensitivities ``ln(rise(2E) / rise(E/2)) / ln 4`` with the
-skin-to-adipose ratio. ``--model small``: the tests' short coarse forearm under a 24 x 16
-mm aperture (10.2k DOFs, minutes); ``--model default``: the as-built head on the default
-mesh of the nominal forearm (43k DOFs; about an hour on two cores).
+For each pressure the suction model (fibres removed: the decks are the matrix) is solved
+by tissuebench at the base materials and at skin E and adipose E times 0.5 and 2, and each
+state's deck (``physics.deck.solid3d``) is run in CalculiX. The table gives both rises and
+the 50 % / 200 % sensitivities ``ln(rise(2E) / rise(E/2)) / ln 4`` with the
+skin-to-adipose ratio; a second table the single runs (rise, sealed rise, rim force, the
+stability of tissuebench's state and whether it switched branch, wall times).
+``--model small``: the tests' short coarse forearm under a 24 x 16 mm aperture (10.2k
+DOFs); ``--model default``: the as-built head on the default mesh of the nominal forearm
+(43k DOFs). ``--rim``: bonded (skin under the rim held) or contact (the rigid rim,
+pre-compressed). ``--orders``: tissuebench's contact quadrature orders on the skin facets
+(``SuctionSettings.surface_intorder``; the model's default is 4), each solved; the deck is
+written from the last.
 
-Run ``python -m benchmarks.deck_compare [--model small|default] [--pressures-kPa 1,13.3]
-[--out DIR]``. Records: docs/validation.md, Input decks.
+Run ``python -m benchmarks.deck_compare [--model small|default] [--rim bonded|contact]
+[--pressures-kPa 1,13.3] [--orders 4,19] [--stepping adaptive|direct] [--out DIR]``.
+Records: docs/validation.md, Input decks.
 """
 
 from __future__ import annotations
@@ -22,76 +28,119 @@ from pathlib import Path
 from typing import Any
 
 PARAMETERS = ("skin.E_MPa", "adipose.E_MPa")
+CASES = ("base",) + tuple(f"{name}*{f}" for name in PARAMETERS for f in (0.5, 2.0))
 
 
-def rises(model_name: str, pressure_kPa: float, work: Path) -> dict[str, tuple[float, float]]:
-    """(tissuebench, CalculiX) rise (mm) per case: ``base`` and ``NAME*F``."""
+def _model(model_name: str, rim: str, pressure_kPa: float, order: int, stepping: str) -> Any:
     import dataclasses
 
     from tissuebench.designspace.presets import device, forearm, tissue
-    from tissuebench.physics.deck.calculix import deck_result, run_calculix
-    from tissuebench.physics.deck.solid3d import suction_deck
     from tissuebench.physics.suction import SuctionSettings, suction_model
 
     base = tissue("suction-3d").with_parameter("skin.eps0", None)
     if model_name == "small":
         from tests.support.suction_fixtures import SMALL_DESIGN, SMALL_FOREARM, small_settings
 
-        model = suction_model(SMALL_DESIGN, base, SMALL_FOREARM,
-                              small_settings("bonded", pressure_kPa))
-    else:
-        settings = dataclasses.replace(SuctionSettings(), rim="bonded",
-                                       pressure_MPa=pressure_kPa * 1e-3)
-        model = suction_model(device("lymphatouch-head"), base, forearm("forearm-nominal"),
-                              settings)
-    out: dict[str, tuple[float, float]] = {}
-    cases: list[tuple[str, Any]] = [("base", base)] + [
-        (f"{name}*{f}", base.with_parameter(name, base.get(name) * f))
-        for name in PARAMETERS for f in (0.5, 2.0)]
-    for label, stack in cases:
-        t0 = time.perf_counter()
-        model.with_tissue(stack)
-        ours = model.solve().rise_mm
-        t1 = time.perf_counter()
-        text = suction_deck(model)
-        deck = work / f"{model_name}_{pressure_kPa:g}_{len(out)}.inp"
+        settings = dataclasses.replace(small_settings(rim, pressure_kPa),
+                                       surface_intorder=order, stepping=stepping)
+        return suction_model(SMALL_DESIGN, base, SMALL_FOREARM, settings)
+    settings = dataclasses.replace(SuctionSettings(), rim=rim, pressure_MPa=pressure_kPa * 1e-3,
+                                   surface_intorder=order, stepping=stepping)
+    return suction_model(device("lymphatouch-head"), base, forearm("forearm-nominal"), settings)
+
+
+def runs(model_name: str, rim: str, pressure_kPa: float, orders: list[int], stepping: str,
+         work: Path) -> list[dict[str, Any]]:
+    """One row per case and solver: ``case, solver, rise_mm, sealed_rise_mm, rim_force_N,
+    negative_eigenvalues, branch_switch, wall_s``."""
+    from tissuebench.physics.deck.calculix import deck_result, run_calculix
+    from tissuebench.physics.deck.solid3d import suction_deck
+
+    models = {order: _model(model_name, rim, pressure_kPa, order, stepping) for order in orders}
+    base = models[orders[0]].tissue
+    out: list[dict[str, Any]] = []
+    for k, case in enumerate(CASES):
+        stack = base
+        if case != "base":
+            name, f = case.split("*")
+            stack = base.with_parameter(name, base.get(name) * float(f))
+        for order, model in models.items():
+            t0 = time.perf_counter()
+            result = model.with_tissue(stack).solve()
+            curve = result.curve
+            out.append({"case": case, "solver": f"tissuebench order {order}",
+                        "rise_mm": result.rise_mm, "sealed_rise_mm": result.sealed_rise_mm,
+                        "rim_force_N": float(curve.rim_force_N.iloc[-1]),
+                        "negative_eigenvalues": float(curve.negative_eigenvalues.iloc[-1]),
+                        "branch_switch": float(curve.get("branch_switch", curve.rise_mm * 0)
+                                               .sum()),
+                        "wall_s": time.perf_counter() - t0})
+            print(f"  {pressure_kPa:g} kPa {case} {out[-1]['solver']}: "
+                  f"{result.rise_mm:.5f} mm ({out[-1]['wall_s']:.0f} s)", flush=True)
+        text = suction_deck(models[orders[-1]])
+        deck = work / f"{model_name}_{rim}_{pressure_kPa:g}_{k}.inp"
         deck.write_text(text)
-        theirs = deck_result(text, run_calculix(deck).read_text())["rise_mm"]
-        out[label] = (ours, theirs)
-        print(f"  {pressure_kPa:g} kPa {label}: tissuebench {ours:.5f} mm ({t1 - t0:.0f} s), "
-              f"calculix {theirs:.5f} mm ({time.perf_counter() - t1:.0f} s)", flush=True)
+        t0 = time.perf_counter()
+        theirs = deck_result(text, run_calculix(deck).read_text())
+        out.append({"case": case, "solver": "calculix", "rise_mm": theirs["rise_mm"],
+                    "sealed_rise_mm": theirs.get("sealed_rise_mm", 0.0),
+                    "rim_force_N": theirs.get("rim_force_N", float("nan")),
+                    "negative_eigenvalues": float("nan"), "branch_switch": float("nan"),
+                    "wall_s": time.perf_counter() - t0})
+        print(f"  {pressure_kPa:g} kPa {case} calculix: {theirs['rise_mm']:.5f} mm "
+              f"({out[-1]['wall_s']:.0f} s)", flush=True)
     return out
 
 
-def table(pressure_kPa: float, r: dict[str, tuple[float, float]]) -> list[str]:
-    """Markdown rows of one pressure."""
-    def s(name: str, k: int) -> float:
-        return math.log(r[f"{name}*2.0"][k] / r[f"{name}*0.5"][k]) / math.log(4.0)
+def tables(pressure_kPa: float, rows: list[dict[str, Any]]) -> tuple[list[str], list[str]]:
+    """Markdown rows of one pressure: the sensitivities, and the single runs."""
+    rise = {(r["solver"], r["case"]): r["rise_mm"] for r in rows}
 
-    rows = []
-    for k, solver in enumerate(("tissuebench", "calculix")):
-        skin, adipose = s(PARAMETERS[0], k), s(PARAMETERS[1], k)
-        rows.append(f"| {pressure_kPa:g} | {solver} | {r['base'][k]:.4f} | {skin:+.4f} | "
-                    f"{adipose:+.4f} | {skin / adipose:.4f} |")
-    return rows
+    def s(solver: str, name: str) -> float:
+        return math.log(rise[(solver, f"{name}*2.0")] / rise[(solver, f"{name}*0.5")]) / \
+            math.log(4.0)
+
+    summary, single = [], []
+    for solver in dict.fromkeys(r["solver"] for r in rows):
+        skin, adipose = s(solver, PARAMETERS[0]), s(solver, PARAMETERS[1])
+        summary.append(f"| {pressure_kPa:g} | {solver} | {rise[(solver, 'base')]:.5f} | "
+                       f"{skin:+.4f} | {adipose:+.4f} | {skin / adipose:.3f} |")
+    for r in rows:
+        single.append(f"| {pressure_kPa:g} | {r['case']} | {r['solver']} | {r['rise_mm']:.5f} | "
+                      f"{r['sealed_rise_mm']:.5f} | {r['rim_force_N']:.4f} | "
+                      f"{r['negative_eigenvalues']:.0f} | {r['branch_switch']:.0f} | "
+                      f"{r['wall_s']:.0f} |")
+    return summary, single
 
 
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="python -m benchmarks.deck_compare",
                                 description=__doc__.split("\n\n")[0])
     p.add_argument("--model", choices=("small", "default"), default="small")
+    p.add_argument("--rim", choices=("bonded", "contact"), default="bonded")
     p.add_argument("--pressures-kPa", default="1,13.3", help="comma-separated, kPa")
+    p.add_argument("--orders", default="4", help="tissuebench's contact quadrature orders on "
+                   "the skin facets, comma-separated (the deck from the last)")
+    p.add_argument("--stepping", choices=("adaptive", "direct"), default="adaptive",
+                   help="tissuebench's load stepping (SuctionSettings.stepping)")
     p.add_argument("--out", help="keep the decks and CalculiX's files here")
     args = p.parse_args(argv)
     pressures = [float(v) for v in args.pressures_kPa.split(",") if v.strip()]
+    orders = [int(v) for v in args.orders.split(",") if v.strip()]
     with tempfile.TemporaryDirectory() as tmp:
         work = Path(args.out) if args.out else Path(tmp)
         work.mkdir(parents=True, exist_ok=True)
-        lines = ["| pressure kPa | solver | rise mm | S skin | S adipose | skin / adipose |",
-                 "|---|---|---|---|---|---|"]
+        summary = ["| pressure kPa | solver | rise mm | S skin | S adipose | skin / adipose |",
+                   "|---|---|---|---|---|---|"]
+        single = ["| pressure kPa | case | solver | rise mm | sealed rise mm | rim force N | "
+                  "negative eigenvalues | branch switches | wall s |",
+                  "|---|---|---|---|---|---|---|---|---|"]
         for pressure in pressures:
-            lines += table(pressure, rises(args.model, pressure, work))
-    print("\n".join(lines))
+            a, b = tables(pressure, runs(args.model, args.rim, pressure, orders,
+                                         args.stepping, work))
+            summary += a
+            single += b
+    print("\n".join(summary + [""] + single))
     return 0
 
 

@@ -108,8 +108,29 @@ def layer(surface: FloatArray, inner: FloatArray, periodic: bool = False) -> Rig
         else:
             cells = np.column_stack([a, b, c, d])
             bricks.append(_oriented(x, np.hstack([cells, cells + n_side]), 4))
-    return RigidLayer(x, np.vstack(bricks) if bricks else np.zeros((0, 8), np.int64),
-                      np.vstack(wedges) if wedges else np.zeros((0, 6), np.int64))
+    out = RigidLayer(x, np.vstack(bricks) if bricks else np.zeros((0, 8), np.int64),
+                     np.vstack(wedges) if wedges else np.zeros((0, 6), np.int64))
+    if min(_corner_volumes(x, out.bricks, 4).min(initial=np.inf),
+           _corner_volumes(x, out.wedges, 3).min(initial=np.inf)) <= 0.0:
+        raise ValueError("rigid layer: an element is flat or inverted (the grid folds, or "
+                         "the layer is thicker than the surface's curvature allows)")
+    return out
+
+
+def _corner_volumes(x: FloatArray, cells: NDArray[np.int64], k: int) -> FloatArray:
+    """The Jacobian of every element's corner of a layer of bricks (``k`` = 4) or wedges
+    (3): the triple product of its edges along the ring, the other ring and the
+    layer, each corner (n, 2 k); positive in a well-shaped element."""
+    p = x[cells]
+    out = []
+    for ring in (0, 1):
+        for c in range(k):
+            here, ahead, behind = ring * k + c, ring * k + (c + 1) % k, ring * k + (c - 1) % k
+            across = (1 - ring) * k + c
+            v = np.einsum("ij,ij->i", np.cross(p[:, ahead] - p[:, here], p[:, behind] - p[:, here]),
+                          p[:, across] - p[:, here])
+            out.append(v if ring == 0 else -v)
+    return np.column_stack(out) if out and len(cells) else np.zeros((0, 2 * k))
 
 
 def _oriented(x: FloatArray, cells: NDArray[np.int64], k: int) -> NDArray[np.int64]:

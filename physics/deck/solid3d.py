@@ -45,6 +45,12 @@ RIM_SAGITTA_MM = 2e-4
 """Largest sagitta of the rim's chords (on the saddle's radius and the edges' rounding),
 mm: 1e-3 of the default 0.2 mm pre-compression."""
 
+RIM_PLAN_FRACTION = 0.05
+"""Longest chord along the rim, as a fraction of the semi-minor axis: on the ellipse's
+tightest plan curvature (radius b^2 / a) the rounded edges then stay within a / 3200 of
+their plan position (below 0.01 mm for any aperture up to 64 mm long); the saddle's
+sagitta (:data:`RIM_SAGITTA_MM`) is the other bound."""
+
 RIM_LAYER_FRACTION = 0.4
 """Thickness of the rigid rim layer, as a fraction of the edge radius (below 1: the
 layer's inner side stays clear of the rounding's centre)."""
@@ -157,7 +163,9 @@ def rim_layer(model: Any, sagitta_mm: float = RIM_SAGITTA_MM) -> RigidLayer:
     a, b, w = rim.semi_major_mm, rim.semi_minor_mm, rim.width_mm
     re = rim.edge_radius_mm
     radius = rim.fit_radius_mm
-    chord = sagitta_step(radius if radius is not None else 1e3 * (a + w), sagitta_mm)
+    chord = RIM_PLAN_FRACTION * b
+    if radius is not None:
+        chord = min(chord, sagitta_step(radius, sagitta_mm))
     # The cross-section: points (d, v) and their unit directions into the rim body.
     dv: list[tuple[float, float, float, float]] = []
 
@@ -227,7 +235,7 @@ def _rim_angles(model: Any, chord: float) -> tuple[np.ndarray, bool]:
     whether it closes."""
     rim = model.rim
     lo, hi, periodic = modelled_range(model.body.mesh.boundaries)
-    dense = np.linspace(lo - 0.5, hi + 0.5, 20001)
+    dense = np.linspace(lo - math.pi / 4, hi + math.pi / 4, 20001)
     mid = _plan_points(rim, dense, np.array([rim.width_mm / 2]))[:, 0]
     s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(mid, axis=0), axis=1))])
     s0, s1 = np.interp([lo, hi], dense, s)

@@ -63,7 +63,7 @@ def cmd_suction(args: argparse.Namespace) -> int:
 
         if settings.rim not in DECK_RIMS:
             raise DesignError("--rim", settings.rim, " or ".join(DECK_RIMS) + " with --deck",
-                              "the deck has no rigid rim yet")
+                              "the deck has no sliding rim")
     progress = Progress(sys.stderr, args.quiet)
     t0 = time.perf_counter()
     progress(f"meshing {forearm.name} under {design.name or design.label} ({args.mesh} mesh)")

@@ -29,6 +29,7 @@ from tissuebench.physics.deck.calculix import (
     ccx_path, deck_result, meta_lines, read_dat, read_meta,
 )
 from tissuebench.physics.deck.inp import UNITS_HEADER, check_no_fibres, num, p2_nodes
+from tissuebench.physics.deck.solid3d import suction_deck
 from tissuebench.physics.indentation import (
     AxisymIndentationModel, IndentationSettings, replace_settings,
 )
@@ -116,6 +117,135 @@ def test_meta_lines_round_trip_and_stay_short() -> None:
     assert read_meta("*HEADING\n" + "\n".join(lines) + "\n*NODE\n") == meta
 
 
+def _small_suction(rim: str, pressure_kPa: float = 1.0, order: int | None = None) -> Any:
+    """The tests' small suction model (``tests/support/suction_fixtures.py``), no fibres."""
+    import dataclasses
+
+    from tests.support.suction_fixtures import SMALL_DESIGN, SMALL_FOREARM, small_settings
+    from tissuebench.physics.suction import suction_model
+
+    settings = small_settings(rim, pressure_kPa)
+    if order is not None:
+        settings = dataclasses.replace(settings, surface_intorder=order)
+    return suction_model(SMALL_DESIGN, tissue("suction-3d").with_parameter("skin.eps0", None),
+                         SMALL_FOREARM, settings)
+
+
+def _outward_s1(layer: Any) -> tuple[np.ndarray, np.ndarray]:
+    """Centre (n, 3) and outward unit normal (n, 3) of face S1 of every brick and wedge
+    of a rigid layer (S1 = nodes 1-2-3(-4); outward: away from the element)."""
+    centres, normals = [], []
+    for cells, k in ((layer.bricks, 4), (layer.wedges, 3)):
+        p = layer.x[cells[:, :k]]
+        n = -np.cross(p[:, 1] - p[:, 0], p[:, k - 1] - p[:, 0])
+        centres.append(p.mean(axis=1))
+        normals.append(n / np.linalg.norm(n, axis=1)[:, None])
+    return np.vstack(centres), np.vstack(normals)
+
+
+def _along_gap_gradient(gap: Any, x: np.ndarray, normals: np.ndarray) -> np.ndarray:
+    """Cosine between ``normals`` and the gradient of a rigid body's ``gap`` (its outward
+    direction) at points ``x``."""
+    _, grad, _, _ = gap(x)
+    return np.einsum("ij,ij->i", normals, grad / np.linalg.norm(grad, axis=1)[:, None])
+
+
+def test_tet_faces_name_the_facet_s_corners() -> None:
+    # Abaqus's C3D10 faces: S1 (1, 2, 3), S2 (1, 4, 2), S3 (2, 4, 3), S4 (3, 4, 1).
+    from tissuebench.physics.deck.rigid import tet_faces
+
+    corners = {1: (0, 1, 2), 2: (0, 3, 1), 3: (1, 3, 2), 4: (2, 3, 0)}
+    mesh = MeshTet().refined(1)
+    facets = mesh.boundary_facets()
+    for f, line in zip(np.sort(facets), tet_faces(mesh, facets)):
+        e, face = line.split(", S")
+        nodes = {int(mesh.t[k, int(e) - 1]) for k in corners[int(face)]}
+        assert nodes == {int(v) for v in mesh.facets[:, f]}
+
+
+def test_contact_rim_layer_lies_on_tissuebench_s_rim_and_faces_the_skin() -> None:
+    from tissuebench.physics.deck.solid3d import RIM_LAYER_FRACTION, rim_layer
+
+    model = _small_suction("contact")
+    layer = rim_layer(model)
+    n = len(layer.x) // 2  # the surface's nodes, then the inner side's
+    gap, _, _, _ = model.rim.gap(layer.x[:n], 0.0)
+    assert np.abs(gap).max() < 1e-9  # on the zero gap of physics.suction.rim
+    inner, _, _, _ = model.rim.gap(layer.x[n:], 0.0)
+    np.testing.assert_allclose(inner, -RIM_LAYER_FRACTION * model.rim.edge_radius_mm,
+                               atol=1e-9)
+    centres, normals = _outward_s1(layer)
+    assert np.all(_along_gap_gradient(lambda x: model.rim.gap(x, 0.0), centres, normals)
+                  > 0.999)  # to the skin
+    # The quarter model's rim and a few chords past both symmetry planes.
+    assert layer.x[:, 0].min() < 0.0 and layer.x[:, 1].min() < 0.0 and not layer.wedges.size
+
+
+def test_contact_rim_deck_lowers_the_rim_then_loads() -> None:
+    model = _small_suction("contact")
+    text = suction_deck(model)
+    assert text == suction_deck(model)
+    meta = read_meta(text)
+    assert meta["steps"] == 2 and meta["rim_sets"] == ["RIM"]
+    assert meta["precompression_mm"] == model.design.rim_precompression_mm == 0.2
+    steps = text.split("*STEP, NLGEOM")
+    assert len(steps) == 3
+    assert "RIM, 3, 3, -0.2" in steps[1] and "*CLOAD" not in steps[1]
+    assert "*CLOAD" in steps[2] and "RIM, 3" not in steps[2]
+    assert "RIM, 1, 2, 0.0" in steps[0]
+    assert "*CONTACT PAIR, INTERACTION=FRICTIONLESS, TYPE=SURFACE TO SURFACE" in text
+    # Every contact facet of tissuebench is a slave face; the bonded deck has no rim.
+    skin = text.split("*SURFACE, NAME=SKIN_TOP, TYPE=ELEMENT\n")[1].split("*")[0]
+    assert len(skin.splitlines()) == len(model.contact_basis.find)
+    bonded = suction_deck(_small_suction("bonded"))
+    assert "*CONTACT PAIR" not in bonded and bonded.count("*STEP") == 1
+
+
+def test_revolved_device_lies_on_the_profile_and_faces_the_skin() -> None:
+    from tissuebench.meshing.profile import PIN_LABELS, indenter_profile
+    from tissuebench.physics.deck.indent3d import profile_runs, revolved
+    from tissuebench.physics.deck.rigid import modelled_range, spaced
+    from tissuebench.physics.indentation.forearm3d import RevolvedProfileGap
+
+    profile = indenter_profile(device("stiffness-meter"))
+    gap = RevolvedProfileGap(profile, 40.9)
+    lo, hi, periodic = modelled_range({"sym_x": None, "sym_y": None})
+    assert (lo, hi, periodic) == (0.0, math.pi / 2, False)
+    angles = spaced(lo, hi, periodic, math.radians(2.0))
+    assert angles.min() < 0.0 and angles.max() > math.pi / 2
+    plate = tuple(lab for lab in profile.labels if lab not in PIN_LABELS)
+    for labels, pole in ((PIN_LABELS, True), (plate, False)):
+        (run,) = profile_runs(profile, labels, 0.1)
+        layer = revolved(run, angles, False, 40.9)
+        assert bool(len(layer.wedges)) == pole  # the pin's tip closes on the axis
+        n = len(layer.x) // 2
+        g, _, _, _ = gap.gap(layer.x[:n])
+        assert np.abs(g).max() < 1e-9
+        centres, normals = _outward_s1(layer)
+        assert np.all(_along_gap_gradient(gap.gap, centres, normals) > 0.999)
+
+
+@pytest.mark.fe
+def test_forearm_indentation_deck_holds_both_parts_along_z() -> None:
+    import dataclasses
+
+    from tissuebench.designspace.presets import forearm
+    from tissuebench.physics.deck.indent3d import forearm_indent_deck
+    from tissuebench.physics.indentation import forearm3d as fi
+
+    short = dataclasses.replace(forearm("forearm-short"), length_mm=60.0)
+    model = fi.ForearmIndentationModel(device("stiffness-meter"), tissue("indent-axisym"),
+                                       short, mesh_sizes=fi.FOREARM_INDENT_MESHES["coarse"])
+    text = forearm_indent_deck(model, 2.5)
+    meta = read_meta(text)
+    assert meta["model"] == "indentation-forearm3d" and meta["force_axis"] == 2
+    assert meta["force_factor"] == 4.0 and meta["parts"] == ["PIN", "PLATE"]
+    assert "PIN, 3, 3, -2.5" in text and "PLATE, 1, 2, 0.0" in text
+    assert "TYPE=C3D6" in text and "0.05, 1.0, 1e-06, 0.05" in text
+    with pytest.raises(DesignError, match="eps0"):
+        forearm_indent_deck(model.with_tissue(tissue("indent-3d")), 2.5)
+
+
 DAT = """
  total force (fx,fy,fz) for set PIN and time  0.5000000E+00
 
@@ -152,6 +282,49 @@ def test_reader_takes_the_last_block_and_the_whole_ring() -> None:
     assert skin["max_log_strain"] == pytest.approx(0.5 * math.log(1.2))
 
 
+DAT_TWO_STEPS = """
+ displacements (vx,vy,vz) for set RISE and time  0.1000000E+01
+
+         5  0.000000E+00  0.000000E+00 -1.000000E-01
+         8  1.000000E-03  0.000000E+00 -3.000000E-01
+
+ total force (fx,fy,fz) for set RIM and time  0.1000000E+01
+
+       -1.0E-03  0.0E+00 -2.000000E-02
+
+ displacements (vx,vy,vz) for set RISE and time  0.2000000E+01
+
+         5  0.000000E+00  0.000000E+00  2.000000E-01
+         8  0.000000E+00  0.000000E+00  4.000000E-01
+
+ total force (fx,fy,fz) for set RIM and time  0.2000000E+01
+
+       -1.0E-03  0.0E+00 -5.000000E-02
+
+ stresses (elem, integ.pnt.,sxx,syy,szz,sxy,sxz,syz) for set SKIN and time  0.2000000E+01
+
+         7   1  1.0E-03  0.0E+00  0.0E+00  0.0E+00  0.0E+00  0.0E+00
+
+ strains (elem, integ.pnt.,exx,eyy,ezz,exy,exz,eyz) for set SKIN and time  0.2000000E+01
+
+         7   1  1.0E-01  0.0E+00  0.0E+00  0.0E+00  0.0E+00  0.0E+00
+"""
+
+
+def test_reader_takes_the_sealed_state_from_the_first_step() -> None:
+    # The rise 0.25 / 0.75 on nodes 5 / 8 (U3); step 2's total time is 2.
+    deck = "\n".join(meta_lines({"model": "suction-3d", "force_factor": 4.0, "layers": ["skin"],
+                                 "rise": [[5, 2, 0.25], [8, 2, 0.75]], "pressure_kPa": 1.0,
+                                 "rim": "contact", "rim_sets": ["RIM"], "steps": 2}))
+    out = deck_result(deck, DAT_TWO_STEPS)
+    assert out["sealed_rise_mm"] == pytest.approx(0.25 * -0.1 + 0.75 * -0.3)
+    assert out["rise_mm"] == pytest.approx(0.25 * 0.2 + 0.75 * 0.4)
+    assert out["suction_rise_mm"] == pytest.approx(out["rise_mm"] - out["sealed_rise_mm"])
+    # The rim pushes the skin down: the skin's force on the whole rim is 4 * 0.05 N up.
+    assert out["rim_force_N"] == pytest.approx(0.2)
+    assert read_dat(DAT_TWO_STEPS, until=1.0)[("total force", "RIM")][0][2] == -0.02
+
+
 # ---------------------------------------------------------------------------------------
 # The command line (no CalculiX)
 @pytest.fixture
@@ -166,11 +339,11 @@ def no_model(monkeypatch: pytest.MonkeyPatch) -> None:
 @pytest.mark.parametrize(("argv", "words"), [
     (["suction", "--preset", "lymphatouch-head", "--deck", "{tmp}/a.inp"],
      ["skin.eps0 = 0.0278", "--set skin.eps0=none"]),
-    (["suction", "--preset", "lymphatouch-head", "--set", "skin.eps0=none", "--deck",
-      "{tmp}/a.inp"], ["--rim = 'contact'", "bonded"]),
+    (["suction", "--preset", "lymphatouch-head", "--set", "skin.eps0=none", "--rim", "slide",
+      "--deck", "{tmp}/a.inp"], ["--rim = 'slide'", "contact or bonded"]),
     (["indent", "--preset", "stiffness-meter", "--deck", "{tmp}/a.txt"], ["--deck", ".inp"]),
-    (["indent", "--preset", "stiffness-meter", "--model", "forearm3d", "--deck",
-      "{tmp}/a.inp"], ["--deck", "axisym"]),
+    (["indent", "--preset", "stiffness-meter", "--model", "forearm3d", "--tissue",
+      "suction-3d", "--deck", "{tmp}/a.inp"], ["skin.eps0", "--set skin.eps0=none"]),
     (["calculix", "{tmp}/none.inp"], ["DECK", "an existing .inp file"]),
 ])
 def test_deck_input_is_refused_before_any_model(argv: list[str], words: list[str],
@@ -222,17 +395,16 @@ def test_stiffness_meter_deck_on_the_coarse_mesh(tmp_path: Path,
     assert theirs["total_force_N"] == pytest.approx(ours["total_force_N"], rel=0.01)
 
 
-def _suction_rises(pressure_kPa: float, tmp_path: Path) -> dict[str, tuple[float, float]]:
-    """(tissuebench, CalculiX) rise of the small bonded model at the base materials and at
-    skin / adipose E times 0.5 and 2, mm."""
-    from tests.support.suction_fixtures import SMALL_DESIGN, SMALL_FOREARM, small_settings
+def _suction_rises(pressure_kPa: float, tmp_path: Path, rim: str = "bonded",
+                   order: int | None = None) -> dict[str, tuple[float, float]]:
+    """(tissuebench, CalculiX) rise of the small model with ``rim`` (contact quadrature
+    ``order`` on the skin facets; None: the model's) at the base materials and at skin /
+    adipose E times 0.5 and 2, mm."""
     from tissuebench.physics.deck.calculix import run_calculix
-    from tissuebench.physics.deck.solid3d import suction_deck
-    from tissuebench.physics.suction import suction_model
 
-    base = tissue("suction-3d").with_parameter("skin.eps0", None)
-    model = suction_model(SMALL_DESIGN, base, SMALL_FOREARM,
-                          small_settings("bonded", pressure_kPa))
+    model = _small_suction(rim, pressure_kPa, order)
+    base = model.tissue
+    assert base is not None
     out: dict[str, tuple[float, float]] = {}
     cases: list[tuple[str, Any]] = [("base", base)] + [
         (f"{name}*{f}", base.with_parameter(name, base.get(name) * f))
@@ -247,6 +419,18 @@ def _suction_rises(pressure_kPa: float, tmp_path: Path) -> dict[str, tuple[float
     return out
 
 
+def _check_sensitivities(rises: dict[str, tuple[float, float]]) -> None:
+    """Both solvers: the rise falls with skin and with adipose E (50 % / 200 %), and the
+    skin-to-adipose ratio of those sensitivities agrees within 10 % (the issue's bar)."""
+    def sensitivity(name: str, k: int) -> float:  # d ln rise / d ln E over 0.5 .. 2
+        return math.log(rises[f"{name}*2.0"][k] / rises[f"{name}*0.5"][k]) / math.log(4.0)
+
+    for k in (0, 1):
+        assert sensitivity("skin.E_MPa", k) < 0 and sensitivity("adipose.E_MPa", k) < 0
+    ratio = [sensitivity("skin.E_MPa", k) / sensitivity("adipose.E_MPa", k) for k in (0, 1)]
+    assert ratio[1] == pytest.approx(ratio[0], rel=0.10)
+
+
 @needs_ccx
 @pytest.mark.calculix
 @pytest.mark.slow
@@ -255,14 +439,42 @@ def test_suction_rise_and_its_sensitivities_agree(pressure_kPa: float, tmp_path:
     rises = _suction_rises(pressure_kPa, tmp_path)
     ours, theirs = rises["base"]
     assert theirs == pytest.approx(ours, rel=0.01)  # +0.02 % / +0.22 % measured
+    _check_sensitivities(rises)
 
-    def sensitivity(name: str, k: int) -> float:  # d ln rise / d ln E over 0.5 .. 2
-        return math.log(rises[f"{name}*2.0"][k] / rises[f"{name}*0.5"][k]) / math.log(4.0)
 
-    for k in (0, 1):
-        assert sensitivity("skin.E_MPa", k) < 0 and sensitivity("adipose.E_MPa", k) < 0
-    ratio = [sensitivity("skin.E_MPa", k) / sensitivity("adipose.E_MPa", k) for k in (0, 1)]
-    assert ratio[1] == pytest.approx(ratio[0], rel=0.10)
+@needs_ccx
+@pytest.mark.calculix
+@pytest.mark.slow
+@pytest.mark.parametrize("pressure_kPa", [1.0, 13.3])
+def test_contact_rim_rise_and_sensitivities_agree_at_a_fine_contact_quadrature(
+        pressure_kPa: float, tmp_path: Path) -> None:
+    # CalculiX integrates the rim's contact over the faces' overlaps; tissuebench's order
+    # 19 (73 points a skin facet) comes closest. At the default order 4 the small coarse
+    # model reads 12.7 % above it (docs/validation.md, Input decks: the contact rim).
+    rises = _suction_rises(pressure_kPa, tmp_path, "contact", order=19)
+    ours, theirs = rises["base"]
+    assert theirs == pytest.approx(ours, rel=0.01)  # MEASURED
+    _check_sensitivities(rises)
+
+
+@needs_ccx
+@pytest.mark.calculix
+@pytest.mark.slow
+def test_forearm_indentation_deck_reads_tissuebench_s_pin_force(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    code, out, err = run(["indent", "--preset", "stiffness-meter", "--model", "forearm3d",
+                          "--mesh", "coarse", "--forearm", "forearm-short",
+                          "--forearm-length-mm", "60", "-q", "--out", str(tmp_path / "tb"),
+                          "--deck", str(tmp_path / "f.inp")], capsys)
+    assert code == 0, err
+    code, out, err = run(["calculix", str(tmp_path / "f.inp"), "--out", str(tmp_path / "ccx"),
+                          "--compare", str(tmp_path / "tb" / "result.json")], capsys)
+    assert code == 0, err
+    ours = json.loads((tmp_path / "tb" / "result.json").read_text())
+    theirs = json.loads((tmp_path / "ccx" / "result.json").read_text())
+    # Pin +0.35 %, total +0.77 % measured (docs/validation.md, Input decks).
+    assert theirs["indenter_force_N"] == pytest.approx(ours["indenter_force_N"], rel=0.01)
+    assert theirs["total_force_N"] == pytest.approx(ours["total_force_N"], rel=0.01)
 
 
 def test_as_built_meter_deck_has_pin_and_plate() -> None:
