@@ -4,7 +4,8 @@ For each pressure the suction model (fibres removed: the decks are the matrix) i
 by tissuebench at the base materials and at skin E and adipose E times 0.5 and 2, and each
 state's deck (``physics.deck.solid3d``) is run in CalculiX. The table gives both rises and
 the 50 % / 200 % sensitivities ``ln(rise(2E) / rise(E/2)) / ln 4`` with the
-skin-to-adipose ratio; a second table the single runs (rise, sealed rise, rim force, the
+skin-to-adipose ratio, of the rise and of the rise from the sealed state (the rim's
+pre-compression sinks the centre first); a second table the single runs (rise, sealed rise, rim force, the
 stability of tissuebench's state and whether it switched branch, wall times).
 ``--model small``: the tests' short coarse forearm under a 24 x 16 mm aperture (10.2k
 DOFs); ``--model default``: the as-built head on the default mesh of the nominal forearm
@@ -75,36 +76,51 @@ def runs(model_name: str, rim: str, pressure_kPa: float, orders: list[int], step
                         "branch_switch": float(curve.get("branch_switch", curve.rise_mm * 0)
                                                .sum()),
                         "wall_s": time.perf_counter() - t0})
-            print(f"  {pressure_kPa:g} kPa {case} {out[-1]['solver']}: "
-                  f"{result.rise_mm:.5f} mm ({out[-1]['wall_s']:.0f} s)", flush=True)
+            print(f"  {pressure_kPa:g} kPa {case} {out[-1]['solver']}: rise "
+                  f"{result.rise_mm:.5f} mm, sealed {result.sealed_rise_mm:.5f} mm "
+                  f"({out[-1]['wall_s']:.0f} s)", flush=True)
         text = suction_deck(models[orders[-1]])
         deck = work / f"{model_name}_{rim}_{pressure_kPa:g}_{k}.inp"
-        deck.write_text(text)
         t0 = time.perf_counter()
-        theirs = deck_result(text, run_calculix(deck).read_text())
+        log, dat = deck.with_suffix(".log"), deck.with_suffix(".dat")
+        if not (deck.is_file() and deck.read_text() == text and log.is_file()
+                and "Job finished" in log.read_text() and dat.is_file()):
+            # A run of the same deck that finished in --out DIR is kept across restarts.
+            deck.write_text(text)
+            dat = run_calculix(deck)
+        theirs = deck_result(text, dat.read_text())
         out.append({"case": case, "solver": "calculix", "rise_mm": theirs["rise_mm"],
                     "sealed_rise_mm": theirs.get("sealed_rise_mm", 0.0),
                     "rim_force_N": theirs.get("rim_force_N", float("nan")),
                     "negative_eigenvalues": float("nan"), "branch_switch": float("nan"),
                     "wall_s": time.perf_counter() - t0})
-        print(f"  {pressure_kPa:g} kPa {case} calculix: {theirs['rise_mm']:.5f} mm "
-              f"({out[-1]['wall_s']:.0f} s)", flush=True)
+        print(f"  {pressure_kPa:g} kPa {case} calculix: rise {theirs['rise_mm']:.5f} mm, "
+              f"sealed {out[-1]['sealed_rise_mm']:.5f} mm ({out[-1]['wall_s']:.0f} s)",
+              flush=True)
     return out
 
 
+def sensitivity(values: dict[str, float], name: str) -> float:
+    """``ln(v(2E) / v(E/2)) / ln 4`` of a reading per case; NaN where one is not positive
+    (with the rim pre-compressed, the centre's rise at a small pressure can be)."""
+    hi, lo = values[f"{name}*2.0"], values[f"{name}*0.5"]
+    return math.log(hi / lo) / math.log(4.0) if hi > 0 and lo > 0 else float("nan")
+
+
 def tables(pressure_kPa: float, rows: list[dict[str, Any]]) -> tuple[list[str], list[str]]:
-    """Markdown rows of one pressure: the sensitivities, and the single runs."""
-    rise = {(r["solver"], r["case"]): r["rise_mm"] for r in rows}
-
-    def s(solver: str, name: str) -> float:
-        return math.log(rise[(solver, f"{name}*2.0")] / rise[(solver, f"{name}*0.5")]) / \
-            math.log(4.0)
-
+    """Markdown rows of one pressure: the sensitivities of the rise and of the rise from
+    the seal (the suction rise), and the single runs."""
     summary, single = [], []
     for solver in dict.fromkeys(r["solver"] for r in rows):
-        skin, adipose = s(solver, PARAMETERS[0]), s(solver, PARAMETERS[1])
-        summary.append(f"| {pressure_kPa:g} | {solver} | {rise[(solver, 'base')]:.5f} | "
-                       f"{skin:+.4f} | {adipose:+.4f} | {skin / adipose:.3f} |")
+        mine = [r for r in rows if r["solver"] == solver]
+        rise = {r["case"]: r["rise_mm"] for r in mine}
+        suction = {r["case"]: r["rise_mm"] - r["sealed_rise_mm"] for r in mine}
+        cells = []
+        for values in (rise, suction):
+            skin, adipose = (sensitivity(values, name) for name in PARAMETERS)
+            cells.append(f"{skin:+.4f} | {adipose:+.4f} | {skin / adipose:.3f}")
+        summary.append(f"| {pressure_kPa:g} | {solver} | {rise['base']:.5f} | "
+                       f"{suction['base']:.5f} | {' | '.join(cells)} |")
     for r in rows:
         single.append(f"| {pressure_kPa:g} | {r['case']} | {r['solver']} | {r['rise_mm']:.5f} | "
                       f"{r['sealed_rise_mm']:.5f} | {r['rim_force_N']:.4f} | "
@@ -123,15 +139,18 @@ def main(argv: list[str] | None = None) -> int:
                    "the skin facets, comma-separated (the deck from the last)")
     p.add_argument("--stepping", choices=("adaptive", "direct"), default="adaptive",
                    help="tissuebench's load stepping (SuctionSettings.stepping)")
-    p.add_argument("--out", help="keep the decks and CalculiX's files here")
+    p.add_argument("--out", help="keep the decks and CalculiX's files here (a finished run "
+                   "of the same deck there is read, not run again)")
     args = p.parse_args(argv)
     pressures = [float(v) for v in args.pressures_kPa.split(",") if v.strip()]
     orders = [int(v) for v in args.orders.split(",") if v.strip()]
     with tempfile.TemporaryDirectory() as tmp:
         work = Path(args.out) if args.out else Path(tmp)
         work.mkdir(parents=True, exist_ok=True)
-        summary = ["| pressure kPa | solver | rise mm | S skin | S adipose | skin / adipose |",
-                   "|---|---|---|---|---|---|"]
+        summary = ["| pressure kPa | solver | rise mm | rise from the seal mm | S skin | "
+                   "S adipose | skin / adipose | S skin, from the seal | S adipose, from the "
+                   "seal | skin / adipose, from the seal |", "|---|---|---|---|---|---|---|"
+                   "---|---|---|"]
         single = ["| pressure kPa | case | solver | rise mm | sealed rise mm | rim force N | "
                   "negative eigenvalues | branch switches | wall s |",
                   "|---|---|---|---|---|---|---|---|---|"]

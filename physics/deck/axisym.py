@@ -19,11 +19,12 @@ comparison, and its total force shows how far the two solvers' force-descent cur
 from __future__ import annotations
 
 import math
+from collections.abc import Callable, Iterable
 from typing import Any
 
 import numpy as np
 
-from tissuebench.meshing.profile import PIN_LABELS, ROD_LABELS, Profile
+from tissuebench.meshing.profile import PIN_LABELS, Profile, Segment
 from tissuebench.meshing.tagged import LAYERS
 from tissuebench.physics.deck.calculix import meta_lines
 from tissuebench.physics.deck.inp import FINAL_ONLY, DeckWriter, check_no_fibres, num, p2_nodes
@@ -57,41 +58,56 @@ STRIP_FRACTION = 0.1
 every device node is prescribed)."""
 
 
-def _chords(profile: Profile, labels: tuple[str, ...]) -> list[np.ndarray]:
-    """The runs of consecutive segments with ``labels``, each as its chord points (n, 2)."""
+def chord_runs(profile: Profile, labels: tuple[str, ...],
+               pieces: Callable[[Segment], int]) -> list[np.ndarray]:
+    """The runs of consecutive segments with ``labels``, each as its chord points (n, 2),
+    every segment cut into ``pieces(segment)`` equal chords."""
     runs: list[list[np.ndarray]] = []
     previous = False
     for seg in profile.segments:
         inside = seg.label in labels
         if inside:
-            n = 1
-            if seg.is_arc:
-                a0, a1 = seg.angles()
-                n = max(1, math.ceil(abs(a1 - a0) / ARC_STEP_RAD))
-            pts = seg.sample(n + 1)
+            pts = seg.sample(pieces(seg) + 1)
             if previous:
                 runs[-1].append(pts[1:])
             else:
                 runs.append([pts])
         previous = inside
-    out = []
-    for run in runs:
-        pts = np.vstack(run)
-        if pts[0, 0] < AXIS_OFFSET_MM:
-            pts[0, 0] = AXIS_OFFSET_MM
-        out.append(pts)
+    return [np.vstack(run) for run in runs]
+
+
+def inward(points: np.ndarray, thickness: float) -> np.ndarray:
+    """Chord points (n, 2) moved ``thickness`` (mm) into the device: left of the
+    direction of travel, along the mean of the adjacent chords' normals."""
+    t = np.diff(points, axis=0)
+    t /= np.linalg.norm(t, axis=1)[:, None]
+    left = np.column_stack([-t[:, 1], t[:, 0]])
+    normal = np.vstack([left[:1], left[:-1] + left[1:], left[-1:]])
+    normal /= np.linalg.norm(normal, axis=1)[:, None]
+    return np.asarray(points + thickness * normal)
+
+
+def _arc_pieces(seg: Segment) -> int:
+    """Chords of at most :data:`ARC_STEP_RAD` on an arc, one on a line."""
+    if not seg.is_arc:
+        return 1
+    a0, a1 = seg.angles()
+    return max(1, math.ceil(abs(a1 - a0) / ARC_STEP_RAD))
+
+
+def _chords(profile: Profile, labels: tuple[str, ...]) -> list[np.ndarray]:
+    """The runs of consecutive segments with ``labels``, each as its chord points (n, 2),
+    the first point kept :data:`AXIS_OFFSET_MM` off the axis."""
+    out = chord_runs(profile, labels, _arc_pieces)
+    for pts in out:
+        pts[0, 0] = max(pts[0, 0], AXIS_OFFSET_MM)
     return out
 
 
 def _strip(points: np.ndarray, thickness: float) -> tuple[np.ndarray, np.ndarray]:
     """Nodes (2n, 2) and ``CAX4`` cells (n - 1, 4; 0-based) of a strip on the chord
     points, offset into the device (left of the direction of travel)."""
-    t = np.diff(points, axis=0)
-    t /= np.linalg.norm(t, axis=1)[:, None]
-    left = np.column_stack([-t[:, 1], t[:, 0]])
-    normal = np.vstack([left[:1], left[:-1] + left[1:], left[-1:]])
-    normal /= np.linalg.norm(normal, axis=1)[:, None]
-    inner = points + thickness * normal
+    inner = inward(points, thickness)
     inner[:, 0] = np.maximum(inner[:, 0], AXIS_OFFSET_MM)  # no node on or past the axis
     n = len(points)
     k = np.arange(n - 1)
@@ -153,33 +169,35 @@ def axisym_deck(model: Any, descent_mm: float, title: str = "tissuebench indenta
     w.card("*SURFACE, NAME=SKIN_TOP, TYPE=ELEMENT",
            _facet_faces(m, np.asarray(model.facet_basis.find)))
     w.card("*SURFACE, NAME=DEVICE_FACE, TYPE=ELEMENT", [f"{e}, S1" for e in device_faces])
-    for name in LAYERS:
-        w.neo_hookean(name.upper(), getattr(tissue, name))
-        w.card(f"*SOLID SECTION, ELSET={name.upper()}, MATERIAL={name.upper()}")
+    w.layer_materials({name: getattr(tissue, name) for name in LAYERS})
     w.card("*MATERIAL, NAME=DEVICE", ["*ELASTIC", "1000000.0, 0.3"])
     w.card("*SOLID SECTION, ELSET=DEVICE, MATERIAL=DEVICE")
-    # Contact: face-to-face penalty, frictionless.
     h_min = float(np.min(model._facet_h))
-    slope = PENALTY_FACTOR * tissue.skin.E_MPa / h_min
-    w.card("*SURFACE INTERACTION, NAME=FRICTIONLESS", [
-        "*SURFACE BEHAVIOR, PRESSURE-OVERCLOSURE=LINEAR", num(slope)])
-    w.card("*CONTACT PAIR, INTERACTION=FRICTIONLESS, TYPE=SURFACE TO SURFACE",
-           ["SKIN_TOP, DEVICE_FACE"])
-    _supports(w, model.fixed, nodes)
+    w.frictionless_contact("SKIN_TOP", "DEVICE_FACE", PENALTY_FACTOR * tissue.skin.E_MPa / h_min)
+    w.held(model.fixed, nodes)
     w.comment("DOF 3 is CalculiX's circumferential direction of the expanded CAX elements "
               "(held, as the device does not turn); Abaqus's CAX nodes have no DOF 3.")
     w.card("*BOUNDARY", [line for part in parts for line in (
         f"{part}, 1, 1, 0.0", f"{part}, 3, 3, 0.0")])
+    device_step(w, list(parts), descent_mm, 2, LAYERS)
+    return w.text()
+
+
+def device_step(w: DeckWriter, parts: list[str], descent_mm: float, dof: int,
+                layers: Iterable[str]) -> None:
+    """The loading step of an indentation deck: the device parts' DOF ``dof`` (the device
+    axis) to ``-descent_mm`` (mm) in increments of at most :data:`PLATE_INCREMENT` with a
+    plate (else :data:`BARE_INCREMENT`); each part's reaction total and every layer's
+    stress and strain printed at the end."""
     inc = PLATE_INCREMENT if "PLATE" in parts else BARE_INCREMENT
     w.card("*STEP, NLGEOM, INC=1000", [
         "*STATIC", f"{num(inc)}, 1.0, 1e-06, {num(inc)}",
-        "*BOUNDARY", *(f"{part}, 2, 2, {num(-descent_mm)}" for part in parts)])
+        "*BOUNDARY", *(f"{part}, {dof}, {dof}, {num(-descent_mm)}" for part in parts)])
     for part in parts:
         w.card(f"*NODE PRINT, NSET={part}, TOTALS=ONLY, FREQUENCY={FINAL_ONLY}", ["RF"])
-    for name in LAYERS:
+    for name in layers:
         w.card(f"*EL PRINT, ELSET={name.upper()}, FREQUENCY={FINAL_ONLY}", ["S, E"])
     w.card("*END STEP")
-    return w.text()
 
 
 def _facet_faces(m: Any, facets: np.ndarray) -> list[str]:
@@ -191,12 +209,3 @@ def _facet_faces(m: Any, facets: np.ndarray) -> list[str]:
         # scikit-fem's local edge order (0,1), (1,2), (0,2) is Abaqus's S1, S2, S3.
         out.append(f"{e + 1}, S{k + 1}")
     return out
-
-
-def _supports(w: DeckWriter, fixed: np.ndarray, nodes: Any) -> None:
-    """``*BOUNDARY`` of the model's fixed DOFs, one node set per component."""
-    for c in range(int(nodes.dof_comp.max()) + 1):
-        held = fixed[nodes.dof_comp[fixed] == c]
-        if held.size:
-            w.nset(f"FIX{c + 1}", np.unique(nodes.dof_node[held]))
-            w.card("*BOUNDARY", [f"FIX{c + 1}, {c + 1}, {c + 1}, 0.0"])

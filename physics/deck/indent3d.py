@@ -14,7 +14,7 @@ Contact: the skin facets tissuebench's contact may use (slave) on the device's f
 (master), frictionless face-to-face penalty (slope as the axisymmetric deck's).
 
 Load: displacement control to the descent at which tissuebench's force-controlled solve
-reached its total force, in increments of at most ``PLATE_INCREMENT`` (the plate lands);
+reached its total force (``physics.deck.axisym.device_step``);
 the compared reading is the pin force there.
 """
 
@@ -25,13 +25,13 @@ from typing import Any
 
 import numpy as np
 
-from tissuebench.meshing.profile import Profile
+from tissuebench.meshing.profile import Profile, Segment
 from tissuebench.meshing.tagged import LAYERS
 from tissuebench.physics.deck.axisym import (
-    BARE_INCREMENT, PENALTY_FACTOR, PLATE_INCREMENT, STRIP_FRACTION,
+    PENALTY_FACTOR, STRIP_FRACTION, chord_runs, device_step, inward,
 )
 from tissuebench.physics.deck.calculix import meta_lines
-from tissuebench.physics.deck.inp import FINAL_ONLY, DeckWriter, check_no_fibres, num, p2_nodes
+from tissuebench.physics.deck.inp import DeckWriter, check_no_fibres, num, p2_nodes
 from tissuebench.physics.deck.rigid import (
     RIGID_MATERIAL, RigidLayer, arc_pieces, layer, min_facet_edge_mm, modelled_range,
     sagitta_step, spaced, tet_faces, write_layer,
@@ -96,66 +96,28 @@ def forearm_indent_deck(model: Any, descent_mm: float,
     contact = np.asarray(model.facet_basis.find)
     w.card("*SURFACE, NAME=SKIN_TOP, TYPE=ELEMENT", tet_faces(tm.mesh, contact))
     w.card("*SURFACE, NAME=DEVICE_FACE, TYPE=ELEMENT", faces)
-    for name in layers:
-        w.neo_hookean(name.upper(), getattr(tissue, name))
-        w.card(f"*SOLID SECTION, ELSET={name.upper()}, MATERIAL={name.upper()}")
+    w.layer_materials({name: getattr(tissue, name) for name in layers})
     w.card(*RIGID_MATERIAL[:1], RIGID_MATERIAL[1:])
     w.card("*SOLID SECTION, ELSET=DEVICE, MATERIAL=RIGID")
-    slope = PENALTY_FACTOR * tissue.skin.E_MPa / min_facet_edge_mm(tm.mesh, contact)
-    w.card("*SURFACE INTERACTION, NAME=FRICTIONLESS", [
-        "*SURFACE BEHAVIOR, PRESSURE-OVERCLOSURE=LINEAR", num(slope)])
-    w.card("*CONTACT PAIR, INTERACTION=FRICTIONLESS, TYPE=SURFACE TO SURFACE",
-           ["SKIN_TOP, DEVICE_FACE"])
-    fixed = np.asarray(model.fixed)
-    for c in range(3):
-        on = fixed[nodes.dof_comp[fixed] == c]
-        if on.size:
-            w.nset(f"FIX{c + 1}", np.unique(nodes.dof_node[on]))
-            w.card("*BOUNDARY", [f"FIX{c + 1}, {c + 1}, {c + 1}, 0.0"])
+    w.frictionless_contact("SKIN_TOP", "DEVICE_FACE", PENALTY_FACTOR * tissue.skin.E_MPa
+                           / min_facet_edge_mm(tm.mesh, contact))
+    w.held(np.asarray(model.fixed), nodes)
     w.card("*BOUNDARY", [f"{part}, 1, 2, 0.0" for part in parts])
-    inc = PLATE_INCREMENT if "PLATE" in parts else BARE_INCREMENT
-    w.card("*STEP, NLGEOM, INC=1000", [
-        "*STATIC", f"{num(inc)}, 1.0, 1e-06, {num(inc)}",
-        "*BOUNDARY", *(f"{part}, 3, 3, {num(-descent_mm)}" for part in parts)])
-    for part in parts:
-        w.card(f"*NODE PRINT, NSET={part}, TOTALS=ONLY, FREQUENCY={FINAL_ONLY}", ["RF"])
-    for name in layers:
-        w.card(f"*EL PRINT, ELSET={name.upper()}, FREQUENCY={FINAL_ONLY}", ["S, E"])
-    w.card("*END STEP")
+    device_step(w, list(parts), descent_mm, 3, layers)
     return w.text()
 
 
 def profile_runs(profile: Profile, labels: tuple[str, ...], thickness_mm: float
                  ) -> list[tuple[np.ndarray, np.ndarray]]:
     """The runs of consecutive profile segments with ``labels``: per run its chord points
-    (n, 2) in (r, z) and the same points moved ``thickness_mm`` into the device (left of
-    the direction of travel), mm."""
-    runs: list[list[np.ndarray]] = []
-    previous = False
-    for seg in profile.segments:
-        inside = seg.label in labels
-        if inside:
-            if seg.is_arc:
-                a0, a1 = seg.angles()
-                n = arc_pieces(seg.radius, a1 - a0, DEVICE_SAGITTA_MM)
-            else:
-                n = max(1, math.ceil(seg.length / LINE_STEP_MM))
-            pts = seg.sample(n + 1)
-            if previous:
-                runs[-1].append(pts[1:])
-            else:
-                runs.append([pts])
-        previous = inside
-    out = []
-    for run in runs:
-        pts = np.vstack(run)
-        t = np.diff(pts, axis=0)
-        t /= np.linalg.norm(t, axis=1)[:, None]
-        left = np.column_stack([-t[:, 1], t[:, 0]])
-        normal = np.vstack([left[:1], left[:-1] + left[1:], left[-1:]])
-        normal /= np.linalg.norm(normal, axis=1)[:, None]
-        out.append((pts, pts + thickness_mm * normal))
-    return out
+    (n, 2) in (r, z) and the same points moved ``thickness_mm`` into the device, mm."""
+    def pieces(seg: Segment) -> int:
+        if seg.is_arc:
+            a0, a1 = seg.angles()
+            return arc_pieces(seg.radius, a1 - a0, DEVICE_SAGITTA_MM)
+        return max(1, math.ceil(seg.length / LINE_STEP_MM))
+
+    return [(pts, inward(pts, thickness_mm)) for pts in chord_runs(profile, labels, pieces)]
 
 
 def revolved(run: tuple[np.ndarray, np.ndarray], angles: np.ndarray, periodic: bool,

@@ -150,5 +150,28 @@ class DeckWriter:
             "*HYPERELASTIC, NEO HOOKE",
             f"{num(layer.C10_MPa)}, {num(layer.D1_per_MPa)}"])
 
+    def layer_materials(self, materials: Mapping[str, Layer]) -> None:
+        """A neo-Hookean material and a solid section per element set (the upper-case
+        layer name)."""
+        for name, layer in materials.items():
+            self.neo_hookean(name.upper(), layer)
+            self.card(f"*SOLID SECTION, ELSET={name.upper()}, MATERIAL={name.upper()}")
+
+    def held(self, fixed: IntArray, nodes: P2Nodes) -> None:
+        """``*BOUNDARY`` of a model's fixed DOFs (zero), one node set per component."""
+        for c in range(int(nodes.dof_comp.max()) + 1):
+            on = fixed[nodes.dof_comp[fixed] == c]
+            if on.size:
+                self.nset(f"FIX{c + 1}", np.unique(nodes.dof_node[on]))
+                self.card("*BOUNDARY", [f"FIX{c + 1}, {c + 1}, {c + 1}, 0.0"])
+
+    def frictionless_contact(self, slave: str, master: str, slope_MPa_per_mm: float) -> None:
+        """Face-to-face penalty contact of two element-face surfaces, no friction, a
+        linear pressure-overclosure of ``slope_MPa_per_mm``."""
+        self.card("*SURFACE INTERACTION, NAME=FRICTIONLESS", [
+            "*SURFACE BEHAVIOR, PRESSURE-OVERCLOSURE=LINEAR", num(slope_MPa_per_mm)])
+        self.card("*CONTACT PAIR, INTERACTION=FRICTIONLESS, TYPE=SURFACE TO SURFACE",
+                  [f"{slave}, {master}"])
+
     def text(self) -> str:
         return "\n".join(self.lines) + "\n"

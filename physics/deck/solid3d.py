@@ -102,15 +102,8 @@ def suction_deck(model: Any, title: str = "tissuebench suction") -> str:
         w.nset("RIM", ids)
         meta.update(rim_sets=["RIM"], precompression_mm=descent, steps=2)
     w.lines[3:3] = meta_lines(meta)
-    for name in layers:
-        w.neo_hookean(name.upper(), model.materials[name])
-        w.card(f"*SOLID SECTION, ELSET={name.upper()}, MATERIAL={name.upper()}")
-    fixed = np.asarray(model.fixed)
-    for c in range(3):
-        on = fixed[nodes.dof_comp[fixed] == c]
-        if on.size:
-            w.nset(f"FIX{c + 1}", np.unique(nodes.dof_node[on]))
-            w.card("*BOUNDARY", [f"FIX{c + 1}, {c + 1}, {c + 1}, 0.0"])
+    w.layer_materials({name: model.materials[name] for name in layers})
+    w.held(np.asarray(model.fixed), nodes)
     prints = [(f"*NODE PRINT, NSET=RISE, FREQUENCY={FINAL_ONLY}", ["U"])]
     if rim == "contact":
         skin_facets = np.asarray(model.contact_basis.find)
@@ -120,11 +113,8 @@ def suction_deck(model: Any, title: str = "tissuebench suction") -> str:
         w.card("*SURFACE, NAME=RIM_FACE, TYPE=ELEMENT", faces)
         surface = model.materials.get("skin") or max(model.materials.values(),
                                                      key=lambda layer: layer.E_MPa)
-        slope = PENALTY_FACTOR * surface.E_MPa / min_facet_edge_mm(tm.mesh, skin_facets)
-        w.card("*SURFACE INTERACTION, NAME=FRICTIONLESS", [
-            "*SURFACE BEHAVIOR, PRESSURE-OVERCLOSURE=LINEAR", num(slope)])
-        w.card("*CONTACT PAIR, INTERACTION=FRICTIONLESS, TYPE=SURFACE TO SURFACE",
-               ["SKIN_TOP, RIM_FACE"])
+        w.frictionless_contact("SKIN_TOP", "RIM_FACE", PENALTY_FACTOR * surface.E_MPa
+                               / min_facet_edge_mm(tm.mesh, skin_facets))
         w.card("*BOUNDARY", ["RIM, 1, 2, 0.0"])
         prints.append((f"*NODE PRINT, NSET=RIM, TOTALS=ONLY, FREQUENCY={FINAL_ONLY}", ["RF"]))
         w.comment("Step 1: the pre-compression (the rim lowered along -z).")
@@ -160,7 +150,7 @@ def rim_layer(model: Any, sagitta_mm: float = RIM_SAGITTA_MM) -> RigidLayer:
     face is ``v``: on tissuebench's zero gap.
     """
     rim = model.rim
-    a, b, w = rim.semi_major_mm, rim.semi_minor_mm, rim.width_mm
+    b, w = rim.semi_minor_mm, rim.width_mm
     re = rim.edge_radius_mm
     radius = rim.fit_radius_mm
     chord = RIM_PLAN_FRACTION * b

@@ -376,53 +376,65 @@ def test_hertz_deck_in_calculix_reads_tissuebench_s_force(
     assert "indenter_force_N" in out and "skin.max_von_mises_kPa" in out
 
 
+def _indent_against_calculix(argv: list[str], tmp_path: Path,
+                             capsys: pytest.CaptureFixture[str]) -> tuple[dict[str, Any],
+                                                                         dict[str, Any]]:
+    """``indent ARGV --deck``, then ``calculix`` on its deck: (tissuebench's, CalculiX's)
+    result.json."""
+    code, _, err = run(["indent", *argv, "-q", "--out", str(tmp_path / "tb"),
+                        "--deck", str(tmp_path / "m.inp")], capsys)
+    assert code == 0, err
+    code, _, err = run(["calculix", str(tmp_path / "m.inp"), "--out", str(tmp_path / "ccx"),
+                        "--compare", str(tmp_path / "tb" / "result.json")], capsys)
+    assert code == 0, err
+    return (json.loads((tmp_path / "tb" / "result.json").read_text()),
+            json.loads((tmp_path / "ccx" / "result.json").read_text()))
+
+
 @needs_ccx
 @pytest.mark.calculix
 @pytest.mark.slow
 def test_stiffness_meter_deck_on_the_coarse_mesh(tmp_path: Path,
                                                  capsys: pytest.CaptureFixture[str]) -> None:
-    code, out, err = run(["indent", "--preset", "stiffness-meter", "--mesh", "coarse", "-q",
-                          "--out", str(tmp_path / "tb"), "--deck", str(tmp_path / "m.inp")],
-                         capsys)
-    assert code == 0, err
-    code, out, err = run(["calculix", str(tmp_path / "m.inp"), "--out", str(tmp_path / "ccx"),
-                          "--compare", str(tmp_path / "tb" / "result.json")], capsys)
-    assert code == 0, err
-    ours = json.loads((tmp_path / "tb" / "result.json").read_text())
-    theirs = json.loads((tmp_path / "ccx" / "result.json").read_text())
+    ours, theirs = _indent_against_calculix(["--preset", "stiffness-meter", "--mesh",
+                                             "coarse"], tmp_path, capsys)
     # Pin -0.35 %, total -0.03 % measured (docs/validation.md, Input decks).
     assert theirs["indenter_force_N"] == pytest.approx(ours["indenter_force_N"], rel=0.01)
     assert theirs["total_force_N"] == pytest.approx(ours["total_force_N"], rel=0.01)
 
 
 def _suction_rises(pressure_kPa: float, tmp_path: Path, rim: str = "bonded",
-                   order: int | None = None) -> dict[str, tuple[float, float]]:
-    """(tissuebench, CalculiX) rise of the small model with ``rim`` (contact quadrature
-    ``order`` on the skin facets; None: the model's) at the base materials and at skin /
-    adipose E times 0.5 and 2, mm."""
+                   order: int | None = None) -> dict[str, dict[str, tuple[float, float]]]:
+    """(tissuebench, CalculiX) readings of the small model with ``rim`` (contact
+    quadrature ``order`` on the skin facets; None: the model's) at the base materials and
+    at skin / adipose E times 0.5 and 2: per reading (``rise_mm``, ``suction_rise_mm``:
+    from the sealed state) and case, mm."""
     from tissuebench.physics.deck.calculix import run_calculix
 
     model = _small_suction(rim, pressure_kPa, order)
     base = model.tissue
     assert base is not None
-    out: dict[str, tuple[float, float]] = {}
+    out: dict[str, dict[str, tuple[float, float]]] = {"rise_mm": {}, "suction_rise_mm": {}}
     cases: list[tuple[str, Any]] = [("base", base)] + [
         (f"{name}*{f}", base.with_parameter(name, base.get(name) * f))
         for name in ("skin.E_MPa", "adipose.E_MPa") for f in (0.5, 2.0)]
-    for label, stack in cases:
-        model.with_tissue(stack)
-        ours = model.solve().rise_mm
+    for k, (label, stack) in enumerate(cases):
+        ours = model.with_tissue(stack).solve()
         text = suction_deck(model)
-        deck = tmp_path / f"s{len(out)}.inp"
+        deck = tmp_path / f"s{k}.inp"
         deck.write_text(text)
-        out[label] = (ours, deck_result(text, run_calculix(deck).read_text())["rise_mm"])
+        theirs = deck_result(text, run_calculix(deck).read_text())
+        for reading in out:
+            out[reading][label] = (getattr(ours, reading),
+                                   theirs.get(reading, theirs["rise_mm"]))
     return out
 
 
 def _check_sensitivities(rises: dict[str, tuple[float, float]]) -> None:
-    """Both solvers: the rise falls with skin and with adipose E (50 % / 200 %), and the
-    skin-to-adipose ratio of those sensitivities agrees within 10 % (the issue's bar)."""
-    def sensitivity(name: str, k: int) -> float:  # d ln rise / d ln E over 0.5 .. 2
+    """Both solvers: the reading falls with skin and with adipose E (50 % / 200 %), and
+    the skin-to-adipose ratio of those sensitivities agrees within 10 % (the issue's
+    bar)."""
+    def sensitivity(name: str, k: int) -> float:  # d ln reading / d ln E over 0.5 .. 2
         return math.log(rises[f"{name}*2.0"][k] / rises[f"{name}*0.5"][k]) / math.log(4.0)
 
     for k in (0, 1):
@@ -436,7 +448,7 @@ def _check_sensitivities(rises: dict[str, tuple[float, float]]) -> None:
 @pytest.mark.slow
 @pytest.mark.parametrize("pressure_kPa", [1.0, 13.3])
 def test_suction_rise_and_its_sensitivities_agree(pressure_kPa: float, tmp_path: Path) -> None:
-    rises = _suction_rises(pressure_kPa, tmp_path)
+    rises = _suction_rises(pressure_kPa, tmp_path)["rise_mm"]
     ours, theirs = rises["base"]
     assert theirs == pytest.approx(ours, rel=0.01)  # +0.02 % / +0.22 % measured
     _check_sensitivities(rises)
@@ -450,11 +462,13 @@ def test_contact_rim_rise_and_sensitivities_agree_at_a_fine_contact_quadrature(
         pressure_kPa: float, tmp_path: Path) -> None:
     # CalculiX integrates the rim's contact over the faces' overlaps; tissuebench's order
     # 19 (73 points a skin facet) comes closest. At the default order 4 the small coarse
-    # model reads 12.7 % above it (docs/validation.md, Input decks: the contact rim).
-    rises = _suction_rises(pressure_kPa, tmp_path, "contact", order=19)
-    ours, theirs = rises["base"]
+    # model reads its rise 13 % above it (docs/validation.md, Input decks: the contact
+    # rim). The sensitivities are of the rise from the seal: with the rim pre-compressed
+    # the centre's rise at 1 kPa is near 0 with the stiffer skin.
+    readings = _suction_rises(pressure_kPa, tmp_path, "contact", order=19)
+    ours, theirs = readings["rise_mm"]["base"]
     assert theirs == pytest.approx(ours, rel=0.01)  # MEASURED
-    _check_sensitivities(rises)
+    _check_sensitivities(readings["suction_rise_mm"])
 
 
 @needs_ccx
@@ -462,16 +476,9 @@ def test_contact_rim_rise_and_sensitivities_agree_at_a_fine_contact_quadrature(
 @pytest.mark.slow
 def test_forearm_indentation_deck_reads_tissuebench_s_pin_force(
         tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    code, out, err = run(["indent", "--preset", "stiffness-meter", "--model", "forearm3d",
-                          "--mesh", "coarse", "--forearm", "forearm-short",
-                          "--forearm-length-mm", "60", "-q", "--out", str(tmp_path / "tb"),
-                          "--deck", str(tmp_path / "f.inp")], capsys)
-    assert code == 0, err
-    code, out, err = run(["calculix", str(tmp_path / "f.inp"), "--out", str(tmp_path / "ccx"),
-                          "--compare", str(tmp_path / "tb" / "result.json")], capsys)
-    assert code == 0, err
-    ours = json.loads((tmp_path / "tb" / "result.json").read_text())
-    theirs = json.loads((tmp_path / "ccx" / "result.json").read_text())
+    ours, theirs = _indent_against_calculix(
+        ["--preset", "stiffness-meter", "--model", "forearm3d", "--mesh", "coarse",
+         "--forearm", "forearm-short", "--forearm-length-mm", "60"], tmp_path, capsys)
     # Pin +0.35 %, total +0.77 % measured (docs/validation.md, Input decks).
     assert theirs["indenter_force_N"] == pytest.approx(ours["indenter_force_N"], rel=0.01)
     assert theirs["total_force_N"] == pytest.approx(ours["total_force_N"], rel=0.01)
