@@ -33,8 +33,8 @@ from tissuebench.physics.deck.axisym import (
 from tissuebench.physics.deck.calculix import meta_lines
 from tissuebench.physics.deck.inp import DeckWriter, check_no_fibres, num, p2_nodes
 from tissuebench.physics.deck.rigid import (
-    RIGID_MATERIAL, RigidLayer, arc_pieces, layer, min_facet_edge_mm, modelled_range,
-    sagitta_step, spaced, tet_faces, write_layer,
+    RigidLayer, arc_pieces, layer, min_facet_edge_mm, modelled_range,
+    rigid_material, sagitta_step, spaced, tet_faces, write_layer,
 )
 
 DEVICE_SAGITTA_MM = 2e-4
@@ -97,8 +97,7 @@ def forearm_indent_deck(model: Any, descent_mm: float,
     w.card("*SURFACE, NAME=SKIN_TOP, TYPE=ELEMENT", tet_faces(tm.mesh, contact))
     w.card("*SURFACE, NAME=DEVICE_FACE, TYPE=ELEMENT", faces)
     w.layer_materials({name: getattr(tissue, name) for name in layers})
-    w.card(*RIGID_MATERIAL[:1], RIGID_MATERIAL[1:])
-    w.card("*SOLID SECTION, ELSET=DEVICE, MATERIAL=RIGID")
+    rigid_material(w, "DEVICE")
     w.frictionless_contact("SKIN_TOP", "DEVICE_FACE", PENALTY_FACTOR * tissue.skin.E_MPa
                            / min_facet_edge_mm(tm.mesh, contact))
     w.held(np.asarray(model.fixed), nodes)

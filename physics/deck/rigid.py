@@ -25,8 +25,6 @@ MARGIN_STEPS = 3
 """Grid steps of a rigid surface beyond each symmetry plane (tissue on the plane may slide
 past it)."""
 
-RIGID_MATERIAL = ["*MATERIAL, NAME=RIGID", "*ELASTIC", "1000000.0, 0.3"]
-"""The layer's material (any will do: every node is prescribed)."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -144,6 +142,13 @@ def _oriented(x: FloatArray, cells: NDArray[np.int64], k: int) -> NDArray[np.int
     out = cells.copy()
     out[v < 0] = cells[v < 0][:, order]
     return out.astype(np.int64)
+
+
+def rigid_material(w: Any, elset: str) -> None:
+    """The rigid layers' material and section on ``elset`` (any material will do: every
+    node is prescribed)."""
+    w.card("*MATERIAL, NAME=RIGID", ["*ELASTIC", "1000000.0, 0.3"])
+    w.card(f"*SOLID SECTION, ELSET={elset}, MATERIAL=RIGID")
 
 
 def write_layer(w: Any, part: RigidLayer, first_node: int, first_element: int,

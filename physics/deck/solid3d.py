@@ -34,8 +34,8 @@ from tissuebench.physics.deck.axisym import PENALTY_FACTOR
 from tissuebench.physics.deck.calculix import meta_lines
 from tissuebench.physics.deck.inp import FINAL_ONLY, DeckWriter, check_no_fibres, num, p2_nodes
 from tissuebench.physics.deck.rigid import (
-    RIGID_MATERIAL, RigidLayer, arc_pieces, layer, min_facet_edge_mm, modelled_range,
-    sagitta_step, spaced, tet_faces, write_layer,
+    RigidLayer, arc_pieces, layer, min_facet_edge_mm, modelled_range,
+    rigid_material, sagitta_step, spaced, tet_faces, write_layer,
 )
 
 DECK_RIMS = ("contact", "bonded")
@@ -107,8 +107,7 @@ def suction_deck(model: Any, title: str = "tissuebench suction") -> str:
     prints = [(f"*NODE PRINT, NSET=RISE, FREQUENCY={FINAL_ONLY}", ["U"])]
     if rim == "contact":
         skin_facets = np.asarray(model.contact_basis.find)
-        w.card(*RIGID_MATERIAL[:1], RIGID_MATERIAL[1:])
-        w.card("*SOLID SECTION, ELSET=RIM, MATERIAL=RIGID")
+        rigid_material(w, "RIM")
         w.card("*SURFACE, NAME=SKIN_TOP, TYPE=ELEMENT", tet_faces(tm.mesh, skin_facets))
         w.card("*SURFACE, NAME=RIM_FACE, TYPE=ELEMENT", faces)
         surface = model.materials.get("skin") or max(model.materials.values(),
