@@ -91,8 +91,6 @@ def cmd_indent(args: argparse.Namespace) -> int:
     out = out_from_args(args)
     fields = fields_from_args(args)
     deck = deck_from_args(args, tissue)
-    if deck is not None and forearm is not None:
-        raise UsageError("--deck writes the axisymmetric model (--model axisym) only")
     if deck is not None and settings.contact.friction > 0:
         raise UsageError("--deck writes frictionless contact only; drop --friction")
     progress = Progress(sys.stderr, args.quiet)
