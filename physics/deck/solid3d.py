@@ -55,6 +55,14 @@ RIM_LAYER_FRACTION = 0.4
 """Thickness of the rigid rim layer, as a fraction of the edge radius (below 1: the
 layer's inner side stays clear of the rounding's centre)."""
 
+RIM_PRESSURE_INCREMENT = 0.02
+"""Largest pressure increment (fraction of the target) with the contact rim: CalculiX
+matches the skin's faces to the rim's once an increment, and skin sliding over the rim's
+rounded edge within one reads the rise low. At 13.3 kPa on the tests' small model,
+increments of at most 0.25 / 0.05 / 0.02 read 1.67 / 0.59 / 0.31 % below tissuebench
+(docs/validation.md, Input decks: the contact rim); the pre-compression's increments
+(at most 0.5) changed nothing at 0.05."""
+
 WALL_STEP_MM = 1.0
 """Chord length along the walls (straight lines: any length is exact), mm."""
 
@@ -85,7 +93,8 @@ def suction_deck(model: Any, title: str = "tissuebench suction") -> str:
     steps = (f"the rim lowered {num(descent)} mm, then {num(pressure / KPA)} kPa"
              if rim == "contact" else f"{num(pressure / KPA)} kPa in one static step")
     w = DeckWriter(title, [
-        f"Model: 3D forearm, P2 tetrahedra (C3D10), {held}, dead pressure load as nodal "
+        f"Model: {'3D forearm' if model.body.curved else 'flat block'}, P2 tetrahedra "
+        f"(C3D10), {held}, dead pressure load as nodal "
         "forces along +z (spherical cap over the aperture).",
         f"Load: {steps}; reading: the rise, U3 of node set RISE (weights in the metadata)."])
     meta: dict[str, Any] = {"model": "suction-3d", "force_factor":
@@ -126,7 +135,9 @@ def suction_deck(model: Any, title: str = "tissuebench suction") -> str:
     f = pressure * np.asarray(model.load_unit)
     loaded = np.flatnonzero(f)
     order = np.lexsort((nodes.dof_comp[loaded], nodes.dof_node[loaded]))
-    w.card("*STEP, NLGEOM, INC=1000", ["*STATIC", "0.1, 1.0, 1e-05, 0.25", "*CLOAD"] + [
+    inc = (f"{num(RIM_PRESSURE_INCREMENT)}, 1.0, 1e-05, {num(RIM_PRESSURE_INCREMENT)}"
+           if rim == "contact" else "0.1, 1.0, 1e-05, 0.25")
+    w.card("*STEP, NLGEOM, INC=1000", ["*STATIC", inc, "*CLOAD"] + [
         f"{nodes.dof_node[d]}, {nodes.dof_comp[d] + 1}, {num(f[d])}" for d in loaded[order]])
     for head, data in prints:
         w.card(head, data)

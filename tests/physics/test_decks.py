@@ -1,11 +1,14 @@
 """Input decks (``physics.deck``): what they hold, their bytes, the reader, and CalculiX.
 
-The unmarked tests need no CalculiX. The ``calculix`` ones run decks in Debian's ``ccx``
-(``bash .ci/setup --test`` installs it) and compare with tissuebench on the same mesh:
-the Hertz sphere in the default suite, the stiffness meter and the suction head
-``slow``. Tolerances: the reading within 1 % (the issue's bar; measured differences in
-docs/validation.md, Input decks: Hertz -0.14 %, stiffness meter pin -0.35 %, suction
-rise +0.02 % at 1 kPa and +0.22 % at 13.3 kPa).
+The unmarked tests need no CalculiX: among them the rigid layers of the suction rim and
+of the revolved indenter lie on tissuebench's own rigid bodies and face the skin. The
+``calculix`` ones run decks in Debian's ``ccx`` (``bash .ci/setup --test`` installs it)
+and compare with tissuebench on the same mesh: the Hertz sphere in the default suite;
+the stiffness meter, the suction head (bonded and contact rim) and the meter on the 3D
+forearm ``slow`` (minutes each). Tolerances: the reading within 1 % (the issue's bar;
+measured differences in docs/validation.md, Input decks: Hertz -0.14 %, stiffness meter
+pin -0.35 %, bonded suction rise +0.02 % at 1 kPa and +0.22 % at 13.3 kPa, contact rim
+RISE_CONTACT, 3D meter pin +0.35 %).
 """
 
 from __future__ import annotations
@@ -192,6 +195,7 @@ def test_contact_rim_deck_lowers_the_rim_then_loads() -> None:
     assert len(steps) == 3
     assert "RIM, 3, 3, -0.2" in steps[1] and "*CLOAD" not in steps[1]
     assert "*CLOAD" in steps[2] and "RIM, 3" not in steps[2]
+    assert "0.02, 1.0, 1e-05, 0.02" in steps[2]  # small increments: the skin slides
     assert "RIM, 1, 2, 0.0" in steps[0]
     assert "*CONTACT PAIR, INTERACTION=FRICTIONLESS, TYPE=SURFACE TO SURFACE" in text
     # Every contact facet of tissuebench is a slave face; the bonded deck has no rim.
