@@ -166,6 +166,7 @@ def test_tet_faces_name_the_facet_s_corners() -> None:
         assert nodes == {int(v) for v in mesh.facets[:, f]}
 
 
+@pytest.mark.fe
 def test_contact_rim_layer_lies_on_tissuebench_s_rim_and_faces_the_skin() -> None:
     from tissuebench.physics.deck.solid3d import RIM_LAYER_FRACTION, rim_layer
 
@@ -184,6 +185,7 @@ def test_contact_rim_layer_lies_on_tissuebench_s_rim_and_faces_the_skin() -> Non
     assert layer.x[:, 0].min() < 0.0 and layer.x[:, 1].min() < 0.0 and not layer.wedges.size
 
 
+@pytest.mark.fe
 def test_contact_rim_deck_lowers_the_rim_then_loads() -> None:
     model = _small_suction("contact")
     text = suction_deck(model)
