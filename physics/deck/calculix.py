@@ -64,12 +64,15 @@ def ccx_path() -> str | None:
     return shutil.which("ccx")
 
 
-def run_calculix(deck: Path, timeout_s: float = 3600.0) -> Path:
+def run_calculix(deck: Path, timeout_s: float | None = None) -> Path:
     """Run CalculiX on ``deck`` (``NAME.inp``) in its folder, one thread; returns
-    ``NAME.dat``.
+    ``NAME.dat``. ``timeout_s``: give up after that long, s (None: wait; a deck of the
+    3D models on the default mesh runs for an hour or more, docs/validation.md, Input
+    decks).
 
     Raises:
-        CalculixError: ``ccx`` not on PATH, a non-zero exit, or no ``Job finished``.
+        CalculixError: ``ccx`` not on PATH, a non-zero exit, no ``Job finished``, or the
+            timeout.
     """
     exe = ccx_path()
     if exe is None:
@@ -78,8 +81,11 @@ def run_calculix(deck: Path, timeout_s: float = 3600.0) -> Path:
     deck = Path(deck)
     env = {**os.environ, "OMP_NUM_THREADS": "1", "CCX_NPROC_STIFFNESS": "1",
            "CCX_NPROC_RESULTS": "1"}
-    proc = subprocess.run([exe, "-i", deck.stem], cwd=deck.parent, capture_output=True,
-                          text=True, env=env, timeout=timeout_s, check=False)
+    try:
+        proc = subprocess.run([exe, "-i", deck.stem], cwd=deck.parent, capture_output=True,
+                              text=True, env=env, timeout=timeout_s, check=False)
+    except subprocess.TimeoutExpired:
+        raise CalculixError(f"ccx ran past {timeout_s:g} s on {deck.name}") from None
     (deck.parent / f"{deck.stem}.log").write_text(proc.stdout + proc.stderr)
     if proc.returncode != 0 or "Job finished" not in proc.stdout:
         errors = [line.strip() for line in proc.stdout.splitlines() if "ERROR" in line]
