@@ -15,7 +15,7 @@ pre-compressed). ``--orders``: tissuebench's contact quadrature orders on the sk
 written from the last.
 
 Run ``python -m benchmarks.deck_compare [--model small|default] [--rim bonded|contact]
-[--pressures-kPa 1,13.3] [--orders 4,19] [--stepping adaptive|direct] [--out DIR]``.
+[--pressures-kPa 1,13.3] [--orders 4,19] [--stepping adaptive|direct] [--jobs N] [--out DIR]``.
 Records: docs/validation.md, Input decks.
 """
 
@@ -25,6 +25,7 @@ import argparse
 import math
 import tempfile
 import time
+from concurrent.futures import Future, ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
 
@@ -50,16 +51,40 @@ def _model(model_name: str, rim: str, pressure_kPa: float, order: int, stepping:
     return suction_model(device("lymphatouch-head"), base, forearm("forearm-nominal"), settings)
 
 
-def runs(model_name: str, rim: str, pressure_kPa: float, orders: list[int], stepping: str,
-         work: Path) -> list[dict[str, Any]]:
-    """One row per case and solver: ``case, solver, rise_mm, sealed_rise_mm, rim_force_N,
-    negative_eigenvalues, branch_switch, wall_s``."""
+def _calculix_row(case: str, pressure_kPa: float, text: str, deck: Path) -> dict[str, Any]:
+    """The CalculiX row of one case: its deck run in ``deck``'s folder, or a finished run
+    of the same deck there read back."""
     from tissuebench.physics.deck.calculix import deck_result, run_calculix
+
+    t0 = time.perf_counter()
+    log, dat = deck.with_suffix(".log"), deck.with_suffix(".dat")
+    if not (deck.is_file() and deck.read_text() == text and log.is_file()
+            and "Job finished" in log.read_text() and dat.is_file()):
+        # A run of the same deck that finished in --out DIR is kept across restarts.
+        deck.write_text(text)
+        dat = run_calculix(deck)
+    theirs = deck_result(text, dat.read_text())
+    row = {"case": case, "solver": "calculix", "rise_mm": theirs["rise_mm"],
+           "sealed_rise_mm": theirs.get("sealed_rise_mm", 0.0),
+           "rim_force_N": theirs.get("rim_force_N", float("nan")),
+           "negative_eigenvalues": float("nan"), "branch_switch": float("nan"),
+           "wall_s": time.perf_counter() - t0}
+    print(f"  {pressure_kPa:g} kPa {case} calculix: rise {row['rise_mm']:.5f} mm, "
+          f"sealed {row['sealed_rise_mm']:.5f} mm ({row['wall_s']:.0f} s)", flush=True)
+    return row
+
+
+def runs(model_name: str, rim: str, pressure_kPa: float, orders: list[int], stepping: str,
+         work: Path, pool: ThreadPoolExecutor) -> list[Any]:
+    """One row per case and solver: ``case, solver, rise_mm, sealed_rise_mm, rim_force_N,
+    negative_eigenvalues, branch_switch, wall_s``; tissuebench's rows solved here, one
+    after another, the CalculiX rows as futures of ``pool`` (each deck is handed to it
+    as soon as it is written)."""
     from tissuebench.physics.deck.solid3d import suction_deck
 
     models = {order: _model(model_name, rim, pressure_kPa, order, stepping) for order in orders}
     base = models[orders[0]].tissue
-    out: list[dict[str, Any]] = []
+    out: list[Any] = []
     for k, case in enumerate(CASES):
         stack = base
         if case != "base":
@@ -81,22 +106,7 @@ def runs(model_name: str, rim: str, pressure_kPa: float, orders: list[int], step
                   f"({out[-1]['wall_s']:.0f} s)", flush=True)
         text = suction_deck(models[orders[-1]])
         deck = work / f"{model_name}_{rim}_{pressure_kPa:g}_{k}.inp"
-        t0 = time.perf_counter()
-        log, dat = deck.with_suffix(".log"), deck.with_suffix(".dat")
-        if not (deck.is_file() and deck.read_text() == text and log.is_file()
-                and "Job finished" in log.read_text() and dat.is_file()):
-            # A run of the same deck that finished in --out DIR is kept across restarts.
-            deck.write_text(text)
-            dat = run_calculix(deck)
-        theirs = deck_result(text, dat.read_text())
-        out.append({"case": case, "solver": "calculix", "rise_mm": theirs["rise_mm"],
-                    "sealed_rise_mm": theirs.get("sealed_rise_mm", 0.0),
-                    "rim_force_N": theirs.get("rim_force_N", float("nan")),
-                    "negative_eigenvalues": float("nan"), "branch_switch": float("nan"),
-                    "wall_s": time.perf_counter() - t0})
-        print(f"  {pressure_kPa:g} kPa {case} calculix: rise {theirs['rise_mm']:.5f} mm, "
-              f"sealed {out[-1]['sealed_rise_mm']:.5f} mm ({out[-1]['wall_s']:.0f} s)",
-              flush=True)
+        out.append(pool.submit(_calculix_row, case, pressure_kPa, text, deck))
     return out
 
 
@@ -141,7 +151,11 @@ def main(argv: list[str] | None = None) -> int:
                    help="tissuebench's load stepping (SuctionSettings.stepping)")
     p.add_argument("--out", help="keep the decks and CalculiX's files here (a finished run "
                    "of the same deck there is read, not run again)")
+    p.add_argument("--jobs", type=int, default=1, help="CalculiX runs at once, each on one "
+                   "thread, beside tissuebench's solves (default 1)")
     args = p.parse_args(argv)
+    if args.jobs < 1:
+        p.error(f"--jobs {args.jobs}: at least 1")
     pressures = [float(v) for v in args.pressures_kPa.split(",") if v.strip()]
     orders = [int(v) for v in args.orders.split(",") if v.strip()]
     with tempfile.TemporaryDirectory() as tmp:
@@ -154,11 +168,14 @@ def main(argv: list[str] | None = None) -> int:
         single = ["| pressure kPa | case | solver | rise mm | sealed rise mm | rim force N | "
                   "negative eigenvalues | branch switches | wall s |",
                   "|---|---|---|---|---|---|---|---|---|"]
-        for pressure in pressures:
-            a, b = tables(pressure, runs(args.model, args.rim, pressure, orders,
-                                         args.stepping, work))
-            summary += a
-            single += b
+        with ThreadPoolExecutor(max_workers=args.jobs) as pool:
+            pending = {pressure: runs(args.model, args.rim, pressure, orders, args.stepping,
+                                      work, pool) for pressure in pressures}
+            for pressure, rows in pending.items():
+                a, b = tables(pressure, [r.result() if isinstance(r, Future) else r
+                                         for r in rows])
+                summary += a
+                single += b
     print("\n".join(summary + [""] + single))
     return 0
 

@@ -8,7 +8,7 @@ the stiffness meter, the suction head (bonded and contact rim) and the meter on 
 forearm ``slow`` (minutes each). Tolerances: the reading within 1 % (the issue's bar;
 measured differences in docs/validation.md, Input decks: Hertz -0.14 %, stiffness meter
 pin -0.35 %, bonded suction rise +0.02 % at 1 kPa and +0.22 % at 13.3 kPa, contact rim
-RISE_CONTACT, 3D meter pin +0.35 %).
+at order 19 +0.34 % at 1 kPa and -0.31 % at 13.3 kPa, 3D meter pin +0.35 %).
 """
 
 from __future__ import annotations
@@ -473,7 +473,7 @@ def test_contact_rim_rise_and_sensitivities_agree_at_a_fine_contact_quadrature(
     # the centre's rise at 1 kPa is near 0 with the stiffer skin.
     readings = _suction_rises(pressure_kPa, tmp_path, "contact", order=19)
     ours, theirs = readings["rise_mm"]["base"]
-    assert theirs == pytest.approx(ours, rel=0.01)  # MEASURED
+    assert theirs == pytest.approx(ours, rel=0.01)  # +0.34 % / -0.31 % measured
     _check_sensitivities(readings["suction_rise_mm"])
 
 
