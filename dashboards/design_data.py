@@ -28,20 +28,36 @@ def factor_column(factor: float) -> str:
     return f"x{float(factor):g}"
 
 
-def tornado_order(tornado: pd.DataFrame, trial: int) -> pd.DataFrame:
-    """One row per tissue parameter of ``trial``, the most sensitive first.
+FRICTION_PARAMETER = "contact.friction"
+"""The tornado's contact row (``studies.engine.FRICTION_PARAMETER``): its ``factor`` is the
+friction coefficient the reading was taken at."""
 
-    Columns: ``parameter, parameter_label, sensitivity_pct`` and one ``x<factor>`` column per
-    perturbation factor with the signed change of the reading, %.
+
+def friction_column(mu: float) -> str:
+    """Column of the tornado order holding the change at friction ``mu``, e.g. ``mu0.5``."""
+    return f"mu{float(mu):g}"
+
+
+def tornado_order(tornado: pd.DataFrame, trial: int) -> pd.DataFrame:
+    """One row per tissue parameter of ``trial`` (and the contact's friction where it was
+    read), the most sensitive first.
+
+    Columns: ``parameter, parameter_label, sensitivity_pct``, one ``x<factor>`` column per
+    perturbation factor with the signed change of the reading, %, and a ``mu<coefficient>``
+    column for the friction row's change (empty in the tissue rows).
     """
     rows = _rows(tornado, trial, "tornado")
-    wide = rows.pivot_table(index=["parameter", "parameter_label"], columns="factor",
-                            values="change_pct", aggfunc="first", sort=False)
-    wide.columns = [factor_column(f) for f in wide.columns]
+    column = [friction_column(f) if p == FRICTION_PARAMETER else factor_column(f)
+              for p, f in zip(rows.parameter, rows.factor)]
+    wide = rows.assign(column=column).pivot_table(
+        index=["parameter", "parameter_label"], columns="column", values="change_pct",
+        aggfunc="first", sort=False)
+    wide.columns = list(wide.columns)
     sens = rows.groupby(["parameter", "parameter_label"], sort=False).sensitivity_pct.first()
     out = wide.join(sens).reset_index()
     cols = ["parameter", "parameter_label", "sensitivity_pct",
-            *sorted((c for c in wide.columns), key=lambda c: float(c[1:]))]
+            *sorted((c for c in wide.columns if c.startswith("x")), key=lambda c: float(c[1:])),
+            *sorted((c for c in wide.columns if c.startswith("mu")), key=lambda c: float(c[2:]))]
     return out[cols].sort_values("sensitivity_pct", ascending=False, kind="stable"
                                  ).reset_index(drop=True)
 

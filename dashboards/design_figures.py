@@ -9,6 +9,7 @@ design and curve names, the matrices' rows and columns) are escaped here.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 
 import numpy as np
@@ -16,7 +17,9 @@ import pandas as pd
 import plotly.graph_objects as go
 
 from tissuebench.dashboards.data import plain, unit_text
-from tissuebench.dashboards.style import FACTOR_COLOURS, GREY, HEAT_SCALE, OKABE_ITO, SERIES, base_layout
+from tissuebench.dashboards.style import (
+    FACTOR_COLOURS, FRICTION_COLOUR, GREY, HEAT_SCALE, OKABE_ITO, SERIES, base_layout,
+)
 
 
 def _factor_name(factor: float) -> str:
@@ -34,18 +37,21 @@ def tornado_figure(order: pd.DataFrame, title: str,
               for r in order.itertuples()]
     fig = go.Figure()
     split = len(order) - reference_rows
-    for col in [c for c in order.columns if c.startswith("x")]:
-        f = float(col[1:])
+    for col in [c for c in order.columns if c.startswith(("x", "mu"))]:
+        friction = col.startswith("mu")
+        f = float(col[2:] if friction else col[1:])
+        colour = FRICTION_COLOUR if friction else FACTOR_COLOURS.get(f, GREY)
         x = order[col].astype(float).tolist()
         for rows, ref in ((slice(0, split), False), (slice(split, None), True)):
-            if not labels[rows]:
+            if not labels[rows] or all(math.isnan(v) for v in x[rows]):
                 continue
-            name = ("reference, " if ref else "") + _factor_name(f)
+            name = ("reference, " if ref else "") + (f"friction coefficient {f:g}" if friction
+                                                     else _factor_name(f))
             fig.add_trace(go.Bar(y=labels[rows], x=x[rows], orientation="h", name=name,
-                                 marker={"color": FACTOR_COLOURS.get(f, GREY),
+                                 marker={"color": colour,
                                          "pattern": {"shape": "/" if ref else ""},
-                                         "line": {"color": "#444" if ref else
-                                                  FACTOR_COLOURS.get(f, GREY), "width": 1}},
+                                         "line": {"color": "#444" if ref else colour,
+                                                  "width": 1}},
                                  hovertemplate="%{y}<br>%{x:.3g} %<extra>" + name
                                                + "</extra>"))
     fig.update_layout(**base_layout(title, height=190 + 34 * max(len(order), 3),

@@ -28,7 +28,9 @@ from tissuebench.dashboards.data import (
     no_design_text, parcoords_columns, plain, reference_name, reference_of, reference_point,
     trial_counts, trial_obstacles, unit_text,
 )
-from tissuebench.dashboards.design_data import curve_points, heatmap_matrix, pareto_details, tornado_order
+from tissuebench.dashboards.design_data import (
+    FRICTION_PARAMETER, curve_points, heatmap_matrix, pareto_details, tornado_order,
+)
 from tissuebench.dashboards.design_figures import (
     context_trace, curve_figure, heatmap_figure, missing_figure, tornado_figure,
 )
@@ -172,8 +174,11 @@ def _design_figures(bundle: StudyBundle) -> tuple[dict[str, Any], Any]:
                 row = tornado_order(ref_tornado, REFERENCE_TRIAL)
                 row["parameter_label"] = f"{ref_name}: " + row.parameter_label
                 order = pd.concat([order, row], ignore_index=True)
+            what = ("each tissue parameter and to friction"
+                    if (order.parameter == FRICTION_PARAMETER).any() else
+                    "each tissue parameter")
             per["tornado"] = figure_json(tornado_figure(
-                order, "Sensitivity to each tissue parameter" + screen,
+                order, f"Sensitivity to {what}" + screen,
                 reference_rows=1 if ref is not None and len(ref_tornado) else 0))
         if (bundle.robustness.trial == t).any():
             matrix = heatmap_matrix(bundle.robustness, t, sens["column"], m["scenarios"])

@@ -42,6 +42,8 @@ SELECTED_STYLE: dict[str, Any] = {"color": "#000000", "symbol": "circle-open", "
                                   "line": {"width": 2.5}}
 """The ring around the selected design (an open symbol takes its colour from ``color``)."""
 FACTOR_COLOURS = {0.5: OKABE_ITO["sky_blue"], 2.0: OKABE_ITO["orange"]}
+FRICTION_COLOUR = OKABE_ITO["green"]
+"""The tornado's friction bar (the reading at another friction coefficient)."""
 HEAT_SCALE = "Cividis"
 """Sequential colour scale of the heatmaps (perceptually uniform, colour-blind safe)."""
 

@@ -32,8 +32,10 @@ if TYPE_CHECKING:
         seed_fingerprints, settings_dict, source_code_hash, source_files,
     )
     from tissuebench.studies.engine.groups import (
-        FOREARM_INDENTATION, FOREARM_KINDS, INDENTATION, INDENTATION_KINDS, MODEL_KINDS,
-        READING_UNITS, SUCTION, MeshGroup, Variant, perturbations, scenario_warm_starts,
+        FOREARM_INDENTATION, FOREARM_KINDS, FRICTION_KINDS, FRICTION_LEVELS, FRICTION_PARAMETER,
+        INDENTATION, INDENTATION_KINDS, MODEL_KINDS, READING_UNITS, SUCTION, TORNADO_FRICTION,
+        MeshGroup, Variant, friction_settings, perturbations, scenario_warm_starts,
+        tornado_friction,
     )
     from tissuebench.studies.engine.indentation import hub_state, run_indentation_group
     from tissuebench.studies.engine.pool import default_workers, evaluate_groups, run_group
@@ -41,9 +43,11 @@ if TYPE_CHECKING:
     from tissuebench.studies.engine.suction import run_suction_group
 
 __all__ = [
-    "FOREARM_INDENTATION", "FOREARM_KINDS", "INDENTATION", "INDENTATION_KINDS", "MODEL_KINDS",
-    "READING_UNITS", "SOURCES", "SUCTION", "MeshGroup", "ResultCache", "Variant",
-    "cached_rows", "code_fingerprint", "default_workers", "evaluate_groups", "flush_say",
+    "FOREARM_INDENTATION", "FOREARM_KINDS", "FRICTION_KINDS", "FRICTION_LEVELS",
+    "FRICTION_PARAMETER", "INDENTATION", "INDENTATION_KINDS", "MODEL_KINDS",
+    "READING_UNITS", "SOURCES", "SUCTION", "TORNADO_FRICTION", "MeshGroup", "ResultCache",
+    "Variant", "cached_rows", "code_fingerprint", "default_workers", "evaluate_groups",
+    "flush_say", "friction_settings", "tornado_friction",
     "hub_state", "known_fingerprints", "perturbations", "reading_key", "reading_keys",
     "run_group", "run_indentation_group", "run_suction_group", "scenario_warm_starts",
     "seed_fingerprints", "settings_dict", "source_code_hash", "source_files",

@@ -43,6 +43,43 @@ FOREARM_KINDS = (FOREARM_INDENTATION, SUCTION)
 """Model kinds on the 3D forearm: their groups carry the forearm geometry."""
 
 
+FRICTION_KINDS: tuple[str, ...] = (INDENTATION,)
+"""Model kinds whose contact carries Coulomb friction (``ContactSettings.friction``): the
+others are frictionless, and no friction row is read for them."""
+
+FRICTION_PARAMETER = "contact.friction"
+"""The contact parameter of the sensitivity tables: the Coulomb coefficient of the skin on
+the device (-), a solver setting, not a tissue parameter."""
+
+FRICTION_LEVELS = (0.1, 0.3, 0.5, 0.9)
+"""Friction coefficients the parameter table reads each device at (-), against its
+frictionless reading."""
+
+TORNADO_FRICTION = 0.5
+"""The coefficient a design's tornado reads friction at (-), against the study's own
+readings: a frictionless study's bar is the change at this coefficient; a frictional
+study's bar is the change to frictionless."""
+
+
+def friction_settings(settings: Any, mu: float) -> Any:
+    """``settings`` with the contact's Coulomb coefficient ``mu`` (-) on the loading path
+    every frictional reading takes (the indenter pressed on in descent steps to the end,
+    no force jump), so that ``mu = 0`` here is the frictionless reading of that path:
+    the friction rows compare readings of one path (the jump's reading differs by the
+    path tolerance, 0.14 % on the coarse as-built meter: docs/validation.md, Friction)."""
+    contact = dataclasses.replace(settings.contact, friction=float(mu))
+    out = dataclasses.replace(settings, contact=contact)
+    if getattr(out, "force_jump_fraction", None) is not None:
+        out = dataclasses.replace(out, force_jump_fraction=None)
+    return out
+
+
+def tornado_friction(mu: float) -> float:
+    """The coefficient of a tornado's friction bar for a study at ``mu`` (-)
+    (:data:`TORNADO_FRICTION`)."""
+    return TORNADO_FRICTION if mu == 0 else 0.0
+
+
 @dataclass(frozen=True)
 class Variant:
     """One material state to read on a group's mesh.

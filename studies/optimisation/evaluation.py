@@ -22,7 +22,8 @@ from tissuebench.designspace.scenario import NOMINAL, ThicknessScenario
 from tissuebench.designspace.tissue import TissueStack
 from tissuebench.physics.sensitivity import applicable_parameters, finite_metric_pct
 from tissuebench.studies.engine import (
-    INDENTATION_KINDS, MeshGroup, evaluate_groups, scenario_warm_starts,
+    FRICTION_KINDS, FRICTION_PARAMETER, INDENTATION_KINDS, MeshGroup, evaluate_groups,
+    friction_settings, scenario_warm_starts, tornado_friction,
 )
 from tissuebench.studies.optimisation.objectives import ScenarioReading
 from tissuebench.studies.optimisation.spec import StudySpec, confirm_forearm, with_friction
@@ -176,6 +177,12 @@ def design_details(spec: StudySpec, designs: Sequence[Any], workers: int = 1,
     design for its tornado, and one per design for its curve, with its own settings), so
     a quick design's curve runs while a slow design's tornado is still solving.
 
+    Where the model's contact carries friction (``engine.FRICTION_KINDS``), the tornado
+    has a row ``contact.friction`` too: the reading at the coefficient
+    ``engine.tornado_friction`` gives for the study's own (its ``factor`` column holds
+    that coefficient, not a factor), its change against the study's reading on the same
+    loading path, and that change's magnitude as its ``sensitivity_pct``.
+
     Returns, per design, ``{"tornado": parameter, factor, change_pct, sensitivity_pct;
     "curve": the loading curve columns}``.
     """
@@ -188,23 +195,34 @@ def design_details(spec: StudySpec, designs: Sequence[Any], workers: int = 1,
     settings = solver_settings(spec)
     each = [settings] * len(groups)
     curve_settings = spec.device.curve_settings(settings)
+    mu0 = float(spec.data.get("friction", 0.0))
+    mu_bar = tornado_friction(mu0)
+    # The friction bar: the nominal reading at another coefficient, against the reading
+    # of the same loading path (a frictionless study's own readings take the force jump:
+    # its bar's base is read again on the frictional path, engine.friction_settings).
+    levels = [mu_bar] + ([0.0] if mu0 == 0 else [])
+    frictional = [MeshGroup(g.design, g.reference, (), {**g.labels, "part": "friction",
+                                                        "friction": mu},
+                            model=g.model, forearm=g.forearm)
+                  for g in groups if g.model in FRICTION_KINDS for mu in levels]
+    tornados = [dataclasses.replace(g, labels={**g.labels, "part": "tornado"})
+                for g in groups]
+    # The longest groups go first: the tornados, then the friction readings, the curves.
+    groups = tornados + frictional
+    each += [friction_settings(settings, g.labels["friction"]) for g in frictional]
     if curve_settings is not None:
         # The curve's own solve is for the curve only: the tornado compares readings
-        # taken on the same path. The longest groups go first: the tornados, then the
-        # curves.
+        # taken on the same path.
         curves = [MeshGroup(g.design, g.reference, (), {**g.labels, "part": "curve"},
-                            model=g.model, forearm=g.forearm) for g in groups]
-        groups = [dataclasses.replace(g, labels={**g.labels, "part": "tornado"})
-                  for g in groups] + curves
+                            model=g.model, forearm=g.forearm) for g in tornados]
+        groups += curves
         each += [curve_settings] * len(curves)
     x, y = spec.device.curve["x"], spec.device.curve["y"]
     all_rows = evaluate_groups(groups, settings, spec["cache_dir"], workers=workers,
                                say=quiet, group_settings=each)
-    if curve_settings is not None:
-        rows = all_rows[all_rows.part == "tornado"]
-        curve_rows = all_rows[all_rows.part == "curve"]
-    else:
-        rows = curve_rows = all_rows
+    rows = all_rows[all_rows.part == "tornado"]
+    curve_rows = all_rows[all_rows.part == "curve"] if curve_settings is not None else rows
+    friction_rows = all_rows[all_rows.part == "friction"]
     refs = rows[rows.variant == "reference"].set_index("design")
     curve_refs = curve_rows[curve_rows.variant == "reference"].set_index("design")
     out = []
@@ -217,6 +235,12 @@ def design_details(spec: StudySpec, designs: Sequence[Any], workers: int = 1,
             for f, c in zip(gp.factor, changes):
                 tornado.append({"parameter": p, "factor": float(f), "change_pct": float(c),
                                 "sensitivity_pct": metric})
+        mine = friction_rows[friction_rows.design == k].set_index("friction").reading
+        if len(mine):
+            base = float(ref.reading) if mu0 > 0 else float(mine.loc[0.0])
+            changes, metric = finite_metric_pct(base, [float(mine.loc[mu_bar])])
+            tornado.append({"parameter": FRICTION_PARAMETER, "factor": mu_bar,
+                            "change_pct": float(changes[0]), "sensitivity_pct": metric})
         cref = curve_refs.loc[k]
         curve = pd.DataFrame({x: _listed(cref.get(f"curve_{x}")),
                               y: _listed(cref.get(f"curve_{y}"))})

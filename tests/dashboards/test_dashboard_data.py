@@ -166,6 +166,25 @@ def test_tornado_order_sorted_by_sensitivity(bundle: StudyBundle) -> None:
         tornado_order(bundle.tornado, 9999)
 
 
+def test_tornado_order_keeps_the_friction_row_apart_from_the_factors() -> None:
+    """A friction row's ``factor`` is its coefficient: 0.5 there is not the 50 % column."""
+    from tissuebench.dashboards.design_figures import tornado_figure
+
+    rows = pd.DataFrame({
+        "trial": 3, "parameter": ["skin.E_MPa", "skin.E_MPa", "contact.friction"],
+        "parameter_label": ["E_skin", "E_skin", "friction mu"], "factor": [0.5, 2.0, 0.5],
+        "change_pct": [-30.0, 40.0, -3.6], "sensitivity_pct": [35.0, 35.0, 3.6]})
+    order = tornado_order(rows, 3)
+    assert list(order.columns) == ["parameter", "parameter_label", "sensitivity_pct", "x0.5",
+                                   "x2", "mu0.5"]
+    skin, friction = order.iloc[0], order.iloc[1]
+    assert (skin["x0.5"], skin["x2"]) == (-30.0, 40.0) and np.isnan(skin["mu0.5"])
+    assert np.isnan(friction["x0.5"]) and friction["mu0.5"] == -3.6
+    fig = tornado_figure(order, "t")
+    assert [t.name for t in fig.data] == ["parameter at 50 %", "parameter at 200 %",
+                                          "friction coefficient 0.5"]
+
+
 def test_heatmap_matrix_in_scenario_order(bundle: StudyBundle) -> None:
     trial = bundle.pareto_trials[-1]
     m = heatmap_matrix(bundle.robustness, trial, "dlnR_dlnp", bundle.meta["scenarios"])

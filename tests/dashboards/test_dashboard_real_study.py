@@ -32,10 +32,11 @@ def test_the_study_dashboard_shows_the_real_trials(driver, tiny_study):  # type:
         assert [(g[0][:len(w[0])], g[1]) for g, w in zip(got, expected_fronts(bundle))] == \
             expected_fronts(bundle)
     assert [t["type"] for t in figs["front3d"]][0] == "scatter3d"
-    # Tornado: one bar per tissue parameter of the tissue set, for 50 % and 200 %.
-    # and the as-built device's bar pair (the target's modulus) and heatmap row (nominal).
-    n_params = bundle.tornado[bundle.tornado.trial == bundle.pareto_trials[0]].parameter.nunique()
-    assert [t["n"] for t in figs["fig-tornado"]] == [n_params, 1, n_params, 1]
+    # Tornado: one bar per tissue parameter of the tissue set, for 50 % and 200 %, and
+    # the friction row's bar at its coefficient; the as-built device's bar pair (the
+    # target's modulus) and heatmap row (nominal).
+    n_rows = bundle.tornado[bundle.tornado.trial == bundle.pareto_trials[0]].parameter.nunique()
+    assert [t["n"] for t in figs["fig-tornado"]] == [n_rows, 1, n_rows, 1, n_rows]
     assert figs["fig-heatmap"][0]["n"] == (len(bundle.meta["scenarios"]) + 1) * 3
     ref = bundle.meta["reference"]  # read like a trial: the as-built stiffness meter
     assert (ref["source"], ref["name"], ref["state"]) == ("as-built", "stiffness-meter",

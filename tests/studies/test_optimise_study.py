@@ -76,7 +76,14 @@ def test_tiny_study_budget_pareto_and_constraints(tiny_study):
         assert c.total_force_N == pytest.approx(3.93)
         assert c.indenter_force_N == pytest.approx(nominal[c.trial], rel=5e-3)
     tornado = pd.read_parquet(bundle / "tornado.parquet")
-    assert (tornado.groupby("trial").parameter.nunique() == 6).all()  # E, nu of 3 layers
+    # E, nu of 3 layers, and the contact's friction: the reading at mu 0.5 against the
+    # frictionless reading of the same path; friction holds the skin under the plate, so
+    # the pin's share falls (-3.6 % on the coarse as-built meter, docs/validation.md,
+    # Friction)
+    assert (tornado.groupby("trial").parameter.nunique() == 7).all()
+    fr = tornado[tornado.parameter == "contact.friction"]
+    assert (fr.factor == 0.5).all() and (fr.change_pct < 0).all()
+    assert (fr.sensitivity_pct == fr.change_pct.abs()).all()
     # The physics: at these loads every reading is well inside the 1000 g cell. Measured
     # (evaluate_design on TINY's spec, coarse mesh, nominal scenario) at the corners of its
     # design box: the reading grows with pin length, diameter and tip sharpness, from

@@ -204,12 +204,24 @@ def test_parameter_table_config_and_groups() -> None:
         pt.validate_config({"indenter": None, "suction": None})
     with pytest.raises(ValueError, match="not a suction-head"):
         pt.validate_config({"suction": "stiffness-meter"})
+    for bad in ([0.0], [-0.1], [0.5, 0.5], [True], "0.5", [2000.0]):
+        with pytest.raises(ValueError, match="friction"):
+            pt.validate_config({"friction": bad})
     groups = pt.build_groups(pt.validate_config({}))
     kinds = [g.model for g in groups]
-    assert kinds == ["indentation-axisym", "suction-3d"]
+    # the meter's tissue group, its friction groups (frictionless on the frictional path,
+    # then the four coefficients); the suction rim is frictionless
+    assert kinds == ["indentation-axisym"] * 6 + ["suction-3d"]
     # every applicable parameter at 50 % and 200 %: 8 parameters of the fibre sets
-    assert [len(g.variants) for g in groups] == [16, 16]
-    assert groups[0].local and groups[0].local == groups[1].local  # both devices: local too
+    assert [len(g.variants) for g in groups] == [16, 0, 0, 0, 0, 0, 16]
+    assert groups[0].local and groups[0].local == groups[6].local  # both devices: local too
+    assert [g.labels.get("friction") for g in groups[1:6]] == [0.0, 0.1, 0.3, 0.5, 0.9]
+    settings = pt.group_settings(groups, pt.settings_with_mesh({}))
+    assert [s.contact.friction for s in settings] == [0.0, 0.0, 0.1, 0.3, 0.5, 0.9, 0.0]
+    # the tissue rows keep the jump; every friction row's reading is of descent steps
+    assert [s.force_jump_fraction is None for s in settings[:2]] == [False, True]
+    assert [g.model for g in pt.build_groups(pt.validate_config({"friction": []}))] == [
+        "indentation-axisym", "suction-3d"]
 
 
 @pytest.mark.fe
@@ -221,7 +233,7 @@ def test_tiny_parameter_table_on_the_stiffness_meter(tmp_path: Path) -> None:
     from tissuebench.studies import parameter_table as pt
 
     tab = pt.main({"suction": None, "parameters": ["skin.E_MPa"],
-                   "indenter_tissue": "indent-axisym",
+                   "indenter_tissue": "indent-axisym", "friction": [0.5],
                    "mesh": {"h_fine_mm": 0.4, "h_contact_mm": 4.0}, "workers": 1,
                    "cache_dir": str(tmp_path / "c"), "output_dir": str(tmp_path / "o"),
                    "verbose": False})
@@ -229,6 +241,14 @@ def test_tiny_parameter_table_on_the_stiffness_meter(tmp_path: Path) -> None:
     assert row.sensitivity_pct == pytest.approx(38.30, rel=0.01)
     assert row.dlnR_dlnp == pytest.approx(0.5517, rel=0.03)
     assert row.change_50pct_pct < 0 < row.change_200pct_pct
+    # Friction holds the skin under the plate: the pin's share falls, -3.60 % at mu 0.5
+    # against the frictionless reading of descent steps, 0.327646 N (docs/validation.md,
+    # Friction: the coarse mesh's readings; the jump's 0.328118 N is not the reference).
+    fr = tab.set_index("parameter").loc["contact.friction"]
+    assert fr.value_mu0p5 == 0.5 and fr.status == "ok"
+    assert fr.reading_N == pytest.approx(0.327646, rel=1e-5)
+    assert fr.change_mu0p5_pct == pytest.approx(-3.595, abs=0.05)
+    assert fr.sensitivity_pct == pytest.approx(abs(fr.change_mu0p5_pct))
     assert (tmp_path / "o" / "parameter_table.parquet").is_file()
 
 
