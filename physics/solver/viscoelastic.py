@@ -40,10 +40,12 @@ is ``S_iso_n``, both at the last converged state; zeros is the unstrained state 
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+from scipy.integrate import quad_vec
 from skfem import CellBasis
 
 from tissuebench.physics.solver.kernel import HyperelasticKernel
@@ -247,6 +249,28 @@ def uniaxial_path(stretch: ArrayLike, t_s: ArrayLike, C10: float, D1: float, g1:
             raise RuntimeError(f"uniaxial_path: no lateral equilibrium at step {n}")
         Pxx[n], mus[n], h = P[0, 0], mu, new
     return Pxx, mus
+
+
+def held_after_path(F_of_s: Callable[[float], ArrayLike], t_path_s: float, t_s: ArrayLike,
+                    C10: float, D1: float, g1: float, tau_s: float) -> Array:
+    """The law's exact ``P`` (MPa) at times ``t_s >= t_path_s`` (s) after a path from rest.
+
+    ``F_of_s`` gives ``F`` (-) over ``0 <= s <= t_path_s`` (``F_of_s(0) = I``), then held.
+    ``Q`` at the path's end is the hereditary integral integrated by parts,
+    ``g1 (S_iso(t) - int_0^t exp(-(t - s) / tau) S_iso(s) ds / tau)`` (no derivative of the
+    path), by adaptive quadrature; after it ``Q`` decays as ``exp(-t / tau)``. A reference
+    for the time stepping that does not use it.
+    """
+    def S_iso(s: float) -> Array:
+        return _iso(np.asarray(F_of_s(s), dtype=float), C10, False, None)[3]
+
+    conv = quad_vec(lambda s: np.exp(-(t_path_s - s) / tau_s) * S_iso(s), 0.0, t_path_s,
+                    epsabs=0.0, epsrel=1e-13, limit=400)[0]
+    Q_end = g1 * (S_iso(t_path_s) - np.asarray(conv) / tau_s)
+    F = np.asarray(F_of_s(t_path_s), dtype=float)
+    P_el = neo_hookean_stress(F, 0.0, D1)[1] + (1.0 - g1) * _iso(F, C10, False, None)[1]
+    decay = np.exp(-(np.asarray(t_s, dtype=float) - t_path_s) / tau_s)
+    return P_el + np.einsum("iK,nKJ->niJ", F, decay[:, None, None] * Q_end)
 
 
 def ramp_response(t_s: ArrayLike, t_ramp_s: float, g: float, tau_s: float) -> Array:

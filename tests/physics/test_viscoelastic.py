@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from scipy.integrate import quad_vec
 from skfem import CellBasis, ElementTetP2, ElementTriP2, ElementVector, MeshTet, MeshTri
 
 from tissuebench.physics.solver.materials import c10_d1, cauchy, neo_hookean, neo_hookean_stress
@@ -17,6 +16,7 @@ from tissuebench.physics.solver.viscoelastic import (
     ADIPOSE_G1,
     ADIPOSE_TAU_S,
     ViscoelasticKernel,
+    held_after_path,
     loss_tangent,
     prony_neo_hookean,
     prony_neo_hookean_stress,
@@ -169,22 +169,6 @@ def test_step_shear_relaxes_exactly_and_by_g1(dt: float) -> None:
     assert 1.0 - sig[-1, 0, 1] / sig[0, 0, 1] == pytest.approx(G1, abs=1e-13)
 
 
-def _shear_ramp_reference(gamma: float, t_ramp: float, t: np.ndarray) -> np.ndarray:
-    """Cauchy stress of the law after a linear shear ramp to ``gamma`` over ``t_ramp``,
-    from its hereditary integral by adaptive quadrature (integrated by parts, so only
-    S_iso(s) is needed): the model's exact answer, independent of the time stepping."""
-    def S_iso(s: float) -> np.ndarray:
-        F = _shear(gamma * min(s, t_ramp) / t_ramp)[0]
-        return np.linalg.solve(F, neo_hookean_stress(F, C10, np.inf)[1])
-    conv = quad_vec(lambda s: np.exp(-(t_ramp - s) / TAU) * S_iso(s), 0.0, t_ramp,
-                    epsabs=1e-18, epsrel=1e-13)[0]
-    Q_end = G1 * (S_iso(t_ramp) - conv / TAU)
-    F = _shear(gamma)[0]
-    P_el = neo_hookean_stress(F, 0.0, D1)[1] + (1.0 - G1) * neo_hookean_stress(F, C10, np.inf)[1]
-    P = P_el + np.einsum("iK,nKJ->niJ", F, np.exp(-(t - t_ramp) / TAU)[:, None, None] * Q_end)
-    return cauchy(F, P)
-
-
 def _shear_ramp(gamma: float, t_ramp: float, steps: int) -> tuple[np.ndarray, np.ndarray]:
     t = np.concatenate([np.linspace(0.0, t_ramp, steps + 1),
                         t_ramp + np.linspace(0.0, 5.0 * TAU, 36)[1:]])
@@ -205,7 +189,9 @@ def test_shear_ramp_relaxation_matches_the_convolution() -> None:
     for steps in (4, 8, 16):
         t, sig = _shear_ramp(0.5, t_ramp, steps)
         hold = t >= t_ramp
-        ref3 = _shear_ramp_reference(0.5, t_ramp, t[hold])
+        ref3 = cauchy(_shear(0.5)[0], held_after_path(
+            lambda s: _shear(0.5 * min(s, t_ramp) / t_ramp)[0], t_ramp, t[hold],
+            C10, D1, G1, TAU))
         errors.append(np.abs(sig[hold] - ref3).max() / (G0 * 0.5))
     # Measured 3.84e-5, 9.60e-6, 2.40e-6 (order 2.00).
     assert errors[-1] < 5e-6
