@@ -18,6 +18,7 @@ from tissuebench.physics.solver.materials import (
     neo_hookean_stress,
     von_mises,
 )
+from tests.support.finite_differences import fd_dF
 
 E_SKIN, NU = 0.21, 0.4  # MPa, -: the indent-axisym skin
 E_F = 4400.0  # MPa: the source's fibril network modulus
@@ -43,26 +44,6 @@ def _set_fibre_stretch(F: np.ndarray, a: np.ndarray, lam: np.ndarray) -> np.ndar
     Fa = np.einsum("nij,j->ni", F, a)
     scale = lam / np.linalg.norm(Fa, axis=-1) - 1.0
     return F + scale[:, None, None] * Fa[:, :, None] * a[None, None, :]
-
-
-def _fd_tangent(stress, F: np.ndarray, h: float) -> np.ndarray:  # type: ignore[no-untyped-def]
-    A = np.empty(F.shape + (3, 3))
-    for k in range(3):
-        for m in range(3):
-            dF = np.zeros((3, 3))
-            dF[k, m] = h
-            A[..., k, m] = (stress(F + dF) - stress(F - dF)) / (2.0 * h)
-    return A
-
-
-def _fd_stress(energy, F: np.ndarray, h: float) -> np.ndarray:  # type: ignore[no-untyped-def]
-    P = np.empty(F.shape)
-    for k in range(3):
-        for m in range(3):
-            dF = np.zeros((3, 3))
-            dF[k, m] = h
-            P[..., k, m] = (energy(F + dF) - energy(F - dF)) / (2.0 * h)
-    return P
 
 
 def _states(kind: str) -> np.ndarray:
@@ -93,8 +74,8 @@ def test_neo_hookean_tangent_and_stress_match_finite_differences(kind: str) -> N
     C10, D1 = c10_d1(E_SKIN, NU)
     F = _states(kind)
     W, P, A = neo_hookean(F, C10, D1)
-    A_fd = _fd_tangent(lambda G: neo_hookean_stress(G, C10, D1)[1], F, 1e-6)
-    P_fd = _fd_stress(lambda G: neo_hookean_stress(G, C10, D1)[0], F, 1e-5)
+    A_fd = fd_dF(lambda G: neo_hookean_stress(G, C10, D1)[1], F, 1e-6)
+    P_fd = fd_dF(lambda G: neo_hookean_stress(G, C10, D1)[0], F, 1e-5)
     # Central differences: truncation ~h^2 |P'''| ~ 1e-12 (h = 1e-6) and round-off
     # ~eps |P| / h ~ 1e-10 relative; 1e-7 leaves margin yet catches any missing term (a
     # wrong coefficient shows up at O(1)). For P from W the round-off is eps |W| / h with
@@ -110,8 +91,8 @@ def test_fibre_tangent_and_stress_match_finite_differences(kind: str) -> None:
     W, P, A = fibres(F, DIRS, eps0, E_F)
     # Steps far smaller than the distance of every fibre strain to a ramp kink (>= 1e-4),
     # so each difference sees one smooth branch of the piecewise-polynomial ramp.
-    A_fd = _fd_tangent(lambda G: fibres_stress(G, DIRS, eps0, E_F)[1], F, 1e-8)
-    P_fd = _fd_stress(lambda G: fibres_stress(G, DIRS, eps0, E_F)[0], F, 1e-8)
+    A_fd = fd_dF(lambda G: fibres_stress(G, DIRS, eps0, E_F)[1], F, 1e-8)
+    P_fd = fd_dF(lambda G: fibres_stress(G, DIRS, eps0, E_F)[0], F, 1e-8)
     # Inside the band r' varies by E_f / delta = 4.4e6 MPa per unit strain, so truncation
     # is ~h^2 E_f/delta ~ 1e-10 relative and round-off ~eps/h ~ 1e-8: tolerance 1e-6.
     assert np.abs(A - A_fd).max() < 1e-6 * np.abs(A).max()
@@ -130,7 +111,7 @@ def test_combined_law_derivatives_with_per_point_parameters() -> None:
         return neo_hookean_stress(G, C10, D1)[1] + fibres_stress(G, dirs, 0.01, Ef)[1]
 
     A = neo_hookean(F, C10, D1)[2] + fibres(F, dirs, 0.01, Ef)[2]
-    A_fd = _fd_tangent(stress, F, 1e-8)
+    A_fd = fd_dF(stress, F, 1e-8)
     # Same reasoning as above: round-off eps/h ~ 1e-8 relative to the per-point scale.
     scale = np.abs(A).reshape(12, -1).max(axis=1)
     assert np.all(np.abs(A - A_fd).reshape(12, -1).max(axis=1) < 1e-6 * scale)

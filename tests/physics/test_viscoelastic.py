@@ -28,6 +28,7 @@ from tissuebench.physics.solver.viscoelastic import (
     uniaxial_moduli,
     uniaxial_path,
 )
+from tests.support.finite_differences import fd_dF
 
 E, NU = 0.84e-3, 0.4  # MPa, -: the therapy model's adipose
 G1, TAU = ADIPOSE_G1, ADIPOSE_TAU_S
@@ -60,34 +61,14 @@ def _shear(gamma: np.ndarray | float) -> np.ndarray:
     return F
 
 
-def _fd_tangent(stress, F: np.ndarray, h: float) -> np.ndarray:  # type: ignore[no-untyped-def]
-    A = np.empty(F.shape + (3, 3))
-    for k in range(3):
-        for m in range(3):
-            dF = np.zeros((3, 3))
-            dF[k, m] = h
-            A[..., k, m] = (stress(F + dF) - stress(F - dF)) / (2.0 * h)
-    return A
-
-
-def _fd_stress(energy, F: np.ndarray, h: float) -> np.ndarray:  # type: ignore[no-untyped-def]
-    P = np.empty(F.shape)
-    for k in range(3):
-        for m in range(3):
-            dF = np.zeros((3, 3))
-            dF[k, m] = h
-            P[..., k, m] = (energy(F + dF) - energy(F - dF)) / (2.0 * h)
-    return P
-
-
 # -- the step: tangent, potential, limits -------------------------------------------------
 @pytest.mark.parametrize("dt", [0.0, 35.0, 700.0, 7e5])
 def test_algorithmic_tangent_and_stress_match_central_differences(dt: float) -> None:
     F, h = _states()
     W, P, A, _ = prony_neo_hookean(F, C10, D1, G1, TAU, dt, h)
-    A_fd = _fd_tangent(lambda G: prony_neo_hookean_stress(G, C10, D1, G1, TAU, dt, h)[1],
+    A_fd = fd_dF(lambda G: prony_neo_hookean_stress(G, C10, D1, G1, TAU, dt, h)[1],
                        F, 1e-6)
-    P_fd = _fd_stress(lambda G: prony_neo_hookean_stress(G, C10, D1, G1, TAU, dt, h)[0],
+    P_fd = fd_dF(lambda G: prony_neo_hookean_stress(G, C10, D1, G1, TAU, dt, h)[0],
                       F, 1e-6)
     # As for the elastic law (tests/physics/test_materials.py): central differences with
     # h = 1e-6 have truncation ~1e-12 and round-off ~1e-10 relative; measured 1.2e-10 for A
