@@ -24,7 +24,9 @@ Time step ``dt`` from a converged state n, ``x = dt / tau1``, the exponential re
 
 integrates the hereditary integral exactly where ``S_iso`` is linear in time over the step
 (a small-strain linear ramp comes out exact at any ``dt``); elsewhere it is second order in
-``dt``. At fixed history the step is hyperelastic with the incremental potential::
+``dt``. Chosen over the midpoint recursion (``exp(-x / 2)`` on the increment) for that
+exactness and its accuracy at steps near ``tau1`` (docs/validation.md, Viscohyperelastic
+adipose). At fixed history the step is hyperelastic with the incremental potential::
 
     W = W_vol + a W_iso + H_n : (C - I) / 2,   a = 1 - g1 + g1 (1 - exp(-x)) / x,
     H_n = exp(-x) Q_n - g1 (1 - exp(-x)) / x S_iso_n,
