@@ -71,11 +71,13 @@ def test_algorithmic_tangent_and_stress_match_central_differences(dt: float) -> 
     P_fd = fd_dF(lambda G: prony_neo_hookean_stress(G, C10, D1, G1, TAU, dt, h)[0],
                       F, 1e-6)
     # As for the elastic law (tests/physics/test_materials.py): central differences with
-    # h = 1e-6 have truncation ~1e-12 and round-off ~1e-10 relative; measured 1.2e-10 for A
-    # and 1.4e-10 for P (the incremental potential). 1e-7 catches any missing term.
+    # h = 1e-6 have truncation ~1e-12 and round-off ~1e-10 relative; measured at most
+    # 1.9e-10 for A and 2.0e-10 for P (of the incremental potential). 1e-7 catches any
+    # missing term.
     assert np.abs(A - A_fd).max() < 1e-7 * np.abs(A).max()
     assert np.abs(P - P_fd).max() < 1e-7 * np.abs(P).max()
-    # Major symmetry (a potential at fixed history), and the axisymmetric components.
+    # Major symmetry (a potential at fixed history; measured 1.7e-16), and the
+    # axisymmetric components.
     assert np.abs(A - A.transpose(0, 3, 4, 1, 2)).max() < 1e-15 * np.abs(A).max()
     _, _, A5, _ = prony_neo_hookean(F, C10, D1, G1, TAU, dt, h, components=AXI)
     np.testing.assert_array_equal(A5, A.reshape(-1, 9, 9)[:, AXI][:, :, AXI])
@@ -145,7 +147,7 @@ def test_step_shear_relaxes_exactly_and_by_g1(dt: float) -> None:
     s0 = cauchy(F[0], neo_hookean_stress(F[0], C10, D1)[1])
     s_inf = cauchy(F[0], neo_hookean_stress(F[0], (1.0 - G1) * C10, D1)[1])
     ref = s_inf + (s0 - s_inf) * np.exp(-t / TAU)[:, None, None]
-    # Round-off only (measured 5e-16 of the shear stress).
+    # Round-off only (measured at most 3.6e-16 of G0 gamma, and 1.1e-16 on the fraction).
     assert np.abs(sig - ref).max() < 1e-13 * G0 * gamma
     assert 1.0 - sig[-1, 0, 1] / sig[0, 0, 1] == pytest.approx(G1, abs=1e-13)
 
@@ -197,11 +199,12 @@ def test_uniaxial_relaxation_matches_closed_form_at_second_order() -> None:
         t, P = _uniaxial_step(eps, dt)
         ref = ramp_response(t, 0.0, 1.0 - E_inf / E0, tau_E) * E0 * eps
         errors.append(np.abs(P - ref).max() / (E0 * eps))
-    # Measured 9.51e-5, 2.36e-5, 5.92e-6 (orders 2.01, 1.99).
+    # Measured 9.51e-5, 2.36e-5, 5.92e-6 (orders 2.01, 2.00).
     assert errors[-1] < 1.2e-5
     orders = np.log2(np.array(errors[:-1]) / np.array(errors[1:]))
     assert np.all((orders > 1.9) & (orders < 2.1)), orders
-    # Long after: the long-term state is the recursion's fixed point, reached at any dt.
+    # Long after: the long-term state is the recursion's fixed point, reached at any dt
+    # (measured 5.2e-8 off at dt = tau: the round-off of a 1e-8 strain, eps_mach / eps).
     t, P = _uniaxial_step(eps, TAU, 60.0 * TAU)
     assert 1.0 - P[-1] / P[0] == pytest.approx(1.0 - E_inf / E0, abs=1e-7)
     assert abs(1.0 - P[-1] / P[0] - G1) > 0.015
