@@ -11,11 +11,15 @@ observed order of each halving:
 - small oscillations in shear: the loss tangent against ``loss_tangent``, against the
   steps per period.
 
+``--fe`` adds the body check: a unit cube of P2 tetrahedra and a unit axisymmetric cylinder,
+stretched over 1 s and held (``uniaxial_body_path``), the reaction against the material
+point and the closed form.
+
 ``--midpoint`` runs the same with the midpoint recursion (``exp(-dt / 2 tau)`` on the
 increment, Simo's and Holzapfel's form) in place of the law's exponential one, for
 comparison. Errors are relative to the instantaneous stress. Seconds.
 
-Run: ``python -m benchmarks.visco_relaxation [--midpoint]``
+Run: ``python -m benchmarks.visco_relaxation [--midpoint] [--fe]``
 """
 
 from __future__ import annotations
@@ -35,6 +39,39 @@ def _table(title: str, head: str, rows: list[tuple[Any, float]]) -> None:
     print(f"\n{title}\n  {head:>14}  {'max error':>10}  order")
     for (x, err), order in zip(rows, _orders([e for _, e in rows])):
         print(f"  {x:>14}  {err:10.3e}  {order}")
+
+
+def _fe(E: float, nu: float, g1: float, tau: float) -> None:
+    """The body check (module docstring): errors, Newton iterations and CPU per run."""
+    from skfem import CellBasis, ElementTetP2, ElementTriP2, ElementVector, MeshTet, MeshTri
+
+    from tissuebench.physics.solver import viscoelastic as ve
+    from tissuebench.physics.solver.materials import c10_d1
+
+    C10, D1 = c10_d1(E, nu)
+    E0, E_inf, tau_E = ve.uniaxial_moduli(E, nu, g1, tau)
+    t = np.concatenate([[0.0, 0.5, 1.0], 1.0 + 100.0 * np.arange(1, 36)])
+    print("\nbody, stretched over 1 s, held to 3501 s in 100 s steps (37 steps)")
+    print(f"  {'body':>22} {'strain':>7} {'vs point':>10} {'vs closed':>10} {'Newton':>7}"
+          f" {'CPU s':>6}")
+    for name, axisym in (("cube, P2 tets", False), ("cylinder, axisym P2", True)):
+        if axisym:
+            basis = CellBasis(MeshTri.init_tensor(*(np.linspace(0.0, 1.0, 3),) * 2),
+                              ElementVector(ElementTriP2()), intorder=4)
+        else:
+            basis = CellBasis(MeshTet.init_tensor(*(np.linspace(0.0, 1.0, 3),) * 3),
+                              ElementVector(ElementTetP2()), intorder=2)
+        for eps in (1e-3, 0.2):
+            stretch = 1.0 + eps * np.minimum(t, 1.0)
+            cpu = time.process_time()
+            P, stats = ve.uniaxial_body_path(basis, stretch, t, E, nu, g1, tau,
+                                             axisymmetric=axisym)
+            cpu = time.process_time() - cpu
+            P_mp = ve.uniaxial_path(stretch, t, C10, D1, g1, tau)[0]
+            ref = ve.ramp_response(t, 1.0, 1.0 - E_inf / E0, tau_E) * E0 * eps
+            print(f"  {name:>22} {eps:7g} {np.abs(P - P_mp).max() / np.abs(P_mp).max():10.2e}"
+                  f" {np.abs(P[1:] - ref[1:]).max() / (E0 * eps):10.2e}"
+                  f" {stats.iterations:7d} {cpu:6.2f}")
 
 
 def run(midpoint: bool = False) -> None:
@@ -115,8 +152,14 @@ def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=(__doc__ or "").splitlines()[0])
     ap.add_argument("--midpoint", action="store_true",
                     help="use the midpoint recursion instead of the law's exponential one")
+    ap.add_argument("--fe", action="store_true",
+                    help="add the body check (a P2 cube and an axisymmetric cylinder)")
     args = ap.parse_args(argv)
     run(midpoint=args.midpoint)
+    if args.fe:
+        from tissuebench.physics.solver import viscoelastic as ve
+
+        _fe(0.84e-3, 0.4, ve.ADIPOSE_G1, ve.ADIPOSE_TAU_S)
 
 
 if __name__ == "__main__":

@@ -57,6 +57,7 @@ from tissuebench.physics.solver.materials import (
     neo_hookean,
     neo_hookean_stress,
 )
+from tissuebench.physics.solver.newton import NewtonSettings, NewtonStats, newton
 
 Array = NDArray[np.float64]
 
@@ -317,6 +318,35 @@ def loss_tangent(omega_rad_s: ArrayLike, g1: float, tau_s: float) -> Array:
     return np.asarray(g1 * wt / (1.0 - g1 + wt * wt))
 
 
+def uniaxial_body_path(basis: CellBasis, stretch: ArrayLike, t_s: ArrayLike, E_MPa: float,
+                       nu: float, g1: float, tau_s: float, *, axisymmetric: bool = False,
+                       settings: NewtonSettings | None = None) -> tuple[Array, NewtonStats]:
+    """:func:`uniaxial_path` on a body: the unit cube (3D) or unit cylinder (axisymmetric).
+
+    ``basis`` on ``[0, 1]^3`` mm (or ``(r, z)`` in ``[0, 1]^2``); rollers on the faces
+    ``x_i = 0``, the face ``x = 1`` (``z = 1``) displaced to ``stretch`` (-) at each time
+    ``t_s`` (s; ``stretch[0] = 1`` at rest), a :meth:`ViscoelasticKernel.solve_step` each.
+    Its state is homogeneous, in any Lagrange space of order >= 1.
+
+    Returns:
+        The nominal stress (MPa: the loaded face's reaction over its reference area) and
+        the Newton counters. ``settings`` default: rtol 1e-10, atol 1e-18 N.
+    """
+    k = ViscoelasticKernel(basis, E_MPa, nu, g1=g1, tau_s=tau_s, axisymmetric=axisymmetric)
+    X, comps, axis = basis.doflocs, basis.split_indices(), 1 if axisymmetric else 0
+    rollers = [c[np.isclose(X[i, c], 0.0)] for i, c in enumerate(comps)]
+    top = comps[axis][np.isclose(X[axis, comps[axis]], 1.0)]
+    free = np.setdiff1d(np.arange(k.ndofs), np.concatenate(rollers + [top]))
+    settings = settings or NewtonSettings(rtol=1e-10, atol_N=1e-18)
+    stats, lam, t = NewtonStats(), np.asarray(stretch, dtype=float), np.asarray(t_s, dtype=float)
+    u, out = np.zeros(k.ndofs), np.zeros(t.size)
+    for n in range(1, t.size):
+        u[top] = lam[n] - 1.0
+        u = k.solve_step(u, free, t[n] - t[n - 1], settings, stats)
+        out[n] = k.residual(u)[top].sum() / (np.pi if axisymmetric else 1.0)
+    return out, stats
+
+
 # -- a body of the law --------------------------------------------------------------------
 class ViscoelasticKernel(HyperelasticKernel):
     """:class:`HyperelasticKernel` of a viscohyperelastic body: history per point.
@@ -360,6 +390,30 @@ class ViscoelasticKernel(HyperelasticKernel):
         self.time_s += self.dt_s
         self.dt_s = 0.0
         self._memo = None
+
+    def solve_step(self, u: ArrayLike, free: ArrayLike, dt_s: float,
+                   settings: NewtonSettings, stats: NewtonStats) -> Array:
+        """One step of ``dt_s`` (s): Newton from ``u`` (mm; the prescribed dofs, all but
+        ``free``, at the step's end values) on the step's potential, then :meth:`commit`.
+
+        Raises:
+            NewtonFailure: as :func:`physics.solver.newton.newton` (nothing committed).
+        """
+        self.begin_step(dt_s)
+        free = np.asarray(free)
+        fixed = np.setdiff1d(np.arange(self.ndofs), free)
+
+        def evaluate(v: np.ndarray, want: bool) -> tuple[float, np.ndarray, Any]:
+            if want:
+                K, R = self.tangent(v)
+                return self.energy(v), R, K
+            return self.energy(v), self.residual(v), None
+
+        out = newton(np.asarray(u, dtype=float), free, evaluate,
+                     lambda v: self.min_jacobian(v) > 0.0,
+                     lambda v: float(np.abs(self.residual(v)[fixed]).sum()), settings, stats)
+        self.commit(out)
+        return out
 
     def _material(self, F: Array, e0: int, e1: int, tangent: bool
                   ) -> tuple[Array, Array, Array | None]:

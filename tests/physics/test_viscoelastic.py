@@ -11,7 +11,6 @@ import pytest
 from skfem import CellBasis, ElementTetP2, ElementTriP2, ElementVector, MeshTet, MeshTri
 
 from tissuebench.physics.solver.materials import c10_d1, cauchy, neo_hookean, neo_hookean_stress
-from tissuebench.physics.solver.newton import NewtonSettings, NewtonStats, newton
 from tissuebench.physics.solver.viscoelastic import (
     ADIPOSE_G1,
     ADIPOSE_TAU_S,
@@ -25,6 +24,7 @@ from tissuebench.physics.solver.viscoelastic import (
     rest_history,
     step_factors,
     strain_path,
+    uniaxial_body_path,
     uniaxial_moduli,
     uniaxial_path,
 )
@@ -240,39 +240,17 @@ def test_loss_tangent_of_small_oscillations(wt: float) -> None:
 
 
 # -- a finite-element body ----------------------------------------------------------------
-def _held_stretch(axisymmetric: bool, eps: float, t: np.ndarray) -> tuple[np.ndarray, int]:
-    """Unit cube of P2 tets (or a unit cylinder, axisymmetric P2) on rollers, stretched
-    along x (z) by eps over the first second and held: nominal stress P_xx (MPa) by the
-    reaction on the loaded face, Newton at each step, history committed after it."""
+def _held_stretch(axisymmetric: bool, eps: float, t: np.ndarray) -> np.ndarray:
+    """Unit cube of P2 tets (or unit cylinder, axisymmetric P2) stretched along x (z) by
+    eps over the first second and held: nominal stress P_xx (MPa)."""
     if axisymmetric:
         mesh = MeshTri.init_tensor(np.linspace(0.0, 1.0, 3), np.linspace(0.0, 1.0, 3))
         basis = CellBasis(mesh, ElementVector(ElementTriP2()), intorder=4)
     else:
         mesh = MeshTet.init_tensor(*(np.linspace(0.0, 1.0, 3),) * 3)
         basis = CellBasis(mesh, ElementVector(ElementTetP2()), intorder=2)
-    k = ViscoelasticKernel(basis, E, NU, g1=G1, tau_s=TAU, axisymmetric=axisymmetric)
-    X, comps, axis = basis.doflocs, basis.split_indices(), 1 if axisymmetric else 0
-    rollers = [c[np.isclose(X[i, c], 0.0)] for i, c in enumerate(comps)]
-    top = comps[axis][np.isclose(X[axis, comps[axis]], 1.0)]
-    free = np.setdiff1d(np.arange(k.ndofs), np.concatenate(rollers + [top]))
-
-    def evaluate(v: np.ndarray, want: bool):  # type: ignore[no-untyped-def]
-        if want:
-            K, R = k.tangent(v)
-            return k.energy(v), R, K
-        return k.energy(v), k.residual(v), None
-
-    settings, stats = NewtonSettings(rtol=1e-10, atol_N=1e-18), NewtonStats()
-    u, out = np.zeros(k.ndofs), np.zeros(t.size)
-    for n in range(1, t.size):
-        k.begin_step(t[n] - t[n - 1])
-        u[top] = eps * min(t[n], 1.0)
-        u = newton(u, free, evaluate, lambda v: k.min_jacobian(v) > 0.0,
-                   lambda v: float(np.abs(k.residual(v)[top]).sum()), settings, stats)
-        k.commit(u)
-        out[n] = k.residual(u)[top].sum() / (np.pi if axisymmetric else 1.0)
-    assert k.time_s == pytest.approx(t[-1])
-    return out, stats.iterations
+    stretch = 1.0 + eps * np.minimum(t, 1.0)
+    return uniaxial_body_path(basis, stretch, t, E, NU, G1, TAU, axisymmetric=axisymmetric)[0]
 
 
 @pytest.mark.fe
@@ -280,17 +258,16 @@ def _held_stretch(axisymmetric: bool, eps: float, t: np.ndarray) -> tuple[np.nda
 def test_fe_held_stretch_reaction_relaxes_as_closed_form(axisymmetric: bool) -> None:
     t = np.concatenate([[0.0, 0.5, 1.0], 1.0 + 100.0 * np.arange(1, 36)])
     E0, E_inf, tau_E = uniaxial_moduli(E, NU, G1, TAU)
-    for eps in (1e-3, 0.2):
-        P_fe, _ = _held_stretch(axisymmetric, eps, t)
+    P_fe = {eps: _held_stretch(axisymmetric, eps, t) for eps in (1e-3, 0.2)}
+    for eps, P in P_fe.items():
         P_mp, _ = uniaxial_path(1.0 + eps * np.minimum(t, 1.0), t, C10, D1, G1, TAU)
         # The homogeneous state is in the P2 space: the body's reaction is the material
-        # point's to Newton's tolerance (rtol 1e-10; measured 1.1e-10 and 1.5e-11).
-        assert np.abs(P_fe - P_mp).max() < 1e-8 * np.abs(P_mp).max()
+        # point's to Newton's tolerance (rtol 1e-10; measured at most 2.5e-10).
+        assert np.abs(P - P_mp).max() < 1e-8 * np.abs(P_mp).max()
     # At 0.1 % strain against the linear closed form: the strain nonlinearity ~1.04 eps
     # (measured 1.04e-3 here, 1.05e-6 at eps = 1e-6) dominates the step error.
-    P_fe, _ = _held_stretch(axisymmetric, 1e-3, t)
     ref = ramp_response(t, 1.0, 1.0 - E_inf / E0, tau_E) * E0 * 1e-3
-    assert np.abs(P_fe[1:] - ref[1:]).max() < 1.5e-3 * E0 * 1e-3
+    assert np.abs(P_fe[1e-3][1:] - ref[1:]).max() < 1.5e-3 * E0 * 1e-3
 
 
 @pytest.mark.fe
