@@ -84,7 +84,8 @@ def _iso(F: Array, C10: ArrayLike, tangent: bool, components: ArrayLike | None
     else:
         (W, P), A = neo_hookean_stress(F, C10, np.inf), None
     J, cof = _det_cof(F)
-    S = np.einsum("...iM,...iJ->...MJ", cof, P) / J[..., None, None]  # F^-1 = cof^T / J
+    with np.errstate(divide="ignore", invalid="ignore"):  # J <= 0: P is NaN already
+        S = np.einsum("...iM,...iJ->...MJ", cof, P) / J[..., None, None]  # F^-1 = cof^T / J
     return W, P, A, S
 
 
@@ -175,7 +176,8 @@ def prony_neo_hookean(
     Returns:
         ``W`` (MPa, the step's incremental potential), ``P`` (MPa) ``(..., 3, 3)``, the
         algorithmic tangent ``dP/dF`` (MPa) ``(..., 3, 3, 3, 3)`` or ``(..., m, m)``, and
-        the history at the step's end (commit it once the step has converged).
+        the history at the step's end (commit it once the step has converged). NaN where
+        ``det F <= 0``.
     """
     W, P, A, new = _step(np.asarray(F, dtype=float), C10, D1, g1, tau_s, dt_s, history,
                          True, components)
@@ -356,6 +358,8 @@ class ViscoelasticKernel(HyperelasticKernel):
     tangent and energy as for the elastic kernel, at fixed history), :meth:`commit` at the
     converged state. Between a commit and the next step the kernel evaluates the committed
     state (``dt = 0``), so reactions and fields read after a commit are the step's.
+    ``history`` (``(nelems * nqp, 2, 3, 3)``, MPa) and ``time_s`` are the state a resumable
+    run checkpoints with its displacement.
 
     Args:
         basis, E_MPa, nu, axisymmetric, chunk_elements: as for :class:`HyperelasticKernel`

@@ -124,6 +124,14 @@ def test_relaxed_history_is_a_fixed_point() -> None:
         np.testing.assert_allclose(new, h, rtol=0.0, atol=1e-14 * np.abs(h).max())
 
 
+def test_inverted_states_are_nan() -> None:
+    F = np.stack([np.diag([1.0, 1.0, -1.0]), np.zeros((3, 3)), np.eye(3)])
+    with np.errstate(all="raise"):
+        W, P, A, new = prony_neo_hookean(F, C10, D1, G1, TAU, 1.0, rest_history((3,)))
+    assert np.all(np.isnan(P[:2])) and np.all(np.isnan(A[:2])) and np.all(np.isnan(new[:2]))
+    assert np.all(np.isfinite(P[2])) and np.isnan(W[:2]).all()
+
+
 @pytest.mark.parametrize("bad", [{"g1": 1.0}, {"g1": -0.1}, {"tau_s": 0.0}, {"dt_s": -1.0},
                                  {"dt_s": np.inf}, {"history": np.zeros((2, 3))}])
 def test_invalid_inputs_are_refused(bad: dict[str, object]) -> None:
