@@ -380,6 +380,12 @@ class ViscoelasticKernel(HyperelasticKernel):
         self.dt_s = 0.0
         self.time_s = 0.0
 
+    def _set_materials(self, E_MPa: ArrayLike, nu: ArrayLike, eps0: ArrayLike,
+                       E_f: ArrayLike, fibre_directions: Any) -> None:
+        if np.any(np.asarray(E_f, dtype=float) != 0.0):  # _material has no fibre term
+            raise ValueError("`E_f` must be 0: the viscoelastic kernel has no fibres")
+        super()._set_materials(E_MPa, nu, eps0, E_f, fibre_directions)
+
     def begin_step(self, dt_s: float) -> None:
         """Start a step of ``dt_s`` (s, >= 0) from the committed state."""
         _check(0.0, 1.0, dt_s)

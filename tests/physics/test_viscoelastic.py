@@ -300,3 +300,15 @@ def test_kernel_tangent_and_energy_at_a_history() -> None:
     # Central differences, as in tests/physics/test_kernel.py.
     assert np.abs(K @ v - dR).max() < 1e-7 * np.abs(K @ v).max()
     assert dW == pytest.approx(R @ v, rel=1e-7)
+
+
+def test_kernel_refuses_fibres_and_bad_steps() -> None:
+    basis = CellBasis(MeshTet.init_tensor(*(np.linspace(0.0, 1.0, 2),) * 3),
+                      ElementVector(ElementTetP2()), intorder=2)
+    k = ViscoelasticKernel(basis, E, NU, g1=G1, tau_s=TAU)
+    with pytest.raises(ValueError, match="E_f"):
+        k.with_materials(E, NU, eps0=0.02, E_f=4400.0, fibre_directions=((1.0, 0.0, 0.0),))
+    with pytest.raises(ValueError, match="dt_s"):
+        k.begin_step(-1.0)
+    with pytest.raises(ValueError, match="g1"):
+        ViscoelasticKernel(basis, E, NU, g1=1.2, tau_s=TAU)
