@@ -22,6 +22,7 @@ Records: docs/validation.md, Input decks.
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import tempfile
 import time
@@ -74,6 +75,22 @@ def _calculix_row(case: str, pressure_kPa: float, text: str, deck: Path) -> dict
     return row
 
 
+def _code() -> str:
+    """The suction model's code fingerprint (``studies.engine.code_fingerprint``)."""
+    from tissuebench.studies.engine import code_fingerprint
+
+    return str(code_fingerprint("suction-3d"))
+
+
+def _kept_row(path: Path) -> dict[str, Any] | None:
+    """A tissuebench row kept in ``--out`` by a run of the same code, or None."""
+    try:
+        kept = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return None
+    return kept["row"] if isinstance(kept, dict) and kept.get("code") == _code() else None
+
+
 def runs(model_name: str, rim: str, pressure_kPa: float, orders: list[int], stepping: str,
          work: Path, pool: ThreadPoolExecutor) -> list[Any]:
     """One row per case and solver: ``case, solver, rise_mm, sealed_rise_mm, rim_force_N,
@@ -91,19 +108,25 @@ def runs(model_name: str, rim: str, pressure_kPa: float, orders: list[int], step
             name, f = case.split("*")
             stack = base.with_parameter(name, base.get(name) * float(f))
         for order, model in models.items():
-            t0 = time.perf_counter()
-            result = model.with_tissue(stack).solve()
-            curve = result.curve
-            out.append({"case": case, "solver": f"tissuebench order {order}",
-                        "rise_mm": result.rise_mm, "sealed_rise_mm": result.sealed_rise_mm,
-                        "rim_force_N": float(curve.rim_force_N.iloc[-1]),
-                        "negative_eigenvalues": float(curve.negative_eigenvalues.iloc[-1]),
-                        "branch_switch": float(curve.get("branch_switch", curve.rise_mm * 0)
-                                               .sum()),
-                        "wall_s": time.perf_counter() - t0})
-            print(f"  {pressure_kPa:g} kPa {case} {out[-1]['solver']}: rise "
-                  f"{result.rise_mm:.5f} mm, sealed {result.sealed_rise_mm:.5f} mm "
-                  f"({out[-1]['wall_s']:.0f} s)", flush=True)
+            model.with_tissue(stack)
+            kept = work / f"{model_name}_{rim}_{pressure_kPa:g}_{k}_order{order}_{stepping}.json"
+            row = _kept_row(kept)
+            if row is None:
+                t0 = time.perf_counter()
+                result = model.solve()
+                curve = result.curve
+                row = {"case": case, "solver": f"tissuebench order {order}",
+                       "rise_mm": result.rise_mm, "sealed_rise_mm": result.sealed_rise_mm,
+                       "rim_force_N": float(curve.rim_force_N.iloc[-1]),
+                       "negative_eigenvalues": float(curve.negative_eigenvalues.iloc[-1]),
+                       "branch_switch": float(curve.get("branch_switch", curve.rise_mm * 0)
+                                              .sum()),
+                       "wall_s": time.perf_counter() - t0}
+                kept.write_text(json.dumps({"code": _code(), "row": row}))
+            out.append(row)
+            print(f"  {pressure_kPa:g} kPa {case} {row['solver']}: rise "
+                  f"{row['rise_mm']:.5f} mm, sealed {row['sealed_rise_mm']:.5f} mm "
+                  f"({row['wall_s']:.0f} s)", flush=True)
         text = suction_deck(models[orders[-1]])
         deck = work / f"{model_name}_{rim}_{pressure_kPa:g}_{k}.inp"
         out.append(pool.submit(_calculix_row, case, pressure_kPa, text, deck))
@@ -149,8 +172,9 @@ def main(argv: list[str] | None = None) -> int:
                    "the skin facets, comma-separated (the deck from the last)")
     p.add_argument("--stepping", choices=("adaptive", "direct"), default="adaptive",
                    help="tissuebench's load stepping (SuctionSettings.stepping)")
-    p.add_argument("--out", help="keep the decks and CalculiX's files here (a finished run "
-                   "of the same deck there is read, not run again)")
+    p.add_argument("--out", help="keep the decks, CalculiX's files and tissuebench's readings "
+                   "here (a finished run of the same deck, and a reading of the same code, "
+                   "there is read, not run again)")
     p.add_argument("--jobs", type=int, default=1, help="CalculiX runs at once, each on one "
                    "thread, beside tissuebench's solves (default 1)")
     args = p.parse_args(argv)

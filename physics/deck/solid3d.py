@@ -55,13 +55,22 @@ RIM_LAYER_FRACTION = 0.4
 """Thickness of the rigid rim layer, as a fraction of the edge radius (below 1: the
 layer's inner side stays clear of the rounding's centre)."""
 
-RIM_PRESSURE_INCREMENT = 0.02
-"""Largest pressure increment (fraction of the target) with the contact rim: CalculiX
-matches the skin's faces to the rim's once an increment, and skin sliding over the rim's
-rounded edge within one reads the rise low. At 13.3 kPa on the tests' small model,
-increments of at most 0.25 / 0.05 / 0.02 read 1.67 / 0.59 / 0.31 % below tissuebench
-(docs/validation.md, Input decks: the contact rim); the pre-compression's increments
-(at most 0.5) changed nothing at 0.05."""
+RIM_PRESSURE_INCREMENT_KPA = 0.266
+"""Largest pressure increment with the contact rim, kPa (0.02 of 13.3 kPa; at most a
+quarter of the target): CalculiX matches the skin's faces to the rim's once an
+increment, and skin sliding over the rim's rounded edge within one reads the rise low,
+by an amount set by the pressure the increment adds. On the tests' small model at 13.3
+kPa, increments of 3.3 / 0.67 / 0.27 kPa read 1.67 / 0.59 / 0.31 % below tissuebench; at
+1 kPa, 0.25 kPa increments read the rise of 0.02 kPa ones within 1e-5 mm
+(docs/validation.md, Input decks: the pressure's increments); the pre-compression's
+increments (at most 0.5) changed nothing."""
+
+
+def rim_pressure_increment(pressure_MPa: float) -> float:
+    """The contact rim's largest pressure increment as a fraction of the target
+    ``pressure_MPa`` (MPa): :data:`RIM_PRESSURE_INCREMENT_KPA`, at most 0.25."""
+    return min(0.25, RIM_PRESSURE_INCREMENT_KPA * KPA / pressure_MPa)
+
 
 WALL_STEP_MM = 1.0
 """Chord length along the walls (straight lines: any length is exact), mm."""
@@ -135,8 +144,9 @@ def suction_deck(model: Any, title: str = "tissuebench suction") -> str:
     f = pressure * np.asarray(model.load_unit)
     loaded = np.flatnonzero(f)
     order = np.lexsort((nodes.dof_comp[loaded], nodes.dof_node[loaded]))
-    inc = (f"{num(RIM_PRESSURE_INCREMENT)}, 1.0, 1e-05, {num(RIM_PRESSURE_INCREMENT)}"
-           if rim == "contact" else "0.1, 1.0, 1e-05, 0.25")
+    step = rim_pressure_increment(pressure) if rim == "contact" else 0.0
+    inc = (f"{num(step)}, 1.0, 1e-05, {num(step)}" if rim == "contact"
+           else "0.1, 1.0, 1e-05, 0.25")
     w.card("*STEP, NLGEOM, INC=1000", ["*STATIC", inc, "*CLOAD"] + [
         f"{nodes.dof_node[d]}, {nodes.dof_comp[d] + 1}, {num(f[d])}" for d in loaded[order]])
     for head, data in prints:

@@ -185,6 +185,15 @@ def test_contact_rim_layer_lies_on_tissuebench_s_rim_and_faces_the_skin() -> Non
     assert layer.x[:, 0].min() < 0.0 and layer.x[:, 1].min() < 0.0 and not layer.wedges.size
 
 
+def test_contact_rim_pressure_increments_are_bounded_in_kpa() -> None:
+    """The skin's sliding within an increment grows with the pressure it adds: 0.266 kPa
+    at most (0.02 of 13.3 kPa), at most a quarter of the target."""
+    from tissuebench.physics.deck.solid3d import rim_pressure_increment
+
+    assert [num(rim_pressure_increment(p * 1e-3)) for p in (13.3, 2.0, 1.0, 0.1)] == [
+        "0.02", "0.133", "0.25", "0.25"]
+
+
 @pytest.mark.fe
 def test_contact_rim_deck_lowers_the_rim_then_loads() -> None:
     model = _small_suction("contact")
@@ -197,7 +206,7 @@ def test_contact_rim_deck_lowers_the_rim_then_loads() -> None:
     assert len(steps) == 3
     assert "RIM, 3, 3, -0.2" in steps[1] and "*CLOAD" not in steps[1]
     assert "*CLOAD" in steps[2] and "RIM, 3" not in steps[2]
-    assert "0.02, 1.0, 1e-05, 0.02" in steps[2]  # small increments: the skin slides
+    assert "0.25, 1.0, 1e-05, 0.25" in steps[2]  # 1 kPa: a quarter of it at most
     assert "RIM, 1, 2, 0.0" in steps[0]
     assert "*CONTACT PAIR, INTERACTION=FRICTIONLESS, TYPE=SURFACE TO SURFACE" in text
     # Every contact facet of tissuebench is a slave face; the bonded deck has no rim.
