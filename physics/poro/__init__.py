@@ -1,0 +1,1 @@
+"""Porohyperelastic (biphasic u-p) bodies: laws, the finite-strain formulation, time stepping."""
