@@ -1,0 +1,571 @@
+"""Boundary conditions, load histories and the time stepper of a porohyperelastic body.
+
+A :class:`PoroProblem` is a :class:`formulation.PoroKernel` with its conditions, each a
+function of the time ``t`` (s): prescribed displacements (:class:`Fixed`), rigid
+frictionless plates whose DOFs share one displacement under a force history
+(:class:`Plate`), dead surface loads (:class:`Load`), prescribed pore pressures
+(:class:`PorePressure`: ``p = 0`` is free drainage; every other boundary is impermeable)
+and an optional extra term on the displacement (contact, follower loads). The constraints
+reduce the unknowns ``x = T y + x_D(t)``: a free DOF is a column of ``T``, a plate's DOFs
+share one, a prescribed DOF has none.
+
+:func:`run` steps it by backward Euler (:data:`formulation` weak form), with a monolithic
+Newton on ``(u, p)`` and the consistent, unsymmetric tangent, factorised by the project's
+LU path (``physics.solver.newton.factorise``, unsymmetric). Each step starts from a
+predictor that applies the prescribed increments through the last tangent, so a boundary
+jump is spread over the body before the first residual. Steps are prescribed or adaptive
+(grown after easy steps, halved after a failure, always landing on the schedule's
+instants); a step cut below ``dt_min_s`` raises ``SolverDivergence`` with the last
+converged time. Every converged step is a row of the returned records and, with a
+checkpoint, the state a killed run resumes from.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any, Union
+
+import numpy as np
+import pandas as pd
+import scipy.sparse as sp
+from numpy.typing import ArrayLike, NDArray
+
+from tissuebench.designspace.errors import DesignError, check_range
+from tissuebench.physics.poro.formulation import Assembly, PoroKernel, StepData
+from tissuebench.physics.solver.checkpoint import Checkpoint, problem_key
+from tissuebench.physics.solver.errors import SolverDivergence
+from tissuebench.physics.solver.newton import NewtonFailure, NewtonStats, factorise
+
+Array = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+History = Union[float, Callable[[float], float]]
+"""A value or a function of the time (s)."""
+Extra = Callable[[float, Array], tuple[Array, "sp.spmatrix | None"]]
+"""``(t_s, u_mm) -> (forces N (ndofs_u,), their tangent N/mm or None)``: a term added to
+the displacement residual (contact penalty, a follower pressure...)."""
+
+
+def _value(h: History, t: float) -> float:
+    return float(h(t)) if callable(h) else float(h)
+
+
+@dataclass(frozen=True)
+class Fixed:
+    """Prescribed displacement ``value_mm(t)`` (mm) on ``dofs`` (displacement DOFs, e.g.
+    ``kernel.facet_displacement_dofs``); ``name``: report its reaction (N) as
+    ``<name>_reaction_N``."""
+
+    dofs: ArrayLike
+    value_mm: History = 0.0
+    name: str = ""
+
+
+@dataclass(frozen=True)
+class Plate:
+    """A rigid frictionless plate: the displacement DOFs ``dofs`` (one component) move
+    together, loaded by ``force_N(t)`` (N; plane strain N/mm) along that component's
+    positive direction; its displacement is reported as ``<name>_mm``."""
+
+    dofs: ArrayLike
+    force_N: History
+    name: str = "plate"
+
+
+@dataclass(frozen=True)
+class Load:
+    """A dead load ``factor(t) * vector``: ``vector`` the nodal forces of a unit load
+    (``kernel.surface_load``: N per MPa), ``factor`` in MPa."""
+
+    vector: ArrayLike
+    factor: History
+
+
+@dataclass(frozen=True)
+class PorePressure:
+    """Prescribed pore pressure ``value_MPa(t)`` (MPa) on pressure DOFs (e.g.
+    ``kernel.facet_pressure_dofs``); 0 is free drainage."""
+
+    dofs: ArrayLike
+    value_MPa: History = 0.0
+
+
+@dataclass(frozen=True, eq=False)
+class PoroProblem:
+    """A kernel with its conditions (module docstring); ``extra``: see :data:`Extra`."""
+
+    kernel: PoroKernel
+    fixed: Sequence[Fixed] = ()
+    plates: Sequence[Plate] = ()
+    loads: Sequence[Load] = ()
+    pore_pressure: Sequence[PorePressure] = ()
+    extra: Extra | None = None
+
+    def __post_init__(self) -> None:
+        k = self.kernel
+        seen = np.zeros(k.ndofs, dtype=bool)
+        for what, items, lo, hi in (("fixed", self.fixed, 0, k.ndofs_u),
+                                    ("plates", self.plates, 0, k.ndofs_u),
+                                    ("pore_pressure", self.pore_pressure, k.ndofs_u, k.ndofs)):
+            for i, c in enumerate(items):
+                d = np.asarray(c.dofs, dtype=np.int64)
+                if d.ndim != 1 or d.size == 0 or d.min() < lo or d.max() >= hi:
+                    raise DesignError(f"{what}[{i}].dofs", f"{d.size} DOFs",
+                                      f"a non-empty set of DOFs in [{lo}, {hi})")
+                if np.any(seen[d]):
+                    raise DesignError(f"{what}[{i}].dofs", f"{int(seen[d].sum())} DOFs",
+                                      "DOFs under no other condition")
+                seen[d] = True
+        for i, load in enumerate(self.loads):
+            if np.shape(load.vector) != (k.ndofs_u,):
+                raise DesignError(f"loads[{i}].vector", np.shape(load.vector),
+                                  f"nodal forces of shape ({k.ndofs_u},)")
+
+    def describe(self) -> dict[str, Any]:
+        """The conditions' layout (not their histories) as JSON-able values."""
+        return {"fixed": [c.name for c in self.fixed], "plates": [c.name for c in self.plates],
+                "loads": len(self.loads), "pore_pressure": len(self.pore_pressure),
+                "extra": self.extra is not None}
+
+    def arrays(self) -> list[np.ndarray]:
+        """The DOF sets and load vectors (a checkpoint's key)."""
+        out = [np.asarray(c.dofs) for c in (*self.fixed, *self.plates, *self.pore_pressure)]
+        return out + [np.asarray(load.vector, dtype=float) for load in self.loads]
+
+
+@dataclass(frozen=True)
+class Schedule:
+    """The instants of a run (s) and how steps reach them.
+
+    Attributes:
+        times_s: increasing instants after 0; every step ends on one (prescribed) or the
+            adaptive steps land on each (they are reported either way).
+        adaptive: False: one step per interval (halved where Newton fails); True: steps
+            grown by ``growth`` after an easy step (at most ``easy_iterations`` Newton
+            iterations), halved after a failure, within ``[dt_min_s, dt_max_s]``.
+        dt_initial_s: the first adaptive step, s (None: the first interval).
+        dt_min_s: smallest step before the run gives up, s.
+        dt_max_s: largest adaptive step, s.
+        growth: adaptive step growth factor (> 1).
+        easy_iterations: Newton iterations of a step that let the next one grow.
+        undrained_start: first solve the instantaneous response at ``t = 0`` (a step of
+            ``dt = 0``: no time for the fluid to move) under the conditions at ``t = 0``.
+    """
+
+    times_s: tuple[float, ...]
+    adaptive: bool = False
+    dt_initial_s: float | None = None
+    dt_min_s: float = 1e-12
+    dt_max_s: float = math.inf
+    growth: float = 1.5
+    easy_iterations: int = 4
+    undrained_start: bool = False
+
+    def __post_init__(self) -> None:
+        t = np.asarray(self.times_s, dtype=float)
+        if t.ndim != 1 or t.size == 0 or not np.all(np.isfinite(t)) or t[0] <= 0.0 \
+                or np.any(np.diff(t) <= 0.0):
+            raise DesignError("times_s", f"{t.size} instants", "increasing instants > 0 s")
+        check_range("dt_min_s", self.dt_min_s, 0.0, float(t[-1]), "s", low_open=True)
+        if not (isinstance(self.dt_max_s, (int, float)) and self.dt_max_s >= self.dt_min_s):
+            raise DesignError("dt_max_s", self.dt_max_s, f"[{self.dt_min_s:g}, inf] s")
+        check_range("growth", self.growth, 1.0, 10.0, low_open=True)
+        check_range("easy_iterations", self.easy_iterations, 0, 100)
+        if self.dt_initial_s is not None:
+            check_range("dt_initial_s", self.dt_initial_s, self.dt_min_s, float(t[-1]), "s")
+
+    @classmethod
+    def uniform(cls, end_s: float, steps: int, **kw: Any) -> Schedule:
+        """``steps`` equal steps to ``end_s``."""
+        check_range("steps", steps, 1, 10**7)
+        return cls(tuple(float(v) for v in np.linspace(0.0, end_s, int(steps) + 1)[1:]), **kw)
+
+    @classmethod
+    def geometric(cls, end_s: float, first_s: float, steps: int,
+                  max_step_s: float | None = None, **kw: Any) -> Schedule:
+        """``steps`` steps growing geometrically from ``first_s`` to end at ``end_s``
+        (diffusion: the early response changes fastest), each longer than ``max_step_s``
+        (s) split into equal ones (backward Euler's error on the slow late decay)."""
+        check_range("steps", steps, 2, 10**7)
+        check_range("first_s", first_s, 0.0, end_s, "s", low_open=True, high_open=True)
+        t = np.geomspace(first_s, end_s, int(steps))
+        if max_step_s is not None:
+            check_range("max_step_s", max_step_s, 0.0, end_s, "s", low_open=True)
+            edges = np.concatenate([[0.0], t])
+            parts = [np.linspace(a, b, int(np.ceil((b - a) / max_step_s - 1e-9)) + 1)[1:]
+                     for a, b in zip(edges[:-1], edges[1:])]
+            t = np.concatenate(parts)
+        return cls(tuple(float(v) for v in t), **kw)
+
+    def describe(self) -> dict[str, Any]:
+        d = dataclasses.asdict(self)
+        d["times_s"] = list(self.times_s)
+        d["dt_max_s"] = None if math.isinf(self.dt_max_s) else self.dt_max_s
+        return d
+
+
+@dataclass(frozen=True)
+class PoroSettings:
+    """Newton settings of a step.
+
+    Attributes:
+        max_iterations: iterations of a step before it is cut.
+        rtol: residual norm of each field relative to its scale (force rows: the
+            internal and external force norms; pressure rows: the volume change and
+            flux norms of the step).
+        atol_N: absolute floor of the force residual, N (plane strain N/mm).
+        atol_volume: absolute floor of the pressure rows as a fraction of the body's
+            volume (-).
+        max_backtracks: halvings of the Newton step in the line search.
+    """
+
+    max_iterations: int = 20
+    rtol: float = 1e-8
+    atol_N: float = 1e-12
+    atol_volume: float = 1e-14
+    max_backtracks: int = 8
+
+    def __post_init__(self) -> None:
+        check_range("max_iterations", self.max_iterations, 1, 1000)
+        check_range("rtol", self.rtol, 0.0, 1e-2, low_open=True)
+        check_range("atol_N", self.atol_N, 0.0, 1.0)
+        check_range("atol_volume", self.atol_volume, 0.0, 1e-3)
+        check_range("max_backtracks", self.max_backtracks, 0, 60)
+
+
+@dataclass(frozen=True, eq=False)
+class PoroState:
+    """A converged state: time (s), unknowns ``x`` (mm, MPa), the laws' history."""
+
+    t_s: float
+    x: Array
+    history: Mapping[str, Array]
+    kernel: PoroKernel = field(repr=False)
+
+    @property
+    def u_mm(self) -> Array:
+        """Displacement DOFs, mm."""
+        return self.kernel.split(self.x)[0]
+
+    @property
+    def p_MPa(self) -> Array:
+        """Pore pressure at every vertex (0 off the porous regions), MPa."""
+        return self.kernel.split(self.x)[1]
+
+    def fields(self) -> dict[str, Array]:
+        """Per-point fields (:meth:`formulation.PoroKernel.fields`)."""
+        return self.kernel.fields(self.x, self.history)
+
+
+@dataclass
+class PoroRun:
+    """What :func:`run` returns: the per-step records, the last state, Newton counters."""
+
+    records: pd.DataFrame
+    state: PoroState
+    stats: NewtonStats
+    resumed_from_s: float | None = None
+    """The time the run resumed from a checkpoint at (None: it started at 0)."""
+
+
+Probe = Callable[[PoroState], float]
+"""A scalar of a converged state, reported in the records under its (unit-suffixed) name."""
+
+
+class _Reduction:
+    """``x = T y + x_D(t)``: the constraints of a problem (module docstring)."""
+
+    def __init__(self, problem: PoroProblem) -> None:
+        k = problem.kernel
+        self.problem = problem
+        n = k.ndofs
+        col = np.full(n, -1, dtype=np.int64)
+        self.prescribed = [np.asarray(c.dofs, dtype=np.int64) for c in problem.fixed]
+        self.pressured = [np.asarray(c.dofs, dtype=np.int64) for c in problem.pore_pressure]
+        fixed = np.zeros(n, dtype=bool)
+        for d in (*self.prescribed, *self.pressured):
+            fixed[d] = True
+        plate_dofs = [np.asarray(c.dofs, dtype=np.int64) for c in problem.plates]
+        tied = np.zeros(n, dtype=bool)
+        for d in plate_dofs:
+            tied[d] = True
+        free = np.flatnonzero(~fixed & ~tied)
+        free_u, free_p = free[free < k.ndofs_u], free[free >= k.ndofs_u]
+        # Columns: free displacement DOFs, one per plate, free pressure DOFs.
+        col[free_u] = np.arange(free_u.size)
+        for i, d in enumerate(plate_dofs):
+            col[d] = free_u.size + i
+        col[free_p] = free_u.size + len(plate_dofs) + np.arange(free_p.size)
+        self.ny = free_u.size + len(plate_dofs) + free_p.size
+        self.nu_cols = free_u.size + len(plate_dofs)
+        rows = np.flatnonzero(col >= 0)
+        self.T = sp.csr_matrix((np.ones(rows.size), (rows, col[rows])), shape=(n, self.ny))
+        self.Tt = self.T.T.tocsr()
+        self.plate_cols = free_u.size + np.arange(len(plate_dofs))
+        self.plate_dofs = plate_dofs
+        self.volume_mm3 = float(k.weight_mm3.sum())
+
+    def external(self, t: float) -> Array:
+        """External nodal forces (N) at ``t``, ``(ndofs,)``."""
+        k = self.problem.kernel
+        f = np.zeros(k.ndofs)
+        for load in self.problem.loads:
+            f[:k.ndofs_u] += _value(load.factor, t) * np.asarray(load.vector, dtype=float)
+        return f
+
+    def plate_forces(self, t: float) -> Array:
+        return np.array([_value(c.force_N, t) for c in self.problem.plates])
+
+    def impose(self, x: Array, t: float) -> Array:
+        """``x`` with the prescribed values of ``t``."""
+        x = x.copy()
+        for c, d in zip(self.problem.fixed, self.prescribed):
+            x[d] = _value(c.value_mm, t)
+        for c, d in zip(self.problem.pore_pressure, self.pressured):
+            x[d] = _value(c.value_MPa, t)
+        return x
+
+    def reduce(self, R: Array, f: Array, t: float) -> Array:
+        r = self.Tt @ (R - f)
+        r[self.plate_cols] -= self.plate_forces(t)
+        return np.asarray(r)
+
+
+class _Stepper:
+    """One run's Newton solves (:func:`run`)."""
+
+    def __init__(self, problem: PoroProblem, settings: PoroSettings) -> None:
+        self.problem, self.kernel, self.settings = problem, problem.kernel, settings
+        self.red = _Reduction(problem)
+        self.stats = NewtonStats()
+
+    def assemble(self, x: Array, t: float, step: StepData, tangent: bool = True
+                 ) -> tuple[Assembly, Array, sp.csr_matrix | None]:
+        a = self.kernel.assemble(x, step, tangent)
+        R, K = a.residual, a.tangent
+        extra = self.problem.extra
+        if extra is not None:
+            nu = self.kernel.ndofs_u
+            fe, Ke = extra(t, x[:nu])
+            R = R.copy()
+            R[:nu] += fe
+            if K is not None and Ke is not None:
+                Ke = sp.csr_matrix(Ke)
+                K = K + sp.csr_matrix((Ke.data, Ke.indices, Ke.indptr), shape=K.shape)
+        return a, R, K
+
+    def _norms(self, r: Array, R: Array, f: Array, a: Assembly) -> float:
+        """The merit of a state: the larger of the two fields' residuals over their
+        tolerances (converged where <= 1)."""
+        s = self.settings
+        nu = self.kernel.ndofs_u
+        scale_u = float(np.linalg.norm(R[:nu]) + np.linalg.norm(f[:nu]))
+        tol_u = s.atol_N + s.rtol * scale_u
+        tol_p = s.atol_volume * self.red.volume_mm3 + s.rtol * a.fluid_scale_mm3
+        ru = float(np.linalg.norm(r[:self.red.nu_cols]))
+        rp = float(np.linalg.norm(r[self.red.nu_cols:]))
+        return max(ru / tol_u, rp / tol_p)
+
+    def _admissible(self, x: Array) -> bool:
+        J = self.kernel.min_volume_ratio(x)
+        return bool(np.isfinite(J) and J > 0.0)
+
+    def solve_step(self, x_n: Array, t: float, step: StepData
+                   ) -> tuple[Array, dict[str, Array], int]:
+        """The converged unknowns at ``t``, their history and the Newton iterations.
+
+        Raises:
+            NewtonFailure: no convergence (the caller cuts the step).
+        """
+        red, s = self.red, self.settings
+        f = red.external(t)
+        # Predictor: the prescribed increments through the tangent at the last state.
+        a, R, K = self.assemble(x_n, t, step)
+        assert K is not None
+        dxD = red.impose(x_n, t) - x_n
+        r = red.reduce(R + K @ dxD, f, t)
+        dy = self._direction(K, r)
+        x = None
+        for alpha in 0.5 ** np.arange(s.max_backtracks + 1):
+            trial = x_n + dxD + red.T @ (alpha * dy)
+            if self._admissible(trial):
+                x = trial
+                break
+        if x is None:
+            raise NewtonFailure("the predictor inverts an element at every step length")
+        iterations = 1
+        while True:
+            a, R, K = self.assemble(x, t, step)
+            r = red.reduce(R, f, t)
+            merit = self._norms(r, R, f, a)
+            self.stats.history.append(merit)
+            if merit <= 1.0:
+                return x, a.history, iterations
+            if iterations >= s.max_iterations:
+                raise NewtonFailure(f"no convergence in {iterations} iterations "
+                                    f"(residual {merit:.3e} x tolerance)")
+            assert K is not None
+            dy = self._direction(K, r)
+            accepted = None
+            for alpha in 0.5 ** np.arange(s.max_backtracks + 1):
+                trial = x + red.T @ (alpha * dy)
+                if not self._admissible(trial):
+                    continue
+                a_t, R_t, _ = self.assemble(trial, t, step, tangent=False)
+                m_t = self._norms(red.reduce(R_t, f, t), R_t, f, a_t)
+                if m_t < merit or alpha == 1.0 and merit < 1e3:
+                    accepted = trial
+                    break
+            if accepted is None:
+                raise NewtonFailure(f"line search found no admissible decrease (residual "
+                                    f"{merit:.3e} x tolerance)")
+            x = accepted
+            iterations += 1
+            self.stats.iterations += 1
+
+    def _direction(self, K: sp.csr_matrix, r: Array) -> Array:
+        t0 = time.perf_counter()
+        Kr = (self.red.Tt @ K @ self.red.T).tocsc()
+        solve = factorise(Kr, self.stats, unsymmetric=True)
+        dy = -solve(r)
+        self.stats.solve_s += time.perf_counter() - t0
+        if not np.all(np.isfinite(dy)):
+            raise NewtonFailure("singular tangent (non-finite Newton step)")
+        return np.asarray(dy)
+
+
+def run(problem: PoroProblem, schedule: Schedule, *, settings: PoroSettings | None = None,
+        probes: Mapping[str, Probe] | None = None,
+        on_step: Callable[[PoroState, dict[str, Any]], None] | None = None,
+        checkpoint: Checkpoint | None = None, identity: Sequence[Any] = (),
+        initial: PoroState | None = None) -> PoroRun:
+    """Step ``problem`` through ``schedule`` (module docstring).
+
+    Args:
+        problem: the body and its conditions.
+        schedule: the instants and the stepping.
+        settings: Newton tolerances (default :class:`PoroSettings`).
+        probes: name -> scalar of a converged state, one column each (name with its
+            unit suffix, e.g. ``settlement_mm``).
+        on_step: called after every converged step with the state and its record (a
+            progress line, fields at chosen instants); not called again for the steps a
+            resumed run restores.
+        checkpoint: where the state is written after every converged step; a run of the
+            same problem resumes from it and removes it when it ends.
+        identity: JSON-able values of everything the conditions' histories depend on
+            (the checkpoint's key has the mesh, the regions, the DOF sets, the load
+            vectors and the schedule, but cannot see inside a callable).
+        initial: the state to start from at its ``t_s`` (default: undeformed, p = 0, t = 0).
+
+    Returns:
+        :class:`PoroRun`: records with columns ``step``, ``t_s``, ``dt_s``,
+        ``newton_iterations``, ``cuts``, ``cpu_s`` (the step's process time), the plates'
+        ``<name>_mm``, the named fixed sets' ``<name>_reaction_N`` and the probes.
+
+    Raises:
+        SolverDivergence: a step cut below ``schedule.dt_min_s``; its
+            ``last_converged_load`` is the last converged time (``load_unit`` "s") and
+            ``converged_curve`` the records so far.
+    """
+    settings = settings or PoroSettings()
+    probes = dict(probes or {})
+    kernel = problem.kernel
+    stepper = _Stepper(problem, settings)
+    red = stepper.red
+    t0_state = initial or PoroState(0.0, np.zeros(kernel.ndofs), kernel.initial_history(), kernel)
+    key = problem_key([kernel.describe(), problem.describe(), schedule.describe(),
+                       settings.__dict__, sorted(probes), list(identity), t0_state.t_s],
+                      [kernel.mesh.p, kernel.mesh.t, *(kernel.subdomains[n] for n in
+                                                       sorted(kernel.subdomains)),
+                       *problem.arrays(), t0_state.x])
+    rows: list[dict[str, Any]] = []
+    state = t0_state
+    dt_next = schedule.dt_initial_s
+    resumed = None
+    saved = checkpoint.load(key) if checkpoint is not None else None
+    if saved is not None:
+        meta, arrays = saved
+        rows = list(meta["rows"])
+        dt_next = meta["dt_next_s"]
+        state = PoroState(float(meta["t_s"]), arrays["x"],
+                          {n: arrays[f"history:{n}"] for n in kernel.regions}, kernel)
+        resumed = state.t_s
+        for name in ("iterations", "factorisations"):
+            setattr(stepper.stats, name, int(meta["stats"][name]))
+
+    def record(st: PoroState, dt: float, its: int, cuts: int, cpu: float) -> None:
+        row: dict[str, Any] = {"step": len(rows), "t_s": st.t_s, "dt_s": dt,
+                               "newton_iterations": its, "cuts": cuts, "cpu_s": cpu}
+        for c, d in zip(problem.plates, red.plate_dofs):
+            row[f"{c.name}_mm"] = float(st.x[d[0]])
+        if any(c.name for c in problem.fixed):
+            # Reactions need the residual; the pressure rows' step terms do not enter them.
+            R = stepper.assemble(st.x, st.t_s, StepData(dt, J_of(st), st.history), False)[1]
+            f = red.external(st.t_s)
+            for c, d in zip(problem.fixed, red.prescribed):
+                if c.name:
+                    row[f"{c.name}_reaction_N"] = float(np.sum((R - f)[d]))
+        for name, probe in probes.items():
+            row[name] = float(probe(st))
+        rows.append(row)
+        if checkpoint is not None:
+            checkpoint.save(key, {"rows": rows, "t_s": st.t_s, "dt_next_s": dt_next,
+                                  "stats": {"iterations": stepper.stats.iterations,
+                                            "factorisations": stepper.stats.factorisations}},
+                            {"x": st.x, **{f"history:{n}": h for n, h in st.history.items()}})
+        if on_step is not None:
+            on_step(st, row)
+
+    def J_of(st: PoroState) -> Array:
+        return kernel.volume_ratio(st.x)
+
+    def failed(reason: str, t_last: float) -> SolverDivergence:
+        exc = SolverDivergence(reason, t_last, 0.0, "s")
+        exc.converged_curve = pd.DataFrame(rows)
+        return exc
+
+    if not rows:
+        c0 = time.process_time()
+        its = 0
+        if schedule.undrained_start:
+            step = StepData(0.0, J_of(state), state.history)
+            try:
+                x, hist, its = stepper.solve_step(state.x, state.t_s, step)
+            except NewtonFailure as exc:
+                raise failed(f"undrained start: {exc}", state.t_s) from exc
+            state = PoroState(state.t_s, x, hist, kernel)
+        record(state, 0.0, its, 0, time.process_time() - c0)
+
+    targets = [t for t in schedule.times_s if t > state.t_s * (1 + 1e-12) + 1e-15]
+    for target in targets:
+        while state.t_s < target * (1 - 1e-12):
+            remaining = target - state.t_s
+            dt = remaining if not schedule.adaptive else min(
+                remaining, schedule.dt_max_s, dt_next or remaining)
+            if dt < remaining and remaining - dt < 1e-9 * remaining:
+                dt = remaining
+            cuts = 0
+            c0 = time.process_time()
+            while True:
+                t_new = target if dt >= remaining else state.t_s + dt
+                step = StepData(dt, J_of(state), state.history)
+                try:
+                    x, hist, its = stepper.solve_step(state.x, t_new, step)
+                    break
+                except NewtonFailure as exc:
+                    cuts += 1
+                    dt *= 0.5
+                    if dt < schedule.dt_min_s:
+                        raise failed(f"step cut below {schedule.dt_min_s:g} s at "
+                                     f"t = {state.t_s:.6g} s: {exc}", state.t_s) from exc
+            if schedule.adaptive:
+                grow = its <= schedule.easy_iterations and cuts == 0
+                dt_next = dt * schedule.growth if grow else dt
+            state = PoroState(t_new, x, hist, kernel)
+            record(state, dt, its, cuts, time.process_time() - c0)
+    if checkpoint is not None:
+        checkpoint.clear()
+    return PoroRun(pd.DataFrame(rows), state, stepper.stats, resumed)
