@@ -57,17 +57,27 @@ def terzaghi_pressure(depth_mm: ArrayLike, t_s: ArrayLike, height_mm: float,
 
 
 def terzaghi_settlement(t_s: ArrayLike, height_mm: float, c_mm2_per_s: float,
-                        load_MPa: float, modulus_MPa: float, max_terms: int = 20000) -> Array:
-    """Settlement (mm, positive down) of the column at times ``t_s`` (s, >= 0):
-    ``s0 H / M_c (1 - sum 2 / M^2 exp(-M^2 c t / H^2))``, ``M_c`` (``modulus_MPa``) the
-    constrained modulus; 0 at ``t = 0`` (undrained)."""
+                        load_MPa: float, modulus_MPa: float, ramp_s: float = 0.0,
+                        max_terms: int = 20000) -> Array:
+    """Settlement (mm, positive down) of the column at times ``t_s`` (s, >= 0) under a step
+    load: ``s0 H / M_c (1 - sum 2 / M^2 exp(-M^2 c t / H^2))``, ``M_c`` (``modulus_MPa``)
+    the constrained modulus, 0 at ``t = 0`` (undrained). With ``ramp_s`` > 0 the load
+    rises linearly to ``s0`` over ``ramp_s`` (s) and stays (Duhamel's superposition of
+    the step response: ``(1 / t_r) int_0^min(t, t_r) S(t - tau) dtau``)."""
     t = np.asarray(t_s, float)
     T = c_mm2_per_s * t / height_mm**2
     n = _terms(T, np.pi, max_terms)
     M = (2 * np.arange(n) + 1) * np.pi / 2
-    U = 1.0 - (2.0 / M**2 * np.exp(-np.multiply.outer(T, M**2))).sum(axis=-1)
-    U = np.where(T > 0.0, U, 0.0)  # the sum of 2 / M^2 is 1: no settlement at t = 0
-    return np.asarray(load_MPa * height_mm / modulus_MPa * U)
+    s_inf = load_MPa * height_mm / modulus_MPa
+    if ramp_s <= 0.0:
+        U = 1.0 - (2.0 / M**2 * np.exp(-np.multiply.outer(T, M**2))).sum(axis=-1)
+        U = np.where(T > 0.0, U, 0.0)  # the sum of 2 / M^2 is 1: no settlement at t = 0
+        return np.asarray(s_inf * U)
+    rate = M**2 * c_mm2_per_s / height_mm**2  # 1/s
+    held = np.minimum(t, ramp_s)
+    decay = (np.exp(-np.multiply.outer(t - held, rate)) - np.exp(-np.multiply.outer(t, rate)))
+    integral = held - (2.0 / M**2 * decay / rate).sum(axis=-1)
+    return np.asarray(s_inf * integral / ramp_s)
 
 
 def mandel_roots(nu: float, count: int, nu_u: float = 0.5) -> Array:

@@ -175,13 +175,13 @@ class PoroKernel:
         na = b.Nbfun // d
         # Interleaved vector DOFs: local DOF a d + c is component c of node a's function.
         self._Gu = np.stack([b.basis[a * d][0].grad[0] for a in range(na)]).transpose(2, 3, 0, 1)
-        self._Nu = np.stack([b.basis[a * d][0].value[0] for a in range(na)]).transpose(1, 2, 0)
+        self._Nu = np.stack([np.asarray(b.basis[a * d][0])[0] for a in range(na)]).transpose(1, 2, 0)
         pb = self.pressure_basis
-        self._Np = np.stack([pb.basis[m][0].value for m in range(pb.Nbfun)]).transpose(1, 2, 0)
+        self._Np = np.stack([np.asarray(pb.basis[m][0]) for m in range(pb.Nbfun)]).transpose(1, 2, 0)
         Gp = np.zeros((nel, nq, pb.Nbfun, 3))
         Gp[..., :d] = np.stack([pb.basis[m][0].grad for m in range(pb.Nbfun)]).transpose(2, 3, 0, 1)
         self._Gp = Gp
-        self.x_mm: Array = np.array(b.global_coordinates().value)
+        self.x_mm: Array = np.array(b.global_coordinates())
         """Reference coordinates of the quadrature points, mm, ``(dim, nelems, nqp)``."""
         w = np.array(b.dx, dtype=float)
         if self.kinematics == "axisymmetric":

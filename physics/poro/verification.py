@@ -59,7 +59,8 @@ class ColumnCase:
         problem: the poro problem.
         height_mm: porous height (the drainage length), mm.
         solid_mm: height of the solid base layer (0: none), mm.
-        load_MPa: the step load, MPa.
+        load_MPa: the load, MPa.
+        ramp_s: its rise time, s (0: a step).
         c_mm2_per_s: consolidation coefficient of the porous layer.
         modulus_MPa: constrained modulus of the porous layer; ``solid_modulus_MPa`` that
             of the base layer.
@@ -72,6 +73,7 @@ class ColumnCase:
     height_mm: float
     solid_mm: float
     load_MPa: float
+    ramp_s: float
     c_mm2_per_s: float
     modulus_MPa: float
     solid_modulus_MPa: float
@@ -92,8 +94,10 @@ class ColumnCase:
         """Series settlement (mm): the solid base's instantaneous compression plus
         Terzaghi's consolidation of the porous layer."""
         instant = self.load_MPa * self.solid_mm / self.solid_modulus_MPa
+        if self.ramp_s > 0:
+            instant = instant * np.minimum(np.asarray(t_s) / self.ramp_s, 1.0)
         return instant + cf.terzaghi_settlement(t_s, self.height_mm, self.c_mm2_per_s,
-                                                self.load_MPa, self.modulus_MPa)
+                                                self.load_MPa, self.modulus_MPa, self.ramp_s)
 
     def errors(self, result: PoroRun, pressures: dict[float, Array] | None = None
                ) -> dict[str, float]:
@@ -122,11 +126,12 @@ def column(*, kinematics: str = "plane_strain", height_mm: float = 10.0,
            E_MPa: float = 0.1, nu: float = 0.4, conductivity_m_per_s: float = 1e-7,
            void_ratio: float = 0.13, load_MPa: float = 1e-5, solid_mm: float = 0.0,
            solid_cells: int = 4, solid_E_MPa: float | None = None,
-           holmes_mow: HolmesMow | None = None, intorder: int | None = None) -> ColumnCase:
+           holmes_mow: HolmesMow | None = None, intorder: int | None = None,
+           ramp_s: float = 0.0) -> ColumnCase:
     """A laterally confined column on rollers, drained and under a dead step load at its
     top (vertical axis: y in plane strain, z in 3D), its porous part graded towards the
-    top; optionally on a solid base layer ``solid_mm`` thick (not porous, modulus
-    ``solid_E_MPa``, default ``E_MPa``). Defaults: the muscle (E 100 kPa, nu 0.4,
+    top (ramped over ``ramp_s`` s where > 0); optionally on a solid base layer
+    ``solid_mm`` thick (not porous, modulus ``solid_E_MPa``, default ``E_MPa``). Defaults: the muscle (E 100 kPa, nu 0.4,
     K 1e-7 m/s, e 0.13), 10 mm, a load of 1e-4 of the modulus (small strain)."""
     base = np.linspace(0.0, solid_mm, solid_cells + 1) if solid_mm > 0 else np.zeros(1)
     axis = np.concatenate([base[:-1], solid_mm + graded(height_mm, cells, grading)])
@@ -154,14 +159,15 @@ def column(*, kinematics: str = "plane_strain", height_mm: float = 10.0,
     top = f(lambda x: x[d - 1] > top_z - _TOL)
     down = np.zeros(d)
     down[-1] = -1.0
+    factor = (lambda t: load_MPa * min(t / ramp_s, 1.0)) if ramp_s > 0 else load_MPa
     problem = PoroProblem(kernel, fixed=fixed, loads=[Load(kernel.surface_load(top, down),
-                                                           load_MPa)],
+                                                           factor)],
                           pore_pressure=[PorePressure(kernel.facet_pressure_dofs(top))])
     on_axis = np.all(mesh.p[:d - 1] < _TOL, axis=0) & (mesh.p[d - 1] >= solid_mm - _TOL)
     verts = np.flatnonzero(on_axis)
     verts = verts[np.argsort(mesh.p[d - 1, verts])]
     k = permeability(conductivity_m_per_s)
-    return ColumnCase(problem, height_mm, solid_mm, load_MPa,
+    return ColumnCase(problem, height_mm, solid_mm, load_MPa, ramp_s,
                       consolidation_coefficient(E_MPa, nu, k), constrained_modulus(E_MPa, nu),
                       constrained_modulus(solid_E_MPa or E_MPa, nu),
                       kernel.facet_displacement_dofs(top, d - 1), verts,
