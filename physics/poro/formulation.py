@@ -93,12 +93,22 @@ class Assembly:
         history: region name -> the laws' history at this state.
         fluid_scale_mm3: norm of the volume-change vector ``int dp |J - J_n|`` plus that
             of the flux vector (the sizes the pressure rows balance), for a relative test.
+        J: volume ratio (-) at every quadrature point, ``(nelems, nqp)``.
+        margin: smallest ``J`` over the points, or of ``J - (1 - n0)`` in the regions
+            whose permeability closes with the pores (:class:`laws.HolmesMow`); NaN where
+            a stress is not finite. A state is admissible where it is > 0.
     """
 
     residual: Array
     tangent: sp.csr_matrix | None
     history: dict[str, Array]
     fluid_scale_mm3: float
+    J: Array
+    margin: float
+
+    @property
+    def admissible(self) -> bool:
+        return bool(self.margin > 0.0)
 
 
 class PoroKernel:
@@ -320,18 +330,6 @@ class PoroKernel:
                 out[e] = np.linalg.det(self._F(x, e, self._B(e)))
         return out
 
-    def min_volume_ratio(self, x: ArrayLike) -> float:
-        """Smallest ``J`` (-) over the quadrature points; also below the solid fraction
-        ``1 - n0`` a porous region's pores would have closed (``J`` below it is refused
-        where the permeability depends on it)."""
-        J = self.volume_ratio(x)
-        margin = J.copy()
-        for name, r in self.regions.items():
-            if r.holmes_mow is not None:
-                e = self.subdomains[name]
-                margin[e] = J[e] - (1.0 - r.porosity)
-        return float(np.min(margin))
-
     # ------------------------------------------------------------------ assembly
     def assemble(self, x: ArrayLike, step: StepData, tangent: bool = True) -> Assembly:
         """Residual (and tangent) at the state ``x`` (mm and MPa) of a step ``step``."""
@@ -341,15 +339,23 @@ class PoroKernel:
         histories: dict[str, Array] = {}
         mass = np.zeros(self.ndofs)
         flux = np.zeros(self.ndofs)
+        J_all = np.empty((self.nelems, self.nqp))
+        margin = np.inf
         nq = self.nqp
         for name, region in self.regions.items():
             e_all, hist = self.subdomains[name], step.history[name]
             out_hist = np.empty_like(hist)
+            # Pores close at J = 1 - n0: a permeability that vanishes there bounds J.
+            floor = 1.0 - region.porosity if region.holmes_mow is not None else 0.0
             for s0, s1 in self._chunks(name):
                 e = e_all[s0:s1]
                 B = self._B(e)
                 h = hist[s0 * nq:s1 * nq]
-                Rl, Kl, h_new, ml, fl = self._element(x, e, B, region, step, h, tangent)
+                Rl, Kl, h_new, ml, fl, J = self._element(x, e, B, region, step, h, tangent)
+                J_all[e] = J.reshape(-1, nq)
+                margin = min(margin, float(np.min(J)) - floor)
+                if not np.all(np.isfinite(Rl)):
+                    margin = np.nan
                 out_hist[s0 * nq:s1 * nq] = h_new
                 dofs = self._dofs[name][s0:s1]
                 R += np.bincount(dofs.ravel(), weights=Rl.ravel(), minlength=self.ndofs)
@@ -366,13 +372,14 @@ class PoroKernel:
             K = sp.csr_matrix((data, self._indices.copy(), self._indptr.copy()),
                               shape=(self.ndofs, self.ndofs))
         scale = float(np.linalg.norm(mass) + np.linalg.norm(flux))
-        return Assembly(R, K, histories, scale)
+        return Assembly(R, K, histories, scale, J_all, margin)
 
     def _element(self, x: Array, e: IntArray, B: Array, region: Region, step: StepData,
                  hist: Array, tangent: bool
-                 ) -> tuple[Array, Array | None, Array, Array | None, Array | None]:
+                 ) -> tuple[Array, Array | None, Array, Array | None, Array | None, Array]:
         """Local residuals and matrices of elements ``e`` of one region: (R (m, L),
-        K (m, L, L) or None, new history, |volume change| (m, kp), |flux| (m, kp))."""
+        K (m, L, L) or None, new history, |volume change| (m, kp), |flux| (m, kp), J at
+        the points (m nqp,))."""
         m, nq, ku, nc = B.shape
         comps = self._comps
         F = self._F(x, e, B)
@@ -382,13 +389,13 @@ class PoroKernel:
         P = P.reshape(m * nq, 9)[:, comps]
         A = A.reshape(m * nq, 9, 9)[:, comps][:, :, comps] if tangent else None
         w = self.weight_mm3[e]
+        J, cof = _det_cof(pts)
         if not region.porous:
             Rl = np.einsum("mqkc,mqc->mk", B, (P * w.reshape(-1, 1)).reshape(m, nq, nc))
             Kl = None
             if A is not None:
                 Kl = _bab(B, (A * w.reshape(-1, 1, 1)).reshape(m, nq, nc, nc))
-            return Rl, Kl, h_new, None, None
-        J, cof = _det_cof(pts)
+            return Rl, Kl, h_new, None, None, J
         H = cof / J[:, None, None]
         pdofs = self.ndofs_u + self._pindex[self.mesh.t[:, e].T]  # (m, kp)
         pl = x[pdofs]
@@ -436,7 +443,7 @@ class PoroKernel:
             aa = np.einsum("nmi,nli->nml", a, a) * (dt * k * J * wf)[:, None, None]
             Kpp = aa.reshape(m, nq, kp, kp).sum(axis=1)
             Kl = np.block([[Kuu, Kup], [Kpu, Kpp]])
-        return Rl, Kl, h_new, np.abs(mass_l), np.abs(flux_l)
+        return Rl, Kl, h_new, np.abs(mass_l), np.abs(flux_l), J
 
     # ------------------------------------------------------------------ fields
     def fields(self, x: ArrayLike, history: Mapping[str, Array] | None = None

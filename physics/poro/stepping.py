@@ -357,9 +357,15 @@ class _Stepper:
                 K = K + sp.csr_matrix((Ke.data, Ke.indices, Ke.indptr), shape=K.shape)
         return a, R, K
 
-    def _norms(self, r: Array, R: Array, f: Array, a: Assembly) -> float:
-        """The merit of a state: the larger of the two fields' residuals over their
-        tolerances (converged where <= 1)."""
+    def _merit(self, x: Array, t: float, step: StepData, f: Array, tangent: bool = False
+               ) -> tuple[float, Assembly, Array, sp.csr_matrix | None, Array]:
+        """(merit, assembly, residual with the extra term, tangent or None, reduced
+        residual) at ``x``; the merit is the larger of the two fields' residuals over
+        their tolerances (converged where <= 1), inf where ``x`` is not admissible."""
+        a, R, K = self.assemble(x, t, step, tangent)
+        r = self.red.reduce(R, f, t)
+        if not a.admissible:
+            return math.inf, a, R, K, r
         s = self.settings
         nu = self.kernel.ndofs_u
         scale_u = float(np.linalg.norm(R[:nu]) + np.linalg.norm(f[:nu]))
@@ -367,15 +373,12 @@ class _Stepper:
         tol_p = s.atol_volume * self.red.volume_mm3 + s.rtol * a.fluid_scale_mm3
         ru = float(np.linalg.norm(r[:self.red.nu_cols]))
         rp = float(np.linalg.norm(r[self.red.nu_cols:]))
-        return max(ru / tol_u, rp / tol_p)
-
-    def _admissible(self, x: Array) -> bool:
-        J = self.kernel.min_volume_ratio(x)
-        return bool(np.isfinite(J) and J > 0.0)
+        return max(ru / tol_u, rp / tol_p), a, R, K, r
 
     def solve_step(self, x_n: Array, t: float, step: StepData
-                   ) -> tuple[Array, dict[str, Array], int]:
-        """The converged unknowns at ``t``, their history and the Newton iterations.
+                   ) -> tuple[Array, Assembly, Array, int]:
+        """The converged unknowns at ``t``, their assembly (history, ``J``), their
+        residual (N) and the Newton iterations.
 
         Raises:
             NewtonFailure: no convergence (the caller cuts the step).
@@ -386,43 +389,44 @@ class _Stepper:
         a, R, K = self.assemble(x_n, t, step)
         assert K is not None
         dxD = red.impose(x_n, t) - x_n
-        r = red.reduce(R + K @ dxD, f, t)
-        dy = self._direction(K, r)
-        x = None
+        dy = self._direction(K, red.reduce(R + K @ dxD, f, t))
+        found = None
         for alpha in 0.5 ** np.arange(s.max_backtracks + 1):
-            trial = x_n + dxD + red.T @ (alpha * dy)
-            if self._admissible(trial):
-                x = trial
+            x = x_n + dxD + red.T @ (alpha * dy)
+            found = self._merit(x, t, step, f)
+            if math.isfinite(found[0]):
                 break
-        if x is None:
+        assert found is not None
+        merit, a, R, _, r = found
+        if not math.isfinite(merit):
             raise NewtonFailure("the predictor inverts an element at every step length")
         iterations = 1
+        self.stats.iterations += 1
         while True:
-            a, R, K = self.assemble(x, t, step)
-            r = red.reduce(R, f, t)
-            merit = self._norms(r, R, f, a)
             self.stats.history.append(merit)
             if merit <= 1.0:
-                return x, a.history, iterations
+                return x, a, R, iterations
             if iterations >= s.max_iterations:
                 raise NewtonFailure(f"no convergence in {iterations} iterations "
                                     f"(residual {merit:.3e} x tolerance)")
+            _, _, K = self.assemble(x, t, step)
             assert K is not None
             dy = self._direction(K, r)
             accepted = None
             for alpha in 0.5 ** np.arange(s.max_backtracks + 1):
                 trial = x + red.T @ (alpha * dy)
-                if not self._admissible(trial):
-                    continue
-                a_t, R_t, _ = self.assemble(trial, t, step, tangent=False)
-                m_t = self._norms(red.reduce(R_t, f, t), R_t, f, a_t)
-                if m_t < merit or alpha == 1.0 and merit < 1e3:
+                found = self._merit(trial, t, step, f)
+                # A full step is taken near convergence even where round-off keeps the
+                # merit from falling; otherwise the merit must fall.
+                if found[0] < merit or (alpha == 1.0 and merit < 1e3
+                                        and math.isfinite(found[0])):
                     accepted = trial
                     break
             if accepted is None:
                 raise NewtonFailure(f"line search found no admissible decrease (residual "
                                     f"{merit:.3e} x tolerance)")
             x = accepted
+            merit, a, R, _, r = found
             iterations += 1
             self.stats.iterations += 1
 
@@ -496,18 +500,15 @@ def run(problem: PoroProblem, schedule: Schedule, *, settings: PoroSettings | No
         for name in ("iterations", "factorisations"):
             setattr(stepper.stats, name, int(meta["stats"][name]))
 
-    def record(st: PoroState, dt: float, its: int, cuts: int, cpu: float) -> None:
+    def record(st: PoroState, dt: float, its: int, cuts: int, cpu: float, R: Array) -> None:
         row: dict[str, Any] = {"step": len(rows), "t_s": st.t_s, "dt_s": dt,
                                "newton_iterations": its, "cuts": cuts, "cpu_s": cpu}
         for c, d in zip(problem.plates, red.plate_dofs):
             row[f"{c.name}_mm"] = float(st.x[d[0]])
-        if any(c.name for c in problem.fixed):
-            # Reactions need the residual; the pressure rows' step terms do not enter them.
-            R = stepper.assemble(st.x, st.t_s, StepData(dt, J_of(st), st.history), False)[1]
-            f = red.external(st.t_s)
-            for c, d in zip(problem.fixed, red.prescribed):
-                if c.name:
-                    row[f"{c.name}_reaction_N"] = float(np.sum((R - f)[d]))
+        f = red.external(st.t_s)
+        for c, d in zip(problem.fixed, red.prescribed):
+            if c.name:
+                row[f"{c.name}_reaction_N"] = float(np.sum((R - f)[d]))
         for name, probe in probes.items():
             row[name] = float(probe(st))
         rows.append(row)
@@ -519,25 +520,26 @@ def run(problem: PoroProblem, schedule: Schedule, *, settings: PoroSettings | No
         if on_step is not None:
             on_step(st, row)
 
-    def J_of(st: PoroState) -> Array:
-        return kernel.volume_ratio(st.x)
-
     def failed(reason: str, t_last: float) -> SolverDivergence:
         exc = SolverDivergence(reason, t_last, 0.0, "s")
         exc.converged_curve = pd.DataFrame(rows)
         return exc
 
+    # J of the state steps start from (the mass balance's J_n).
+    J_n = kernel.volume_ratio(state.x)
     if not rows:
         c0 = time.process_time()
         its = 0
+        step = StepData(0.0, J_n, state.history)
         if schedule.undrained_start:
-            step = StepData(0.0, J_of(state), state.history)
             try:
-                x, hist, its = stepper.solve_step(state.x, state.t_s, step)
+                x, a, R, its = stepper.solve_step(state.x, state.t_s, step)
             except NewtonFailure as exc:
                 raise failed(f"undrained start: {exc}", state.t_s) from exc
-            state = PoroState(state.t_s, x, hist, kernel)
-        record(state, 0.0, its, 0, time.process_time() - c0)
+            state, J_n = PoroState(state.t_s, x, a.history, kernel), a.J
+        else:
+            R = stepper.assemble(state.x, state.t_s, step, False)[1]
+        record(state, 0.0, its, 0, time.process_time() - c0, R)
 
     targets = [t for t in schedule.times_s if t > state.t_s * (1 + 1e-12) + 1e-15]
     for target in targets:
@@ -551,9 +553,9 @@ def run(problem: PoroProblem, schedule: Schedule, *, settings: PoroSettings | No
             c0 = time.process_time()
             while True:
                 t_new = target if dt >= remaining else state.t_s + dt
-                step = StepData(dt, J_of(state), state.history)
+                step = StepData(dt, J_n, state.history)
                 try:
-                    x, hist, its = stepper.solve_step(state.x, t_new, step)
+                    x, a, R, its = stepper.solve_step(state.x, t_new, step)
                     break
                 except NewtonFailure as exc:
                     cuts += 1
@@ -564,8 +566,8 @@ def run(problem: PoroProblem, schedule: Schedule, *, settings: PoroSettings | No
             if schedule.adaptive:
                 grow = its <= schedule.easy_iterations and cuts == 0
                 dt_next = dt * schedule.growth if grow else dt
-            state = PoroState(t_new, x, hist, kernel)
-            record(state, dt, its, cuts, time.process_time() - c0)
+            state, J_n = PoroState(t_new, x, a.history, kernel), a.J
+            record(state, dt, its, cuts, time.process_time() - c0, R)
     if checkpoint is not None:
         checkpoint.clear()
     return PoroRun(pd.DataFrame(rows), state, stepper.stats, resumed)
