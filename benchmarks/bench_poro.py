@@ -100,24 +100,30 @@ def _print(name: str, out: dict[str, Any]) -> None:
 
 
 def study_dt(cells: int) -> None:
-    """Uniform steps to T = 0.5 on a graded mesh: errors at T = 0.5 against the series."""
+    """Uniform steps to T = 0.5 on a graded mesh: at T = 0.5, each step against the next
+    halved one on the same mesh (the time error) and against the series."""
     case = v.column(cells=cells, grading=0.85)
     T = case.time_scale_s
+    sinf = case.load_MPa * case.height_mm / case.modulus_MPa
+    ref = case.reference_settlement(np.array([0.5 * T]))[0]
     print(f"time-step study: Terzaghi, {case.problem.kernel.ndofs} DOFs, uniform steps to "
-          "T = 0.5, errors at T = 0.5 (settlement / s_inf, pressure / load)")
-    last = None
-    for n in (10, 20, 40, 80, 160):
+          "T = 0.5, at T = 0.5: settlement / s_inf, pressure / load")
+    runs = []
+    for n in (10, 20, 40, 80, 160, 320):
         p: dict[float, np.ndarray] = {}
         res = run(case.problem, Schedule.uniform(0.5 * T, n, undrained_start=True),
                   probes={"settlement_mm": case.settlement}, on_step=_pressures(T, p))
-        s_err = abs(res.records["settlement_mm"].iloc[-1]
-                    - case.reference_settlement(np.array([0.5 * T]))[0]) / (
-            case.load_MPa * case.height_mm / case.modulus_MPa)
-        p_err = case.errors(res, {0.5 * T: p[0.5]})["pressure_error"]
-        order = "" if last is None else (f"  orders {np.log2(last[0] / s_err):.2f} / "
-                                         f"{np.log2(last[1] / p_err):.2f}")
-        print(f"  dt = T/{2 * n}: settlement {s_err:.3e}, pressure {p_err:.3e}{order}")
-        last = (s_err, p_err)
+        runs.append((n, res.records["settlement_mm"].iloc[-1], p[0.5],
+                     case.errors(res, {0.5 * T: p[0.5]})["pressure_error"]))
+    prev = None
+    for (n, s, p, pe), (_, s2, p2, _) in zip(runs[:-1], runs[1:]):
+        ds = abs(s - s2) / sinf
+        dp = float(np.abs(p - p2).max()) / case.load_MPa
+        order = "" if prev is None else (f"  orders {np.log2(prev[0] / ds):.2f} / "
+                                         f"{np.log2(prev[1] / dp):.2f}")
+        print(f"  dt = T/{2 * n} -> T/{4 * n}: settlement {ds:.3e}, pressure {dp:.3e}; "
+              f"against the series {abs(s - ref) / sinf:.3e} / {pe:.3e}{order}")
+        prev = (ds, dp)
 
 
 def study_mesh(steps: int) -> None:
