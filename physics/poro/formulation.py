@@ -385,9 +385,9 @@ class PoroKernel:
         F = self._F(x, e, B)
         pts = F.reshape(-1, 3, 3)
         xq = self.x_mm[:, e].reshape(self.dim, -1)
-        P, A, h_new = region.law(pts, xq, hist, step.dt_s)
-        P = P.reshape(m * nq, 9)[:, comps]
-        A = A.reshape(m * nq, 9, 9)[:, comps][:, :, comps] if tangent else None
+        P_full, A_full, h_new = region.law(pts, xq, hist, step.dt_s)
+        P = P_full.reshape(m * nq, 9)[:, comps]
+        A = A_full.reshape(m * nq, 9, 9)[:, comps][:, :, comps] if tangent else None
         w = self.weight_mm3[e]
         J, cof = _det_cof(pts)
         if not region.porous:
@@ -486,8 +486,8 @@ class PoroKernel:
             pq = np.einsum("mqi,mi->mq", self._Np[e], pl).reshape(-1)
             grad_p = np.einsum("mqid,mi->mqd", self._Gp[e], pl).reshape(-1, 3)
             H = np.linalg.inv(F).transpose(0, 2, 1)
-            k, _ = region.permeability_of(J)
-            q = -k[:, None] * np.einsum("nij,nj->ni", H, grad_p)
+            perm, _ = region.permeability_of(J)
+            q = -perm[:, None] * np.einsum("nij,nj->ni", H, grad_p)
             n = 1.0 - (1.0 - region.porosity) / J
             out["pore_pressure_MPa"][e] = pq.reshape(-1, nq)
             out["porosity"][e] = n.reshape(-1, nq)

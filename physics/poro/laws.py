@@ -64,7 +64,8 @@ class EffectiveStress(Protocol):
     the law's parameters as JSON-able values (what a checkpoint is keyed on).
     """
 
-    history_size: int
+    @property
+    def history_size(self) -> int: ...
 
     def __call__(self, F: Array, x: Array, history: Array, dt_s: float
                  ) -> tuple[Array, Array, Array]: ...

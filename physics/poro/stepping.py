@@ -107,9 +107,10 @@ class PoroProblem:
     def __post_init__(self) -> None:
         k = self.kernel
         seen = np.zeros(k.ndofs, dtype=bool)
-        for what, items, lo, hi in (("fixed", self.fixed, 0, k.ndofs_u),
-                                    ("plates", self.plates, 0, k.ndofs_u),
-                                    ("pore_pressure", self.pore_pressure, k.ndofs_u, k.ndofs)):
+        groups: tuple[tuple[str, Sequence[Fixed | Plate | PorePressure], int, int], ...] = (
+            ("fixed", self.fixed, 0, k.ndofs_u), ("plates", self.plates, 0, k.ndofs_u),
+            ("pore_pressure", self.pore_pressure, k.ndofs_u, k.ndofs))
+        for what, items, lo, hi in groups:
             for i, c in enumerate(items):
                 d = np.asarray(c.dofs, dtype=np.int64)
                 if d.ndim != 1 or d.size == 0 or d.min() < lo or d.max() >= hi:
@@ -132,7 +133,9 @@ class PoroProblem:
 
     def arrays(self) -> list[np.ndarray]:
         """The DOF sets and load vectors (a checkpoint's key)."""
-        out = [np.asarray(c.dofs) for c in (*self.fixed, *self.plates, *self.pore_pressure)]
+        sets: list[Fixed | Plate | PorePressure] = [*self.fixed, *self.plates,
+                                                    *self.pore_pressure]
+        out = [np.asarray(c.dofs) for c in sets]
         return out + [np.asarray(load.vector, dtype=float) for load in self.loads]
 
 
@@ -324,8 +327,8 @@ class _Reduction:
         x = x.copy()
         for c, d in zip(self.problem.fixed, self.prescribed):
             x[d] = _value(c.value_mm, t)
-        for c, d in zip(self.problem.pore_pressure, self.pressured):
-            x[d] = _value(c.value_MPa, t)
+        for pc, d in zip(self.problem.pore_pressure, self.pressured):
+            x[d] = _value(pc.value_MPa, t)
         return x
 
     def reduce(self, R: Array, f: Array, t: float) -> Array:
@@ -503,8 +506,8 @@ def run(problem: PoroProblem, schedule: Schedule, *, settings: PoroSettings | No
     def record(st: PoroState, dt: float, its: int, cuts: int, cpu: float, R: Array) -> None:
         row: dict[str, Any] = {"step": len(rows), "t_s": st.t_s, "dt_s": dt,
                                "newton_iterations": its, "cuts": cuts, "cpu_s": cpu}
-        for c, d in zip(problem.plates, red.plate_dofs):
-            row[f"{c.name}_mm"] = float(st.x[d[0]])
+        for plate, d in zip(problem.plates, red.plate_dofs):
+            row[f"{plate.name}_mm"] = float(st.x[d[0]])
         f = red.external(st.t_s)
         for c, d in zip(problem.fixed, red.prescribed):
             if c.name:

@@ -93,7 +93,7 @@ class ColumnCase:
     def reference_settlement(self, t_s: Array) -> Array:
         """Series settlement (mm): the solid base's instantaneous compression plus
         Terzaghi's consolidation of the porous layer."""
-        instant = self.load_MPa * self.solid_mm / self.solid_modulus_MPa
+        instant: Array | float = self.load_MPa * self.solid_mm / self.solid_modulus_MPa
         if self.ramp_s > 0:
             instant = instant * np.minimum(np.asarray(t_s) / self.ramp_s, 1.0)
         return instant + cf.terzaghi_settlement(t_s, self.height_mm, self.c_mm2_per_s,

@@ -300,3 +300,50 @@ def test_divergence_names_the_last_converged_time() -> None:
     curve = err.converged_curve
     assert curve is not None and len(curve) >= 1
     assert err.last_converged_load == curve["t_s"].iloc[-1] < T
+
+
+def test_fields_give_darcy_flux_and_the_fluid_velocity_relative_to_the_solid() -> None:
+    """Terzaghi's column at T = 0.1: the Darcy flux ``q = -k grad p`` against the series'
+    gradient in the upper third, where the graded cells are at most 0.5 mm (measured
+    within 3.7 % of its largest value: P1 pressures have piecewise constant gradients,
+    and backward Euler lags 2 % at the top), the fluid's velocity ``q / n`` with the
+    current porosity."""
+    case = v.column(cells=20)
+    T = case.time_scale_s
+    result = run(case.problem, Schedule.geometric(0.1 * T, 1e-4 * T, 60, undrained_start=True))
+    fields = result.state.fields()
+    kern = case.problem.kernel
+    region = kern.regions["porous"]
+    q = fields["darcy_flux_mm_per_s"][..., 1]
+    depth = case.height_mm - fields["x_mm"][1]
+    H, c, s0 = case.height_mm, case.c_mm2_per_s, case.load_MPa
+    M = (2 * np.arange(400) + 1) * np.pi / 2
+    dp_ddepth = s0 * (2.0 / H * np.cos(np.multiply.outer(depth / H, M))
+                      * np.exp(-M**2 * 0.1)).sum(axis=-1)
+    k = region.permeability_mm4_per_Ns
+    # Fluid flows up (towards the drained top): q_y = -k dp/dy = k dp/d(depth) > 0.
+    expected = k * dp_ddepth
+    upper = depth.max(axis=1) < H / 3
+    assert np.abs(q - expected)[upper].max() < 0.05 * np.abs(expected).max()
+    n = 1.0 - (1.0 - region.porosity) / fields["J"]
+    np.testing.assert_allclose(fields["porosity"], n, rtol=1e-14)
+    np.testing.assert_allclose(fields["fluid_velocity_mm_per_s"],
+                               fields["darcy_flux_mm_per_s"] / n[..., None], rtol=1e-14)
+    total = fields["cauchy_MPa"] - fields["effective_cauchy_MPa"]
+    np.testing.assert_allclose(total[..., 0, 0], -fields["pore_pressure_MPa"], atol=1e-18)
+
+
+def test_bad_schedules_and_overlapping_conditions_are_refused() -> None:
+    from tissuebench.designspace.errors import DesignError
+    from tissuebench.physics.poro.stepping import Fixed
+
+    with pytest.raises(DesignError) as exc:
+        Schedule((1.0, 0.5))
+    assert exc.value.field == "times_s"
+    with pytest.raises(DesignError):
+        Schedule((1.0,), growth=0.5)
+    case = v.column(cells=2)
+    d = np.asarray(case.problem.fixed[0].dofs)
+    with pytest.raises(DesignError) as exc:
+        PoroProblem(case.problem.kernel, fixed=[Fixed(d), Fixed(d[:1])])
+    assert exc.value.field == "fixed[1].dofs"
