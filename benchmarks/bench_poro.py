@@ -8,8 +8,9 @@ convergence of Terzaghi's column (orders between successive refinements). ``--st
 tangent``: the largest difference of the consistent tangent from central differences.
 A benchmark, not a test (records: docs/validation.md, Porohyperelastic core).
 
-Run: ``.venv/bin/python -m benchmarks.bench_poro [--case terzaghi|mandel|creep|both]
-[--cells 20] [--steps 100] [--max-step 0.01] [--study none|dt|mesh|tangent]``
+Run: ``.venv/bin/python -m benchmarks.bench_poro [--case both|all|terzaghi|mandel|creep|
+base|finite|limits] [--cells 20] [--steps 100] [--max-step 0.01] [--study none|dt|mesh|tangent]``
+(``--case all`` also the creep, solid base, finite-strain and limit checks of the tests).
 """
 
 from __future__ import annotations
@@ -27,33 +28,38 @@ import numpy as np  # noqa: E402
 from tissuebench.physics.poro import verification as v  # noqa: E402
 from tissuebench.physics.poro.stepping import Schedule, run  # noqa: E402
 
+CASES = ("terzaghi", "mandel", "creep", "base", "finite", "limits", "both", "all")
+
 INSTANTS = (0.01, 0.1, 0.5, 1.0)
 """Dimensionless times ``c t / L^2`` at which the pore pressure is compared."""
 
 
-def _schedule(T: float, steps: int, max_step: float, end: float, undrained: bool = True
-              ) -> Schedule:
+MANDEL_INSTANTS = (0.01, 0.05, 0.1, 0.5, 1.0)
+"""The same for Mandel's slab, with the centre pressure's peak (T = 0.05)."""
+
+
+def _schedule(T: float, steps: int, max_step: float, end: float,
+              instants: tuple[float, ...] = INSTANTS) -> Schedule:
     base = Schedule.geometric(end * T, 1e-4 * T, steps, max_step_s=max_step * T)
-    times = sorted(set(base.times_s) | {f * T for f in INSTANTS if f <= end})
-    return Schedule(tuple(times), undrained_start=undrained)
+    times = sorted(set(base.times_s) | {f * T for f in instants if f <= end})
+    return Schedule(tuple(times), undrained_start=True)
 
 
-def _pressures(T: float, store: dict[float, np.ndarray]):  # type: ignore[no-untyped-def]
+def _pressures(T: float, store: dict[float, np.ndarray],
+               instants: tuple[float, ...] = INSTANTS):  # type: ignore[no-untyped-def]
     def on_step(state, row) -> None:  # type: ignore[no-untyped-def]
-        for f in INSTANTS:
+        for f in instants:
             if abs(state.t_s - f * T) <= 1e-9 * f * T:
                 store[f] = state.p_MPa
     return on_step
 
 
 def terzaghi(cells: int, steps: int, max_step: float, grading: float, end: float = 1.0,
-             kinematics: str = "plane_strain") -> dict[str, Any]:
-    """Terzaghi's column (``verification.column``): errors, size and cost."""
-    kw: dict[str, Any] = {}
-    if kinematics == "3d":  # the skin sample of the creep test, one element across
-        kw = dict(lateral_cells=1, height_mm=2.0, width_mm=0.5, E_MPa=0.93,
-                  conductivity_m_per_s=1e-6, void_ratio=0.86, load_MPa=1e-4)
-    case = v.column(kinematics=kinematics, cells=cells, grading=grading, **kw)
+             solid_mm: float = 0.0) -> dict[str, Any]:
+    """Terzaghi's column (``verification.column``, plane strain; on a solid base layer
+    ``solid_mm`` thick of half the modulus where > 0): errors, size and cost."""
+    case = v.column(cells=cells, grading=grading, solid_mm=solid_mm,
+                    solid_E_MPa=0.05 if solid_mm else None)
     T = case.time_scale_s
     p: dict[float, np.ndarray] = {}
     c0 = time.process_time()
@@ -69,13 +75,113 @@ def terzaghi(cells: int, steps: int, max_step: float, grading: float, end: float
     return out
 
 
+def creep(cells: int, steps: int, max_step: float, grading: float) -> dict[str, Any]:
+    """The skin's confined-compression creep in 3D (one element across), the load ramped
+    over 0.05 H^2/c in 10 steps, then ``steps`` geometric ones to T = 1."""
+    kw: dict[str, Any] = dict(kinematics="3d", cells=cells, grading=grading, lateral_cells=1,
+                              height_mm=2.0, width_mm=0.5, E_MPa=0.93,
+                              conductivity_m_per_s=1e-6, void_ratio=0.86, load_MPa=1e-4)
+    T = v.column(**kw).time_scale_s
+    case = v.column(ramp_s=0.05 * T, **kw)
+    times = set(Schedule.uniform(0.05 * T, 10).times_s)
+    times |= set(Schedule.geometric(T, 0.05 * T, steps, max_step_s=max_step * T).times_s)
+    c0 = time.process_time()
+    result = run(case.problem, Schedule(tuple(sorted(times))),
+                 probes={"settlement_mm": case.settlement})
+    return {"dofs": case.problem.kernel.ndofs, "steps": len(result.records) - 1,
+            "newton": int(result.records["newton_iterations"].sum()),
+            "cpu_s": time.process_time() - c0,
+            "settlement_error": case.errors(result)["settlement_error"]}
+
+
+def finite(cells: int, steps: int, max_step: float, grading: float) -> dict[str, Any]:
+    """The skin's column compressed by 0.5 MPa (17-23 % strain) against the
+    one-dimensional finite-strain reference, constant and Holmes-Mow permeability."""
+    from tissuebench.physics.poro import closed_forms as cf
+    from tissuebench.physics.poro.laws import HolmesMow, permeability, porosity
+    from tissuebench.physics.solver.materials import c10_d1, neo_hookean
+
+    E, nu, K, e = 0.93, 0.4, 1e-6, 0.86
+    C10, D1 = c10_d1(E, nu)
+
+    def stress(lam: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        F = np.zeros((lam.size, 3, 3))
+        F[:, 0, 0] = F[:, 1, 1] = 1.0
+        F[:, 2, 2] = lam
+        _, P, A = neo_hookean(F, C10, D1)
+        return P[:, 2, 2], A[:, 2, 2, 2, 2]
+
+    out: dict[str, Any] = {"dofs": 0, "steps": 0, "newton": 0, "cpu_s": 0.0}
+    for name, hm in (("constant", None), ("holmes_mow", HolmesMow(2.0, 1.0))):
+        case = v.column(height_mm=2.0, width_mm=0.5, cells=cells, grading=grading, E_MPa=E,
+                        nu=nu, conductivity_m_per_s=K, void_ratio=e, load_MPa=0.5,
+                        holmes_mow=hm)
+        T = case.time_scale_s
+        c0 = time.process_time()
+        result = run(case.problem, _schedule(T, steps, max_step, 1.0),
+                     probes={"settlement_mm": case.settlement})
+        out["cpu_s"] += time.process_time() - c0
+        out["dofs"] = case.problem.kernel.ndofs
+        out["steps"] += len(result.records) - 1
+        out["newton"] += int(result.records["newton_iterations"].sum())
+        k0, phi = permeability(K), 1.0 - porosity(e)
+        kfun = ((lambda lam, hm=hm: k0 * hm.factor(lam, phi)[0]) if hm
+                else (lambda lam: np.full_like(lam, k0)))
+        t = result.records["t_s"].to_numpy()
+        s_ref, _, _ = cf.confined_column(t, 2.0, 0.5, stress, kfun, cells=200)
+        s = result.records["settlement_mm"].to_numpy()
+        out[f"{name}_strain"] = float(s_ref[-1] / 2.0)
+        out[f"{name}_settlement_error"] = float(np.abs(s - s_ref).max() / s_ref[-1])
+    return out
+
+
+def limits() -> dict[str, Any]:
+    """The drained limit (bonded skin block with fibres, 15 %) and the undrained one
+    (sealed block in uniaxial compression) against the single-phase kernel."""
+    from tissuebench.physics.poro.laws import NeoHookean
+
+    case = v.block()
+    T = case.time_scale_s
+    times = np.concatenate([np.linspace(0.2, 1.0, 5), np.geomspace(1.5, 40.0, 12)]) * T
+    c0 = time.process_time()
+    res = run(case.problem, Schedule(tuple(times)))
+    cpu = time.process_time() - c0
+    u_ref, R = v.single_phase(case.problem, case.law, times[-1])
+    top = np.asarray(case.problem.fixed[-1].dofs)
+    out: dict[str, Any] = {
+        "dofs": case.problem.kernel.ndofs, "steps": len(res.records) - 1,
+        "newton": int(res.records["newton_iterations"].sum()), "cpu_s": cpu,
+        "drained_u_difference": float(np.abs(res.state.u_mm - u_ref).max()
+                                      / np.abs(u_ref).max()),
+        "drained_reaction_difference": float(res.records["top_reaction_N"].iloc[-1]
+                                             / R[top].sum() - 1.0)}
+    law = NeoHookean(0.93, 0.4)
+    sealed = v.block(law=law, supports="rollers", drained=False, ramp_s=0.0)
+    und = run(sealed.problem, Schedule((1e-9 * T,), undrained_start=True))
+    f_u = und.records["top_reaction_N"].iloc[0]
+    lam, C10 = 0.85, 0.93 / (4 * 1.4)
+    out["undrained_closed_form_difference"] = float(f_u / (2 * C10 * (lam - lam**-2)) - 1)
+    top = np.asarray(sealed.problem.fixed[-1].dofs)
+    for nu in (0.49, 0.495, 0.499):
+        f = v.single_phase(sealed.problem, law, 0.0, nu=nu, increments=10)[1][top].sum()
+        out[f"single_phase_nu{nu:g}_difference"] = float(f / f_u - 1.0)
+    bonded = v.block(law=law, drained=False, ramp_s=0.0)
+    step = run(bonded.problem, Schedule((1e-9 * T,), undrained_start=True))
+    fast = v.block(law=law, drained=False, ramp_s=1e-6 * T)
+    ramped = run(fast.problem, Schedule(tuple(np.linspace(0.2, 1.0, 5) * 1e-6 * T)))
+    out["fast_ramp_difference"] = float(ramped.records["top_reaction_N"].iloc[-1]
+                                        / step.records["top_reaction_N"].iloc[0] - 1.0)
+    return out
+
+
 def mandel(cells: int, steps: int, max_step: float, grading: float) -> dict[str, Any]:
     """Mandel's slab (``verification.mandel``): errors, the centre's rise, cost."""
     case = v.mandel(cells_x=cells, grading=grading)
     T = case.time_scale_s
     p: dict[float, np.ndarray] = {}
     c0 = time.process_time()
-    result = run(case.problem, _schedule(T, steps, max_step, 1.5), on_step=_pressures(T, p))
+    result = run(case.problem, _schedule(T, steps, max_step, 1.5, MANDEL_INSTANTS),
+                 on_step=_pressures(T, p, MANDEL_INSTANTS))
     cpu = time.process_time() - c0
     r = result.records
     final = abs(case.reference_plate(np.array([1e3 * T]))[0])
@@ -198,7 +304,8 @@ def study_tangent() -> None:
 
 def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--case", choices=("terzaghi", "mandel", "creep", "both"), default="both")
+    ap.add_argument("--case", choices=CASES, default="both",
+                    help="both: terzaghi and mandel; all: every case")
     ap.add_argument("--cells", type=int, default=None,
                     help="cells along the column / across the slab (default 20 / 16)")
     ap.add_argument("--steps", type=int, default=100, help="geometric steps from T = 1e-4")
@@ -217,16 +324,26 @@ def main(argv: list[str] | None = None) -> None:
     if args.study == "tangent":
         study_tangent()
         return
-    if args.case in ("terzaghi", "both"):
-        _print("Terzaghi (plane strain)", terzaghi(args.cells or 20, args.steps, args.max_step,
-                                                   args.grading or 0.8))
-    if args.case == "creep":
-        _print("Terzaghi (3D, skin sample)", terzaghi(args.cells or 12, args.steps,
-                                                      args.max_step, args.grading or 0.8,
-                                                      kinematics="3d"))
-    if args.case in ("mandel", "both"):
-        _print("Mandel (plane strain)", mandel(args.cells or 16, args.steps, args.max_step,
-                                               args.grading or 0.85))
+    wanted = {"both": ("terzaghi", "mandel"), "all": CASES[:-2]}.get(args.case, (args.case,))
+    for case in wanted:
+        if case == "terzaghi":
+            _print("Terzaghi (plane strain)", terzaghi(args.cells or 20, args.steps,
+                                                       args.max_step, args.grading or 0.8))
+        elif case == "base":
+            _print("Terzaghi on a solid base layer (plane strain)",
+                   terzaghi(args.cells or 20, args.steps, args.max_step, args.grading or 0.8,
+                            solid_mm=4.0))
+        elif case == "creep":
+            _print("Creep of the skin (3D, load ramped)",
+                   creep(args.cells or 12, args.steps, args.max_step, args.grading or 0.8))
+        elif case == "mandel":
+            _print("Mandel (plane strain)", mandel(args.cells or 16, args.steps,
+                                                   args.max_step, args.grading or 0.85))
+        elif case == "finite":
+            _print("Finite-strain column (plane strain)",
+                   finite(args.cells or 20, args.steps, args.max_step, args.grading or 0.85))
+        elif case == "limits":
+            _print("Drained and undrained limits (3D)", limits())
 
 
 if __name__ == "__main__":

@@ -2,10 +2,12 @@
 
 Unknowns: the displacement ``u`` (mm) on P2 Lagrange elements and the pore pressure ``p``
 (MPa) on P1 elements of the same simplices (``MeshTri`` in plane strain or axisymmetry,
-``MeshTet`` in 3D). P2-P1 (Taylor-Hood) satisfies the inf-sup condition on meshes where
-no element has all its vertices on the boundary (every triangle has an interior vertex
-or at most one boundary edge; Boffi 1997), so the undrained (``dt -> 0``) limit, where
-``p`` is the multiplier of ``J = 1``, neither locks nor oscillates.
+``MeshTet`` in 3D). P2-P1 (Taylor-Hood) satisfies the inf-sup condition on meshes whose
+every element has a vertex inside the body (Verfuerth 1984 in 2D, Boffi 1997 in 3D), so
+the undrained (``dt -> 0``) limit, where ``p`` is the multiplier of the volume constraint
+(``int dp (J - 1) = 0``, weakly: ``J`` itself varies within an element), neither locks nor
+oscillates; the verification meshes include corner elements without one (their errors:
+docs/validation.md, Porohyperelastic core).
 
 Weak form in the reference configuration (total Lagrangian), backward Euler over a step
 ``dt`` from the converged state ``n``::

@@ -79,13 +79,13 @@ def test_confined_creep_of_the_skin_in_3d_within_one_percent() -> None:
 def test_solid_base_layer_is_impermeable_and_compresses_at_once() -> None:
     """A porous column on a solid (not porous) base 4 mm thick: no pressure unknowns
     below the interface, the base compresses at t = 0, the porous part consolidates as
-    a column drained at its top only (measured 0.12 % and 0.61 %)."""
+    a column drained at its top only (measured 0.091 % and 0.61 %)."""
     case = v.column(solid_mm=4.0, solid_E_MPa=0.05)
     kern = case.problem.kernel
     assert kern.ndofs_p == np.unique(kern.mesh.t[:, kern.subdomains["porous"]]).size
     assert kern.mesh.p[1, kern.pressure_vertices].min() == pytest.approx(4.0)
     T = case.time_scale_s
-    instants = [0.1 * T, 0.5 * T]
+    instants = [0.01 * T, 0.1 * T, 0.5 * T, 1.0 * T]
     p: dict[float, np.ndarray] = {}
     sched = _with_instants(Schedule.geometric(T, 1e-4 * T, 100, max_step_s=0.01 * T,
                                               undrained_start=True), instants)
@@ -196,7 +196,7 @@ def _column_stress(E: float, nu: float):  # type: ignore[no-untyped-def]
 def test_finite_strain_column_against_the_one_dimensional_reference(holmes_mow) -> None:  # type: ignore[no-untyped-def]
     """Confined compression of the skin to 17-23 % strain (0.5 MPa): the settlement
     history against the method-of-lines solution of the same balance laws (measured
-    0.47 % of the final settlement with the deformation-dependent permeability)."""
+    0.57 % and 0.46 % of the final settlement, constant and Holmes-Mow permeability)."""
     E, nu, K, e = 0.93, 0.4, 1e-6, 0.86
     case = v.column(height_mm=2.0, width_mm=0.5, cells=20, grading=0.85, E_MPa=E, nu=nu,
                     conductivity_m_per_s=K, void_ratio=e, load_MPa=0.5, holmes_mow=holmes_mow)
