@@ -11,7 +11,8 @@ share one, a prescribed DOF has none.
 
 :func:`run` steps it by backward Euler (:data:`formulation` weak form), with a monolithic
 Newton on ``(u, p)`` and the consistent, unsymmetric tangent, factorised by the project's
-LU path (``physics.solver.newton.factorise``, unsymmetric). Each step starts from a
+solvers (:mod:`physics.poro.linear`: PARDISO's unsymmetric type where MKL loaded, else
+SuperLU, ``linsolve.unsymmetric_lu``). Each step starts from a
 predictor that applies the prescribed increments through the last tangent, so a boundary
 jump is spread over the body before the first residual. Steps are prescribed or adaptive
 (grown after easy steps, halved after a failure, always landing on the schedule's
@@ -34,11 +35,13 @@ import pandas as pd
 import scipy.sparse as sp
 from numpy.typing import ArrayLike, NDArray
 
-from tissuebench.designspace.errors import DesignError, check_range
+from tissuebench.designspace.errors import DesignError, check_choice, check_range
 from tissuebench.physics.poro.formulation import Assembly, PoroKernel, StepData
+from tissuebench.physics.poro.linear import UnsymmetricSolver
 from tissuebench.physics.solver.checkpoint import Checkpoint, problem_key
 from tissuebench.physics.solver.errors import SolverDivergence
-from tissuebench.physics.solver.newton import NewtonFailure, NewtonStats, factorise
+from tissuebench.physics.solver.linsolve import SingularTangent, unsymmetric_lu
+from tissuebench.physics.solver.newton import NewtonFailure, NewtonStats
 
 Array = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -47,6 +50,10 @@ History = Union[float, Callable[[float], float]]
 Extra = Callable[[float, Array], tuple[Array, "sp.spmatrix | None"]]
 """``(t_s, u_mm) -> (forces N (ndofs_u,), their tangent N/mm or None)``: a term added to
 the displacement residual (contact penalty, a follower pressure...)."""
+
+
+LINEAR_SOLVERS: tuple[str, ...] = ("auto", "superlu")
+""":class:`PoroSettings` ``linear_solver`` choices."""
 
 
 def _value(h: History, t: float) -> float:
@@ -223,6 +230,8 @@ class PoroSettings:
         atol_volume: absolute floor of the pressure rows as a fraction of the body's
             volume (-).
         max_backtracks: halvings of the Newton step in the line search.
+        linear_solver: ``"auto"``: PARDISO's unsymmetric factorisation where MKL loaded,
+            else SuperLU (:mod:`physics.poro.linear`); ``"superlu"``: SuperLU always.
     """
 
     max_iterations: int = 20
@@ -230,6 +239,7 @@ class PoroSettings:
     atol_N: float = 1e-12
     atol_volume: float = 1e-14
     max_backtracks: int = 8
+    linear_solver: str = "auto"
 
     def __post_init__(self) -> None:
         check_range("max_iterations", self.max_iterations, 1, 1000)
@@ -237,6 +247,7 @@ class PoroSettings:
         check_range("atol_N", self.atol_N, 0.0, 1.0)
         check_range("atol_volume", self.atol_volume, 0.0, 1e-3)
         check_range("max_backtracks", self.max_backtracks, 0, 60)
+        check_choice("linear_solver", self.linear_solver, LINEAR_SOLVERS)
 
 
 @dataclass(frozen=True, eq=False)
@@ -344,6 +355,7 @@ class _Stepper:
         self.problem, self.kernel, self.settings = problem, problem.kernel, settings
         self.red = _Reduction(problem)
         self.stats = NewtonStats()
+        self.linear = UnsymmetricSolver()
 
     def assemble(self, x: Array, t: float, step: StepData, tangent: bool = True
                  ) -> tuple[Assembly, Array, sp.csr_matrix | None]:
@@ -435,9 +447,14 @@ class _Stepper:
 
     def _direction(self, K: sp.csr_matrix, r: Array) -> Array:
         t0 = time.perf_counter()
-        Kr = (self.red.Tt @ K @ self.red.T).tocsc()
-        solve = factorise(Kr, self.stats, unsymmetric=True)
-        dy = -solve(r)
+        Kr = (self.red.Tt @ K @ self.red.T).tocsr()
+        try:
+            solve = (unsymmetric_lu(Kr) if self.settings.linear_solver == "superlu"
+                     else self.linear.factorise(Kr))
+            dy = -solve(r)
+        except SingularTangent as exc:
+            raise NewtonFailure(f"singular tangent ({exc})") from exc
+        self.stats.factorisations += 1
         self.stats.solve_s += time.perf_counter() - t0
         if not np.all(np.isfinite(dy)):
             raise NewtonFailure("singular tangent (non-finite Newton step)")

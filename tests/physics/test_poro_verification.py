@@ -347,3 +347,15 @@ def test_bad_schedules_and_overlapping_conditions_are_refused() -> None:
     with pytest.raises(DesignError) as exc:
         PoroProblem(case.problem.kernel, fixed=[Fixed(d), Fixed(d[:1])])
     assert exc.value.field == "fixed[1].dofs"
+
+
+def test_both_linear_solvers_step_to_the_same_states() -> None:
+    """PARDISO's unsymmetric factorisation (where MKL loaded) and SuperLU solve the same
+    Newton steps: the Mandel slab's records agree to round-off."""
+    case = v.mandel(cells_x=6, cells_y=2)
+    T = case.time_scale_s
+    sched = Schedule.geometric(T, 1e-3 * T, 8, undrained_start=True)
+    a = run(case.problem, sched)
+    b = run(case.problem, sched, settings=PoroSettings(linear_solver="superlu"))
+    np.testing.assert_allclose(a.records["plate_mm"], b.records["plate_mm"], rtol=1e-9)
+    np.testing.assert_allclose(a.state.x, b.state.x, rtol=1e-8, atol=1e-16)
