@@ -5,7 +5,8 @@ count and prints, per problem, the errors against the series (settlement, pore p
 at T = c t / L^2 of 0.01, 0.1, 0.5 and 1), the DOFs, the steps and Newton iterations and
 the CPU time of the run. ``--study dt`` / ``--study mesh``: the time-step and mesh
 convergence of Terzaghi's column (orders between successive refinements). ``--study
-tangent``: the largest difference of the consistent tangent from central differences.
+tangent``: the largest difference of the consistent tangent from central differences;
+``--study solver``: SuperLU against PARDISO on a 3D tangent.
 A benchmark, not a test (records: docs/validation.md, Porohyperelastic core).
 
 Run: ``.venv/bin/python -m benchmarks.bench_poro [--case both|all|terzaghi|mandel|creep|
@@ -302,6 +303,47 @@ def study_tangent() -> None:
         print(f"  {kin}: {kern.ndofs} DOFs, worst block difference {worst:.2e}")
 
 
+def study_solver(cells: int, repeats: int = 3) -> None:
+    """The reduced tangent of the drained skin block (``verification.block``, ``cells``
+    per side) at dt = 0 and dt = 0.1 H^2/c: factorisation CPU time (median of
+    ``repeats``) of SuperLU and of PARDISO's unsymmetric type, and the solve residual."""
+    import scipy.sparse as sp
+
+    from tissuebench.physics.poro.formulation import StepData
+    from tissuebench.physics.poro.linear import UnsymmetricSolver
+    from tissuebench.physics.poro.stepping import _Reduction
+    from tissuebench.physics.solver import linsolve
+
+    case = v.block(cells=cells)
+    kern = case.problem.kernel
+    rng = np.random.default_rng(0)
+    x = np.zeros(kern.ndofs)
+    x[:kern.ndofs_u] = 1e-3 * rng.normal(size=kern.ndofs_u)
+    red = _Reduction(case.problem)
+    for dt in (0.0, 0.1 * case.time_scale_s):
+        a = kern.assemble(x, StepData(dt, np.ones((kern.nelems, kern.nqp)),
+                                      kern.initial_history()))
+        assert a.tangent is not None
+        K = sp.csr_matrix(red.Tt @ a.tangent @ red.T)
+        b = rng.normal(size=K.shape[0])
+        print(f"dt = {dt:.3g} s: {K.shape[0]} unknowns, {K.nnz} non-zeros")
+        pardiso = UnsymmetricSolver()
+        pardiso.factorise(K)  # the analysis, once per pattern
+        for name, fac in (("SuperLU", linsolve.unsymmetric_lu), ("PARDISO", pardiso.factorise)):
+            if name == "PARDISO" and linsolve.backend() != "pardiso":
+                print("  PARDISO: not available (no MKL)")
+                continue
+            times = []
+            for _ in range(repeats):
+                c0 = time.process_time()
+                solve = fac(K)
+                times.append(time.process_time() - c0)
+            y = solve(b)
+            res = float(np.linalg.norm(K @ y - b) / np.linalg.norm(b))
+            print(f"  {name}: factorisation {np.median(times):.3f} s CPU (median of "
+                  f"{repeats}), solve residual {res:.1e}")
+
+
 def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--case", choices=CASES, default="both",
@@ -313,7 +355,8 @@ def main(argv: list[str] | None = None) -> None:
                     help="longest step as a fraction of the time scale L^2 / c")
     ap.add_argument("--grading", type=float, default=None,
                     help="cell ratio towards the drained boundary (default 0.8 / 0.85)")
-    ap.add_argument("--study", choices=("none", "dt", "mesh", "tangent"), default="none")
+    ap.add_argument("--study", choices=("none", "dt", "mesh", "tangent", "solver"),
+                    default="none")
     args = ap.parse_args(argv)
     if args.study == "dt":
         study_dt(args.cells or 40)
@@ -323,6 +366,9 @@ def main(argv: list[str] | None = None) -> None:
         return
     if args.study == "tangent":
         study_tangent()
+        return
+    if args.study == "solver":
+        study_solver(args.cells or 6)
         return
     wanted = {"both": ("terzaghi", "mandel"), "all": CASES[:-2]}.get(args.case, (args.case,))
     for case in wanted:

@@ -6,7 +6,7 @@ loaded (``physics.solver.linsolve``), this factorises it with PARDISO's real uns
 type (``mtype 11``) on the project's PARDISO handle, the symbolic analysis done once per
 sparsity pattern (the reduced tangent of a problem keeps one); elsewhere, or where
 PARDISO fails, by the project's SuperLU path (``linsolve.unsymmetric_lu``). PARDISO
-factorised the 3D block's 5,752-DOF tangent in 0.12 s against SuperLU's 0.8-0.9 s
+factorised a 3D block's 5,752-unknown tangent 7-8 times faster than SuperLU
 (docs/performance.md, Porohyperelastic core).
 """
 
