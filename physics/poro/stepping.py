@@ -369,7 +369,12 @@ class _Stepper:
             R[:nu] += fe
             if K is not None and Ke is not None:
                 Ke = sp.csr_matrix(Ke)
-                K = K + sp.csr_matrix((Ke.data, Ke.indices, Ke.indptr), shape=K.shape)
+                if Ke.shape != (nu, nu):
+                    raise ValueError(f"the extra term's tangent must be ({nu}, {nu}), "
+                                     f"not {Ke.shape}")
+                # Its rows and columns are the first ndofs_u of the unknowns.
+                indptr = np.concatenate([Ke.indptr, np.full(K.shape[0] - nu, Ke.indptr[-1])])
+                K = K + sp.csr_matrix((Ke.data, Ke.indices, indptr), shape=K.shape)
         return a, R, K
 
     def _merit(self, x: Array, t: float, step: StepData, f: Array, tangent: bool = False

@@ -100,8 +100,8 @@ def test_tangent_matches_central_differences(kinematics: str, fibres: bool,
         e[j] = h
         fd[:, j] = (kern.assemble(x + e, step, False).residual
                     - kern.assemble(x - e, step, False).residual) / (2 * h)
-    # Blocks of both fields; the measured worst is 1.5e-9 of each block's largest entry
-    # (docs/validation.md, Porohyperelastic core: tangent).
+    # Blocks of both fields; central differences with h = 1e-6 agree to at most 1.0e-9 of
+    # each block's largest entry (docs/validation.md, Porohyperelastic core: tangent).
     for rows, cols in ((slice(0, nu), slice(0, nu)), (slice(0, nu), slice(nu, None)),
                        (slice(nu, None), slice(0, nu)), (slice(nu, None), slice(nu, None))):
         block, ref = K[rows, cols], fd[rows, cols]

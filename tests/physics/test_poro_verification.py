@@ -359,3 +359,75 @@ def test_both_linear_solvers_step_to_the_same_states() -> None:
     b = run(case.problem, sched, settings=PoroSettings(linear_solver="superlu"))
     np.testing.assert_allclose(a.records["plate_mm"], b.records["plate_mm"], rtol=1e-9)
     np.testing.assert_allclose(a.state.x, b.state.x, rtol=1e-8, atol=1e-16)
+
+
+def test_an_extra_term_loads_and_stiffens_the_displacement() -> None:
+    """The extra term (contact, follower loads) on Terzaghi's column: its dead load as an
+    extra force gives the states of the same Load, and a stiff spring holding the top
+    down to 1 um with its tangent gives the prescribed-displacement states (to the
+    spring's compliance) in as many Newton iterations."""
+    import scipy.sparse as sp
+    from tissuebench.physics.poro.stepping import Fixed, Load
+
+    case = v.column(cells=6)
+    prob, kern = case.problem, case.problem.kernel
+    T = case.time_scale_s
+    sched = Schedule.geometric(T, 1e-3 * T, 6, undrained_start=True)
+    f = np.asarray(prob.loads[0].vector) * case.load_MPa
+    as_extra = PoroProblem(kern, prob.fixed, (), (), prob.pore_pressure,
+                           extra=lambda t, u: (-f, None))
+    a, b = run(prob, sched), run(as_extra, sched)
+    np.testing.assert_allclose(a.state.x, b.state.x, rtol=1e-10, atol=1e-18)
+    top = case.top_dofs
+    held = PoroProblem(kern, [*prob.fixed, Fixed(top, -1e-3)], (), (), prob.pore_pressure)
+    stiff = 1e6
+    spring = sp.csr_matrix((np.full(top.size, stiff), (top, top)),
+                           shape=(kern.ndofs_u, kern.ndofs_u))
+
+    def springs(t: float, u: np.ndarray):  # type: ignore[no-untyped-def]
+        g = np.zeros(kern.ndofs_u)
+        g[top] = stiff * (u[top] + 1e-3)
+        return g, spring
+
+    sprung = PoroProblem(kern, prob.fixed, (), (), prob.pore_pressure, extra=springs)
+    c, d = run(held, sched), run(sprung, sched)
+    np.testing.assert_allclose(d.state.x[top], -1e-3, rtol=1e-5)
+    np.testing.assert_allclose(d.state.x[kern.ndofs_u:], c.state.x[kern.ndofs_u:], rtol=1e-4,
+                               atol=1e-6 * np.abs(c.state.x[kern.ndofs_u:]).max())
+    assert d.records["newton_iterations"].max() <= c.records["newton_iterations"].max() + 1
+
+
+@pytest.mark.slow
+def test_backward_euler_converges_at_first_order() -> None:
+    """Terzaghi's column, uniform steps to T = 0.5: the change of the settlement and of
+    the pore pressure at T = 0.5 as the step halves falls by 2 a halving (measured orders
+    0.96-0.99: docs/validation.md, Porohyperelastic core)."""
+    case = v.column(cells=40, grading=0.85)
+    T = case.time_scale_s
+    out = []
+    for n in (40, 80, 160, 320):
+        res = run(case.problem, Schedule.uniform(0.5 * T, n, undrained_start=True),
+                  probes={"settlement_mm": case.settlement})
+        out.append((res.records["settlement_mm"].iloc[-1], res.state.p_MPa))
+    ds = [abs(a[0] - b[0]) for a, b in zip(out[:-1], out[1:])]
+    dp = [np.abs(a[1] - b[1]).max() for a, b in zip(out[:-1], out[1:])]
+    for e in (ds, dp):
+        orders = np.log2(np.array(e[:-1]) / np.array(e[1:]))
+        assert np.all((orders > 0.9) & (orders < 1.1)), orders
+
+
+@pytest.mark.slow
+def test_settlement_converges_at_second_order_in_the_mesh() -> None:
+    """Uniform columns of 8 to 64 cells, the same steps: the settlement at T = 0.1 changes
+    4 times less a refinement (measured order 2.00)."""
+    s = []
+    for cells in (8, 16, 32, 64):
+        case = v.column(cells=cells, grading=1.0)
+        T = case.time_scale_s
+        sched = Schedule(Schedule.geometric(0.1 * T, 1e-4 * T, 200).times_s,
+                         undrained_start=True)
+        res = run(case.problem, sched, probes={"settlement_mm": case.settlement})
+        s.append(res.records["settlement_mm"].iloc[-1])
+    d = np.abs(np.diff(s))
+    orders = np.log2(d[:-1] / d[1:])
+    assert np.all(orders > 1.9), orders
