@@ -130,6 +130,9 @@ def finite(cells: int, steps: int, max_step: float, grading: float) -> dict[str,
                 else (lambda lam: np.full_like(lam, k0)))
         t = result.records["t_s"].to_numpy()
         s_ref, _, _ = cf.confined_column(t, 2.0, 0.5, stress, kfun, cells=200)
+        s_fine, _, _ = cf.confined_column(t, 2.0, 0.5, stress, kfun, cells=1600)
+        out[f"{name}_reference_200_1600_difference"] = float(np.abs(s_ref - s_fine).max()
+                                                          / s_fine[-1])
         s = result.records["settlement_mm"].to_numpy()
         out[f"{name}_strain"] = float(s_ref[-1] / 2.0)
         out[f"{name}_settlement_error"] = float(np.abs(s - s_ref).max() / s_ref[-1])
@@ -155,7 +158,11 @@ def limits() -> dict[str, Any]:
         "drained_u_difference": float(np.abs(res.state.u_mm - u_ref).max()
                                       / np.abs(u_ref).max()),
         "drained_reaction_difference": float(res.records["top_reaction_N"].iloc[-1]
-                                             / R[top].sum() - 1.0)}
+                                             / R[top].sum() - 1.0),
+        "drained_max_pressure_MPa": float(np.abs(res.state.x[case.problem.kernel.ndofs_u:]).max()),
+        "reaction_without_fibres_ratio": float(
+            v.single_phase(case.problem, NeoHookean(case.law.E_MPa, case.law.nu),
+                           times[-1])[1][top].sum() / R[top].sum())}
     law = NeoHookean(0.93, 0.4)
     sealed = v.block(law=law, supports="rollers", drained=False, ramp_s=0.0)
     und = run(sealed.problem, Schedule((1e-9 * T,), undrained_start=True))
@@ -172,6 +179,8 @@ def limits() -> dict[str, Any]:
     ramped = run(fast.problem, Schedule(tuple(np.linspace(0.2, 1.0, 5) * 1e-6 * T)))
     out["fast_ramp_difference"] = float(ramped.records["top_reaction_N"].iloc[-1]
                                         / step.records["top_reaction_N"].iloc[0] - 1.0)
+    J = bonded.problem.kernel.volume_ratio(step.state.x)
+    out["bonded_undrained_J_range"] = f"{J.min():.3f} - {J.max():.3f}"
     return out
 
 

@@ -131,8 +131,9 @@ def mandel_plate_displacement(t_s: ArrayLike, a_mm: float, b_mm: float,
 
 def confined_column(times_s: ArrayLike, height_mm: float, load_MPa: float,
                     stress: Callable[[Array], tuple[Array, Array]],
-                    permeability: Callable[[Array], Array], cells: int = 400,
-                    rtol: float = 1e-9) -> tuple[Array, Array, Array]:
+                    permeability: Callable[[Array], Array], cells: int = 200,
+                    top_cell_ratio: float = 0.02, rtol: float = 1e-9
+                    ) -> tuple[Array, Array, Array]:
     """Finite-strain confined compression of a column drained and loaded at its top
     (dead nominal stress ``load_MPa`` > 0 compressive), impermeable at its base, from the
     undrained state ``lambda = 1``.
@@ -140,8 +141,10 @@ def confined_column(times_s: ArrayLike, height_mm: float, load_MPa: float,
     One dimension along the axis, reference coordinate ``Z`` (0 at the base): stretch
     ``lambda = J``, pore pressure ``p = P(lambda) + s0`` (equilibrium of the total nominal
     stress ``P - p = -s0``), mass balance ``d lambda/dt = d/dZ (k(lambda) / lambda
-    dp/dZ)``, ``p = 0`` at the top. Cell-centred finite volumes on ``cells`` cells, BDF in
-    time to ``rtol``.
+    dp/dZ)``, ``p = 0`` at the top. Cell-centred finite volumes on ``cells`` cells that
+    shrink geometrically towards the top (its early boundary layer), BDF in time to
+    ``rtol``; 200 cells are within 2.4e-5 of 1600 in the settlement (docs/validation.md,
+    Porohyperelastic core).
 
     Args:
         times_s: output times (s, increasing, >= 0).
@@ -151,6 +154,7 @@ def confined_column(times_s: ArrayLike, height_mm: float, load_MPa: float,
             of a laterally confined stretch (MPa).
         permeability: ``lambda -> k`` (mm^4/(N s)).
         cells: finite-volume cells.
+        top_cell_ratio: size of the top cell over the bottom one, (0, 1].
         rtol: relative tolerance of the time integration.
 
     Returns:
@@ -159,8 +163,13 @@ def confined_column(times_s: ArrayLike, height_mm: float, load_MPa: float,
     """
     t = np.asarray(times_s, float)
     H, s0 = float(height_mm), float(load_MPa)
-    h = H / cells
-    Z = (np.arange(cells) + 0.5) * h
+    sizes = top_cell_ratio ** (np.arange(cells) / max(cells - 1, 1))
+    h = sizes / sizes.sum() * H
+    faces = np.concatenate([[0.0], np.cumsum(h)])
+    faces[-1] = H
+    Z = 0.5 * (faces[1:] + faces[:-1])
+    # Distances between neighbouring centres, and from the last centre to the top.
+    gaps = np.concatenate([np.diff(Z), [H - Z[-1]]])
     top = so.brentq(lambda lam: float(stress(np.array([lam]))[0][0]) + s0, 0.05, 1.0)
 
     def rhs(_: float, lam: Array) -> Array:
@@ -169,9 +178,7 @@ def confined_column(times_s: ArrayLike, height_mm: float, load_MPa: float,
         lam_face = np.concatenate([0.5 * (lam[1:] + lam[:-1]), [top]])
         k_face = permeability(lam_face) / lam_face
         p_ext = np.concatenate([p, [0.0]])
-        dz = np.full(cells, h)
-        dz[-1] = 0.5 * h  # the top face is half a cell from the last centre
-        q = k_face * (p_ext[1:] - p_ext[:-1]) / dz  # (k / lambda) dp/dZ at the upper faces
+        q = k_face * (p_ext[1:] - p_ext[:-1]) / gaps  # (k / lambda) dp/dZ at the upper faces
         div = q - np.concatenate([[0.0], q[:-1]])
         return np.asarray(div / h)
 
@@ -181,6 +188,6 @@ def confined_column(times_s: ArrayLike, height_mm: float, load_MPa: float,
     if not sol.success:
         raise RuntimeError(f"the column reference did not integrate: {sol.message}")
     lam = sol.y.T
-    settlement = -(lam - 1.0).sum(axis=1) * h
+    settlement = -((lam - 1.0) * h).sum(axis=1)
     p = stress(lam.ravel())[0].reshape(lam.shape) + s0
     return settlement, Z, p

@@ -196,7 +196,7 @@ def _column_stress(E: float, nu: float):  # type: ignore[no-untyped-def]
 def test_finite_strain_column_against_the_one_dimensional_reference(holmes_mow) -> None:  # type: ignore[no-untyped-def]
     """Confined compression of the skin to 17-23 % strain (0.5 MPa): the settlement
     history against the method-of-lines solution of the same balance laws (measured
-    0.57 % and 0.46 % of the final settlement, constant and Holmes-Mow permeability)."""
+    0.57 % and 0.48 % of the final settlement, constant and Holmes-Mow permeability)."""
     E, nu, K, e = 0.93, 0.4, 1e-6, 0.86
     case = v.column(height_mm=2.0, width_mm=0.5, cells=20, grading=0.85, E_MPa=E, nu=nu,
                     conductivity_m_per_s=K, void_ratio=e, load_MPa=0.5, holmes_mow=holmes_mow)
@@ -208,7 +208,7 @@ def test_finite_strain_column_against_the_one_dimensional_reference(holmes_mow) 
     kfun = ((lambda lam: k0 * holmes_mow.factor(lam, phi)[0]) if holmes_mow
             else (lambda lam: np.full_like(lam, k0)))
     t = result.records["t_s"].to_numpy()
-    s_ref, _, _ = cf.confined_column(t, 2.0, 0.5, _column_stress(E, nu), kfun, cells=200)
+    s_ref, _, _ = cf.confined_column(t, 2.0, 0.5, _column_stress(E, nu), kfun)
     s = result.records["settlement_mm"].to_numpy()
     assert s_ref[-1] / 2.0 > 0.17  # finite strain
     assert np.abs(s - s_ref).max() < 0.01 * s_ref[-1]
