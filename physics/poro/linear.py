@@ -33,7 +33,7 @@ class UnsymmetricSolver:
     """
 
     def __init__(self) -> None:
-        self._handle: object | None = None
+        self._handle: linsolve._Pardiso | None = None
         self._pattern: tuple[np.ndarray, np.ndarray] | None = None
         self.analyses = 0
         self.factorisations = 0
@@ -56,13 +56,12 @@ class UnsymmetricSolver:
         lib = linsolve._MKL
         if lib is None:
             return linsolve.unsymmetric_lu(K)
-        if self._handle is None or not same_pattern(self._pattern, K):
+        h = self._handle
+        if h is None or not same_pattern(self._pattern, K):
             h = linsolve._Pardiso(lib)
             h.analyse(K.shape[0], K.indptr, K.indices, MTYPE_REAL_UNSYMMETRIC)
             self._handle, self._pattern = h, linsolve.pattern_of(K)
             self.analyses += 1
-        h = self._handle
-        assert isinstance(h, linsolve._Pardiso)
         h.data[:] = K.data
         err, _ = h.call(22)
         if err != 0:

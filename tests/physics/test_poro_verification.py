@@ -316,7 +316,7 @@ def test_fields_give_darcy_flux_and_the_fluid_velocity_relative_to_the_solid() -
     region = kern.regions["porous"]
     q = fields["darcy_flux_mm_per_s"][..., 1]
     depth = case.height_mm - fields["x_mm"][1]
-    H, c, s0 = case.height_mm, case.c_mm2_per_s, case.load_MPa
+    H, s0 = case.height_mm, case.load_MPa
     M = (2 * np.arange(400) + 1) * np.pi / 2
     dp_ddepth = s0 * (2.0 / H * np.cos(np.multiply.outer(depth / H, M))
                       * np.exp(-M**2 * 0.1)).sum(axis=-1)
@@ -367,7 +367,7 @@ def test_an_extra_term_loads_and_stiffens_the_displacement() -> None:
     down to 1 um with its tangent gives the prescribed-displacement states (to the
     spring's compliance) in as many Newton iterations."""
     import scipy.sparse as sp
-    from tissuebench.physics.poro.stepping import Fixed, Load
+    from tissuebench.physics.poro.stepping import Fixed
 
     case = v.column(cells=6)
     prob, kern = case.problem, case.problem.kernel
