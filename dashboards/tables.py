@@ -73,7 +73,10 @@ def read_table(table: pd.DataFrame | str | Path) -> pd.DataFrame:
 
 def parameter_label(parameter: str) -> str:
     """``skin.E_MPa`` -> ``E_skin``, ``muscle.nu`` -> ``nu_muscle``, ``skin.eps0`` ->
-    ``eps0``, ``skin.E_f_MPa`` -> ``E_f`` (the labels the design-grid tables carry)."""
+    ``eps0``, ``skin.E_f_MPa`` -> ``E_f``, ``contact.friction`` -> ``mu_friction`` (the
+    labels the design-grid tables carry)."""
+    if parameter == "contact.friction":
+        return "mu_friction"
     layer, _, attr = parameter.partition(".")
     attr = attr.removesuffix("_MPa")
     return attr if attr in ("eps0", "E_f") else f"{attr}_{layer}"

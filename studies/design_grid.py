@@ -59,7 +59,7 @@ from tissuebench.studies.outputs import (
 PARAMETER_LABELS = {"skin.E_MPa": "E_skin", "adipose.E_MPa": "E_adipose",
                     "muscle.E_MPa": "E_muscle", "skin.eps0": "eps0",
                     "skin.nu": "nu_skin", "adipose.nu": "nu_adipose", "muscle.nu": "nu_muscle",
-                    "skin.E_f_MPa": "E_f", "contact.friction": "friction mu"}
+                    "skin.E_f_MPa": "E_f", "contact.friction": "mu_friction"}
 
 DEFAULT_CONFIG: dict[str, Any] = {
     "designs": "grid",  # "grid" (the 36 presets) or a list of device preset names

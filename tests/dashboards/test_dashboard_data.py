@@ -172,7 +172,7 @@ def test_tornado_order_keeps_the_friction_row_apart_from_the_factors() -> None:
 
     rows = pd.DataFrame({
         "trial": 3, "parameter": ["skin.E_MPa", "skin.E_MPa", "contact.friction"],
-        "parameter_label": ["E_skin", "E_skin", "friction mu"], "factor": [0.5, 2.0, 0.5],
+        "parameter_label": ["E_skin", "E_skin", "mu_friction"], "factor": [0.5, 2.0, 0.5],
         "change_pct": [-30.0, 40.0, -3.6], "sensitivity_pct": [35.0, 35.0, 3.6]})
     order = tornado_order(rows, 3)
     assert list(order.columns) == ["parameter", "parameter_label", "sensitivity_pct", "x0.5",
