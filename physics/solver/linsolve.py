@@ -118,8 +118,8 @@ def superlu(K: sp.spmatrix) -> Solve:
 
 def unsymmetric_lu(K: sp.spmatrix) -> Solve:
     """SuperLU factorisation of an unsymmetric square sparse matrix (the frictional
-    contact's tangent: PARDISO is set up here for symmetric matrices only), COLAMD
-    ordering and partial pivoting.
+    contact's tangent where MKL is absent, and :class:`UnsymmetricSolver`'s fallback),
+    COLAMD ordering and partial pivoting.
 
     Raises:
         SingularTangent: the matrix is singular.
@@ -164,12 +164,12 @@ class _Pardiso:
         ip = np.zeros(64, dtype=np.int32)
         ip[0] = 1  # iparm given
         ip[1] = 2  # nested dissection (METIS) ordering
-        # Iterative refinement: two steps for LDL^T, whose pivots may be perturbed; none
+        # Iterative refinement: two steps for LDL^T and LU, whose pivots may be perturbed; none
         # for Cholesky, where PARDISO otherwise ran both steps on every solve for nothing
         # (default as-built tangent, 5,400 DOFs: solve 3.07 -> 1.03 ms, relative residual
         # 5e-13 / 7e-13; 14,786 DOFs: 12.6 -> 4.5 ms, 2.1e-12 both).
-        ip[7] = 2 if mtype == -2 else 0
-        ip[9] = 8 if mtype == -2 else 13  # pivot perturbation 1e-8
+        ip[7] = 0 if mtype == 2 else 2
+        ip[9] = 8 if mtype == -2 else 13  # pivot perturbation 1e-8 (LDL^T), 1e-13
         ip[10] = 0  # no scaling: the analysis must not depend on the values
         ip[12] = 0  # no weighted matching, for the same reason
         ip[27] = 1 if self.single else 0
@@ -220,6 +220,90 @@ class _Pardiso:
             self.release()
         except Exception:  # noqa: BLE001 - interpreter shutdown
             pass
+
+
+UNSYMMETRIC_RTOL = 1e-9
+"""Largest relative residual ``|K x - b| / |b|`` of a PARDISO LU solve
+(:class:`UnsymmetricSolver`); above it (a perturbed pivot refinement did not repair) that
+matrix is factorised again by SuperLU."""
+
+
+class UnsymmetricSolver:
+    """LU factorisations of a sequence of unsymmetric sparse matrices of (mostly) one
+    pattern: the frictional contact's tangents (``physics.solver.newton``, ``unsymmetric``).
+
+    PARDISO real unsymmetric (``mtype 11``) on the full pattern, its symbolic analysis
+    kept for the union of the patterns seen (as :class:`SymmetricSolver`'s), no scaling
+    or matching (the analysis must not depend on the values it is reused for); each
+    solve is checked against :data:`UNSYMMETRIC_RTOL` and falls back to SuperLU above it.
+    Without MKL, SuperLU (:func:`unsymmetric_lu`). Speed: docs/performance.md, Friction.
+    """
+
+    def __init__(self) -> None:
+        self._handle: _Pardiso | None = None
+        self._n = -1
+        self._keys = np.zeros(0, dtype=np.int64)  # sorted row-major keys of the union
+        self._last: tuple[tuple[np.ndarray, np.ndarray], np.ndarray] | None = None
+        self.analyses = 0
+        self.factorisations = 0
+        self.fallbacks = 0
+        """Matrices whose PARDISO solve missed :data:`UNSYMMETRIC_RTOL` (SuperLU took over)."""
+
+    def factorise(self, K: sp.spmatrix) -> Solve:
+        """``b -> K^-1 b`` for the square matrix ``K``.
+
+        Raises:
+            SingularTangent: the matrix is singular.
+        """
+        self.factorisations += 1
+        if _MKL is None:
+            return unsymmetric_lu(K)
+        K = _canonical(K)
+        pos = self._positions(K)
+        h = self._handle
+        assert h is not None
+        if _numeric(h, pos, K.data) != 0:
+            raise SingularTangent("PARDISO LU factorisation failed")
+        pardiso = _solver_of(h)
+        exact: list[Solve] = []
+
+        def solve(b: np.ndarray) -> np.ndarray:
+            if exact:
+                return exact[0](b)
+            x = pardiso(b)
+            bnorm = float(np.linalg.norm(b))
+            if float(np.linalg.norm(K @ x - b)) <= UNSYMMETRIC_RTOL * bnorm:
+                return x
+            self.fallbacks += 1
+            exact.append(unsymmetric_lu(K))
+            return exact[0](b)
+
+        return solve
+
+    def _positions(self, K: sp.csr_matrix) -> np.ndarray:
+        """Where ``K``'s entries sit in the analysed union pattern, analysing the grown
+        union first where ``K`` has an entry outside it."""
+        if self._last is not None and same_pattern(self._last[0], K):
+            return self._last[1]
+        n = K.shape[0]
+        keys = np.repeat(np.arange(n, dtype=np.int64), np.diff(K.indptr)) * n + K.indices
+        pos = np.searchsorted(self._keys, keys)
+        inside = (n == self._n and len(self._keys) > 0 and bool(np.all(pos < len(self._keys)))
+                  and np.array_equal(self._keys[np.minimum(pos, len(self._keys) - 1)], keys))
+        if not inside:
+            self._keys = keys if n != self._n else np.union1d(self._keys, keys)
+            self._n = n
+            rows, cols = np.divmod(self._keys, n)
+            indptr = np.concatenate(([0], np.cumsum(np.bincount(rows, minlength=n))))
+            if self._handle is not None:
+                self._handle.release()
+            assert _MKL is not None
+            self._handle = _Pardiso(_MKL)
+            self._handle.analyse(n, indptr, cols, 11)
+            self.analyses += 1
+            pos = np.searchsorted(self._keys, keys)
+        self._last = (pattern_of(K), pos)
+        return pos
 
 
 PRECISIONS = ("double", "mixed")
@@ -274,6 +358,8 @@ class SymmetricSolver:
         Cholesky attempt, every new analysis): a solve function of that factor is valid
         while this is unchanged (``physics.solver.newton``'s kept preconditioner)."""
         self._block_memo: tuple[Any, ...] | None = None
+        self.unsymmetric = UnsymmetricSolver()
+        """The LU factorisations of the same mesh's unsymmetric (frictional) tangents."""
 
     @property
     def backend(self) -> str:

@@ -8,7 +8,8 @@ an element (a full first step into undeformed skin inverts elements at a pin edg
 
 Friction (``unsymmetric=True``) makes the problem non-conservative: the tangent is
 unsymmetric and there is no potential to decrease. Such a solve factorises by LU
-(``linsolve.unsymmetric_lu``), takes no CG steps and no ``convexify`` shifts, and its
+(``linsolve.UnsymmetricSolver``: PARDISO, else SuperLU), takes no CG steps and no
+``convexify`` shifts, and its
 line search accepts a step where the free residual norm decreases (the potential it is
 given, the normal contact's, is not used).
 """
@@ -24,7 +25,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from tissuebench.designspace.errors import check_range
-from tissuebench.physics.solver.linsolve import SingularTangent, SymmetricSolver, unsymmetric_lu
+from tissuebench.physics.solver.linsolve import SingularTangent, SymmetricSolver
 
 
 class NewtonFailure(RuntimeError):
@@ -144,14 +145,15 @@ def _line_search(u: np.ndarray, free: np.ndarray, du_free: np.ndarray, r_free: n
 def factorise(K: sp.spmatrix, stats: NewtonStats, unsymmetric: bool = False
               ) -> Callable[[np.ndarray], np.ndarray]:
     """Sparse direct factorisation of a (free-dof) symmetric tangent with the solver in
-    ``stats`` (``physics.solver.linsolve``), or with ``unsymmetric`` by LU; returns a
-    solve function.
+    ``stats`` (``physics.solver.linsolve``), or with ``unsymmetric`` by its LU
+    (``SymmetricSolver.unsymmetric``); returns a solve function.
 
     Raises:
         NewtonFailure: the tangent is singular.
     """
     try:
-        solve = unsymmetric_lu(K) if unsymmetric else stats.linear.factorise(K)
+        solve = (stats.linear.unsymmetric.factorise(K) if unsymmetric
+                 else stats.linear.factorise(K))
     except SingularTangent as exc:
         raise NewtonFailure(f"singular tangent ({exc})") from exc
     stats.factorisations += 1
