@@ -49,6 +49,7 @@ from tissuebench.physics.indentation.model import AxisymIndentationModel, Indent
 from tissuebench.physics.indentation.folds import SurfacePatch
 from tissuebench.physics.solver.kernel import TET_ORDERS, TRI_ORDERS
 from tissuebench.physics.solver.linsolve import SymmetricSolver
+from tissuebench.physics.solver.newton import NewtonSettings
 from tissuebench.physics.body import forearm_body, forearm_fibres
 from tissuebench.physics.suction.probe import layer_peaks
 
@@ -149,7 +150,7 @@ symmetry). The far field is graded fast (1 mm per mm at coarse) and sized by the
 
 FOREARM_INDENT_SETTINGS = IndentationSettings(
     intorder=6, contact_intorder=4, contact=ContactSettings(penalty_factor=100.0),
-    force_jump_fraction=0.25)
+    force_jump_fraction=0.25, newton=NewtonSettings(unsymmetric_merit="natural"))
 """Solver settings of the 3D model: P2 tetrahedra at ``intorder=6`` (15 points: order 2,
 exact for the linear stiffness and 3-4x cheaper to assemble, under-enforces the skin
 fibres' strain limiter and read 2.3 % low, module docstring; scikit-fem's order 4 has a
@@ -158,7 +159,10 @@ stiffer penalty than the axisymmetric model's 10: on the coarse faceted skin the
 multiplier updates then converge in few passes. Measured on a 60 mm forearm (plate 4 mm,
 pin zone 0.8 mm, grading 1.5: 25.6k DOFs), as-built meter, indent-3d, to 1.2 mm descent:
 penalty factor 10 / 100 / 1000 took 229 / 103 / 205 Newton iterations (1000: Newton
-itself struggles), pin force 0.08337 / 0.08341 / 0.08342 N.
+itself struggles), pin force 0.08337 / 0.08341 / 0.08342 N. With friction, Newton's
+line search takes the natural monotonicity test (``NewtonSettings.unsymmetric_merit``):
+on the short coarse forearm at mu = 0.5, 364 Newton iterations against the residual
+test's 503, the pin force 1e-6 apart (docs/validation.md, Friction on the 3D meter).
 
 The force-controlled jump waits for a quarter of the target (0.98 N), not the flat
 block's 1e-4: from early contact the 3D jump can land on another equilibrium than the

@@ -164,11 +164,12 @@ class _Pardiso:
         ip = np.zeros(64, dtype=np.int32)
         ip[0] = 1  # iparm given
         ip[1] = 2  # nested dissection (METIS) ordering
-        # Iterative refinement: two steps for LDL^T and LU, whose pivots may be perturbed; none
+        # Iterative refinement: two steps for LDL^T, whose pivots may be perturbed; none
         # for Cholesky, where PARDISO otherwise ran both steps on every solve for nothing
         # (default as-built tangent, 5,400 DOFs: solve 3.07 -> 1.03 ms, relative residual
         # 5e-13 / 7e-13; 14,786 DOFs: 12.6 -> 4.5 ms, 2.1e-12 both).
-        ip[7] = 0 if mtype == 2 else 2
+        # (the LU's solves refine themselves only where needed: UnsymmetricSolver).
+        ip[7] = 2 if mtype == -2 else 0
         ip[9] = 8 if mtype == -2 else 13  # pivot perturbation 1e-8 (LDL^T), 1e-13
         ip[10] = 0  # no scaling: the analysis must not depend on the values
         ip[12] = 0  # no weighted matching, for the same reason
@@ -224,8 +225,13 @@ class _Pardiso:
 
 UNSYMMETRIC_RTOL = 1e-9
 """Largest relative residual ``|K x - b| / |b|`` of a PARDISO LU solve
-(:class:`UnsymmetricSolver`); above it (a perturbed pivot refinement did not repair) that
-matrix is factorised again by SuperLU."""
+(:class:`UnsymmetricSolver`); above it the solve is refined (``x += LU^-1 (b - K x)``, at
+most :data:`UNSYMMETRIC_REFINEMENTS` times), and where that does not reach it (perturbed
+pivots) the matrix is factorised again by SuperLU. A frictional 3D meter tangent (8,644
+free DOFs) solved to 3e-13 unrefined; PARDISO's own two refinement steps on every solve
+made each 4.4 times slower."""
+
+UNSYMMETRIC_REFINEMENTS = 2
 
 
 class UnsymmetricSolver:
@@ -235,8 +241,9 @@ class UnsymmetricSolver:
     PARDISO real unsymmetric (``mtype 11``) on the full pattern, its symbolic analysis
     kept for the union of the patterns seen (as :class:`SymmetricSolver`'s), no scaling
     or matching (the analysis must not depend on the values it is reused for); each
-    solve is checked against :data:`UNSYMMETRIC_RTOL` and falls back to SuperLU above it.
-    Without MKL, SuperLU (:func:`unsymmetric_lu`). Speed: docs/performance.md, Friction.
+    solve is checked against :data:`UNSYMMETRIC_RTOL`, refined where it misses it, and
+    falls back to SuperLU where that fails too. Without MKL, SuperLU
+    (:func:`unsymmetric_lu`). Speed: docs/performance.md, Friction solves.
     """
 
     def __init__(self) -> None:
@@ -272,8 +279,12 @@ class UnsymmetricSolver:
                 return exact[0](b)
             x = pardiso(b)
             bnorm = float(np.linalg.norm(b))
-            if float(np.linalg.norm(K @ x - b)) <= UNSYMMETRIC_RTOL * bnorm:
-                return x
+            for k in range(UNSYMMETRIC_REFINEMENTS + 1):
+                r = b - K @ x
+                if float(np.linalg.norm(r)) <= UNSYMMETRIC_RTOL * bnorm:
+                    return x
+                if k < UNSYMMETRIC_REFINEMENTS:
+                    x = x + pardiso(r)
             self.fallbacks += 1
             exact.append(unsymmetric_lu(K))
             return exact[0](b)

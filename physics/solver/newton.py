@@ -24,12 +24,16 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.sparse as sp
 
-from tissuebench.designspace.errors import check_range
+from tissuebench.designspace.errors import check_choice, check_range
 from tissuebench.physics.solver.linsolve import SingularTangent, SymmetricSolver
 
 
 class NewtonFailure(RuntimeError):
     """Newton did not converge at one load level (the load stepper may cut the step)."""
+
+
+UNSYMMETRIC_MERITS = ("residual", "natural")
+""":class:`NewtonSettings` ``unsymmetric_merit`` choices."""
 
 
 @dataclass(frozen=True)
@@ -53,6 +57,13 @@ class NewtonSettings:
             linear error of a step, ``eta |R|``, is of the order ``|R|^2`` of Newton's own
             quadratic term and the convergence stays quadratic: at the last step of a
             solve to ``rtol`` 1e-6, CG is solved to 1e-6.
+        unsymmetric_merit: the line search's test of a frictional (``unsymmetric``)
+            Newton step: ``"residual"`` (the free residual norm decreases) or
+            ``"natural"`` (Deuflhard's natural monotonicity test: the simplified Newton
+            correction ``J^-1 R(u + a du)`` on the step's own LU factor is shorter than
+            the step ``du``; affine invariant, so the stiff skin's residual does not
+            swamp the soft adipose's). The residual test stalled the 3D suction
+            increments at steps of 1/512 (docs/validation.md, Friction on the suction rim).
     """
 
     max_iterations: int = 25
@@ -61,6 +72,7 @@ class NewtonSettings:
     max_backtracks: int = 10
     krylov_iterations: int = 0
     krylov_eta: float = 1e-2
+    unsymmetric_merit: str = "residual"
 
     def __post_init__(self) -> None:
         check_range("max_iterations", self.max_iterations, 1, 1000)
@@ -69,6 +81,7 @@ class NewtonSettings:
         check_range("max_backtracks", self.max_backtracks, 0, 60)
         check_range("krylov_iterations", self.krylov_iterations, 0, 500)
         check_range("krylov_eta", self.krylov_eta, 0.0, 0.5, low_open=True)
+        check_choice("unsymmetric_merit", self.unsymmetric_merit, UNSYMMETRIC_MERITS)
 
 
 @dataclass
@@ -115,15 +128,19 @@ def _line_search(u: np.ndarray, free: np.ndarray, du_free: np.ndarray, r_free: n
                  energy: float, rnorm: float, evaluate: Evaluate,
                  admissible: Callable[[np.ndarray], bool], settings: NewtonSettings,
                  stats: NewtonStats, descent_only: bool = False, eager: bool = True,
-                 residual_only: bool = False
+                 residual_only: bool = False,
+                 natural: Callable[[np.ndarray], np.ndarray] | None = None
                  ) -> tuple[np.ndarray, float, np.ndarray, "sp.csr_matrix | None", float] | None:
     """Backtracking along ``du_free``: the first admissible step (halving from 1) that
     decreases the potential (Armijo) or (unless ``descent_only``) the free residual norm,
     as (state, potential, residual, tangent or None, step factor); None if none does.
     ``eager``: assemble the full step's tangent with its residual (the tangent is
     returned only then). ``residual_only``: the residual norm alone decides (no
-    potential: friction)."""
+    potential: friction). ``natural``: the factor's solve ``J^-1``; the residual test is
+    then the natural monotonicity test ``|J^-1 R(trial)| < |du|``
+    (``NewtonSettings.unsymmetric_merit``)."""
     slope = 0.0 if residual_only else float(r_free @ du_free)
+    dnorm = float(np.linalg.norm(du_free))
     alpha = 1.0
     for _ in range(settings.max_backtracks + 1):
         trial = u.copy()
@@ -135,7 +152,10 @@ def _line_search(u: np.ndarray, free: np.ndarray, du_free: np.ndarray, r_free: n
             e_trial, res_trial, K_trial = evaluate(trial, eager and alpha == 1.0)
             stats.assembly_s += time.perf_counter() - t0
             armijo = slope < 0 and e_trial <= energy + 1e-4 * alpha * slope
-            smaller = not descent_only and float(np.linalg.norm(res_trial[free])) < rnorm
+            if natural is not None:
+                smaller = float(np.linalg.norm(natural(res_trial[free]))) < dnorm
+            else:
+                smaller = not descent_only and float(np.linalg.norm(res_trial[free])) < rnorm
             if armijo or smaller:
                 return trial, e_trial, res_trial, K_trial, alpha
         alpha *= 0.5
@@ -355,7 +375,9 @@ def newton(
         # residual-decreasing step could lead back to it.
         found = _line_search(u, free, du_free, r_free, energy, rnorm, evaluate, admissible,
                              settings, stats, descent_only=convexify is not None and
-                             not unsymmetric, eager=eager, residual_only=unsymmetric)
+                             not unsymmetric, eager=eager, residual_only=unsymmetric,
+                             natural=solve if unsymmetric and settings.unsymmetric_merit
+                             == "natural" else None)
         if found is None:
             # Levenberg-Marquardt fallback: shift the tangent by mu I, which shortens the
             # step and turns it towards steepest descent (for a large enough shift the

@@ -3,14 +3,15 @@
 Model. The tissue body (``physics.body``: the forearm's skin, adipose and muscle with
 supports and fibres, or a flat block) is a finite-strain compressible neo-Hookean solid on
 P2 tetrahedra (``intorder=6``: the fibres' strain limiter needs it, see
-:class:`SuctionSettings`; ``physics.solver.kernel``). The rim of the head is a rigid,
-frictionless body (``physics.suction.rim``: the saddle face of the head's ``fit_radius_mm``
-cylinder with rounded edges) enforced by the penalty / augmented-Lagrangian contact of
-``physics.solver.contact``; it is first lowered by the pre-compression. (``rim="slide"``, a
+:class:`SuctionSettings`; ``physics.solver.kernel``). The rim of the head is a rigid body
+(``physics.suction.rim``: the saddle face of the head's ``fit_radius_mm`` cylinder with
+rounded edges) enforced by the penalty / augmented-Lagrangian contact of
+``physics.solver.contact``, frictionless by default, with Coulomb friction where
+``contact.friction`` > 0; it is first lowered by the pre-compression. (``rim="slide"``, a
 bilateral frictionless rim without lift-off, and ``"bonded"`` are simpler, stiffer
 alternatives.) The pressure is a dead load (``physics.suction.load``), raised by
 ``physics.suction.stepping``; unstable states are switched to the stable branch
-(``physics.suction.stability``).
+(``physics.suction.stability``; with friction refused instead).
 
 Reading. The rise is the displacement along ``N0`` of the skin's material point at the
 aperture centre (interpolated in the P2 field), at full pressure; the curve is the rise per
@@ -43,7 +44,7 @@ from tissuebench.meshing.forearm3d import build_forearm_mesh
 from tissuebench.meshing.tagged import ADIPOSE, LAYERS, MUSCLE, SKIN, SURFACE, TaggedMesh
 from tissuebench.physics.body import SuctionBody, forearm_body, tissue_materials
 from tissuebench.physics.solver.checkpoint import Checkpoint, problem_key
-from tissuebench.physics.solver.contact import RigidContact, stalled
+from tissuebench.physics.solver.contact import ContactState, RigidContact, remember_last, stalled
 from tissuebench.physics.solver.kernel import HyperelasticKernel
 from tissuebench.physics.solver.linsolve import SymmetricSolver
 from tissuebench.physics.solver.newton import (
@@ -177,6 +178,9 @@ class SuctionModel:
         self._switched = False
         self._descending = False  # the last-resort descent of SuctionSettings.branch_follow
         self._branch_shift: float | None = None  # convexify shift (N/mm) after a switch
+        # With friction: the rim's contact state at the last converged equilibrium (the
+        # multipliers it converged with), committed by the stepping (commit_friction).
+        self._converged_contact: ContactState | None = None
 
     # ------------------------------------------------------------------------------------
     def material_kernel(self, tissue: TissueStack) -> HyperelasticKernel:
@@ -235,8 +239,9 @@ class SuctionModel:
             if SKIN in materials:
                 surface_E = materials[SKIN].E_MPa
             eps = self.settings.contact.penalty_factor * surface_E / self._h_ref
-            self.contact = RigidContact(self.contact_basis, False, eps,
-                                        self.settings.contact.smoothing_MPa)
+            c = self.settings.contact
+            self.contact = RigidContact(self.contact_basis, False, eps, c.smoothing_MPa,
+                                        c.friction, c.stick_penalty_factor)
         return self
 
     def with_tissue(self, tissue: TissueStack) -> "SuctionModel":
@@ -244,8 +249,29 @@ class SuctionModel:
         return self.with_materials(tissue_materials(tissue))
 
     # ------------------------------------------------------------------------------------
+    @property
+    def friction(self) -> float:
+        """The rim's Coulomb coefficient (0: frictionless, or no contact rim)."""
+        return 0.0 if self.contact is None else self.contact.mu
+
     def _gap_fn(self, descent: float):  # type: ignore[no-untyped-def]
-        return lambda x: self.rim.gap(x, descent)
+        """The rim's gap function at ``descent`` (mm); with friction it carries the rim's
+        displacement ``(0, 0, -descent)`` (mm), the frame the slip is measured in
+        (``physics.solver.contact.device_of``), and answers a repeated query from its last
+        result (frictionless: the plain function, as before)."""
+        if self.friction <= 0:
+            return lambda x: self.rim.gap(x, descent)
+        return remember_last(lambda x: self.rim.gap(x, descent), np.array([0.0, 0.0, -descent]))
+
+    def commit_friction(self, u: np.ndarray, descent: float) -> None:
+        """Make the converged increment ``u`` (mm; rim at ``descent``, mm) the origin of the
+        next increment's slip (``RigidContact.commit_friction``, with the contact state of
+        its equilibrium). The stepping calls it once per converged increment, after its
+        stability check (which sees the increment's own tangent); frictionless, nothing."""
+        if self.friction <= 0:
+            return
+        assert self.contact is not None and self._converged_contact is not None
+        self.contact.commit_friction(u, self._gap_fn(descent), self._converged_contact)
 
     def _evaluate(self, descent: float, pressure: float):  # type: ignore[no-untyped-def]
         gap_fn = self._gap_fn(descent)
@@ -308,6 +334,12 @@ class SuctionModel:
                        newton_settings, stats, convexify)
             return u, 0.0, 0.0
         contact, gap_fn = self.contact, self._gap_fn(descent)
+        frictional = contact.mu > 0
+        if frictional:
+            # Every converged increment is the next one's slip origin: converged as the
+            # reading is (docs/model.md, Friction), with the LU Newton of a tangent that
+            # is not symmetric (no CG steps, no descent shifts: physics.solver.newton).
+            final, newton_settings = True, self.settings.newton
         lam0 = contact.lam.copy()
         gap_tol = self.settings.contact.gap_tol_mm * (1.0 if final else
                                                       self.settings.increment_gap_factor)
@@ -321,8 +353,9 @@ class SuctionModel:
         # The reading's state, at the target pressure: no pressed rim point penetrating
         # or held open (ContactState.max_violation_mm, as in indentation). The path's
         # states, a branch switch below the target among them, only seed the next
-        # increment: their penetration alone is tested.
-        reading = final and pressure >= self.pressure_MPa * (1.0 - 1e-12)
+        # increment: their penetration alone is tested (with friction each is a history,
+        # held open nowhere, as the reading).
+        reading = frictional or (final and pressure >= self.pressure_MPa * (1.0 - 1e-12))
 
         def worst(st: Any) -> float:  # the end test's measure, mm
             return float(st.max_violation_mm if reading else st.max_penetration_mm)
@@ -335,11 +368,14 @@ class SuctionModel:
                 u, tight = uzawa_stage(
                     u, self.free, evaluate, self._admissible, scale, newton_settings, stats,
                     lambda v: contact.evaluate(v, gap_fn, False).max_penetration_mm,
-                    gap_tol, self.settings.path_rtol, tight, convexify)
+                    gap_tol, self.settings.path_rtol, tight, convexify,
+                    unsymmetric=frictional)
                 state = contact.evaluate(u, gap_fn, False)
                 history.append(worst(state))
                 if history[-1] <= gap_tol:
                     self.converged_lam = contact.lam.copy()  # the state's multipliers
+                    if frictional:
+                        self._converged_contact = state
                     contact.update_multipliers(state.gap)  # carry the pressures forward
                     return u, float(-(state.force @ N0).sum()), state.max_penetration_mm
                 if convexify is not None or self._switched:
@@ -401,7 +437,11 @@ class SuctionModel:
     # Stability (physics.suction.stability).
     def negative_eigenvalues(self, u: np.ndarray, descent: float, pressure: float) -> int:
         """Number of negative eigenvalues of the free-dof tangent at a converged state
-        (``u`` mm, rim descent mm, pressure MPa): 0 where it is stable."""
+        (``u`` mm, rim descent mm, pressure MPa): 0 where it is stable. With friction, the
+        eigenvalues with a negative real part near zero
+        (:func:`physics.suction.stability.frictional_unstable_count`)."""
+        if self.friction > 0:
+            return stability.frictional_unstable_count(self, u, descent, pressure)
         return stability.negative_eigenvalues(self, u, descent, pressure)
 
     def _free_tangent(self, u: np.ndarray, descent: float, pressure: float

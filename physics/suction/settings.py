@@ -7,7 +7,7 @@ import dataclasses
 from dataclasses import dataclass, field
 from typing import Any
 
-from tissuebench.designspace.errors import check_choice, check_order, check_range
+from tissuebench.designspace.errors import DesignError, check_choice, check_order, check_range
 from tissuebench.designspace.forearm import ForearmGeometry
 from tissuebench.designspace.suction import SuctionHeadDesign
 from tissuebench.designspace.units import KPA
@@ -57,6 +57,8 @@ class SuctionSettings:
     stepping, the tolerances and the solver levers change the path and its round-off, not
     what a converged state is. Near skin E 1160 kPa the full load has two families of stable
     states about 0.3 % apart in rise, and which one a reading ends in depends on its path.
+    With ``contact.friction`` > 0 (the contact rim only, adaptive stepping only) the
+    reading depends on the loading path itself: ``physics.suction.stepping``.
     Records: docs/validation.md (Suction mesh convergence, quadrature order, direct against
     adaptive stepping, path band, rim conditions, increment tolerances, stability and branch
     switching, secant predictor); timings: docs/performance.md (Suction).
@@ -70,9 +72,11 @@ class SuctionSettings:
     symmetry: Symmetry = "auto"
     #: rim contact penalty and gap tolerance (mm)
     contact: ContactSettings = field(default_factory=ContactSettings)
-    #: Newton tolerances; CG steps on a kept factor (:data:`SUCTION_KRYLOV_ITERATIONS`)
+    #: Newton tolerances; CG steps on a kept factor (:data:`SUCTION_KRYLOV_ITERATIONS`);
+    #: with friction the natural monotonicity test (``NewtonSettings.unsymmetric_merit``)
     newton: NewtonSettings = field(
-        default_factory=lambda: NewtonSettings(krylov_iterations=SUCTION_KRYLOV_ITERATIONS))
+        default_factory=lambda: NewtonSettings(krylov_iterations=SUCTION_KRYLOV_ITERATIONS,
+                                               unsymmetric_merit="natural"))
     #: pressure profile: ``cap`` (spherical cap, the source's) or ``uniform``
     profile: str = "cap"
     #: normalised height of the spherical cap, (0, 1]; 1 is a hemisphere
@@ -144,6 +148,14 @@ class SuctionSettings:
         if self.mesh_scale_semi_minor_mm is not None:
             check_range("mesh_scale_semi_minor_mm", self.mesh_scale_semi_minor_mm, 0.0,
                         100.0, "mm", low_open=True)
+        mu = self.contact.friction
+        if mu > 0 and self.rim != "contact":
+            raise DesignError("friction", mu, "0 with rim = " + repr(self.rim),
+                              "only the contact rim has friction")
+        if mu > 0 and self.stepping != "adaptive":
+            raise DesignError("friction", mu, "0 with stepping = " + repr(self.stepping),
+                              "a frictional reading follows its loading path: the pressure "
+                              "in adaptive increments, each the next one's slip origin")
 
 
 DESCENT_SHIFT = 1e-5

@@ -7,6 +7,14 @@ neutral mode turns unstable at about 10 kPa, and the symmetric state is a saddle
 would not stay in. Such a state is pushed along its unstable mode and minimised again at
 the same load (:func:`restabilise`), so the reading is always that of a stable
 equilibrium. Record: docs/validation.md, Suction stability and branch switching.
+
+With friction the tangent is not symmetric: it has no inertia (its eigenvalues may be
+complex) and there is no potential to descend, so neither the count nor the switch
+applies. :func:`frictional_unstable_count` counts instead the eigenvalues with a negative
+real part among the :data:`FRICTION_EIGENVALUES` nearest zero (shift-invert Arnoldi on
+the tangent's LU); a real one crossing zero is where the increment loses uniqueness
+(``det K = 0``), the event the inertia count detects in the symmetric case. A frictional
+state found unstable ends the solve with a typed failure (``physics.suction.stepping``).
 """
 
 from __future__ import annotations
@@ -27,7 +35,12 @@ LANCZOS_SEED = 0
 """Seed of the Lanczos start vector of :func:`unstable_mode` (any fixed value: the same
 mode, with the same sign, in every run)."""
 
-__all__ = ["descent_shift", "free_tangent_at", "negative_eigenvalues", "restabilise",
+FRICTION_EIGENVALUES = 6
+"""Eigenvalues of a frictional tangent nearest zero that :func:`frictional_unstable_count`
+inspects (each an Arnoldi solve or a few on the tangent's LU)."""
+
+__all__ = ["FRICTION_EIGENVALUES", "descent_shift", "free_tangent_at",
+           "frictional_unstable_count", "negative_eigenvalues", "restabilise",
            "unstable_mode"]
 
 
@@ -37,6 +50,26 @@ def negative_eigenvalues(model: SuctionModel, u: np.ndarray, descent: float, pre
     (``u`` mm, rim descent mm, pressure MPa; the contact multipliers it converged
     with): 0 where the state is a minimum of the potential (stable)."""
     return model._linear.inertia(free_tangent_at(model, u, descent, pressure))[1]
+
+
+def frictional_unstable_count(model: SuctionModel, u: np.ndarray, descent: float,
+                              pressure: float) -> int:
+    """Eigenvalues with a negative real part among the :data:`FRICTION_EIGENVALUES` of the
+    unsymmetric free tangent nearest zero at a converged frictional state (``u`` mm, rim
+    descent mm, pressure MPa; the multipliers it converged with and the friction history
+    of its increment, not yet committed): 0 where none is found (module docstring). A
+    lower bound of the count where more than that many are negative."""
+    Kf = free_tangent_at(model, u, descent, pressure)
+    solve = model._linear.unsymmetric.factorise(Kf)
+    n = Kf.shape[0]
+    op = spla.LinearOperator(Kf.shape, matvec=solve, dtype=float)
+    start = np.random.default_rng(LANCZOS_SEED).uniform(-1.0, 1.0, n)
+    try:
+        vals = spla.eigs(Kf, k=min(FRICTION_EIGENVALUES, n - 2), sigma=0.0, OPinv=op,
+                         which="LM", tol=1e-8, v0=start, return_eigenvectors=False)
+    except spla.ArpackNoConvergence as exc:  # the ones that did converge
+        vals = exc.eigenvalues
+    return int(np.sum(np.real(vals) < 0.0))
 
 
 def free_tangent_at(model: SuctionModel, u: np.ndarray, descent: float, pressure: float

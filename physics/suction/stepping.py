@@ -7,6 +7,16 @@ fails) on a descent-only Newton throughout (``SuctionSettings.stepping``). Every
 increment is checked for stability and, where unstable, continued on the stable branch
 (``physics.suction.stability``). After every converged increment the state can be
 checkpointed, so a killed solve resumes where it stopped and ends as the uninterrupted one.
+
+With friction on the contact rim (``contact.friction`` > 0) the reading depends on the
+loading path, and the stepping follows it: the rim is pressed on in its pre-compression
+steps, then the pressure rises in the adaptive increments (``stepping="direct"`` is
+refused by the settings), each converged to the reading's tolerances and committed as the
+next one's slip origin (``SuctionModel.commit_friction``) once its stability is checked;
+a failed increment is retried from the same committed history. There is no branch
+switching and no last-resort descent (both descend a potential, which friction has not):
+an unstable frictional state is a typed failure. The friction history is checkpointed
+with the state.
 """
 
 from __future__ import annotations
@@ -77,11 +87,14 @@ def solve(model: SuctionModel, progress: Callable[[dict[str, float]], None] | No
     if model.contact is not None:
         model.contact.lam = np.zeros(model.contact.n_points)
         model.contact.reset_penalty()
+        model.contact.reset_friction()
+    frictional = model.friction > 0
     u = np.zeros(model.ndofs)
     rows: list[dict[str, float]] = []
     profiles: list[pd.DataFrame] = []
 
-    checked = s.stability_check and model._linear.backend == "pardiso"
+    # With friction the count needs no inertia (SuctionModel.negative_eigenvalues).
+    checked = s.stability_check and (frictional or model._linear.backend == "pardiso")
 
     def stabilised(uu: np.ndarray, descent: float, pressure: float, force: float,
                    pen: float) -> tuple[np.ndarray, float, float, float, float]:
@@ -93,6 +106,9 @@ def solve(model: SuctionModel, progress: Callable[[dict[str, float]], None] | No
         count = model.negative_eigenvalues(uu, descent, pressure)
         if count == 0 or model.slide is not None:
             return uu, force, pen, float(count), 0.0
+        if frictional:
+            raise unstable_error(count, pressure, " and a frictional rim has no branch "
+                                                  "switching (it descends a potential)")
         found = model.restabilise(uu, descent, pressure, count, stats)
         model._switched = True
         if found is None:
@@ -126,7 +142,7 @@ def solve(model: SuctionModel, progress: Callable[[dict[str, float]], None] | No
                "rim_descent_mm": descent, "rim_force_N": force * model.body.symmetry_factor,
                "max_penetration_mm": pen, "newton_iterations": iters,
                "negative_eigenvalues": 0.0 if switched else unstable,
-               "branch_switch": switched}
+               "branch_switch": switched} | ({"friction": model.friction} if frictional else {})
         rows.append(row)  # type: ignore[arg-type]
         n = s.profile_points
         for k, (axis, s_) in enumerate(model._profile_s.items()):
@@ -157,6 +173,10 @@ def solve(model: SuctionModel, progress: Callable[[dict[str, float]], None] | No
             state = {"u": u, "contact_lam": None if model.contact is None else
                      model.contact.lam, "contact_eps": None if model.contact is None else
                      model.contact.eps, "converged_lam": model.converged_lam, **arrays}
+            if frictional:  # the committed slip origin of the next increment
+                assert model.contact is not None
+                state["friction_anchor"], state["friction_traction"] = \
+                    model.contact.friction_history()
             checkpoint.save(key, meta, {k: np.asarray(v) for k, v in state.items()
                                         if v is not None})
         if progress:
@@ -197,6 +217,9 @@ def solve(model: SuctionModel, progress: Callable[[dict[str, float]], None] | No
         if model.contact is not None:
             model.contact.lam = arrays["contact_lam"].copy()
             model.contact.eps = arrays["contact_eps"].copy()
+            if frictional:
+                model.contact.set_friction_history((arrays["friction_anchor"],
+                                                    arrays["friction_traction"]))
         model.converged_lam = arrays["converged_lam"].copy() if "converged_lam" in arrays \
             else None
         descent, pre_step = float(sc["descent"]), sc["pre_step"]
@@ -240,6 +263,7 @@ def solve(model: SuctionModel, progress: Callable[[dict[str, float]], None] | No
                 continue
             u_try, force, pen, unstable, switched = stabilised(u_try, d_try, 0.0, force, pen)
             u, descent = u_try, d_try
+            model.commit_friction(u, descent)
             record("precompression", u, descent, 0.0, force, pen, stats.iterations - it0,
                    unstable, switched)
             save("precompression")
@@ -270,7 +294,7 @@ def solve(model: SuctionModel, progress: Callable[[dict[str, float]], None] | No
         except NewtonFailure as exc:
             if model.contact is not None and mult is not None:
                 model.contact.lam = mult
-            if step * 0.5 < s.min_step and s.branch_follow and not (
+            if step * 0.5 < s.min_step and s.branch_follow and not frictional and not (
                     model._switched or model._descending):
                 # The last resort before giving up: the same increment again, and
                 # every later one, as past a branch switch (descent-only Newton,
@@ -296,6 +320,7 @@ def solve(model: SuctionModel, progress: Callable[[dict[str, float]], None] | No
         if switched:  # no secant predictor across a branch switch
             step_prev, mult_prev = 0.0, None
         u, lam_p = u_try, lam_p + step
+        model.commit_friction(u, descent)
         record("pressure", u, descent, lam_p * target_p, force, pen, iters, unstable,
                switched)
         step = min(step * (1.5 if iters <= 6 else 1.0), s.max_step)
@@ -310,6 +335,8 @@ def solve(model: SuctionModel, progress: Callable[[dict[str, float]], None] | No
     layers = layer_peaks(model.kernel.fields(u), model.body.mesh.subdomains,
                          [n for n in LAYERS if n in model.body.mesh.subdomains]
                          or list(model.body.mesh.subdomains))
+    if frictional:
+        layers = rim_peaks(model, u, descent, layers)
     wall = elapsed_before + time.perf_counter() - t_start
     result_stats = {
         "dofs": float(model.ndofs),
@@ -332,3 +359,29 @@ def solve(model: SuctionModel, progress: Callable[[dict[str, float]], None] | No
                          curve=pd.DataFrame(rows), profiles=pd.concat(profiles,
                                                                       ignore_index=True),
                          layers=layers, stats=result_stats)
+
+
+def rim_peaks(model: SuctionModel, u: np.ndarray, descent: float, layers: pd.DataFrame
+              ) -> pd.DataFrame:
+    """``layers`` with the surface layer's row (the skin's, else the first) carrying the
+    rim contact's peaks at the end state ``u`` (mm; rim at ``descent``, mm):
+    ``max_contact_pressure_kPa`` and ``max_tangential_traction_kPa`` (the magnitude of the
+    committed friction traction, per reference area) with the reference ``(x, y, z)``
+    (mm) of the contact point where it peaks, ``tangential_traction_{x,y,z}_mm``, as the
+    indentation's ``physics.indentation.stepping.contact_peaks``. Friction only."""
+    c = model.contact
+    assert c is not None
+    p = converged_pressure(model, u, descent)
+    t = np.linalg.norm(c.traction_hist, axis=1)
+    i = int(np.argmax(t))
+    peaks: dict[str, float] = {"max_contact_pressure_kPa": float(p.max(initial=0.0)) / KPA,
+                               "max_tangential_traction_kPa": float(t[i]) / KPA}
+    for axis, label in enumerate("xyz"):
+        peaks[f"tangential_traction_{label}_mm"] = float(c.X[i, axis])
+    out = layers.copy()
+    names = list(out["layer"])
+    row = names.index("skin") if "skin" in names else 0
+    for key, value in peaks.items():
+        out[key] = np.nan
+        out.loc[row, key] = value
+    return out
