@@ -80,11 +80,15 @@ def suction_local_sensitivities(model: Any, names: Sequence[str], rel_step: floa
 
     Raises:
         ValueError: the model has not been solved for its current materials, its body is
-            not a skin / adipose / muscle stack, a parameter does not apply, the reading
-            is zero, or (``suction_rise``) the sealed state is unknown.
+            not a skin / adipose / muscle stack, its rim has friction, a parameter does not
+            apply, the reading is zero, or (``suction_rise``) the sealed state is unknown.
     """
     if reading not in READINGS:
         raise ValueError(f"reading = {reading!r}; allowed: {', '.join(READINGS)}")
+    if getattr(model, "friction", 0.0) > 0:
+        raise ValueError(f"friction = {model.friction:g}: local sensitivities of a "
+                         "frictional reading are not defined here (they would hold the "
+                         "stick history fixed); use the finite metric")
     tissue = model.tissue
     if tissue is None:
         raise ValueError("local sensitivities need a body of skin, adipose and muscle; this "

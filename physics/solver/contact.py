@@ -258,18 +258,24 @@ class RigidContact:
         committed state (:meth:`commit_friction`) in the device's frame ``y = x - device``;
         the trial traction is the committed one less ``eps_t`` times the slip,
         projected onto the current tangent plane, ``s = P (t_n - eps_t (y - y_n))`` with
-        ``P = I - n n``; stick where ``|s| < mu p``, else slip ``t = mu p s / |s|``.
-        ``eps_t`` is a fixed multiple of the initial normal penalty (not of the
-        stiffened one: the stick regularisation stays fixed through the multiplier
-        updates).
+        ``P = I - m m``; stick where ``|s| < mu p_n``, else slip ``t = mu p_n s / |s|``.
+        ``m = n / |n|`` is the unit normal and ``p_n = p |n|`` the normal traction: the
+        normal force per area is ``p n`` (``n`` the gap's gradient), a unit vector for
+        the exact profile gaps, not at the suction rim's rounded edges, whose plan
+        distance is exact to first order only (``physics.suction.rim``). ``eps_t`` is a
+        fixed multiple of the initial normal penalty (not of the stiffened one: the stick
+        regularisation stays fixed through the multiplier updates).
         """
         y = x - device_of(gap_fn)[None, :]
         eps_t = self.eps_t[:, None]
         v = self.traction_hist - eps_t * (y - self.anchor)
-        nv = np.einsum("ni,ni->n", n, v)
-        s = v - n * nv[:, None]
+        length = np.linalg.norm(n, axis=1)
+        length = np.where(length > 0, length, 1.0)
+        m = n / length[:, None]
+        mv = np.einsum("ni,ni->n", m, v)
+        s = v - m * mv[:, None]
         snorm = np.linalg.norm(s, axis=1)
-        limit = self.mu * p
+        limit = self.mu * p * length
         stick = snorm < limit
         safe = np.where(snorm > 0, snorm, 1.0)
         ratio = np.where(stick, 1.0, np.where(snorm > 0, limit / safe, 0.0))
@@ -277,12 +283,14 @@ class RigidContact:
         if not want_tangent:
             return t, None
         eye = np.eye(self.dim)[None]
-        proj = eye - np.einsum("ni,nj->nij", n, n)
-        hv = np.einsum("nij,nj->ni", hess, v)
-        ds = (-eps_t[:, :, None] * proj - nv[:, None, None] * hess
-              - np.einsum("ni,nj->nij", n, hv))
+        proj = eye - np.einsum("ni,nj->nij", m, m)
+        dm = np.einsum("nij,njk->nik", proj, hess) / length[:, None, None]  # dm/dx
+        ds = (-eps_t[:, :, None] * proj - mv[:, None, None] * dm
+              - np.einsum("ni,nj->nij", m, np.einsum("nk,nkj->nj", v, dm)))
         shat = s / safe[:, None]
-        dpdx = -(self.eps * slope)[:, None] * n
+        # d(p |n|)/dx: the pressure's slope along n, and |n|'s change (H m) at fixed p
+        dpdx = (-(self.eps * slope * length)[:, None] * n
+                + p[:, None] * np.einsum("nij,nj->ni", hess, m))
         dt_slip = (self.mu * np.einsum("ni,nj->nij", shat, dpdx)
                    + ratio[:, None, None] * np.einsum(
                        "nij,njk->nik", eye - np.einsum("ni,nj->nij", shat, shat), ds))

@@ -183,8 +183,11 @@ def suction_settings_from_args(args: argparse.Namespace) -> Any:
     pressure = None if args.pressure_kPa is None else args.pressure_kPa * KPA
     rim = base.rim if args.rim is None else args.rim
     stepping = getattr(args, "stepping", None) or base.stepping
+    friction = getattr(args, "friction", 0.0)
+    contact = base.contact if friction == 0.0 else dataclasses.replace(  # NaN is refused
+        base.contact, friction=friction)
     return dataclasses.replace(base, mesh=mesh, rim=rim, pressure_MPa=pressure,
-                               stepping=stepping)
+                               stepping=stepping, contact=contact)
 
 
 def forearm_from_args(args: argparse.Namespace) -> Any:

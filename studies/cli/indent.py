@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import math
 import sys
 import time
 from collections.abc import Callable, Mapping
@@ -55,15 +54,7 @@ def _indent_settings_from_args(args: argparse.Namespace) -> tuple[Any, dict[str,
                 raise UsageError(f"{flag} applies only to --model forearm3d")
         settings = settings_from_args(args, args.total_force_N)
         record = settings_record(settings, args.mesh)
-        if args.friction != 0.0 or math.isnan(args.friction):
-            from tissuebench.physics.indentation import replace_settings
-
-            settings = replace_settings(settings, contact__friction=args.friction)
-            record["friction"] = settings.contact.friction  # frictionless: the record as before
-        return settings, record, None
-    if args.friction != 0.0 or math.isnan(args.friction):
-        raise UsageError(f"--friction = {args.friction}: the 3D meter is frictionless "
-                         "(--friction applies to --model axisym)")
+        return *_with_friction(args, settings, record), None
     forearm = forearm_from_args(args)
     from tissuebench.physics.indentation import forearm3d as fi
 
@@ -71,7 +62,19 @@ def _indent_settings_from_args(args: argparse.Namespace) -> tuple[Any, dict[str,
     record = {"total_force_N": args.total_force_N, "mesh_level": args.mesh,
               "model": "forearm3d", "forearm": json_value(forearm),
               "mesh": dataclasses.asdict(forearm_mesh(args))}
-    return settings, record, forearm
+    return *_with_friction(args, settings, record), forearm
+
+
+def _with_friction(args: argparse.Namespace, settings: Any, record: dict[str, Any]
+                   ) -> tuple[Any, dict[str, Any]]:
+    """``settings`` and ``record`` with ``--friction`` (validated: negative, NaN or above
+    the bound is refused by name); frictionless, both as before (the record's hash too)."""
+    if args.friction == 0.0:  # NaN is not: it goes on to be refused
+        return settings, record
+    from tissuebench.physics.indentation import replace_settings
+
+    settings = replace_settings(settings, contact__friction=args.friction)
+    return settings, {**record, "friction": settings.contact.friction}
 
 
 def forearm_mesh(args: argparse.Namespace) -> Any:
@@ -175,8 +178,8 @@ def add_parser(sub: Any) -> None:
                    "mean radius, or half model with the bones as they are (default: the "
                    "mesh level's, quarter; docs/validation.md, Forearm symmetry)")
     p.add_argument("--friction", type=float, default=0.0, metavar="MU",
-                   help="--model axisym: Coulomb friction coefficient of the skin on the pin, "
-                   "rod and plate, >= 0 (default 0: frictionless); the descent is then "
+                   help="Coulomb friction coefficient of the skin on the pin, rod and plate, "
+                   ">= 0 (default 0: frictionless), either model; the descent is then "
                    "stepped to the end (docs/model.md, Friction)")
     p.add_argument("--out", help="write result.json and curve.csv into this directory")
     add_fields_arg(p)

@@ -13,7 +13,7 @@ from tissuebench.designspace.serial import content_hash
 from tissuebench.designspace.units import KPA
 from tissuebench.studies.cli.calculix import add_deck_arg, deck_from_args, write_deck
 from tissuebench.studies.cli.common import (
-    DEFAULT_SUCTION_TISSUE, MESH_LEVEL_NAMES, SET_HELP, SUCTION_STEPPINGS, Progress,
+    DEFAULT_SUCTION_TISSUE, MESH_LEVEL_NAMES, SET_HELP, SUCTION_STEPPINGS, Progress, UsageError,
     add_device_args, add_fields_arg, add_forearm_args, diverged, fields_from_args,
     forearm_from_args, json_value, out_from_args, suction_from_args,
     suction_settings_from_args, tissue_from_args,
@@ -64,6 +64,8 @@ def cmd_suction(args: argparse.Namespace) -> int:
         if settings.rim not in DECK_RIMS:
             raise DesignError("--rim", settings.rim, " or ".join(DECK_RIMS) + " with --deck",
                               "the deck has no sliding rim")
+        if settings.contact.friction > 0:
+            raise UsageError("--deck writes frictionless contact only; drop --friction")
     progress = Progress(sys.stderr, args.quiet)
     t0 = time.perf_counter()
     progress(f"meshing {forearm.name} under {design.name or design.label} ({args.mesh} mesh)")
@@ -128,10 +130,13 @@ def cmd_suction(args: argparse.Namespace) -> int:
                   "krylov_iterations": settings.newton.krylov_iterations,
                   "mesh": dict(model.body.mesh.info["sizes"]),
                   "mesh_scale_semi_minor_mm": settings.mesh_scale_semi_minor_mm}
+        if settings.contact.friction > 0:  # frictionless: the record (and its hash) as before
+            record["friction"] = settings.contact.friction
         from tissuebench.studies.engine.cache import settings_dict
         from tissuebench.studies.provenance import provenance
 
-        payload = {"command": "suction", **summary, "design": json_value(design),
+        payload = {"command": "suction", **summary, "friction": settings.contact.friction,
+                   "design": json_value(design),
                    "tissue": json_value(tissue), "forearm": json_value(forearm),
                    "settings": record,
                    "content_hash": content_hash(design, tissue, forearm, record),
@@ -151,8 +156,8 @@ def add_parser(sub: Any) -> None:
     """Register ``suction``."""
     p = sub.add_parser(
         "suction", help="solve the 3D forearm suction model of a suction head",
-        description="Seal a suction head on the 3D forearm (rigid frictionless rim, "
-        "pre-compressed), raise the negative pressure in the aperture and print the "
+        description="Seal a suction head on the 3D forearm (rigid rim, frictionless unless "
+        "--friction, pre-compressed), raise the negative pressure in the aperture and print the "
         "reading: the skin rise at the aperture centre. The default tissue is "
         f"{DEFAULT_SUCTION_TISSUE!r} (skin 1130 kPa with fibres, adipose 0.80 kPa).")
     add_device_args(p)
@@ -171,6 +176,11 @@ def add_parser(sub: Any) -> None:
                    "curve in curve.csv) or direct (the reading alone: the target pressure "
                    "in one increment from the seal, descending the potential; several times "
                    "faster)")
+    p.add_argument("--friction", type=float, default=0.0, metavar="MU",
+                   help="Coulomb friction coefficient of the skin on the contact rim, >= 0 "
+                   "(default 0: frictionless); the pressure then rises in adaptive "
+                   "increments, each the next one's slip origin (not with --rim slide or "
+                   "bonded, nor --stepping direct; docs/model.md, Friction)")
     p.add_argument("--mesh", choices=MESH_LEVEL_NAMES, default="default",
                    help="mesh level: coarse (aperture zone 4 mm, far field 24 mm; for "
                    "tests), default (3 mm), fine (2 mm); their errors: docs/validation.md")

@@ -312,32 +312,34 @@ def spec(config: dict[str, Any] | None = None) -> StudySpec:
 
 
 def _check_friction(data: dict[str, Any]) -> None:
-    """``friction``: the indenter's axisymmetric readings only (the suction rim and the 3D
-    meter are frictionless so far)."""
+    """``friction``: the indenter's pin and plate (either model, the multi-fidelity 3D
+    confirmation included) and the suction head's contact rim; never with local
+    sensitivities."""
     mu = data["friction"]
     if mu == 0:
         return
-    if data["device"] == "suction":
-        raise _fail("friction", mu, "0 for the suction head (its rim has no friction yet)")
     if data["sensitivity"] == "local":
         raise _fail("friction", mu, "0 with sensitivity = 'local' (the local derivative "
                     "holds the stick history fixed, so it is not the derivative of a "
                     "path-dependent reading; sensitivity = 'finite' re-solves each "
                     "perturbed tissue along its own loading path)")
-    if data["fidelity"] == "multi" and data["confirm"]["model"] != "axisym":
-        raise _fail("friction", mu, f"0 with confirm.model = {data['confirm']['model']!r} "
-                    "(the 3D meter has no friction yet; confirm.model = 'axisym' takes it)")
 
 
 def with_friction(settings: Any, data: dict[str, Any]) -> Any:
-    """The indenter's solver ``settings`` with the study's ``friction`` as the contact's
-    Coulomb coefficient; ``settings`` themselves when it is 0 (the frictionless readings,
-    their cache keys included, unchanged)."""
+    """A model's solver ``settings`` with the study's ``friction`` as the contact's Coulomb
+    coefficient; ``settings`` themselves when it is 0 (the frictionless readings, their
+    cache keys included, unchanged). The 3D meter's settings (``solver`` and ``mesh``) get
+    it in ``solver``; the suction head's direct stepping becomes adaptive (a frictional
+    reading follows its loading path: ``physics.suction.stepping``)."""
     mu = float(data.get("friction", 0.0))
     if mu == 0:
         return settings
-    contact = dataclasses.replace(settings.contact, friction=mu)
-    return dataclasses.replace(settings, contact=contact)
+    if hasattr(settings, "solver"):  # ForearmIndentationSettings
+        return dataclasses.replace(settings, solver=with_friction(settings.solver, data))
+    changes: dict[str, Any] = {"contact": dataclasses.replace(settings.contact, friction=mu)}
+    if getattr(settings, "stepping", None) == "direct":
+        changes["stepping"] = "adaptive"
+    return dataclasses.replace(settings, **changes)
 
 
 def reference_design(data: dict[str, Any], device: DeviceAdapter | None = None

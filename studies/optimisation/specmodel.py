@@ -164,8 +164,8 @@ class StudyModel(Table):
     mesh: str = key("coarse", "mesh level of the study's model", ", ".join(MESH_LEVELS),
                     enum=MESH_LEVELS)
     friction: float = number(0.0, 0.0, 1000.0, "Coulomb friction coefficient of the skin on "
-                             "the pin and plate (0 = frictionless; the axisymmetric "
-                             "indenter only)", "-")
+                             "the indenter's pin and plate or the suction head's rim (0 = "
+                             "frictionless; not with sensitivity = 'local')", "-")
     warm_start: bool = key(True, "indentation: start perturbed readings from the "
                            "reference one (a failed warm start is solved again from zero)",
                            "true or false")

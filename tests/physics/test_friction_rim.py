@@ -1,0 +1,233 @@
+"""Coulomb friction on the suction head's contact rim (docs/model.md, Friction).
+
+The tests' small suction model (``tests.support.suction_fixtures``: the coarse quarter
+forearm, one skin element, a 24 x 16 mm aperture) on a 60 mm segment (6,948 DOFs), 1 kPa
+in one increment: the frictionless path untouched, friction lowering the rise between the
+frictionless and the full-stick rim, the traction inside the cone and in the tangent
+plane, the friction history committed per increment and checkpointed, the refusals.
+Figures and tolerances: docs/validation.md, Friction on the suction rim.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from tissuebench.designspace import presets
+from tissuebench.designspace.errors import DesignError
+from tissuebench.physics.solver.checkpoint import Checkpoint
+from tissuebench.physics.solver.contact import RigidContact, device_of
+from tissuebench.physics.solver.newton import NewtonSettings
+from tissuebench.physics.suction import SuctionModel, SuctionResult, SuctionSettings, suction_model
+from tests.support.suction_fixtures import SMALL_DESIGN, SMALL_FOREARM, small_settings
+
+SHORT_FOREARM = dataclasses.replace(SMALL_FOREARM, length_mm=60.0)
+STICK_MU = 1e3  # full stick: mu p far above any traction the rim needs
+
+
+def rim_settings(mu: float, pressure_kPa: float = 1.0, **changes: Any) -> SuctionSettings:
+    """The small model's settings (1 kPa in one increment, tight tolerances) with the rim's
+    friction ``mu`` and the suction defaults' natural monotonicity test."""
+    s = small_settings("contact", pressure_kPa)
+    return dataclasses.replace(
+        s, contact=dataclasses.replace(s.contact, friction=mu),
+        newton=dataclasses.replace(s.newton, unsymmetric_merit="natural"), **changes)
+
+
+def solve(mu: float, mesh: Any = None, **changes: Any) -> tuple[SuctionModel, SuctionResult]:
+    model = suction_model(SMALL_DESIGN, presets.tissue("suction-3d"), SHORT_FOREARM,
+                          rim_settings(mu, **changes), mesh=mesh)
+    return model, model.solve()
+
+
+@pytest.fixture(scope="module")
+def solved() -> dict[float, tuple[SuctionModel, SuctionResult]]:
+    """The frictionless rim (its friction code made to fail if it ran) and mu = 0.5."""
+    with pytest.MonkeyPatch.context() as mp:
+        def never(*args: Any, **kwargs: Any) -> None:
+            raise AssertionError("the friction code ran with mu = 0")
+
+        mp.setattr(RigidContact, "_friction", never)
+        mp.setattr(RigidContact, "friction_history", never)
+        plain = solve(0.0)
+    return {0.0: plain, 0.5: solve(0.5, plain[0].body.mesh)}
+
+
+@pytest.mark.fe
+def test_zero_friction_is_the_frictionless_rim(
+        solved: dict[float, tuple[SuctionModel, SuctionResult]]) -> None:
+    """With mu = 0 no friction code runs (the fixture makes it fail) and nothing about
+    friction is added; the readings and iteration counts of the starting code were diffed
+    bit for bit (docs/validation.md, Friction on the suction rim)."""
+    model, result = solved[0.0]
+    assert model.friction == 0.0 and model.settings == dataclasses.replace(
+        model.settings, contact=dataclasses.replace(model.settings.contact, friction=0.0))
+    assert "friction" not in result.curve.columns
+    assert "max_tangential_traction_kPa" not in result.layers.columns
+    assert not hasattr(model._gap_fn(0.1), "device_mm")  # the plain gap, as before
+
+
+@pytest.mark.fe
+def test_friction_holds_the_skin_under_the_rim(
+        solved: dict[float, tuple[SuctionModel, SuctionResult]]) -> None:
+    """Friction resists the skin drawn in from under the rim: the rise falls. Measured
+    (60 mm, 1 kPa): 0.192607 mm frictionless, 0.178487 mm at mu = 0.5 (-7.3 %), 0.168534
+    mm in full stick (:func:`test_finite_friction_lies_between_the_frictionless_and_the_
+    full_stick_rim`). Every row of the curve carries mu."""
+    (_, plain), (model, rough) = solved[0.0], solved[0.5]
+    assert rough.rise_mm < plain.rise_mm
+    assert (rough.curve["friction"] == 0.5).all()
+    # The path is the loading path: pre-compression, then the pressure increment(s).
+    assert list(rough.curve.phase[:2]) == ["start", "precompression"]
+    assert rough.curve.phase.iloc[-1] == "pressure"
+    # The stability count of a frictional state (eigenvalues near zero): found stable.
+    assert (rough.curve.negative_eigenvalues.iloc[1:] == 0).all()
+    # The rim moves with its descent: the frame the slip is measured in.
+    assert np.array_equal(device_of(model._gap_fn(0.2)), [0.0, 0.0, -0.2])
+
+
+@pytest.mark.fe
+def test_the_rim_traction_lies_in_the_cone_and_the_tangent_plane(
+        solved: dict[float, tuple[SuctionModel, SuctionResult]]) -> None:
+    """At the reading the committed traction of every rim point is tangential and at most
+    mu times its normal traction ``p |n|`` (``n`` the rim gap's gradient, not a unit
+    vector at the rounded edges: 0.86 there), slipping points on the cone; the skin's row
+    of the layer peaks carries the largest traction and pressure."""
+    model, result = solved[0.5]
+    c = model.contact
+    assert c is not None and model.u is not None and model.converged_lam is not None
+    c.lam = model.converged_lam.copy()
+    state = c.evaluate(model.u, model._gap_fn(model.descent_mm), False)
+    # Committed at the reading: evaluated there again (no slip since) it is the same.
+    assert np.allclose(state.traction, c.traction_hist, rtol=1e-9, atol=1e-15)
+    t = np.linalg.norm(c.traction_hist, axis=1)
+    length = np.linalg.norm(state.normal, axis=1)
+    normal = 0.5 * state.pressure * length
+    assert np.all(t <= normal * (1 + 1e-12) + 1e-15)
+    assert np.all(np.abs(np.einsum("ni,ni->n", c.traction_hist, state.normal))
+                  <= 1e-9 * t * length + 1e-15)
+    slipping = (state.pressure > 0) & np.isclose(t, normal, rtol=1e-9)
+    assert slipping.any()  # the cone is reached somewhere
+    skin = result.layers.set_index("layer").loc["skin"]
+    assert skin["max_tangential_traction_kPa"] == pytest.approx(t.max() * 1e3)
+    assert skin["max_contact_pressure_kPa"] == pytest.approx(state.pressure.max() * 1e3)
+    assert skin["max_tangential_traction_kPa"] > 0
+    others = result.layers.set_index("layer").loc[["adipose", "muscle"]]
+    assert others["max_tangential_traction_kPa"].isna().all()
+
+
+@pytest.mark.fe
+def test_the_rim_friction_tangent_matches_finite_differences(
+        solved: dict[float, tuple[SuctionModel, SuctionResult]]) -> None:
+    """The unsymmetric tangent of the rim's friction, with the rim gap's non-unit normal
+    and its curvature, against central differences of the contact force, at the reading
+    with anchors moved so that rim points stick and slip."""
+    model, _ = solved[0.5]
+    c = model.contact
+    assert c is not None and model.u is not None and model.converged_lam is not None
+    history = c.friction_history()
+    try:
+        gap_fn = model._gap_fn(model.descent_mm)
+        c.lam = model.converged_lam.copy()
+        rng = np.random.default_rng(3)
+        c.anchor = history[0] + rng.standard_normal(history[0].shape) * 10 ** rng.uniform(
+            -5, -3, (len(history[0]), 1))
+        state = c.evaluate(model.u, gap_fn, True)
+        assert state.traction is not None and state.tangent is not None
+        t = np.linalg.norm(state.traction, axis=1)
+        cone = 0.5 * state.pressure * np.linalg.norm(state.normal, axis=1)
+        pressed = state.pressure > 0
+        slip = pressed & np.isclose(t, cone, rtol=1e-12)
+        assert slip.sum() >= 2 and (pressed & ~slip).sum() >= 2
+        v = rng.standard_normal(model.ndofs) * 1e-3
+        h = 1e-5
+        fd = (c.evaluate(model.u + h * v, gap_fn, False).residual
+              - c.evaluate(model.u - h * v, gap_fn, False).residual) / (2 * h)
+        an = state.tangent @ v
+        # Measured 8e-8 with 4 slipping and 3 sticking points (h 1e-5 mm; 1e-6 at 1e-6
+        # mm, 1.5e-5 at 1e-7 mm: round-off), as the axisymmetric model's 1.2e-7.
+        assert np.linalg.norm(fd - an) <= 1e-5 * np.linalg.norm(an)
+    finally:
+        c.set_friction_history(history)
+
+
+@pytest.mark.fe
+def test_local_sensitivities_of_a_frictional_rim_are_refused(
+        solved: dict[float, tuple[SuctionModel, SuctionResult]]) -> None:
+    from tissuebench.physics.sensitivity.suction import suction_local_sensitivities
+
+    with pytest.raises(ValueError, match="friction = 0.5: local sensitivities"):
+        suction_local_sensitivities(solved[0.5][0], ["skin.E_MPa"])
+
+
+@pytest.mark.slow
+@pytest.mark.fe
+def test_finite_friction_lies_between_the_frictionless_and_the_full_stick_rim(
+        solved: dict[float, tuple[SuctionModel, SuctionResult]]) -> None:
+    """Full stick (mu = 1000, 17 s: slow; the default suite has the frictionless side in
+    :func:`test_friction_holds_the_skin_under_the_rim`). Measured 0.168534 mm, below mu =
+    0.5's 0.178487 mm."""
+    _, stick = solve(STICK_MU, solved[0.0][0].body.mesh)
+    assert stick.rise_mm < solved[0.5][1].rise_mm < solved[0.0][1].rise_mm
+
+
+class _Killed(Exception):
+    """Stands for a kill between two increments (the checkpoint is already on disk)."""
+
+
+@pytest.mark.fe
+def test_a_killed_frictional_solve_resumes_with_its_friction_history(
+        tmp_path: Path, solved: dict[float, tuple[SuctionModel, SuctionResult]]) -> None:
+    """Two increments of 0.5 kPa at mu = 0.5, killed after the first: the resumed solve
+    restores the committed slip origin and tractions with the state and ends bit for bit
+    where the uninterrupted one ends (without them its second increment would start from
+    the unloaded history and end elsewhere)."""
+    mesh = solved[0.0][0].body.mesh
+    halves = {"first_step": 0.5, "max_step": 0.5}
+    _, whole = solve(0.5, mesh, **halves)
+    checkpoint = Checkpoint(tmp_path / "ck.npz", tag="test")
+
+    def kill_after_one(row: dict[str, float]) -> None:
+        if row["phase"] == "pressure":
+            raise _Killed
+
+    model = suction_model(SMALL_DESIGN, presets.tissue("suction-3d"), SHORT_FOREARM,
+                          rim_settings(0.5, **halves), mesh=mesh)
+    with pytest.raises(_Killed):
+        model.solve(progress=kill_after_one, checkpoint=checkpoint)
+    assert model.contact is not None and np.any(model.contact.traction_hist)
+    resumed_model = suction_model(SMALL_DESIGN, presets.tissue("suction-3d"), SHORT_FOREARM,
+                                  rim_settings(0.5, **halves), mesh=mesh)
+    resumed = resumed_model.solve(checkpoint=checkpoint)
+    assert resumed.stats["resumed_rows"] == 3  # start, pre-compression, one increment
+    assert resumed.rise_mm == whole.rise_mm
+    assert list(resumed.curve.rise_mm) == list(whole.curve.rise_mm)
+    assert resumed.stats["newton_iterations"] == whole.stats["newton_iterations"]
+
+
+@pytest.mark.parametrize("changes, allowed", [
+    ({"rim": "slide"}, "rim = 'slide'"), ({"rim": "bonded"}, "rim = 'bonded'"),
+    ({"rim": "none"}, "rim = 'none'"), ({"stepping": "direct"}, "stepping = 'direct'"),
+])
+def test_friction_is_refused_off_the_contact_rim_and_the_loading_path(
+        changes: dict[str, str], allowed: str) -> None:
+    with pytest.raises(DesignError) as exc:
+        SuctionSettings(contact=dataclasses.replace(SuctionSettings().contact, friction=0.3),
+                        **changes)  # type: ignore[arg-type]
+    assert exc.value.field == "friction" and allowed in str(exc.value)
+    assert "\n" not in str(exc.value)
+    assert SuctionSettings(**changes).contact.friction == 0.0  # type: ignore[arg-type]
+
+
+def test_the_suction_defaults_take_the_natural_test_for_frictional_steps() -> None:
+    """Frictional Newton steps on the 3D suction model are accepted by the natural
+    monotonicity test (the residual-norm test stalled its increments: docs/validation.md,
+    Friction on the suction rim); the frictionless solves never use it."""
+    assert SuctionSettings().newton.unsymmetric_merit == "natural"
+    assert NewtonSettings().unsymmetric_merit == "residual"
+    with pytest.raises(DesignError, match="unsymmetric_merit"):
+        NewtonSettings(unsymmetric_merit="armijo")
