@@ -46,6 +46,10 @@ def _step_line(t0: float) -> Callable[[Mapping[str, float]], str]:
 
 def _indent_settings_from_args(args: argparse.Namespace) -> tuple[Any, dict[str, Any], Any]:
     """(settings, settings record, forearm or None) of ``indent --model``; validates all."""
+    if args.friction != 0.0:  # refused by name before any model module is imported
+        from tissuebench.physics.solver.contact import ContactSettings
+
+        ContactSettings(friction=args.friction)
     if args.model != "forearm3d":
         for flag, value in (("--forearm", args.forearm),
                             ("--forearm-length-mm", args.forearm_length_mm),

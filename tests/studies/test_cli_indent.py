@@ -49,8 +49,10 @@ BAD_INDENT = [
     (["--design", "missing.json"], ["design file", "existing JSON file"]),
     (["--preset", "stiffness-meter", "--friction", "-0.1"], ["friction", "-0.1", "[0, 1000]"]),
     (["--preset", "stiffness-meter", "--friction", "nan"], ["friction", "nan", "finite"]),
-    (["--preset", "stiffness-meter", "--friction", "0.3", "--model", "forearm3d"],
-     ["--friction", "--model axisym"]),
+    (["--preset", "stiffness-meter", "--friction", "-1", "--model", "forearm3d"],
+     ["friction", "-1.0", "[0, 1000]"]),
+    (["--preset", "stiffness-meter", "--friction", "inf", "--model", "forearm3d"],
+     ["friction", "inf"]),
     (["--preset", "stiffness-meter", "--friction", "0.3", "--deck", "x.inp"],
      ["--deck", "frictionless"]),
 ]
@@ -282,3 +284,42 @@ def test_indent_friction_is_recorded_in_result_and_curve(tmp_path: Path,
     t, p = cells["tangential_traction_kPa_max"][0], cells["contact_pressure_kPa_max"][0]
     assert t.max() == pytest.approx(skin["max_tangential_traction_kPa"])
     assert np.all(t <= 0.5 * p * (1 + 1e-9) + 1e-12)
+
+
+def test_indent_forearm3d_friction_reaches_the_model_and_the_record(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+        capsys: pytest.CaptureFixture[str]) -> None:
+    """``--model forearm3d --friction MU``: the 3D meter's contact takes mu (the model's
+    own settings otherwise), and result.json records it; frictionless, the record is as
+    before (no ``settings.friction``, so its content hash is unchanged)."""
+    from tests.support.models import patch_model
+
+    seen: list[Any] = []
+
+    class Fake:
+        ndofs = 10
+
+        def __init__(self, design: Any, tissue: Any, forearm: Any, settings: Any,
+                     mesh_sizes: Any) -> None:
+            seen.append(settings)
+
+        def solve(self, progress: Any = None) -> Any:
+            result = FakeResult()
+            result.curve_csv = lambda: "descent_mm\n0.0\n"  # type: ignore[attr-defined]
+            return result
+
+    patch_model(monkeypatch, "ForearmIndentationModel", Fake)
+    records = {}
+    for mu in ("0.5", "0"):
+        out = tmp_path / mu
+        code, _, err = run(["indent", "--preset", "stiffness-meter", "--model", "forearm3d",
+                            "--mesh", "coarse", "--friction", mu, "--out", str(out), "-q"],
+                           capsys)
+        assert code == 0, err
+        records[mu] = json.loads((out / "result.json").read_text())
+    from tissuebench.physics.indentation.forearm3d import FOREARM_INDENT_SETTINGS
+
+    assert seen[0].contact.friction == 0.5 and seen[1] == FOREARM_INDENT_SETTINGS
+    assert seen[0].contact.penalty_factor == FOREARM_INDENT_SETTINGS.contact.penalty_factor
+    assert records["0.5"]["friction"] == 0.5 and records["0.5"]["settings"]["friction"] == 0.5
+    assert records["0"]["friction"] == 0.0 and "friction" not in records["0"]["settings"]

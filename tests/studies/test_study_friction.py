@@ -1,6 +1,6 @@
-"""The study file's ``friction`` key: validated, refused where the contact has no friction
-yet, applied to the indenter's solver settings, in the cache keys and on the dashboard's
-context line."""
+"""The study file's ``friction`` key: validated, refused with local sensitivities, applied
+to the indenter's (both models') and the suction head's solver settings, in the cache keys
+and on the dashboard's context line."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ from tissuebench.designspace import presets
 from tissuebench.designspace.errors import DesignError
 from tissuebench.dashboards.report import context_text
 from tissuebench.studies.engine.cache import reading_key
-from tissuebench.studies.engine.groups import INDENTATION
+from tissuebench.studies.engine.groups import INDENTATION, SUCTION
 from tissuebench.studies.optimisation.evaluation import solver_settings
 from tissuebench.studies.optimisation.spec import DEFAULT_SPEC, QUESTION_KEYS, spec
 from tissuebench.studies.optimisation.specmodel import StudyModel, commented_toml
@@ -32,18 +32,40 @@ def test_bad_friction_names_the_key(value: object) -> None:
     assert "\n" not in str(exc.value)
 
 
-def test_friction_is_refused_where_the_contact_has_none_yet() -> None:
-    with pytest.raises(DesignError, match="suction head") as exc:
-        spec({"device": "suction", "friction": 0.5})
-    assert exc.value.field == "friction"
-    with pytest.raises(DesignError, match="3D meter") as exc:
-        spec({"fidelity": "multi", "friction": 0.5, "sensitivity": "finite"})
-    assert exc.value.field == "friction"
-    # the local derivative holds the stick history fixed: not a frictional reading's
-    with pytest.raises(DesignError, match="sensitivity = 'local'") as exc:
-        spec({"friction": 0.5})
-    assert exc.value.field == "friction"
+def test_friction_is_refused_only_with_local_sensitivities() -> None:
+    """Friction runs on the indenter's pin and plate (either model) and on the suction
+    rim; the local derivative holds the stick history fixed, so it is refused there, for
+    either device."""
+    for device in ("indenter", "suction"):
+        with pytest.raises(DesignError, match="sensitivity = 'local'") as exc:
+            spec({"device": device, "friction": 0.5})
+        assert exc.value.field == "friction" and "\n" not in str(exc.value)
+        assert spec({"device": device, "friction": 0.5, "sensitivity": "finite"})[
+            "friction"] == 0.5
+    multi = spec({"fidelity": "multi", "friction": 0.5, "sensitivity": "finite"})
+    assert multi["confirm"]["model"] == "forearm3d"
     assert spec({"device": "suction", "friction": 0})["friction"] == 0
+
+
+def test_friction_reaches_the_suction_rim_and_the_3d_confirmation() -> None:
+    """The suction study's direct stepping becomes adaptive with friction (the reading
+    follows its loading path), its contact rim takes mu, and the reading's cache key
+    changes; the 3D confirming meter's solver settings take it too."""
+    plain = spec({"device": "suction"})
+    rough = spec({"device": "suction", "friction": 0.5, "sensitivity": "finite"})
+    assert solver_settings(plain).stepping == "direct"
+    assert solver_settings(plain).contact.friction == 0.0
+    settings = solver_settings(rough)
+    assert settings.stepping == "adaptive" and settings.contact.friction == 0.5
+    design, tissue = presets.device("lymphatouch-head"), presets.tissue("suction-3d")
+    keys = {reading_key(SUCTION, design, tissue, solver_settings(s)) for s in (plain, rough)}
+    assert len(keys) == 2
+    multi = spec({"fidelity": "multi", "friction": 0.5, "sensitivity": "finite"})
+    confirm = solver_settings(multi, confirm=True)
+    assert confirm.solver.contact.friction == 0.5 and confirm.solver.newton.unsymmetric_merit \
+        == "natural"
+    assert solver_settings(spec({"fidelity": "multi"}), confirm=True).solver.contact.friction \
+        == 0.0
 
 
 def test_friction_reaches_the_solver_settings_and_the_cache_key() -> None:

@@ -33,6 +33,14 @@ BAD_SUCTION = [
     (["--tissue", "no-such-tissue"], ["tissue", "allowed"]),
     (["--set", "adipose.E_kPa=-1"], ["adipose.E_MPa", "(0, 1000] MPa"]),
     (["--preset", "lymphatouch-head", "--design", "x.json"], ["exactly one of --preset"]),
+    (["--friction", "-0.1"], ["friction", "-0.1", "[0, 1000]"]),
+    (["--friction", "nan"], ["friction", "nan", "finite"]),
+    (["--friction", "0.3", "--rim", "slide"], ["friction = 0.3", "rim = 'slide'"]),
+    (["--friction", "0.3", "--rim", "bonded"], ["friction = 0.3", "rim = 'bonded'"]),
+    (["--friction", "0.3", "--stepping", "direct"], ["friction = 0.3", "stepping = 'direct'",
+                                                      "loading path"]),
+    (["--friction", "0.3", "--set", "skin.eps0=none", "--deck", "x.inp"],
+     ["--deck", "frictionless"]),
 ]
 
 
@@ -109,3 +117,59 @@ def test_suction_unknown_stepping_exits_2(capsys: pytest.CaptureFixture[str]) ->
         cli.main(["suction", "--stepping", "arc-length"])
     assert exc.value.code == 2
     assert "--stepping" in capsys.readouterr().err
+
+
+def test_suction_friction_reaches_the_rim_and_the_record(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+        capsys: pytest.CaptureFixture[str]) -> None:
+    """``suction --friction MU``: the contact rim takes mu, result.json records it (and
+    ``settings.friction``), the curve its rows' ``friction``; frictionless, the record is
+    as before. The model is a stand-in returning a frictional solve's curve (the physics:
+    ``tests/physics/test_friction_rim.py``)."""
+    from tests.support.models import patch_model
+    from tissuebench.physics.suction import SuctionResult
+
+    seen: list[Any] = []
+
+    class Fake:
+        ndofs = 10
+        pressure_MPa = 1e-3
+        body = type("Body", (), {"mesh": type("M", (), {"info": {"sizes": {"h_fine_mm": 4.0}}})})
+
+        def __init__(self, settings: Any) -> None:
+            self.settings = settings
+
+        def checkpoint_key(self) -> str:
+            return "fake"
+
+        def solve(self, **kwargs: Any) -> Any:
+            mu = self.settings.contact.friction
+            curve = pd.DataFrame({"phase": ["start", "pressure"], "pressure_kPa": [0.0, 1.0],
+                                  "rise_mm": [0.0, 0.2], "rim_force_N": [0.0, 0.1],
+                                  "newton_iterations": [0, 5],
+                                  "negative_eigenvalues": [float("nan"), 0.0],
+                                  **({"friction": [mu, mu]} if mu else {})})
+            layers = pd.DataFrame({"layer": ["skin"], "max_von_mises_kPa": [1.0]})
+            return SuctionResult(0.2, 1e-3, curve, pd.DataFrame(), layers,
+                                 {"dofs": 10.0, "increments": 1.0, "newton_iterations": 5.0,
+                                  "factorisations": 5.0, "wall_s": 0.1, "krylov_steps": 0.0,
+                                  "krylov_failures": 0.0, "krylov_iterations": 0.0})
+
+    def factory(design: Any, tissue: Any, forearm: Any, settings: Any) -> Fake:
+        seen.append(settings)
+        return Fake(settings)
+
+    patch_model(monkeypatch, "suction_model", factory)
+    records = {}
+    for mu in ("0.5", "0"):
+        out = tmp_path / mu
+        code = cli.main(["suction", "--friction", mu, "--out", str(out), "-q"])
+        _, err = capsys.readouterr()
+        assert code == 0, err
+        records[mu] = json.loads((out / "result.json").read_text())
+        curve = pd.read_csv(out / "curve.csv")
+        assert ("friction" in curve.columns) == (mu == "0.5")
+    assert seen[0].contact.friction == 0.5 and seen[0].rim == "contact"
+    assert seen[0].stepping == "adaptive" and seen[1].contact.friction == 0.0
+    assert records["0.5"]["friction"] == 0.5 and records["0.5"]["settings"]["friction"] == 0.5
+    assert records["0"]["friction"] == 0.0 and "friction" not in records["0"]["settings"]
