@@ -7,14 +7,19 @@ circumferential fibres (``physics.suction.forearm_body``: the same body as the s
 model). The rigid device (pin, inner-rod face, plate: the exact axisymmetric profile of
 ``meshing.profile`` revolved about its axis) stands on the top of the arm with its axis
 along the outward normal ``+z`` through ``(0, 0, skin_radius_mm)`` and descends along
-``-z``; contact is frictionless (:class:`RevolvedProfileGap` and ``physics.solver.contact``).
+``-z``; contact is frictionless, or Coulomb friction with ``contact.friction`` > 0
+(:class:`RevolvedProfileGap` and ``physics.solver.contact``; the gap carries the device's
+displacement, the frame the slip is measured in). In the quarter and half models the
+symmetry planes hold the normal displacement only, so the skin slides along them freely,
+with friction as without: a plane's in-plane slip is the mirrored model's too.
 The mesh is refined under the plate footprint (``plate`` sizes) and finer still in a disc
 about the pin (``pin_zone``, the mesher's ``core_zone``).
 
 Loading and reading. Exactly those of :class:`physics.indentation.AxisymIndentationModel`,
 which this model subclasses: adaptive descent steps, then one force-controlled
 equilibrium to the target total force (3.93 N; ``physics.indentation.force_control``, with the
-regula falsi on the descent as the fallback); the reading is the force on the
+regula falsi on the descent as the fallback; with friction descent steps to the end and
+the regula falsi, every step committed); the reading is the force on the
 pin-labelled profile segments there. Forces are for the whole device (model forces
 times the symmetry factor). The tissue stack gives the materials only: the forearm's radii set the
 thicknesses (nominal forearm: skin 1.6 mm, adipose 3.1 mm, muscle 36.2 mm radius). The
