@@ -46,7 +46,8 @@ def solve(mu: float, mesh: Any = None, **changes: Any) -> tuple[SuctionModel, Su
 
 @pytest.fixture(scope="module")
 def solved() -> dict[float, tuple[SuctionModel, SuctionResult]]:
-    """The frictionless rim (its friction code made to fail if it ran) and mu = 0.5."""
+    """The frictionless rim (its friction code made to fail if it ran), mu = 0.5 and full
+    stick, on one mesh (3 + 6 + 6 s)."""
     with pytest.MonkeyPatch.context() as mp:
         def never(*args: Any, **kwargs: Any) -> None:
             raise AssertionError("the friction code ran with mu = 0")
@@ -54,7 +55,8 @@ def solved() -> dict[float, tuple[SuctionModel, SuctionResult]]:
         mp.setattr(RigidContact, "_friction", never)
         mp.setattr(RigidContact, "friction_history", never)
         plain = solve(0.0)
-    return {0.0: plain, 0.5: solve(0.5, plain[0].body.mesh)}
+    mesh = plain[0].body.mesh
+    return {0.0: plain, 0.5: solve(0.5, mesh), STICK_MU: solve(STICK_MU, mesh)}
 
 
 @pytest.mark.fe
@@ -72,14 +74,13 @@ def test_zero_friction_is_the_frictionless_rim(
 
 
 @pytest.mark.fe
-def test_friction_holds_the_skin_under_the_rim(
+def test_finite_friction_lies_between_the_frictionless_and_the_full_stick_rim(
         solved: dict[float, tuple[SuctionModel, SuctionResult]]) -> None:
-    """Friction resists the skin drawn in from under the rim: the rise falls. Measured
-    (60 mm, 1 kPa): 0.192607 mm frictionless, 0.178487 mm at mu = 0.5 (-7.3 %), 0.168534
-    mm in full stick (:func:`test_finite_friction_lies_between_the_frictionless_and_the_
-    full_stick_rim`). Every row of the curve carries mu."""
+    """Friction resists the skin drawn in from under the rim: the rise falls, most in full
+    stick. Measured (60 mm, 1 kPa): 0.192607 mm frictionless, 0.178603 mm at mu = 0.5
+    (-7.3 %), 0.168473 mm in full stick (-12.5 %). Every row of the curve carries mu."""
     (_, plain), (model, rough) = solved[0.0], solved[0.5]
-    assert rough.rise_mm < plain.rise_mm
+    assert solved[STICK_MU][1].rise_mm < rough.rise_mm < plain.rise_mm
     assert (rough.curve["friction"] == 0.5).all()
     # The path is the loading path: pre-compression, then the pressure increment(s).
     assert list(rough.curve.phase[:2]) == ["start", "precompression"]
@@ -164,17 +165,6 @@ def test_local_sensitivities_of_a_frictional_rim_are_refused(
         suction_local_sensitivities(solved[0.5][0], ["skin.E_MPa"])
 
 
-@pytest.mark.slow
-@pytest.mark.fe
-def test_finite_friction_lies_between_the_frictionless_and_the_full_stick_rim(
-        solved: dict[float, tuple[SuctionModel, SuctionResult]]) -> None:
-    """Full stick (mu = 1000, 17 s: slow; the default suite has the frictionless side in
-    :func:`test_friction_holds_the_skin_under_the_rim`). Measured 0.168534 mm, below mu =
-    0.5's 0.178487 mm."""
-    _, stick = solve(STICK_MU, solved[0.0][0].body.mesh)
-    assert stick.rise_mm < solved[0.5][1].rise_mm < solved[0.0][1].rise_mm
-
-
 class _Killed(Exception):
     """Stands for a kill between two increments (the checkpoint is already on disk)."""
 
@@ -182,31 +172,43 @@ class _Killed(Exception):
 @pytest.mark.fe
 def test_a_killed_frictional_solve_resumes_with_its_friction_history(
         tmp_path: Path, solved: dict[float, tuple[SuctionModel, SuctionResult]]) -> None:
-    """Two increments of 0.5 kPa at mu = 0.5, killed after the first: the resumed solve
-    restores the committed slip origin and tractions with the state and ends bit for bit
-    where the uninterrupted one ends (without them its second increment would start from
-    the unloaded history and end elsewhere)."""
+    """mu = 0.5, killed once the rim is pressed on (its friction holding the skin): the
+    resumed solve restores the committed slip origin and tractions with the state and ends
+    bit for bit where the uninterrupted one ends (without them its increment would start
+    from the unloaded history and end elsewhere)."""
     mesh = solved[0.0][0].body.mesh
-    halves = {"first_step": 0.5, "max_step": 0.5}
-    _, whole = solve(0.5, mesh, **halves)
+    whole = solved[0.5][1]
     checkpoint = Checkpoint(tmp_path / "ck.npz", tag="test")
 
-    def kill_after_one(row: dict[str, float]) -> None:
-        if row["phase"] == "pressure":
+    def kill_when_sealed(row: dict[str, float]) -> None:
+        if row["phase"] == "precompression":
             raise _Killed
 
     model = suction_model(SMALL_DESIGN, presets.tissue("suction-3d"), SHORT_FOREARM,
-                          rim_settings(0.5, **halves), mesh=mesh)
+                          rim_settings(0.5), mesh=mesh)
     with pytest.raises(_Killed):
-        model.solve(progress=kill_after_one, checkpoint=checkpoint)
+        model.solve(progress=kill_when_sealed, checkpoint=checkpoint)
     assert model.contact is not None and np.any(model.contact.traction_hist)
-    resumed_model = suction_model(SMALL_DESIGN, presets.tissue("suction-3d"), SHORT_FOREARM,
-                                  rim_settings(0.5, **halves), mesh=mesh)
-    resumed = resumed_model.solve(checkpoint=checkpoint)
-    assert resumed.stats["resumed_rows"] == 3  # start, pre-compression, one increment
+    resumed = suction_model(SMALL_DESIGN, presets.tissue("suction-3d"), SHORT_FOREARM,
+                            rim_settings(0.5), mesh=mesh).solve(checkpoint=checkpoint)
+    assert resumed.stats["resumed_rows"] == 2  # start, pre-compression
     assert resumed.rise_mm == whole.rise_mm
     assert list(resumed.curve.rise_mm) == list(whole.curve.rise_mm)
     assert resumed.stats["newton_iterations"] == whole.stats["newton_iterations"]
+
+
+@pytest.mark.fe
+def test_each_frictional_increment_is_committed_and_the_rise_moves_little(
+        solved: dict[float, tuple[SuctionModel, SuctionResult]]) -> None:
+    """The fast form of :func:`test_the_frictional_rise_converges_in_the_pressure_increment`:
+    1 kPa in two increments at mu = 0.5, each committed (the second starts from the
+    first's slip origin). Measured 0.178182 mm against one increment's 0.178603 mm (-0.24
+    %; four increments 0.178407 mm): at 1 kPa seven rim points carry the load and each
+    one's stick or slip moves the rise, hence 0.5 %; at 13.3 kPa in increments of 10 % a
+    halving moves it 0.006 % (docs/validation.md, Friction on the suction rim)."""
+    _, halves = solve(0.5, solved[0.0][0].body.mesh, first_step=0.5, max_step=0.5)
+    assert list(halves.curve.pressure_kPa[halves.curve.phase == "pressure"]) == [0.5, 1.0]
+    assert halves.rise_mm == pytest.approx(solved[0.5][1].rise_mm, rel=5e-3)
 
 
 @pytest.mark.parametrize("changes, allowed", [
@@ -231,3 +233,25 @@ def test_the_suction_defaults_take_the_natural_test_for_frictional_steps() -> No
     assert NewtonSettings().unsymmetric_merit == "residual"
     with pytest.raises(DesignError, match="unsymmetric_merit"):
         NewtonSettings(unsymmetric_merit="armijo")
+
+
+@pytest.mark.slow
+@pytest.mark.fe
+def test_the_frictional_rise_converges_in_the_pressure_increment() -> None:
+    """The tests' small model (120 mm, 10,206 DOFs) to 13.3 kPa at mu = 0.5, the pressure
+    in fixed increments of 10 %, 5 % and 2.5 % of the target (about 3 min). Measured rise
+    1.6117407 / 1.6116445 / 1.6115783 mm: -0.0060 % and -0.0041 % a halving (the rise
+    from the seal -0.0054 % / -0.0037 %), so 0.02 % a halving bounds it with room; the
+    frictionless rise is 1.714888 mm (docs/validation.md, Friction on the suction rim)."""
+    rises = []
+    mesh = None
+    for step in (0.1, 0.05, 0.025):
+        model = suction_model(SMALL_DESIGN, presets.tissue("suction-3d"), SMALL_FOREARM,
+                              rim_settings(0.5, 13.3, first_step=step, max_step=step,
+                                           precompression_steps=2), mesh=mesh)
+        mesh = model.body.mesh
+        result = model.solve()
+        assert result.stats["increments"] == round(1 / step)
+        rises.append(result.rise_mm)
+    changes = [abs(b / a - 1) for a, b in zip(rises, rises[1:])]
+    assert all(c < 2e-4 for c in changes)
