@@ -167,7 +167,7 @@ penalty factor 10 / 100 / 1000 took 229 / 103 / 205 Newton iterations (1000: New
 itself struggles), pin force 0.08337 / 0.08341 / 0.08342 N. With friction, Newton's
 line search takes the natural monotonicity test (``NewtonSettings.unsymmetric_merit``):
 on the short coarse forearm at mu = 0.5, 364 Newton iterations against the residual
-test's 503, the pin force 1e-6 apart (docs/validation.md, Friction on the 3D meter).
+test's 503, the pin force 8e-6 apart (docs/validation.md, Friction on the 3D meter).
 
 The force-controlled jump waits for a quarter of the target (0.98 N), not the flat
 block's 1e-4: from early contact the 3D jump can land on another equilibrium than the

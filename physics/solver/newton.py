@@ -62,8 +62,8 @@ class NewtonSettings:
             ``"natural"`` (Deuflhard's natural monotonicity test: the simplified Newton
             correction ``J^-1 R(u + a du)`` on the step's own LU factor is shorter than
             the step ``du``; affine invariant, so the stiff skin's residual does not
-            swamp the soft adipose's). The residual test stalled the 3D suction
-            increments at steps of 1/512 (docs/validation.md, Friction on the suction rim).
+            swamp the soft adipose's): on the 3D models 17-28 % fewer Newton iterations
+            (docs/validation.md, Friction on the suction rim).
     """
 
     max_iterations: int = 25
