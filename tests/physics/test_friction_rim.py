@@ -255,3 +255,79 @@ def test_the_frictional_rise_converges_in_the_pressure_increment() -> None:
         rises.append(result.rise_mm)
     changes = [abs(b / a - 1) for a, b in zip(rises, rises[1:])]
     assert all(c < 2e-4 for c in changes)
+
+
+def _soft_short_model(mu: float) -> SuctionModel:
+    """The branch-switching case of ``tests/physics/test_suction.py`` (a 40 mm half
+    forearm, 8,643 DOFs, a 16 x 12 mm head, a quarter of the adipose modulus, 6 kPa in one
+    increment), whose frictionless state is a saddle (the skin under the rim sliding
+    sideways over the adipose), with the rim's friction ``mu``."""
+    from tissuebench.designspace.suction import SuctionHeadDesign
+
+    base = SuctionSettings()
+    sizes = dataclasses.replace(base.mesh, h_fine_mm=4.0, h_far_mm=40.0, far_shell_min_mm=40.0)
+    settings = SuctionSettings(mesh=sizes, pressure_MPa=6e-3, symmetry="half",
+                               mesh_scale_semi_minor_mm=None, first_step=1.0, max_step=1.0,
+                               precompression_steps=1, intorder=5,
+                               contact=dataclasses.replace(base.contact, friction=mu))
+    tissue = presets.tissue("suction-3d")
+    soft = tissue.with_parameter("adipose.E_MPa", 0.25 * tissue.adipose.E_MPa)
+    return suction_model(SuctionHeadDesign(major_axis_mm=16.0, minor_axis_mm=12.0), soft,
+                         dataclasses.replace(SMALL_FOREARM, length_mm=40.0), settings)
+
+
+@pytest.mark.fe
+def test_the_frictional_stability_count_finds_the_frictionless_saddle() -> None:
+    """The count that stands in for the inertia with friction (eigenvalues of negative real
+    part among the 6 nearest zero, by Arnoldi on the LU) agrees with PARDISO's inertia at
+    the frictionless saddle, where both are defined: one negative eigenvalue (measured
+    -2.3e-4 N/mm against a mean diagonal of about 20 N/mm). About 5 s."""
+    from tests.support.solver import require_pardiso
+    from tissuebench.physics.suction import stability
+
+    require_pardiso()
+    model = _soft_short_model(0.0)
+    counts: list[tuple[int, int]] = []
+    switch = model.restabilise
+
+    def recorded(u: np.ndarray, descent: float, pressure: float, count: int,
+                 stats: Any) -> Any:
+        counts.append((count, stability.frictional_unstable_count(model, u, descent,
+                                                                  pressure)))
+        return switch(u, descent, pressure, count, stats)
+
+    model.restabilise = recorded  # type: ignore[method-assign]
+    model.solve()
+    assert counts == [(1, 1)]
+
+
+@pytest.mark.fe
+def test_friction_on_the_rim_holds_the_skin_against_the_sideways_slide() -> None:
+    """With mu = 0.05 the same load's state is stable: no eigenvalue of negative real part
+    near zero, no branch switch (measured the lowest +2.8e-4 N/mm against the saddle's
+    -2.3e-4; rise 0.503238 mm against the saddle's 0.50299 mm). About 9 s. A frictional
+    state found unstable would end the solve as a typed failure, the stepping having no
+    switch for it (:func:`test_an_unstable_frictional_state_is_a_typed_failure`)."""
+    result = _soft_short_model(0.05).solve()
+    assert (result.curve.negative_eigenvalues.iloc[1:] == 0).all()
+    assert result.curve.branch_switch.sum() == 0
+
+
+@pytest.mark.fe
+def test_an_unstable_frictional_state_is_a_typed_failure(
+        monkeypatch: pytest.MonkeyPatch,
+        solved: dict[float, tuple[SuctionModel, SuctionResult]]) -> None:
+    """Where the count finds a negative eigenvalue at a frictional state (made to here),
+    the solve stops with ``UnstableEquilibrium`` carrying the last stable load: no branch
+    switch is tried (it descends a potential friction has not)."""
+    from tissuebench.physics.solver.errors import UnstableEquilibrium
+    from tissuebench.physics.suction import stability
+
+    monkeypatch.setattr(stability, "frictional_unstable_count",
+                        lambda model, u, descent, pressure: int(pressure > 0))
+    model = suction_model(SMALL_DESIGN, presets.tissue("suction-3d"), SHORT_FOREARM,
+                          rim_settings(0.5), mesh=solved[0.0][0].body.mesh)
+    monkeypatch.setattr(model, "restabilise", lambda *a: pytest.fail("switched"))
+    with pytest.raises(UnstableEquilibrium, match="no branch switching") as exc:
+        model.solve()
+    assert exc.value.negative_eigenvalues == 1 and exc.value.last_converged_load == 0.0
