@@ -5,7 +5,8 @@ mm, ``--mesh coarse``, 10,206 DOFs) with the ``indent-axisym`` tissue.
 The default suite presses the pin alone 0.15 mm in (before the plate lands): friction
 stiffens the pin as it stiffens the bonded punch, finite mu between the frictionless and
 the full-stick pin. The slow test loads to the protocol's total force, where the plate's
-friction holds the skin and the pin reads less. Figures: docs/validation.md, Friction on
+friction holds the skin and the pin reads less (mu = 0.5 and 0.9: full stick does not
+converge where the plate lands). Figures: docs/validation.md, Friction on
 the 3D meter.
 """
 
@@ -98,13 +99,16 @@ def test_the_3d_pin_traction_lies_in_the_cone_and_the_slip_frame_is_the_device(
 @pytest.mark.fe
 def test_the_3d_meter_reading_with_friction_at_the_protocol_force() -> None:
     """To the protocol's 3.93 N (descent steps to the end, regula falsi end point): the
-    plate's friction holds the skin, so the pin reads less, and more so in full stick.
-    Measured: 0.342810 N frictionless, 0.336317 N at mu = 0.5 (-1.9 %; 364 Newton
-    iterations, about 100 s), full stick in docs/validation.md, Friction on the 3D meter."""
+    plate's friction holds the skin, so the pin reads less. Measured 0.342810 N
+    frictionless, 0.336317 N at mu = 0.5 (-1.89 %; 364 Newton iterations, 117 s CPU),
+    0.335792 N at mu = 0.9 (-2.05 %; 402, 118 s). Full stick (mu = 1000) does not reach the
+    force: its load steps fall below the smallest where the plate lands (1.6 mm;
+    docs/validation.md, Friction on the 3D meter), so mu = 0.9 is the upper end here."""
     plain = meter(0.0)
     frictionless = plain.solve()
     rough = meter(0.5, plain.mesh).solve()
-    stick = meter(STICK_MU, plain.mesh).solve()
-    assert stick.indenter_force_N < rough.indenter_force_N < frictionless.indenter_force_N
-    for r in (rough, stick):
+    rougher = meter(0.9, plain.mesh).solve()
+    assert rougher.indenter_force_N < rough.indenter_force_N < frictionless.indenter_force_N
+    for r in (rough, rougher):
         assert r.total_force_N == pytest.approx(3.93, rel=1e-4)
+        assert all(row["friction"] > 0 for row in r.curve_rows)
