@@ -9,9 +9,9 @@ an element (a full first step into undeformed skin inverts elements at a pin edg
 Friction (``unsymmetric=True``) makes the problem non-conservative: the tangent is
 unsymmetric and there is no potential to decrease. Such a solve factorises by LU
 (``linsolve.UnsymmetricSolver``: PARDISO, else SuperLU), takes no CG steps and no
-``convexify`` shifts, and its
-line search accepts a step where the free residual norm decreases (the potential it is
-given, the normal contact's, is not used).
+``convexify`` shifts, and its line search accepts a step where the free residual norm
+decreases, or by the natural monotonicity test (``NewtonSettings.unsymmetric_merit``; the
+potential it is given, the normal contact's, is not used).
 """
 
 from __future__ import annotations
