@@ -31,12 +31,13 @@ class SuctionResult:
             ``pressure_kPa, rise_mm, rim_descent_mm, rim_force_N`` (whole device),
             ``max_penetration_mm, newton_iterations, negative_eigenvalues`` (of the
             tangent at that state, NaN where not checked; see
-            ``SuctionSettings.stability_check``).
+            ``SuctionSettings.stability_check``), with friction ``friction`` (mu).
         profiles: the dome per increment: ``pressure_kPa, axis`` (major along the arm,
             minor across), ``s_mm`` (distance from the centre along that axis),
             ``rise_mm``.
         layers: per layer ``max_von_mises_kPa`` and ``max_log_strain`` with the
-            reference (x, y, z) in mm where each occurs.
+            reference (x, y, z) in mm where each occurs; with friction the skin's row
+            carries the rim's peaks too (``physics.suction.stepping.rim_peaks``).
         stats: ``dofs, increments, newton_iterations, factorisations, wall_s,
             assembly_s, solve_s, symmetry_factor, resumed_rows`` (curve rows restored from
             a checkpoint, 0 for a solve from the start).
