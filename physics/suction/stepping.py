@@ -365,7 +365,9 @@ def rim_peaks(model: SuctionModel, u: np.ndarray, descent: float, layers: pd.Dat
               ) -> pd.DataFrame:
     """``layers`` with the surface layer's row (the skin's, else the first) carrying the
     rim contact's peaks at the end state ``u`` (mm; rim at ``descent``, mm):
-    ``max_contact_pressure_kPa`` and ``max_tangential_traction_kPa`` (the magnitude of the
+    ``max_contact_pressure_kPa`` (the pressure ``p`` of the fields; the normal traction
+    the Coulomb limit takes is ``p |n|``, a few % more at the rim's rounded edges:
+    ``RigidContact._friction``) and ``max_tangential_traction_kPa`` (the magnitude of the
     committed friction traction, per reference area) with the reference ``(x, y, z)``
     (mm) of the contact point where it peaks, ``tangential_traction_{x,y,z}_mm``, as the
     indentation's ``physics.indentation.stepping.contact_peaks``. Friction only."""
