@@ -26,6 +26,7 @@ import dataclasses
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 if not __package__:  # run as a file: the repo root on the path, for `tests.support`
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
@@ -58,13 +59,10 @@ def rim(mus: list[float], steps: list[float], pressure_kPa: float, precompressio
             mesh = model.body.mesh
             r = model.solve()
             skin = r.layers.set_index("layer").loc["skin"]
-            rows.append({"mu": mu, "step": step, "rise_mm": r.rise_mm,
-                         "suction_rise_mm": r.suction_rise_mm,
-                         "newton_iterations": r.stats["newton_iterations"],
-                         "increments": r.stats["increments"],
-                         "max_tangential_traction_kPa": float(
-                             skin.get("max_tangential_traction_kPa", 0.0)),
-                         "cpu_s": time.process_time() - t0})
+            rows.append(_row(mu, step, {"rise_mm": r.rise_mm,
+                                        "suction_rise_mm": r.suction_rise_mm,
+                                        "increments": r.stats["increments"]},
+                             r.stats, skin, t0))
             _print(rows, "rise_mm")
     return rows
 
@@ -90,14 +88,20 @@ def pin(mus: list[float], step_scale: float, length_mm: float) -> list[dict[str,
         mesh = model.mesh
         r = model.solve()
         skin = next(row for row in r.layer_rows if row["layer"] == "skin")
-        rows.append({"mu": mu, "step": step_scale, "indenter_force_N": r.indenter_force_N,
-                     "descent_mm": r.descent_mm, "newton_iterations": r.stats["newton_iterations"],
-                     "steps": r.stats["steps"],
-                     "max_tangential_traction_kPa": float(
-                         skin.get("max_tangential_traction_kPa", 0.0)),
-                     "cpu_s": time.process_time() - t0})
+        rows.append(_row(mu, step_scale, {"indenter_force_N": r.indenter_force_N,
+                                          "descent_mm": r.descent_mm,
+                                          "steps": r.stats["steps"]}, r.stats, skin, t0))
         _print(rows, "indenter_force_N")
     return rows
+
+
+def _row(mu: float, step: float, reading: dict[str, float], stats: dict[str, float],
+         skin: Any, t0: float) -> dict[str, float]:
+    """A table row: mu, the step, the ``reading`` columns, the Newton iterations, the
+    skin's (or rim's) largest tangential traction (kPa) and the CPU time since ``t0``."""
+    return {"mu": mu, "step": step, **reading, "newton_iterations": stats["newton_iterations"],
+            "max_tangential_traction_kPa": float(skin.get("max_tangential_traction_kPa", 0.0)),
+            "cpu_s": time.process_time() - t0}
 
 
 def _print(rows: list[dict[str, float]], reading: str) -> None:
