@@ -7,14 +7,19 @@ circumferential fibres (``physics.suction.forearm_body``: the same body as the s
 model). The rigid device (pin, inner-rod face, plate: the exact axisymmetric profile of
 ``meshing.profile`` revolved about its axis) stands on the top of the arm with its axis
 along the outward normal ``+z`` through ``(0, 0, skin_radius_mm)`` and descends along
-``-z``; contact is frictionless (:class:`RevolvedProfileGap` and ``physics.solver.contact``).
+``-z``; contact is frictionless, or Coulomb friction with ``contact.friction`` > 0
+(:class:`RevolvedProfileGap` and ``physics.solver.contact``; the gap carries the device's
+displacement, the frame the slip is measured in). In the quarter and half models the
+symmetry planes hold the normal displacement only, so the skin slides along them freely,
+with friction as without: a plane's in-plane slip is the mirrored model's too.
 The mesh is refined under the plate footprint (``plate`` sizes) and finer still in a disc
 about the pin (``pin_zone``, the mesher's ``core_zone``).
 
 Loading and reading. Exactly those of :class:`physics.indentation.AxisymIndentationModel`,
 which this model subclasses: adaptive descent steps, then one force-controlled
 equilibrium to the target total force (3.93 N; ``physics.indentation.force_control``, with the
-regula falsi on the descent as the fallback); the reading is the force on the
+regula falsi on the descent as the fallback; with friction descent steps to the end and
+the regula falsi, every step committed); the reading is the force on the
 pin-labelled profile segments there. Forces are for the whole device (model forces
 times the symmetry factor). The tissue stack gives the materials only: the forearm's radii set the
 thicknesses (nominal forearm: skin 1.6 mm, adipose 3.1 mm, muscle 36.2 mm radius). The
@@ -49,6 +54,7 @@ from tissuebench.physics.indentation.model import AxisymIndentationModel, Indent
 from tissuebench.physics.indentation.folds import SurfacePatch
 from tissuebench.physics.solver.kernel import TET_ORDERS, TRI_ORDERS
 from tissuebench.physics.solver.linsolve import SymmetricSolver
+from tissuebench.physics.solver.newton import NewtonSettings
 from tissuebench.physics.body import forearm_body, forearm_fibres
 from tissuebench.physics.suction.probe import layer_peaks
 
@@ -149,7 +155,7 @@ symmetry). The far field is graded fast (1 mm per mm at coarse) and sized by the
 
 FOREARM_INDENT_SETTINGS = IndentationSettings(
     intorder=6, contact_intorder=4, contact=ContactSettings(penalty_factor=100.0),
-    force_jump_fraction=0.25)
+    force_jump_fraction=0.25, newton=NewtonSettings(unsymmetric_merit="natural"))
 """Solver settings of the 3D model: P2 tetrahedra at ``intorder=6`` (15 points: order 2,
 exact for the linear stiffness and 3-4x cheaper to assemble, under-enforces the skin
 fibres' strain limiter and read 2.3 % low, module docstring; scikit-fem's order 4 has a
@@ -158,7 +164,10 @@ stiffer penalty than the axisymmetric model's 10: on the coarse faceted skin the
 multiplier updates then converge in few passes. Measured on a 60 mm forearm (plate 4 mm,
 pin zone 0.8 mm, grading 1.5: 25.6k DOFs), as-built meter, indent-3d, to 1.2 mm descent:
 penalty factor 10 / 100 / 1000 took 229 / 103 / 205 Newton iterations (1000: Newton
-itself struggles), pin force 0.08337 / 0.08341 / 0.08342 N.
+itself struggles), pin force 0.08337 / 0.08341 / 0.08342 N. With friction, Newton's
+line search takes the natural monotonicity test (``NewtonSettings.unsymmetric_merit``):
+on the short coarse forearm at mu = 0.5, 364 Newton iterations against the residual
+test's 503, the pin force 8e-6 apart (docs/validation.md, Friction on the 3D meter).
 
 The force-controlled jump waits for a quarter of the target (0.98 N), not the flat
 block's 1e-4: from early contact the 3D jump can land on another equilibrium than the
