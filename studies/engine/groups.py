@@ -63,15 +63,21 @@ study's bar is the change to frictionless."""
 
 def friction_settings(settings: Any, mu: float) -> Any:
     """``settings`` with the contact's Coulomb coefficient ``mu`` (-) on the loading path
-    every frictional reading takes (the indenter pressed on in descent steps to the end,
-    no force jump), so that ``mu = 0`` here is the frictionless reading of that path:
-    the friction rows compare readings of one path (the jump's reading differs by the
-    path tolerance, 0.14 % on the coarse as-built meter: docs/validation.md, Friction)."""
-    contact = dataclasses.replace(settings.contact, friction=float(mu))
-    out = dataclasses.replace(settings, contact=contact)
-    if getattr(out, "force_jump_fraction", None) is not None:
-        out = dataclasses.replace(out, force_jump_fraction=None)
-    return out
+    every frictional reading takes: the indenter pressed on in descent steps to the end
+    (no force jump), the suction head's pressure in increments (no direct stepping); the
+    3D meter's settings get it in their ``solver``. So ``mu = 0`` here is the
+    frictionless reading of that path: the friction rows compare readings of one path
+    (the jump's reading differs by the path tolerance, 0.14 % on the coarse as-built
+    meter: docs/validation.md, Friction)."""
+    if hasattr(settings, "solver"):  # ForearmIndentationSettings
+        return dataclasses.replace(settings, solver=friction_settings(settings.solver, mu))
+    changes: dict[str, Any] = {"contact": dataclasses.replace(settings.contact,
+                                                              friction=float(mu))}
+    if getattr(settings, "force_jump_fraction", None) is not None:
+        changes["force_jump_fraction"] = None
+    if getattr(settings, "stepping", None) == "direct":
+        changes["stepping"] = "adaptive"
+    return dataclasses.replace(settings, **changes)
 
 
 def tornado_friction(mu: float) -> float:

@@ -326,20 +326,15 @@ def _check_friction(data: dict[str, Any]) -> None:
 
 
 def with_friction(settings: Any, data: dict[str, Any]) -> Any:
-    """A model's solver ``settings`` with the study's ``friction`` as the contact's Coulomb
-    coefficient; ``settings`` themselves when it is 0 (the frictionless readings, their
-    cache keys included, unchanged). The 3D meter's settings (``solver`` and ``mesh``) get
-    it in ``solver``; the suction head's direct stepping becomes adaptive (a frictional
-    reading follows its loading path: ``physics.suction.stepping``)."""
+    """A model's solver ``settings`` with the study's ``friction`` on the frictional
+    loading path (``engine.friction_settings``); ``settings`` themselves when it is 0 (the
+    frictionless readings, their cache keys included, unchanged)."""
     mu = float(data.get("friction", 0.0))
     if mu == 0:
         return settings
-    if hasattr(settings, "solver"):  # ForearmIndentationSettings
-        return dataclasses.replace(settings, solver=with_friction(settings.solver, data))
-    changes: dict[str, Any] = {"contact": dataclasses.replace(settings.contact, friction=mu)}
-    if getattr(settings, "stepping", None) == "direct":
-        changes["stepping"] = "adaptive"
-    return dataclasses.replace(settings, **changes)
+    from tissuebench.studies.engine.groups import friction_settings
+
+    return friction_settings(settings, mu)
 
 
 def reference_design(data: dict[str, Any], device: DeviceAdapter | None = None
