@@ -8,6 +8,11 @@ the rim lowered in ``--precompression-steps``. Prints per run the rise (from the
 undeformed skin and from the seal), its change against the first mu, the Newton
 iterations, the increments, the rim's largest tangential traction and the CPU time.
 
+``head``: the as-built head (``lymphatouch-head``, ``suction-3d`` with its fibres) on the
+nominal 300 mm forearm at ``--mesh`` (default), as ``tissuebench suction --friction MU``:
+the pressure in the adaptive increments of the frictional path at each ``--mu`` (0: the
+frictionless reading of that path), or in fixed increments ``--steps``.
+
 ``pin``: the stiffness meter on the short coarse 3D forearm (``forearm-short`` cut to
 ``--forearm-length-mm`` 60, ``--mesh coarse``, the ``indent-axisym`` tissue) to the
 protocol's total force at each ``--mu``, the descent steps scaled by ``--step-scale``
@@ -15,7 +20,9 @@ protocol's total force at each ``--mu``, the descent steps scaled by ``--step-sc
 
 Run ``python -m benchmarks.convergence_friction rim --mu 0,0.1,0.3,0.5,0.9`` (minutes a
 run), ``... rim --mu 0.5 --steps 0.1,0.05,0.025`` (the increment study), ``... pin --mu
-0,0.1,0.3,0.5,0.9`` (about 2 min a frictional run on one core). Records:
+0,0.1,0.3,0.5,0.9`` (about 2 min a frictional run on one core), ``... head --mesh coarse``
+(minutes a run), ``... head --mu 0.5 --steps 0.1,0.05`` (the default mesh: about 10
+CPU-minutes a frictional run). Records:
 docs/validation.md, Friction on the suction rim / on the 3D meter.
 """
 
@@ -62,6 +69,40 @@ def rim(mus: list[float], steps: list[float], pressure_kPa: float, precompressio
             rows.append(_row(mu, step, {"rise_mm": r.rise_mm,
                                         "suction_rise_mm": r.suction_rise_mm,
                                         "increments": r.stats["increments"]},
+                             r.stats, skin, t0))
+            _print(rows, "rise_mm")
+    return rows
+
+
+def head(mus: list[float], steps: list[float], mesh_level: str) -> list[dict[str, float]]:
+    """One row per (mu, increment) of the as-built head on the nominal forearm (module
+    docstring); a step of 0 keeps ``tissuebench suction``'s adaptive increments."""
+    from tissuebench.designspace import presets
+    from tissuebench.physics.suction import MESH_LEVELS, SuctionSettings, suction_model
+    from tissuebench.studies.engine import friction_settings
+
+    base = SuctionSettings()
+    base = dataclasses.replace(base, mesh=dataclasses.replace(base.mesh,
+                                                              **MESH_LEVELS[mesh_level]))
+    rows: list[dict[str, float]] = []
+    mesh = None
+    for mu in mus:
+        for step in steps:
+            s = friction_settings(base, mu)  # mu = 0: the frictionless reading of that path
+            if step > 0:
+                s = dataclasses.replace(s, first_step=step, max_step=step,
+                                        min_step=min(s.min_step, step))
+            t0 = time.process_time()
+            model = suction_model(presets.device("lymphatouch-head"),
+                                  presets.tissue("suction-3d"),
+                                  presets.forearm("forearm-nominal"), s, mesh=mesh)
+            mesh = model.body.mesh
+            r = model.solve()
+            skin = r.layers.set_index("layer").loc["skin"]
+            rows.append(_row(mu, step, {"rise_mm": r.rise_mm,
+                                        "suction_rise_mm": r.suction_rise_mm,
+                                        "increments": r.stats["increments"],
+                                        "dofs": float(model.ndofs)},
                              r.stats, skin, t0))
             _print(rows, "rise_mm")
     return rows
@@ -120,6 +161,11 @@ def main(argv: list[str] | None = None) -> list[dict[str, float]]:
     r.add_argument("--steps", default="0.1", help="pressure increments, fractions of the target")
     r.add_argument("--pressure-kPa", type=float, default=13.3)
     r.add_argument("--precompression-steps", type=int, default=2)
+    h = sub.add_parser("head", help="the as-built suction head's rise on the nominal forearm")
+    h.add_argument("--mu", default="0,0.1,0.3,0.5,0.9", help="friction coefficients")
+    h.add_argument("--steps", default="0", help="fixed pressure increments, fractions of the "
+                   "target; 0: tissuebench suction's adaptive increments")
+    h.add_argument("--mesh", choices=("coarse", "default", "fine"), default="default")
     p = sub.add_parser("pin", help="the short coarse 3D meter's pin force")
     p.add_argument("--mu", default="0,0.1,0.3,0.5,0.9", help="friction coefficients")
     p.add_argument("--step-scale", type=float, default=1.0,
@@ -129,6 +175,8 @@ def main(argv: list[str] | None = None) -> list[dict[str, float]]:
     if args.what == "rim":
         return rim(_floats(args.mu), _floats(args.steps), args.pressure_kPa,
                    args.precompression_steps)
+    if args.what == "head":
+        return head(_floats(args.mu), _floats(args.steps), args.mesh)
     return pin(_floats(args.mu), args.step_scale, args.forearm_length_mm)
 
 

@@ -71,7 +71,40 @@ def test_the_reports_curve_of_a_suction_design_is_read_on_its_forearm(monkeypatc
     with pytest.raises(RuntimeError, match="stop"):
         evaluation.design_details(s, [s.base()])
     parts = {g.labels["part"]: (g, st) for g, st in seen}
-    assert set(parts) == {"tornado", "curve"}
+    assert set(parts) == {"tornado", "friction", "curve"}
     assert parts["curve"][0].forearm == parts["tornado"][0].forearm is not None
     assert parts["tornado"][1].stepping == "direct"
     assert parts["curve"][1].stepping == "adaptive"
+    # The rim's friction bar: mu 0.5 against the frictionless reading of the same
+    # increments (the curve's own settings, so one solve serves both).
+    friction = {g.labels["friction"]: st for g, st in seen if g.labels["part"] == "friction"}
+    assert sorted(friction) == [0.0, 0.5]
+    assert all(st.stepping == "adaptive" for st in friction.values())
+    assert friction[0.0] == parts["curve"][1]
+    assert friction[0.5].contact.friction == 0.5
+
+
+@pytest.mark.slow
+def test_a_suction_designs_tornado_has_the_rims_friction_bar(monkeypatch, tmp_path):
+    """The tornado of a suction design, real solves on the quick study's short coarse
+    forearm (one tissue parameter, to keep it to minutes): the rim's friction bar is the
+    rise at mu 0.5 against the frictionless rise of the same increments, and the rim's
+    friction lowers the rise (it holds the skin drawn in from under the rim: -6.0 % on the
+    tests' small model at 13.3 kPa, docs/validation.md, Friction on the suction rim)."""
+    from tissuebench.studies.optimisation import evaluation
+    from tissuebench.studies.optimisation.spec import spec
+
+    monkeypatch.setattr(evaluation, "applicable_parameters", lambda _: ("skin.E_MPa",))
+    s = spec({**{k: v for k, v in QUICK_SUCTION.items() if k != "details"},
+              "cache_dir": str(tmp_path / "cache")})
+    design = s.base()
+    (details,) = evaluation.design_details(s, [design])
+    tornado = details["tornado"].set_index("parameter")
+    assert list(tornado.index.unique()) == ["skin.E_MPa", "contact.friction"]
+    fr = tornado.loc["contact.friction"]
+    assert fr.factor == 0.5
+    assert -15.0 < fr.change_pct < -0.5
+    assert fr.sensitivity_pct == pytest.approx(abs(fr.change_pct))
+    # a stiffer skin lowers the dome, a softer one raises it
+    skin = tornado.loc["skin.E_MPa"].set_index("factor").change_pct
+    assert skin[2.0] < 0 < skin[0.5]

@@ -209,17 +209,24 @@ def test_parameter_table_config_and_groups() -> None:
             pt.validate_config({"friction": bad})
     groups = pt.build_groups(pt.validate_config({}))
     kinds = [g.model for g in groups]
-    # the meter's tissue group, its friction groups (frictionless on the frictional path,
-    # then the four coefficients); the suction rim is frictionless
-    assert kinds == ["indentation-axisym"] * 6 + ["suction-3d"]
+    # each device's tissue group, then its friction groups (frictionless on the frictional
+    # path, then the four coefficients): the meter's pin and plate and the suction rim
+    assert kinds == ["indentation-axisym"] * 6 + ["suction-3d"] * 6
     # every applicable parameter at 50 % and 200 %: 8 parameters of the fibre sets
-    assert [len(g.variants) for g in groups] == [16, 0, 0, 0, 0, 0, 16]
+    assert [len(g.variants) for g in groups] == [16, 0, 0, 0, 0, 0] * 2
     assert groups[0].local and groups[0].local == groups[6].local  # both devices: local too
-    assert [g.labels.get("friction") for g in groups[1:6]] == [0.0, 0.1, 0.3, 0.5, 0.9]
-    settings = pt.group_settings(groups, pt.settings_with_mesh({}))
-    assert [s.contact.friction for s in settings] == [0.0, 0.0, 0.1, 0.3, 0.5, 0.9, 0.0]
-    # the tissue rows keep the jump; every friction row's reading is of descent steps
+    for first in (1, 7):
+        assert [g.labels.get("friction") for g in groups[first:first + 5]] == [
+            0.0, 0.1, 0.3, 0.5, 0.9]
+    from tissuebench.physics.suction import SuctionSettings
+
+    settings = (pt.group_settings(groups[:6], pt.settings_with_mesh({}))
+                + pt.group_settings(groups[6:], SuctionSettings()))
+    assert [s.contact.friction for s in settings] == [0.0, 0.0, 0.1, 0.3, 0.5, 0.9] * 2
+    # the tissue rows keep the jump; every friction row's reading is of descent steps (of
+    # pressure increments: the suction head's default already)
     assert [s.force_jump_fraction is None for s in settings[:2]] == [False, True]
+    assert all(s.stepping == "adaptive" for s in settings[6:])
     assert [g.model for g in pt.build_groups(pt.validate_config({"friction": []}))] == [
         "indentation-axisym", "suction-3d"]
 
