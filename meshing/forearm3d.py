@@ -6,7 +6,9 @@ Symmetry: the mid-length plane ``y = 0`` always (``y >= 0`` kept, SYM_Y), and ``
 too (``x >= 0`` kept, SYM_X) when the bones mirror each other, or when asked for with
 unequal bones (``symmetry="quarter"``: both bones at their mean radius,
 :meth:`~designspace.forearm.ForearmGeometry.mirrored_bones`); a quarter model then holds
-only the ulna (``x > 0``), the radius bone being its mirror image.
+only the ulna (``x > 0``), the radius bone being its mirror image. ``symmetry="half-x"``
+keeps ``x >= 0`` over the whole length (a device moving along the arm): the bones
+mirrored as for ``"quarter"``.
 
 How it is built. Skin and adipose are thin shells (1.6 and 3.1 mm on a 300 mm
 segment): isotropic tetrahedra with two elements through the skin would cost ~20k
@@ -49,8 +51,8 @@ from tissuebench.meshing.tagged import (
     TaggedMesh, add_group, add_min_size_field, assemble, mathex_float, read_gmsh,
 )
 
-Symmetry = Literal["auto", "quarter", "half", "full"]
-SYMMETRIES: tuple[str, ...] = ("auto", "quarter", "half", "full")
+Symmetry = Literal["auto", "quarter", "half", "half-x", "full"]
+SYMMETRIES: tuple[str, ...] = ("auto", "quarter", "half", "half-x", "full")
 _OUTER = "_muscle_outer"  # helper group: outer muscle surface, the base of the extrusion
 
 
@@ -139,8 +141,9 @@ def build_forearm_mesh(forearm: ForearmGeometry,
         symmetry: ``"auto"``: quarter model (``x, y >= 0``) if the bones are symmetric,
             else half (``y >= 0``); ``"quarter"``: quarter model always, unequal bones
             both at their mean radius (``ForearmGeometry.mirrored_bones``, recorded as
-            ``info["bones_mirrored"]``); ``"half"``: half model always; ``"full"``: no
-            symmetry (``|y| <= L/2``, both sides).
+            ``info["bones_mirrored"]``); ``"half"``: half model always; ``"half-x"``:
+            ``x >= 0`` over ``|y| <= L/2``, bones mirrored as for ``"quarter"``;
+            ``"full"``: no symmetry (``|y| <= L/2``, both sides).
         core_zone: ``(radius_mm, h_mm)``: a second, finer zone, a disc of that plan
             radius centred at the top (through skin and adipose), meshed at ``h_mm`` and
             graded out like the footprint (an indenter pin inside a plate footprint).
@@ -150,7 +153,7 @@ def build_forearm_mesh(forearm: ForearmGeometry,
         Linear tetrahedra with subdomains SKIN/ADIPOSE/MUSCLE and boundaries SURFACE,
         ENDS, the bone surfaces present (BONE_RADIUS at x < 0, BONE_ULNA at x > 0) and the
         symmetry planes used (SYM_Y, SYM_X). ``info["symmetry"]`` is ``"quarter"``,
-        ``"half"`` or ``"full"``; ``info["layers"]`` the elements through each shell.
+        ``"half"``, ``"half-x"`` or ``"full"``; ``info["layers"]`` the elements through each shell.
 
     Raises:
         DesignError: on a bad footprint or symmetry, or a refined zone that would need more
@@ -158,20 +161,21 @@ def build_forearm_mesh(forearm: ForearmGeometry,
         MeshingError: if gmsh fails.
     """
     check_choice("symmetry", symmetry, SYMMETRIES)
-    mirrored = symmetry == "quarter" and not forearm.bones_symmetric
-    if symmetry == "quarter":
+    mirrored = symmetry in ("quarter", "half-x") and not forearm.bones_symmetric
+    if symmetry in ("quarter", "half-x"):
         forearm = forearm.mirrored_bones()
     rs, ra, rm = forearm.skin_radius_mm, forearm.adipose_radius_mm, forearm.muscle_radius_mm
     a = check_range("footprint_semi_axes_mm[0]", footprint_semi_axes_mm[0], 0.0,
                     forearm.length_mm / 2, "mm", low_open=True)
     b = check_range("footprint_semi_axes_mm[1]", footprint_semi_axes_mm[1], 0.0, rs, "mm",
                     low_open=True)
-    kind = "full" if symmetry == "full" else (
+    kind = symmetry if symmetry in ("full", "half-x") else (
         "quarter" if symmetry in ("auto", "quarter") and forearm.bones_symmetric else "half")
+    sym_x, full_y = kind in ("quarter", "half-x"), kind in ("full", "half-x")
     ts, ta = forearm.skin_thickness_mm, forearm.adipose_thickness_mm
     n_skin, n_adipose = sizes.skin_elements, sizes.adipose_layers(ta)
     A, B = a + sizes.margin_mm, b + sizes.margin_mm
-    share = {"full": 1.0, "half": 0.5, "quarter": 0.25}[kind]
+    share = {"full": 1.0, "half": 0.5, "half-x": 0.5, "quarter": 0.25}[kind]
     estimate = share * math.pi * A * B / (0.866 * sizes.h_fine_mm ** 2) * (1 + n_skin + n_adipose)
     h_min = sizes.h_fine_mm
     if core_zone is not None:
@@ -184,10 +188,10 @@ def build_forearm_mesh(forearm: ForearmGeometry,
                           f"the refined zone would need about {estimate:.3g} vertices")
 
     half_length = forearm.length_mm / 2
-    y0 = -half_length if kind == "full" else 0.0
+    y0 = -half_length if full_y else 0.0
     bones = [(BONE_RADIUS, -forearm.bone_half_spacing_mm, forearm.radius_bone_radius_mm),
              (BONE_ULNA, forearm.bone_half_spacing_mm, forearm.ulna_radius_mm)]
-    if kind == "quarter":
+    if sym_x:
         bones = bones[1:]
     zb = -forearm.bone_depth_mm
     slope = sizes.grading - 1.0
@@ -213,7 +217,7 @@ def build_forearm_mesh(forearm: ForearmGeometry,
                             "layers": {SKIN: n_skin, ADIPOSE: n_adipose},
                             "far_shell_mm": far_shell,
                             "y_range_mm": (y0, half_length),
-                            "x_min_mm": 0.0 if kind == "quarter" else -rs}
+                            "x_min_mm": 0.0 if sym_x else -rs}
     # Only the background field sets sizes; Frontal-Delaunay surfaces, Delaunay volume
     # (Netgen optimisation tripled the time for no gain in the 1 % quality quantile).
     # The floor matters: letting a 0.25 mm bone gap set 0.25 mm sizes gave a sliver of
@@ -228,7 +232,7 @@ def build_forearm_mesh(forearm: ForearmGeometry,
         muscle = (3, occ.addCylinder(0.0, y0, 0.0, 0.0, length, 0.0, rm))
         holes = [(3, occ.addCylinder(xb, y0, zb, 0.0, length, 0.0, rb)) for _, xb, rb in bones]
         pieces, _ = occ.cut([muscle], holes)
-        if kind == "quarter":
+        if sym_x:
             box = (3, occ.addBox(0.0, y0 - 1.0, -rm - 1.0, rm + 1.0, length + 2.0, 2 * rm + 2.0))
             pieces, _ = occ.intersect(pieces, [box])
         if len(pieces) != 1:
@@ -305,10 +309,11 @@ def _classify_surfaces(model: Any, forearm: ForearmGeometry,
                        y0: float, y1: float) -> dict[str, list[int]]:
     """The muscle's boundary surfaces by kind and position."""
     tol = 1e-6 * forearm.skin_radius_mm
+    sym_x, full_y = kind in ("quarter", "half-x"), kind in ("full", "half-x")
     groups: dict[str, list[int]] = {_OUTER: [], ENDS: []}
-    if kind != "full":
+    if not full_y:
         groups[SYM_Y] = []
-    if kind == "quarter":
+    if sym_x:
         groups[SYM_X] = []
     groups.update({name: [] for name, _, _ in bones})
     zb = -forearm.bone_depth_mm
@@ -316,11 +321,11 @@ def _classify_surfaces(model: Any, forearm: ForearmGeometry,
         x, y, z = _midpoint(model, 2, tag)
         surface_type = model.getType(2, tag)
         if surface_type == "Plane":
-            if abs(y - y1) < tol or (kind == "full" and abs(y - y0) < tol):
+            if abs(y - y1) < tol or (full_y and abs(y - y0) < tol):
                 groups[ENDS].append(tag)
             elif abs(y - y0) < tol:
                 groups[SYM_Y].append(tag)
-            elif kind == "quarter" and abs(x) < tol:
+            elif sym_x and abs(x) < tol:
                 groups[SYM_X].append(tag)
             else:
                 raise MeshingError(f"unexpected plane surface {tag} at {(x, y, z)}")
@@ -343,17 +348,18 @@ def _classify_edges(model: Any, outer: list[int], kind: str, y0: float, y1: floa
                     rm: float) -> dict[str, list[int]]:
     """Curves bounding the outer muscle surface, by the plane they lie in (seams skipped)."""
     tol = 1e-6 * rm
+    sym_x, full_y = kind in ("quarter", "half-x"), kind in ("full", "half-x")
     groups: dict[str, list[int]] = {}
     boundary = model.getBoundary([(2, t) for t in outer], combined=False, oriented=False)
     for tag in sorted({abs(t) for _, t in boundary}):
         x, y, _ = _midpoint(model, 1, tag)
         box = model.getBoundingBox(1, tag)  # padded by ~1e-7 by OCC
         flat_y = abs(box[4] - box[1]) < tol
-        if flat_y and (abs(y - y1) < tol or (kind == "full" and abs(y - y0) < tol)):
+        if flat_y and (abs(y - y1) < tol or (full_y and abs(y - y0) < tol)):
             name = ENDS
         elif flat_y and abs(y - y0) < tol:
             name = SYM_Y
-        elif kind == "quarter" and abs(x) < tol:
+        elif sym_x and abs(x) < tol:
             name = SYM_X
         else:
             continue  # the cylinder's seam line
@@ -375,9 +381,9 @@ def _gap_lines(forearm: ForearmGeometry, bones: list[tuple[str, float, float]],
         width = forearm.muscle_radius_mm - centre - rb
         mid = (centre + rb + forearm.muscle_radius_mm) / 2
         lines.append((mid * xb / centre, mid * zb / centre, width))
-        if kind == "quarter":
+        if kind in ("quarter", "half-x"):
             lines.append(((xb - rb) / 2, zb, xb - rb))
-    if kind != "quarter":
+    if kind not in ("quarter", "half-x"):
         rr, ru = forearm.radius_bone_radius_mm, forearm.ulna_radius_mm
         width = 2 * forearm.bone_half_spacing_mm - rr - ru
         lines.append(((rr - ru) / 2, zb, width))

@@ -78,7 +78,7 @@ def forearm_body(forearm: ForearmGeometry, tissue: TissueStack, mesh: TaggedMesh
         supports.append((mesh.boundaries[SYM_X], (0,)))
     if SYM_Y in mesh.boundaries:
         supports.append((mesh.boundaries[SYM_Y], (1,)))
-    factor = {"quarter": 4.0, "half": 2.0, "full": 1.0}[mesh.info["symmetry"]]
+    factor = {"quarter": 4.0, "half": 2.0, "half-x": 2.0, "full": 1.0}[mesh.info["symmetry"]]
     return SuctionBody(mesh, tissue_materials(tissue), tuple(supports), forearm.skin_radius_mm,
                        True, forearm_fibres if tissue.skin.has_fibres else None, factor)
 

@@ -13,10 +13,12 @@ from tissuebench.physics.poro.conditions import (
 )
 from tissuebench.physics.poro.formulation import KINEMATICS, PoroKernel
 from tissuebench.physics.poro.laws import (
-    EffectiveStress, HolmesMow, NeoHookean, Region, permeability, porosity,
+    EffectiveStress, HolmesMow, NeoHookean, Region, ViscoNeoHookean, permeability,
+    porosity,
 )
 from tissuebench.physics.poro.stepping import PoroRun, PoroSettings, PoroState, run
 
 __all__ = ["EffectiveStress", "Fixed", "HolmesMow", "KINEMATICS", "Load", "NeoHookean",
            "Plate", "PorePressure", "PoroKernel", "PoroProblem", "PoroRun", "PoroSettings",
-           "PoroState", "Region", "Schedule", "permeability", "porosity", "run"]
+           "PoroState", "Region", "Schedule", "ViscoNeoHookean", "permeability", "porosity",
+           "run"]

@@ -27,6 +27,7 @@ from numpy.typing import ArrayLike, NDArray
 from tissuebench.designspace.errors import DesignError, check_range
 from tissuebench.designspace.tissue import Layer
 from tissuebench.physics.solver.materials import DEFAULT_SMOOTHING, c10_d1, fibres, neo_hookean
+from tissuebench.physics.solver.viscoelastic import prony_neo_hookean
 
 Array = NDArray[np.float64]
 Directions = Union[ArrayLike, Callable[[Array], ArrayLike]]
@@ -136,6 +137,46 @@ class NeoHookean:
         return cls(layer.E_MPa, layer.nu, layer.eps0 if with_fibres else None,
                    layer.E_f_MPa if with_fibres else 0.0,
                    fibre_directions if with_fibres else None, smoothing)
+
+
+@dataclass(frozen=True)
+class ViscoNeoHookean:
+    """The viscohyperelastic law (:func:`physics.solver.viscoelastic.prony_neo_hookean`:
+    neo-Hookean with a one-term Prony series on the shear) as an effective stress.
+
+    History per point: ``Q_n`` and ``S_iso_n`` (MPa) flattened, 18 floats
+    (``viscoelastic.HISTORY_SHAPE``); zeros is the unstrained state at rest. The tangent
+    is the law's algorithmic one at the step's fixed history.
+
+    Attributes:
+        E_MPa: instantaneous small-strain Young's modulus, MPa.
+        nu: instantaneous small-strain Poisson's ratio (-), in (-1, 0.5).
+        g1: relaxing fraction of the instantaneous shear modulus (-), in [0, 1).
+        tau_s: relaxation time, s, > 0.
+    """
+
+    E_MPa: float
+    nu: float
+    g1: float
+    tau_s: float
+    history_size: int = field(default=18, init=False)
+
+    def __post_init__(self) -> None:
+        check_range("E_MPa", self.E_MPa, 0.0, 1e5, "MPa", low_open=True)
+        check_range("nu", self.nu, -1.0, 0.5, low_open=True, high_open=True)
+        check_range("g1", self.g1, 0.0, 1.0, high_open=True)
+        check_range("tau_s", self.tau_s, 0.0, 1e12, "s", low_open=True)
+
+    def __call__(self, F: Array, x: Array, history: Array, dt_s: float
+                 ) -> tuple[Array, Array, Array]:
+        C10, D1 = c10_d1(self.E_MPa, self.nu)
+        h = np.asarray(history, dtype=float).reshape(-1, 2, 3, 3)
+        _, P, A, new = prony_neo_hookean(F, C10, D1, self.g1, self.tau_s, dt_s, h)
+        return P, A, new.reshape(h.shape[0], 18)
+
+    def describe(self) -> dict[str, Any]:
+        return {"law": "prony-neo-Hookean", "E_MPa": self.E_MPa, "nu": self.nu,
+                "g1": self.g1, "tau_s": self.tau_s}
 
 
 @dataclass(frozen=True)
