@@ -62,21 +62,23 @@ def test_moving_head_tangent_matches_central_differences(model: TherapyModel) ->
     h = 1e-6
     fd = (model.head(0.0, u + h * du)[0] - model.head(0.0, u - h * du)[0]) / (2 * h)
     err = np.linalg.norm(K @ du - fd) / np.linalg.norm(fd)
-    assert err < 1e-6  # measured 2e-9 (the gap's Hessian by differences, rim module)
+    # Measured 1.9e-9 (h 1e-6; 2.8e-10 at h 1e-5): docs/validation.md, Therapy model.
+    assert err < 1e-6
 
 
 def test_the_load_and_the_rim_move_with_the_head(model: TherapyModel) -> None:
     X = model.kernel.basis.doflocs  # (3, ndofs_u): each DOF's node position
-    z_dofs = model.kernel.basis.nodal_dofs[2]
+    b = model.kernel.basis
+    z_dofs = np.concatenate([b.nodal_dofs[2], b.edge_dofs[2]])  # the z-components
     totals, centres = [], []
     for y in (-1.0, 0.0, 1.0):
-        f = model.head.unit_load(y)
-        totals.append(f[z_dofs].sum() + f[model.kernel.basis.edge_dofs[2]].sum())
-        fz = f[np.concatenate([z_dofs, model.kernel.basis.edge_dofs[2]])]
-        yz = X[1, np.concatenate([z_dofs, model.kernel.basis.edge_dofs[2]])]
-        centres.append(float(np.sum(fz * yz) / np.sum(fz)))
-    # The resultant of a unit cap pressure over the half ellipse, pi a b / 3 (reference
-    # area, a flat approximation of the 5 mm-wide aperture on the 40.9 mm arm).
+        fz = model.head.unit_load(y)[z_dofs]
+        totals.append(fz.sum())
+        centres.append(float(np.sum(fz * X[1, z_dofs]) / np.sum(fz)))
+    # The resultant of a unit cap pressure over the half ellipse, pi a b / 3 (on the
+    # plan area; the facets are nearly flat under the 5 mm half-width on the 40.9 mm
+    # arm), and its centre at the head's: measured within 3.1 % and 0.074 mm on the 7 mm
+    # facets (docs/validation.md, Therapy model).
     np.testing.assert_allclose(totals, np.pi * 7.0 * 5.0 / 3.0, rtol=0.05)
     np.testing.assert_allclose(centres, [-1.0, 0.0, 1.0], atol=0.1)
     # The rim: a skin point's gap is that of the same point relative to the head.
@@ -102,7 +104,8 @@ def test_fluid_leaving_the_drained_faces_is_the_porous_volume_change(
     change = result.table["porous_volume_change_mm3"].to_numpy()
     assert np.abs(change).max() > 1e-3  # the suction does move fluid
     # Equal to the solver's tolerance on the pressure rows (rtol 1e-8 of the step's
-    # volume-change and flux norms): measured 1e-12 mm^3 against changes of 1e-2 mm^3.
+    # volume-change and flux norms): measured 2.7e-11 mm^3 against a change of 0.36 mm^3
+    # (docs/validation.md, Therapy model).
     np.testing.assert_allclose(drained_total, change, rtol=0, atol=1e-7)
 
 
