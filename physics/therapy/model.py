@@ -33,7 +33,7 @@ import numpy as np
 from skfem import ElementTetP2, ElementVector, FacetBasis
 
 from tissuebench.designspace import presets
-from tissuebench.designspace.errors import DesignError, check_choice, check_range
+from tissuebench.designspace.errors import DesignError, check_choice, check_order, check_range
 from tissuebench.designspace.forearm import ForearmGeometry
 from tissuebench.designspace.suction import SuctionHeadDesign
 from tissuebench.designspace.tissue import TissueStack
@@ -46,6 +46,7 @@ from tissuebench.physics.poro import (
     Fixed, NeoHookean, PorePressure, PoroKernel, PoroProblem, PoroSettings, Region,
     ViscoNeoHookean,
 )
+from tissuebench.physics.solver.kernel import TET_ORDERS
 from tissuebench.physics.solver.viscoelastic import ADIPOSE_G1, ADIPOSE_TAU_S
 from tissuebench.physics.suction.load import N0
 from tissuebench.physics.suction.probe import SurfaceProbe
@@ -119,7 +120,7 @@ class TherapySettings:
         check_range("precompression_mm", self.precompression_mm, 0.0, 3.0, "mm")
         check_range("lift_mm", self.lift_mm, 0.1, 20.0, "mm")
         check_range("penalty_factor", self.penalty_factor, 0.0, 1e6, low_open=True)
-        check_choice("intorder", self.intorder, (2, 5, 6, 7))
+        check_order("intorder", self.intorder, TET_ORDERS)
         check_range("time_refine", self.time_refine, 1, 100)
         check_range("travel_step_mm", self.travel_step_mm, 0.01, 100.0, "mm")
         check_range("relaxation_first_s", self.relaxation_first_s, 1e-6, 100.0, "s")

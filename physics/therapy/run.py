@@ -110,7 +110,10 @@ class _Probes:
     def probes(self) -> dict[str, Callable[[PoroState], float]]:
         names = [c for c in COLUMNS if c.startswith(("skin_", "muscle_", "fluid_", "porous_"))
                  and c != "skin_fluid_displacement_mean_y_mm"]
-        return {n: (lambda st, n=n: self.values(st)[n]) for n in names}
+        return {n: self._probe(n) for n in names}
+
+    def _probe(self, name: str) -> Callable[[PoroState], float]:
+        return lambda st: self.values(st)[name]
 
 
 def schedule_of(model: TherapyModel, timeline: Timeline) -> Schedule:
