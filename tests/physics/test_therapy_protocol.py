@@ -14,10 +14,7 @@ from tissuebench.physics.solver.materials import c10_d1, neo_hookean
 from tissuebench.physics.therapy.protocol import (
     CONTINUOUS, CYCLIC, LIFT_FRACTION, Protocol, protocol,
 )
-
-
-def _phases(p: Protocol) -> list[tuple[str, int, float, float]]:
-    return [(s.phase, s.cycle, s.t0_s, s.t1_s) for s in p.timeline(0.2, 2.0).segments]
+from tests.support.finite_differences import fd_dF
 
 
 def test_cyclic_preset_phases_and_times() -> None:
@@ -100,16 +97,6 @@ def test_total_travel_is_bounded_and_presets_are_named() -> None:
     assert protocol("cyclic", pressure_kPa=10.0).pressure_MPa == pytest.approx(0.01)
 
 
-def _fd_dF(fun, F: np.ndarray, h: float = 1e-7) -> np.ndarray:
-    out = np.zeros(F.shape + (3, 3))
-    for k in range(3):
-        for L in range(3):
-            d = np.zeros((3, 3))
-            d[k, L] = h
-            out[..., k, L] = (fun(F + d) - fun(F - d)) / (2 * h)
-    return out
-
-
 def test_visco_effective_stress_tangent_and_history() -> None:
     law = ViscoNeoHookean(0.84e-3, 0.4, 0.39, 700.0)
     rng = np.random.default_rng(3)
@@ -119,7 +106,7 @@ def test_visco_effective_stress_tangent_and_history() -> None:
     _, _, h = law(F0, x, np.zeros((4, 18)), 0.0)
     assert h.shape == (4, 18)
     P, A, h1 = law(F1, x, h, 50.0)
-    A_fd = _fd_dF(lambda G: law(G, x, h, 50.0)[0], F1)
+    A_fd = fd_dF(lambda G: law(G, x, h, 50.0)[0], F1, 1e-7)
     np.testing.assert_allclose(A, A_fd, atol=1e-8 * np.abs(A).max())
     # The first step from rest (dt = 0) is the instantaneous neo-Hookean law.
     C10, D1 = c10_d1(0.84e-3, 0.4)
