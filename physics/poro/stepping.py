@@ -218,7 +218,10 @@ class _Stepper:
             return math.inf, a, R, K, r
         s = self.settings
         nu = self.kernel.ndofs_u
-        scale_u = float(np.linalg.norm(R[:nu]) + np.linalg.norm(f[:nu]))
+        # The extra term's forces (contact, a moving load) count as external forces:
+        # without them a problem loaded only through it has a scale of its own residual.
+        scale_u = float(np.linalg.norm(a.residual[:nu]) + np.linalg.norm(R[:nu] - a.residual[:nu])
+                        + np.linalg.norm(f[:nu]))
         tol_u = s.atol_N + s.rtol * scale_u
         tol_p = s.atol_volume * self.red.volume_mm3 + s.rtol * a.fluid_scale_mm3
         ru = float(np.linalg.norm(r[:self.red.nu_cols]))

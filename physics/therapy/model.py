@@ -95,7 +95,8 @@ class TherapySettings:
         travel_step_mm: largest head move in one step, mm; 1.
         relaxation_first_s: the relaxation's first step, s; 0.01 (geometric growth).
         symmetry: ``"half-x"`` (module docstring) or ``"full"``.
-        poro: the stepper's Newton settings.
+        poro: the stepper's Newton settings (at most 10 iterations a step: a step that
+            needs more is cheaper cut, docs/performance.md, Therapy model).
     """
 
     mesh: str | ForearmMeshSizes = "default"
@@ -110,7 +111,7 @@ class TherapySettings:
     travel_step_mm: float = 1.0
     relaxation_first_s: float = 0.01
     symmetry: str = "half-x"
-    poro: PoroSettings = field(default_factory=PoroSettings)
+    poro: PoroSettings = field(default_factory=lambda: PoroSettings(max_iterations=10))
 
     def __post_init__(self) -> None:
         if isinstance(self.mesh, str):
@@ -142,6 +143,7 @@ class TherapySettings:
     def describe(self) -> dict[str, Any]:
         d = dataclasses.asdict(self)
         d["steps"] = dict(self.steps)
+        d["poro"] = dict(self.poro.__dict__)
         return d
 
 
