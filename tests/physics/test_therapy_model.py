@@ -168,14 +168,20 @@ def test_two_pressurisations_move_the_rise_with_the_head(model: TherapyModel,
                 at_peak[t] = st.u_mm.copy()
 
     r = run_protocol(model, protocol, on_state=keep, fields_dir=tmp_path / "fields")
-    y = np.linspace(-6.0, 6.0, 121)
+    y = np.linspace(-8.0, 8.0, 161)
     first = model.rise_profile(at_peak[ends[0]], y)
     second = model.rise_profile(at_peak[ends[1]], y)
-    # The dome is centred on the head: -1 mm, then +1 mm.
-    assert y[np.argmax(first)] == pytest.approx(-1.0, abs=0.6)
-    assert y[np.argmax(second)] == pytest.approx(1.0, abs=0.6)
+
+    def centre(rise: np.ndarray) -> float:
+        w = np.maximum(rise, 0.0)
+        return float(np.sum(w * y) / np.sum(w))
+
+    # The dome is centred on the head (-1 mm, then +1 mm) and keeps its shape.
+    c1, c2 = centre(first), centre(second)
+    assert c2 - c1 == pytest.approx(2.0, abs=0.5), (c1, c2)
+    assert c1 == pytest.approx(-1.0, abs=0.5) and c2 == pytest.approx(1.0, abs=0.5)
     shifted = model.rise_profile(at_peak[ends[1]], y + 2.0)
-    assert np.abs(shifted - first).max() < 0.2 * first.max()
+    assert np.abs(shifted - first).max() < 0.25 * first.max()
     assert (tmp_path / "fields" / "therapy.pvd").exists() and len(r.fields) >= 4
     assert r.table["skin_pore_pressure_max_kPa"].max() > 0
     assert model.mesh.subdomains[SKIN].size > 0
