@@ -18,9 +18,9 @@ re-assembled for each new ``t`` (a sparse product on fixed quadrature points).
 
 Shortcuts (stated): a pure penalty (no augmented-Lagrangian updates: the poro stepper's
 Newton has no multiplier loop), so the rim penetrates by ``pressure / eps`` (``eps =
-penalty_factor E_skin / h_fine``, a 100-fold stiffer penalty than the suction model's
-starting one: under 1 % of the 0.2 mm pre-compression at the rim's contact pressures);
-the load acts on the reference area along a fixed normal, as in the suction model.
+penalty_factor E_skin / h_fine``, the factor 100 times the suction model's starting one;
+the penetration measured: docs/validation.md, Therapy model: rim penetration); the load
+acts on the reference area along a fixed normal, as in the suction model.
 """
 
 from __future__ import annotations
