@@ -345,7 +345,10 @@ def run(problem: PoroProblem, schedule: Schedule, *, settings: PoroSettings | No
                        *problem.arrays(), t0_state.x])
     rows: list[dict[str, Any]] = []
     state = t0_state
-    dt_next = schedule.dt_initial_s
+    # Adaptive: the next step's length. Prescribed: within an interval that was cut, the
+    # next sub-step's (the length that converged, doubled after a sub-step without a
+    # cut), not the whole remainder, which would fail again; None at an interval's start.
+    dt_next = schedule.dt_initial_s if schedule.adaptive else None
     resumed = None
     saved = checkpoint.load(key) if checkpoint is not None else None
     if saved is not None:
@@ -403,7 +406,7 @@ def run(problem: PoroProblem, schedule: Schedule, *, settings: PoroSettings | No
     for target in targets:
         while state.t_s < target * (1 - 1e-12):
             remaining = target - state.t_s
-            dt = remaining if not schedule.adaptive else min(
+            dt = min(remaining, dt_next or remaining) if not schedule.adaptive else min(
                 remaining, schedule.dt_max_s, dt_next or remaining)
             if dt < remaining and remaining - dt < 1e-9 * remaining:
                 dt = remaining
@@ -424,6 +427,12 @@ def run(problem: PoroProblem, schedule: Schedule, *, settings: PoroSettings | No
             if schedule.adaptive:
                 grow = its <= schedule.easy_iterations and cuts == 0
                 dt_next = dt * schedule.growth if grow else dt
+            elif dt >= remaining:
+                dt_next = None
+            elif cuts:
+                dt_next = dt
+            elif dt_next is not None:
+                dt_next = 2.0 * dt
             state, J_n = PoroState(t_new, x, a.history, kernel), a.J
             record(state, dt, its, cuts, time.process_time() - c0, R)
     if checkpoint is not None:
