@@ -168,6 +168,8 @@ class TherapyModel:
         tissue: the solid constants (default ``suction-poro``).
         forearm: the radii and bones (its length is replaced, module docstring).
         settings: :class:`TherapySettings`.
+
+    One protocol at a time: :meth:`problem` points the head at a protocol's timeline.
     """
 
     def __init__(self, design: SuctionHeadDesign | None = None,

@@ -228,8 +228,9 @@ def protocol(name: str, **changes: Any) -> Protocol:
     (validated as at construction)."""
     if name not in PROTOCOLS:
         raise DesignError("protocol", name, " or ".join(PROTOCOLS))
-    unknown = sorted(set(changes) - {f.name for f in dataclasses.fields(Protocol)})
+    names = [f.name for f in dataclasses.fields(Protocol)]
+    unknown = sorted(set(changes) - set(names))
     if unknown:
         raise DesignError(unknown[0], changes[unknown[0]],
-                          f"a field of Protocol ({', '.join(f.name for f in dataclasses.fields(Protocol))})")
+                          f"a field of Protocol ({', '.join(names)})")
     return dataclasses.replace(PROTOCOLS[name], **changes)

@@ -68,7 +68,7 @@ class _Probes:
 
     def __init__(self, model: TherapyModel, timeline: Timeline) -> None:
         self.model, self.timeline = model, timeline
-        self._key: int | None = None
+        self._x: np.ndarray | None = None  # the state the values are of (held: no id reuse)
         self._values: dict[str, float] = {}
         k = model.kernel
         self._skin = model.mesh.subdomains[SKIN]
@@ -77,7 +77,7 @@ class _Probes:
         self._w = k.weight_mm3
 
     def values(self, st: PoroState) -> dict[str, float]:
-        if self._key == id(st.x):
+        if self._x is st.x:
             return self._values
         m, e = self.model, self._skin
         f = st.fields()
@@ -104,7 +104,7 @@ class _Probes:
             "porous_volume_change_mm3": float(np.sum((f["J"][self._porous] - 1.0)
                                                      * self._w[self._porous])),
         }
-        self._key, self._values = id(st.x), out
+        self._x, self._values = st.x, out
         return out
 
     def probes(self) -> dict[str, Callable[[PoroState], float]]:

@@ -127,8 +127,8 @@ def test_the_table_has_its_columns_and_phases(short_run) -> None:  # type: ignor
     assert cpu_by_phase(t)["steps"].sum() == len(t)
 
 
-def test_a_killed_run_resumes_to_the_same_table(model: TherapyModel, short_run,
-                                                tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
+def test_a_killed_run_resumes_to_the_same_table(  # type: ignore[no-untyped-def]
+        model: TherapyModel, short_run, tmp_path: Path) -> None:
     whole, _ = short_run
     ck = Checkpoint(tmp_path / "therapy.npz")
 
