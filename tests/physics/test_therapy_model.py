@@ -185,3 +185,36 @@ def test_two_pressurisations_move_the_rise_with_the_head(model: TherapyModel,
     assert (tmp_path / "fields" / "therapy.pvd").exists() and len(r.fields) >= 4
     assert r.table["skin_pore_pressure_max_kPa"].max() > 0
     assert model.mesh.subdomains[SKIN].size > 0
+
+
+def test_drainage_on_the_end_faces_of_skin_and_muscle_only(model: TherapyModel) -> None:
+    from tissuebench.meshing.tagged import ADIPOSE, MUSCLE
+
+    m, k = model.mesh.mesh, model.kernel
+    # The adipose has no pressure unknowns of its own: only its interface vertices do.
+    adipose_only = np.setdiff1d(np.unique(m.t[:, model.mesh.subdomains[ADIPOSE]]),
+                                np.union1d(model.skin_vertices, model.muscle_vertices))
+    assert adipose_only.size == 0 or k.pressure_dofs(adipose_only).size == 0
+    drained = np.asarray(model.drained.dofs) - k.ndofs_u
+    vertices = k.pressure_vertices[drained]
+    half = 0.5 * model.forearm.length_mm
+    np.testing.assert_allclose(np.abs(m.p[1, vertices]), half, atol=1e-9)
+    porous = np.union1d(model.skin_vertices,
+                        np.unique(m.t[:, model.mesh.subdomains[MUSCLE]]))
+    assert np.all(np.isin(vertices, porous))
+    ends = np.flatnonzero(np.isclose(np.abs(m.p[1]), half))
+    assert set(vertices) == set(np.intersect1d(ends, k.pressure_vertices))
+
+
+def test_the_mesh_is_deterministic_and_the_travel_bounded(model: TherapyModel) -> None:
+    again = TherapyModel(model.design, settings=model.settings)
+    np.testing.assert_array_equal(again.mesh.mesh.p, model.mesh.mesh.p)
+    np.testing.assert_array_equal(again.mesh.mesh.t, model.mesh.mesh.t)
+    assert model.mesh.info["symmetry"] == "half-x"
+    assert model.mesh.mesh.p[0].min() == pytest.approx(0.0, abs=1e-9)
+    assert model.forearm.length_mm == pytest.approx(2.0 + 2 * (7.0 + 2.0) + 2 * 4.0)
+    from tissuebench.designspace.errors import DesignError
+
+    with pytest.raises(DesignError) as exc:
+        model.problem(Protocol(count=2, step_mm=3.0).timeline(0.2, 2.0))
+    assert exc.value.field == "travel_mm" and "\n" not in str(exc.value)
