@@ -218,7 +218,10 @@ class _Stepper:
             return math.inf, a, R, K, r
         s = self.settings
         nu = self.kernel.ndofs_u
-        scale_u = float(np.linalg.norm(R[:nu]) + np.linalg.norm(f[:nu]))
+        # The extra term's forces (contact, a moving load) count as external forces:
+        # without them a problem loaded only through it has a scale of its own residual.
+        scale_u = float(np.linalg.norm(a.residual[:nu]) + np.linalg.norm(R[:nu] - a.residual[:nu])
+                        + np.linalg.norm(f[:nu]))
         tol_u = s.atol_N + s.rtol * scale_u
         tol_p = s.atol_volume * self.red.volume_mm3 + s.rtol * a.fluid_scale_mm3
         ru = float(np.linalg.norm(r[:self.red.nu_cols]))
@@ -342,7 +345,10 @@ def run(problem: PoroProblem, schedule: Schedule, *, settings: PoroSettings | No
                        *problem.arrays(), t0_state.x])
     rows: list[dict[str, Any]] = []
     state = t0_state
-    dt_next = schedule.dt_initial_s
+    # Adaptive: the next step's length. Prescribed: within an interval that was cut, the
+    # next sub-step's (the length that converged, doubled after a sub-step without a
+    # cut), not the whole remainder, which would fail again; None at an interval's start.
+    dt_next = schedule.dt_initial_s if schedule.adaptive else None
     resumed = None
     saved = checkpoint.load(key) if checkpoint is not None else None
     if saved is not None:
@@ -400,7 +406,7 @@ def run(problem: PoroProblem, schedule: Schedule, *, settings: PoroSettings | No
     for target in targets:
         while state.t_s < target * (1 - 1e-12):
             remaining = target - state.t_s
-            dt = remaining if not schedule.adaptive else min(
+            dt = min(remaining, dt_next or remaining) if not schedule.adaptive else min(
                 remaining, schedule.dt_max_s, dt_next or remaining)
             if dt < remaining and remaining - dt < 1e-9 * remaining:
                 dt = remaining
@@ -421,6 +427,12 @@ def run(problem: PoroProblem, schedule: Schedule, *, settings: PoroSettings | No
             if schedule.adaptive:
                 grow = its <= schedule.easy_iterations and cuts == 0
                 dt_next = dt * schedule.growth if grow else dt
+            elif dt >= remaining:
+                dt_next = None
+            elif cuts:
+                dt_next = dt
+            elif dt_next is not None:
+                dt_next = 2.0 * dt
             state, J_n = PoroState(t_new, x, a.history, kernel), a.J
             record(state, dt, its, cuts, time.process_time() - c0, R)
     if checkpoint is not None:
