@@ -74,9 +74,12 @@ def rim(mus: list[float], steps: list[float], pressure_kPa: float, precompressio
     return rows
 
 
-def head(mus: list[float], steps: list[float], mesh_level: str) -> list[dict[str, float]]:
+def head(mus: list[float], steps: list[float], mesh_level: str, symmetric: bool = False
+         ) -> list[dict[str, float]]:
     """One row per (mu, increment) of the as-built head on the nominal forearm (module
-    docstring); a step of 0 keeps ``tissuebench suction``'s adaptive increments."""
+    docstring); a step of 0 keeps ``tissuebench suction``'s adaptive increments;
+    ``symmetric``: no stability check, so no branch switch (a frictionless solve then
+    stays on the symmetric branch, a saddle past about 12 kPa on the default mesh)."""
     from tissuebench.designspace import presets
     from tissuebench.physics.suction import MESH_LEVELS, SuctionSettings, suction_model
     from tissuebench.studies.engine import friction_settings
@@ -89,6 +92,8 @@ def head(mus: list[float], steps: list[float], mesh_level: str) -> list[dict[str
     for mu in mus:
         for step in steps:
             s = friction_settings(base, mu)  # mu = 0: the frictionless reading of that path
+            if symmetric:
+                s = dataclasses.replace(s, stability_check=False)
             if step > 0:
                 s = dataclasses.replace(s, first_step=step, max_step=step,
                                         min_step=min(s.min_step, step))
@@ -166,6 +171,8 @@ def main(argv: list[str] | None = None) -> list[dict[str, float]]:
     h.add_argument("--steps", default="0", help="fixed pressure increments, fractions of the "
                    "target; 0: tissuebench suction's adaptive increments")
     h.add_argument("--mesh", choices=("coarse", "default", "fine"), default="default")
+    h.add_argument("--symmetric", action="store_true",
+                   help="no stability check: no branch switch (the symmetric branch)")
     p = sub.add_parser("pin", help="the short coarse 3D meter's pin force")
     p.add_argument("--mu", default="0,0.1,0.3,0.5,0.9", help="friction coefficients")
     p.add_argument("--step-scale", type=float, default=1.0,
@@ -176,7 +183,7 @@ def main(argv: list[str] | None = None) -> list[dict[str, float]]:
         return rim(_floats(args.mu), _floats(args.steps), args.pressure_kPa,
                    args.precompression_steps)
     if args.what == "head":
-        return head(_floats(args.mu), _floats(args.steps), args.mesh)
+        return head(_floats(args.mu), _floats(args.steps), args.mesh, args.symmetric)
     return pin(_floats(args.mu), args.step_scale, args.forearm_length_mm)
 
 
