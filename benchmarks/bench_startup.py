@@ -1,7 +1,9 @@
 """Benchmark: the command line's start-up and one axisymmetric reading, as whole processes.
 
 Runs each command ``--runs`` times as its own process (after one warm-up run, so the OS
-file cache and numba's on-disk cache are warm) and prints per command the min / median /
+file cache, the bytecode caches and numba's on-disk cache are warm, as on a user's second
+run: ``PYTHONDONTWRITEBYTECODE`` is dropped from the commands' environment unless
+``--no-bytecode``) and prints per command the min / median /
 max of its CPU time (user + sys of the process and the children it waited for, from
 ``os.wait4``) and of its wall time, between two host references
 (:mod:`benchmarks.hostspeed`); then the same for the import of
@@ -12,7 +14,8 @@ stiffness-meter`` (one reading, 3864 DOFs; its reading line is printed once). A
 benchmark, not a test: nothing here asserts a time. Figures: docs/performance.md,
 Start-up.
 
-Run: ``.venv/bin/python -m benchmarks.bench_startup [--runs 5] [--skip-indent] [--python-m]``
+Run: ``.venv/bin/python -m benchmarks.bench_startup [--runs 5] [--skip-indent] [--python-m]
+[--no-bytecode]``
 """
 
 from __future__ import annotations
@@ -40,13 +43,17 @@ def command_prefix(module: bool = False) -> list[str]:
     return [sys.executable, "-m", "tissuebench"]
 
 
+ENV: dict[str, str] | None = None
+"""The commands' environment (None: this process's); set by :func:`main`."""
+
+
 def run_once(argv: Sequence[str]) -> tuple[float, float, str, str]:
     """(CPU s = user + sys, wall s, stdout, stderr) of one process running ``argv``."""
     # Output to files, not pipes: the process is reaped by os.wait4 (its rusage), which
     # Popen.communicate would do first.
     with tempfile.TemporaryFile("w+") as out, tempfile.TemporaryFile("w+") as err:
         t0 = time.perf_counter()
-        proc = subprocess.Popen(list(argv), stdout=out, stderr=err, text=True)
+        proc = subprocess.Popen(list(argv), stdout=out, stderr=err, text=True, env=ENV)
         _, status, usage = os.wait4(proc.pid, 0)
         wall = time.perf_counter() - t0
         proc.returncode = code = os.waitstatus_to_exitcode(status)
@@ -109,9 +116,18 @@ def main(argv: Sequence[str] | None = None) -> dict[str, dict[str, float]]:
     ap.add_argument("--python-m", action="store_true",
                     help="start the commands as `python -m tissuebench` (default: the console "
                     "script), e.g. to compare with a checkout that has another entry point")
+    ap.add_argument("--no-bytecode", action="store_true",
+                    help="keep PYTHONDONTWRITEBYTECODE if set: every process then compiles the "
+                    "package's modules from source (about 0.07 s)")
     args = ap.parse_args(argv)
     if args.runs < 1:
         ap.error(f"--runs = {args.runs}; allowed: >= 1")
+    global ENV
+    set_here = "PYTHONDONTWRITEBYTECODE" in os.environ
+    if set_here and not args.no_bytecode:
+        ENV = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
+    print(f"bytecode caches: {'off' if set_here and args.no_bytecode else 'on'} "
+          f"(PYTHONDONTWRITEBYTECODE {'set' if set_here else 'not set'} here)")
     if not __package__:  # run as a file: the repo root on the path, for `benchmarks.*`
         sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
     from benchmarks.hostspeed import host_reference_ms
