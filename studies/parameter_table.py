@@ -10,8 +10,8 @@ Devices (defaults): the stiffness meter on the axisymmetric block with the 3D
 indentation fit (``indent-3d``), and the suction head on the nominal 3D forearm with the
 3D suction fit (``suction-3d``). Either can be switched off.
 
-The contact's Coulomb friction is a row too, ``contact.friction``, for each device whose
-model has friction (``engine.FRICTION_KINDS``): the reference tissue read at each
+The contact's Coulomb friction is a row too, ``contact.friction``, for each device (the
+pin and plate, the suction rim): the reference tissue read at each
 coefficient of ``friction`` (default ``engine.FRICTION_LEVELS``), each from zero along its
 own loading path, against the frictionless reading of that path (``reading_<unit>`` of the
 row; ``engine.friction_settings``); its metric is the mean |change| over
@@ -43,7 +43,7 @@ from tissuebench.physics.sensitivity import (
 )
 from tissuebench.studies.devices import device_adapter
 from tissuebench.studies.engine import (
-    FOREARM_KINDS, FRICTION_KINDS, FRICTION_LEVELS, FRICTION_PARAMETER, INDENTATION,
+    FOREARM_KINDS, FRICTION_LEVELS, FRICTION_PARAMETER, INDENTATION,
     READING_UNITS, SUCTION, MeshGroup, default_workers, evaluate_groups, friction_settings,
     perturbations,
 )
@@ -117,12 +117,10 @@ def build_groups(cfg: dict[str, Any]) -> list[MeshGroup]:
         design = presets.device(cfg[device_key])
         groups.append(MeshGroup(design, ref, variants, {**labels, "part": "tissue"},
                                 model=kind, local=local, forearm=forearm))
-        if kind in FRICTION_KINDS:
-            # The frictionless reading of the frictional path first: the row's reference.
-            levels = [0.0] + [float(mu) for mu in cfg["friction"]] if cfg["friction"] else []
-            groups += [MeshGroup(design, ref, (), {**labels, "part": "friction",
-                                                   "friction": mu},
-                                 model=kind, forearm=forearm) for mu in levels]
+        # The frictionless reading of the frictional path first: the row's reference.
+        levels = [0.0] + [float(mu) for mu in cfg["friction"]] if cfg["friction"] else []
+        groups += [MeshGroup(design, ref, (), {**labels, "part": "friction", "friction": mu},
+                             model=kind, forearm=forearm) for mu in levels]
     return groups
 
 

@@ -32,7 +32,7 @@ if TYPE_CHECKING:
         seed_fingerprints, settings_dict, source_code_hash, source_files,
     )
     from tissuebench.studies.engine.groups import (
-        FOREARM_INDENTATION, FOREARM_KINDS, FRICTION_KINDS, FRICTION_LEVELS, FRICTION_PARAMETER,
+        FOREARM_INDENTATION, FOREARM_KINDS, FRICTION_LEVELS, FRICTION_PARAMETER,
         INDENTATION, INDENTATION_KINDS, MODEL_KINDS, READING_UNITS, SUCTION, TORNADO_FRICTION,
         MeshGroup, Variant, friction_settings, perturbations, scenario_warm_starts,
         tornado_friction,
@@ -43,7 +43,7 @@ if TYPE_CHECKING:
     from tissuebench.studies.engine.suction import run_suction_group
 
 __all__ = [
-    "FOREARM_INDENTATION", "FOREARM_KINDS", "FRICTION_KINDS", "FRICTION_LEVELS",
+    "FOREARM_INDENTATION", "FOREARM_KINDS", "FRICTION_LEVELS",
     "FRICTION_PARAMETER", "INDENTATION", "INDENTATION_KINDS", "MODEL_KINDS",
     "READING_UNITS", "SOURCES", "SUCTION", "TORNADO_FRICTION", "MeshGroup", "ResultCache",
     "Variant", "cached_rows", "code_fingerprint", "default_workers", "evaluate_groups",

@@ -43,11 +43,6 @@ FOREARM_KINDS = (FOREARM_INDENTATION, SUCTION)
 """Model kinds on the 3D forearm: their groups carry the forearm geometry."""
 
 
-FRICTION_KINDS: tuple[str, ...] = MODEL_KINDS
-"""Model kinds whose contact carries Coulomb friction (``ContactSettings.friction``), and
-so a ``contact.friction`` row in the tornado and the parameter table: the pin and plate of
-both meters and the suction rim."""
-
 FRICTION_PARAMETER = "contact.friction"
 """The contact parameter of the sensitivity tables: the Coulomb coefficient of the skin on
 the device (-), a solver setting, not a tissue parameter."""

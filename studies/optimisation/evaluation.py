@@ -22,7 +22,7 @@ from tissuebench.designspace.scenario import NOMINAL, ThicknessScenario
 from tissuebench.designspace.tissue import TissueStack
 from tissuebench.physics.sensitivity import applicable_parameters, finite_metric_pct
 from tissuebench.studies.engine import (
-    FRICTION_KINDS, FRICTION_PARAMETER, INDENTATION_KINDS, MeshGroup, evaluate_groups,
+    FRICTION_PARAMETER, INDENTATION_KINDS, MeshGroup, evaluate_groups,
     friction_settings, scenario_warm_starts, tornado_friction,
 )
 from tissuebench.studies.optimisation.objectives import ScenarioReading
@@ -177,9 +177,9 @@ def design_details(spec: StudySpec, designs: Sequence[Any], workers: int = 1,
     design for its tornado, and one per design for its curve, with its own settings), so
     a quick design's curve runs while a slow design's tornado is still solving.
 
-    Where the model's contact carries friction (``engine.FRICTION_KINDS``), the tornado
-    has a row ``contact.friction`` too: the reading at the coefficient
-    ``engine.tornado_friction`` gives for the study's own (its ``factor`` column holds
+    The tornado has a row ``contact.friction`` too (the pin and plate, or the rim): the
+    reading at the coefficient ``engine.tornado_friction`` gives for the study's own (its
+    ``factor`` column holds
     that coefficient, not a factor), its change against the study's reading on the same
     loading path, and that change's magnitude as its ``sensitivity_pct``.
 
@@ -204,7 +204,7 @@ def design_details(spec: StudySpec, designs: Sequence[Any], workers: int = 1,
     frictional = [MeshGroup(g.design, g.reference, (), {**g.labels, "part": "friction",
                                                         "friction": mu},
                             model=g.model, forearm=g.forearm)
-                  for g in groups if g.model in FRICTION_KINDS for mu in levels]
+                  for g in groups for mu in levels]
     tornados = [dataclasses.replace(g, labels={**g.labels, "part": "tornado"})
                 for g in groups]
     # The longest groups go first: the tornados, then the friction readings, the curves.
