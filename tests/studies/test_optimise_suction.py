@@ -88,9 +88,9 @@ def test_the_reports_curve_of_a_suction_design_is_read_on_its_forearm(monkeypatc
 def test_a_suction_designs_tornado_has_the_rims_friction_bar(monkeypatch, tmp_path):
     """The tornado of a suction design, real solves on the quick study's short coarse
     forearm (one tissue parameter, to keep it to minutes): the rim's friction bar is the
-    rise at mu 0.5 against the frictionless rise of the same increments, and the rim's
-    friction lowers the rise (it holds the skin drawn in from under the rim: -6.0 % on the
-    tests' small model at 13.3 kPa, docs/validation.md, Friction on the suction rim)."""
+    rise at mu 0.5 against the frictionless rise of the same increments, -3.17 %
+    (docs/validation.md, The friction bar of a suction design; the rise converges in the
+    increment to under 0.01 % a halving, so 0.05 points is round-off and path noise)."""
     from tissuebench.studies.optimisation import evaluation
     from tissuebench.studies.optimisation.spec import spec
 
@@ -103,7 +103,7 @@ def test_a_suction_designs_tornado_has_the_rims_friction_bar(monkeypatch, tmp_pa
     assert list(tornado.index.unique()) == ["skin.E_MPa", "contact.friction"]
     fr = tornado.loc["contact.friction"]
     assert fr.factor == 0.5
-    assert -15.0 < fr.change_pct < -0.5
+    assert fr.change_pct == pytest.approx(-3.165, abs=0.05)
     assert fr.sensitivity_pct == pytest.approx(abs(fr.change_pct))
     # a stiffer skin lowers the dome, a softer one raises it
     skin = tornado.loc["skin.E_MPa"].set_index("factor").change_pct
